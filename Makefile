@@ -1,0 +1,55 @@
+# ehss: every check a contributor runs is one target here.
+# The targets set up their own virtual environment in .venv on first use.
+
+PY      ?= python3
+VENV    := .venv
+VPY     := $(VENV)/bin/python
+EHSS    := $(VENV)/bin/ehss
+CONFIG  ?= examples/bench.toml
+OUT     ?= build/gen
+TARGET  ?= cortex-m4f
+
+.PHONY: all venv demo test test-fast bench golden generate verify firmware vcan vm-test clean
+
+all: test
+
+$(VENV)/.stamp: pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(VPY) -m pip install --quiet --upgrade pip
+	$(VPY) -m pip install --quiet -e '.[dev]'
+	touch $@
+
+venv: $(VENV)/.stamp
+
+demo: venv
+	$(VPY) -m codegen.demo $(CONFIG)
+
+test: venv
+	$(VPY) -m pytest -q
+
+test-fast: venv
+	$(VPY) -m pytest -q -m "not slow"
+
+bench: venv
+	$(VPY) -m codegen.cli bench --config $(CONFIG)
+
+golden: venv
+	$(VPY) -m tests.golden refresh
+
+generate: venv
+	$(EHSS) generate $(CONFIG) -o $(OUT)
+
+verify: venv
+	$(EHSS) verify $(CONFIG)
+
+firmware: venv
+	$(EHSS) firmware --target $(TARGET) --config $(CONFIG)
+
+# On an ordinary Linux host with CAN support (not on this project's build machines).
+vcan:
+	sudo modprobe vcan
+	sudo ip link add dev vcan0 type vcan || true
+	sudo ip link set up vcan0
+
+clean:
+	rm -rf build .pytest_cache

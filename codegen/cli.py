@@ -1,0 +1,73 @@
+"""The `ehss` command line: one module per subcommand, this file only dispatches.
+
+Each subcommand module exposes ``add_parser(subparsers)`` (registering its parser, with
+``set_defaults(run=...)``) and a ``run(args) -> int``. A user error (:class:`EhssError`, or a bad
+argument) is one line on stderr and exit code 2; a traceback only with ``--debug``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Sequence
+
+from . import __version__
+from .errors import EhssError
+
+# (subcommand, module that implements it)
+SUBCOMMANDS: tuple[tuple[str, str], ...] = (
+    ("generate", "codegen.cmd_generate"),
+    ("verify", "codegen.cmd_verify"),
+    ("sim", "hil.cmd_sim"),
+    ("hil", "hil.cmd_hil"),
+    ("firmware", "codegen.cmd_firmware"),
+    ("bench", "codegen.cmd_bench"),
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a bad argument raises instead of printing usage and exiting."""
+
+    def error(self, message: str) -> "argparse.NoReturn":  # type: ignore[name-defined]
+        raise EhssError(f"{self.prog}: {message} (see --help)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="ehss", description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("--version", action="version", version=f"ehss {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for _name, modname in SUBCOMMANDS:
+        try:
+            mod = importlib.import_module(modname)
+        except ModuleNotFoundError as e:  # a subcommand whose module is not there yet
+            if e.name != modname:
+                raise
+            continue
+        mod.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "run", None):
+            parser.print_help()
+            return 2
+        return int(args.run(args) or 0)
+    except EhssError as e:
+        if debug:
+            raise
+        print(f"ehss: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ehss: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

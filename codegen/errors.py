@@ -1,0 +1,23 @@
+"""The one exception root for user errors (bad config, bad argument, bad input file).
+
+The CLI turns an :class:`EhssError` into one line on stderr and exit code 2; anything else is a
+bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+
+class EhssError(Exception):
+    """A user-facing error: the message names what was wrong and what is allowed."""
+
+
+class ConfigError(EhssError):
+    """A configuration value is missing, unknown, of the wrong type or physically impossible."""
+
+    def __init__(self, key: str, message: str) -> None:
+        super().__init__(f"{key}: {message}")
+        self.key = key
+
+
+class DesignError(ConfigError):
+    """The config is valid on its own but admits no overflow-free fixed-point design."""

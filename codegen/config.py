@@ -115,7 +115,9 @@ class Controller:
 class Plant:
     """Simulated plant (used by `ehss sim`/`ehss hil`); may differ from the controller's model.
 
-    A value of 0 for `nu`, `R_c` or `C_dt` means "same as the controller's config".
+    A value of 0 for `nu`, `R_c`, `C_dt` or `supply_pa` means "same as the controller's config".
+    The equations are in the docstring of :mod:`hil.plant`; the load cylinder's relief
+    settings belong to the scenario (``hil/scenarios/*.toml``), not here.
     """
 
     spool_freq_hz: float = _f("spool natural frequency", "Hz", gt=0.0, default=100.0)
@@ -123,16 +125,35 @@ class Plant:
     underlap: float = _f("valve underlap, fraction of L", "", ge=0.0, lt=0.5, default=0.02)
     leakage_m3_s_pa: float = _f("internal leakage coefficient A<->B", "m^3/(s Pa)", ge=0.0,
                                 default=1e-13)
-    hose_volume_m3: float = _f("dead volume per chamber (hoses, ports)", "m^3", ge=0.0,
+    hose_volume_m3: float = _f("dead volume per chamber (hoses, ports)", "m^3", gt=0.0,
                                default=5e-5)
-    mass_kg: float = _f("moving mass", "kg", gt=0.0, default=60.0)
+    mass_kg: float = _f("moving mass (both rods and the coupling)", "kg", gt=0.0, default=60.0)
     viscous_n_s_m: float = _f("viscous friction", "N s/m", ge=0.0, default=2000.0)
     coulomb_n: float = _f("Coulomb friction", "N", ge=0.0, default=100.0)
+    coulomb_velocity_m_s: float = _f("velocity over which Coulomb friction is smoothed (tanh)",
+                                     "m/s", gt=0.0, default=1e-3)
     nu: float = _f("plant viscosity (0: as the controller's)", "m^2/s", ge=0.0, default=0.0)
     R_c: float = _f("plant critical Reynolds number (0: as the controller's)", "", ge=0.0,
                     default=0.0)
     C_dt: float = _f("plant discharge coefficient (0: as the controller's)", "", ge=0.0,
                      le=1.0, default=0.0)
+    supply_pa: float = _f("constant supply pressure of the plant (0: supply.P_S)", "Pa", ge=0.0,
+                          default=0.0)
+    load_bore_m: float = _f("load cylinder bore diameter (0: no load cylinder)", "m", ge=0.0,
+                            default=0.05)
+    load_rod_m: float = _f("load cylinder rod diameter", "m", ge=0.0, default=0.028)
+    load_hose_volume_m3: float = _f("dead volume per load-cylinder chamber", "m^3", gt=0.0,
+                                    default=5e-5)
+    relief_gain_m3_s_pa: float = _f("load relief valves: flow per Pa above the set pressure",
+                                    "m^3/(s Pa)", gt=0.0, default=1e-10)
+    check_gain_m3_s_pa: float = _f("load check valves: refill flow per Pa below the charge "
+                                   "pressure", "m^3/(s Pa)", gt=0.0, default=3e-10)
+    load_charge_pa: float = _f("charge pressure the load chambers refill from", "Pa", ge=0.0,
+                               default=0.1e6)
+    step_s: float = _f("fixed integrator (RK4) step; the control period is split into "
+                       "ceil(period/step) equal steps", "s", gt=0.0, le=1e-2, default=1e-4)
+    backend: str = _f("plant inner loop: compiled C or the numpy reference", "",
+                      choices=("c", "numpy"), default="c")
 
 
 @dataclass(frozen=True)

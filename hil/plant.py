@@ -1,0 +1,368 @@
+"""The simulated bench of the paper (Fig. 1): a servo valve driving an asymmetric cylinder
+against a relief-valve load cylinder, Merritt style, integrated at a fixed step.
+
+Stepping API (used by ``hil.sim`` and by the CAN plant process)::
+
+    plant = Plant(cfg, scenario)          # scenario: hil.scenarios.Scenario or None
+    plant.step(u_cmd, dt)                 # hold the valve command u_cmd (fraction of L, -1..1)
+                                          # for dt seconds (ceil(dt/step_s) RK4 steps)
+    s = plant.measure()                   # Measurement(p1, p2, ps, pr [Pa], position [m], ...)
+    plant.set_load(relief_extend_pa=..., relief_retract_pa=..., force_n=...)
+    plant.reset(y=..., v=..., p1=..., p2=...)
+
+``Plant.t`` is the simulated time, ``Plant.state`` the raw state vector (layout ``STATE``).
+The inner loop runs in C (``hil/_plant.c`` through cffi, ``cfg.plant.backend = "c"``) or in numpy
+(``"numpy"``, the reference: :func:`derivatives` and :func:`rk4_step`); tests hold them equal.
+
+Equations (SI units, pressures in the config's scale: P_R = 0 is the tank, and 0 is also the
+cavitation floor, so no pressure ever goes below 0):
+
+Spool, a second-order lag of the command (frequency f_v, damping zeta_v)::
+
+    x_v'' = w_v^2 (u_cmd L - x_v) - 2 zeta_v w_v x_v',    w_v = 2 pi f_v,
+    s = clip(x_v / L, -1, 1)
+
+Four metering edges of an underlapped (by U, fraction of L) critical-centre valve, each with the
+signed laminar-turbulent orifice flow Q(x, dp) of MATH.md (``codegen.model.orifice_flow``, the
+plant's C_dt, R_c, nu)::
+
+    x_PA = x_BT = max(s + U, 0) L,     x_AT = x_PB = max(U - s, 0) L
+    Q_A = Q(x_PA, P_S - P_1) - Q(x_AT, P_1 - P_R) - C_l (P_1 - P_2)
+    Q_B = Q(x_PB, P_S - P_2) - Q(x_BT, P_2 - P_R) + C_l (P_1 - P_2)
+
+Chambers: the state is the oil each chamber holds, as a volume at zero pressure (m_1, m_2),
+so that conservation is exact and cavitation needs no special case. With the constant bulk
+modulus beta (dp = beta dV/V), a chamber of geometric volume V holding m is at::
+
+    V_1 = V_h + A_1 y,   V_2 = V_h + A_2 (stroke - y),    m_i' = Q_i
+    P_i = beta ln(m_i / V_i)  if m_i > V_i, else 0 (the chamber cavitates, oil short of V_i)
+
+which gives the Merritt equation P_i' = beta / V_i (Q_i - V_i') to first order in P/beta.
+Supply pressure is constant (``plant.supply_pa`` or ``supply.P_S``).
+
+Load: the paper's load cylinder, rod to rod with the driving one. Driving out (y' > 0) pushes
+oil out of its chamber L1 (area A_L1, its piston side), driving in empties L2 (annulus A_L2);
+each chamber flows out through a relief valve set by the scenario and refills through a check
+valve from a charge pressure P_c::
+
+    V_L1 = V_Lh + A_L1 (stroke - y),   V_L2 = V_Lh + A_L2 y,   P_Lk = beta ln(m_Lk / V_Lk)^+
+    m_Lk' = K_ck max(P_c - P_Lk, 0) - K_rv max(P_Lk - P_set,k, 0)
+
+Piston and load, one moving mass M with viscous and tanh-smoothed Coulomb friction, and an
+optional force F_ext from the scenario (positive opposes extension)::
+
+    M y'' = A_1 P_1 - A_2 P_2 - (A_L1 P_L1 - A_L2 P_L2) - F_ext - b y' - F_c tanh(y' / v_c)
+
+End stops at 0 and the stroke are inelastic: after each step the position is clamped and a
+velocity into the stop is zeroed. Two more states integrate the net flows into the chambers
+(q_A = int Q_A dt, q_B) for the volume-balance check.
+
+Integrator: classical RK4 at a fixed step (``plant.step_s``); the valve command is held over the
+control period (zero-order hold).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from codegen.config import Config
+from codegen.errors import EhssError
+from codegen.model import Orifice, orifice_flow, orifice_from_config
+
+if TYPE_CHECKING:
+    from .scenarios import Scenario
+
+Array = NDArray[np.float64]
+
+# State vector layout.
+STATE = ("xv", "vv", "y", "v", "m1", "m2", "mL1", "mL2", "qA", "qB")
+XV, VV, Y, V, M1, M2, ML1, ML2, QA, QB = range(len(STATE))
+NSTATE = len(STATE)
+
+# Parameter vector layout (shared with hil/_plant.c, struct ehss_plant_params_t, same order).
+PARAMS = ("C_dt", "R_c", "nu", "rho", "w", "L", "underlap", "P_S", "P_R", "wv", "zeta",
+          "A1", "A2", "stroke", "Vh", "beta", "M", "b", "Fc", "vc", "Cl",
+          "AL1", "AL2", "VLh", "Krv", "Kck", "Pc",
+          "relief_ext", "relief_ret", "F_ext")
+
+
+@dataclass
+class PlantParams:
+    """Every number the plant equations use (SI), derived from the config."""
+
+    C_dt: float
+    R_c: float
+    nu: float
+    rho: float
+    w: float
+    L: float
+    underlap: float
+    P_S: float
+    P_R: float
+    wv: float
+    zeta: float
+    A1: float
+    A2: float
+    stroke: float
+    Vh: float
+    beta: float
+    M: float
+    b: float
+    Fc: float
+    vc: float
+    Cl: float
+    AL1: float
+    AL2: float
+    VLh: float
+    Krv: float
+    Kck: float
+    Pc: float
+    relief_ext: float = 0.0
+    relief_ret: float = 0.0
+    F_ext: float = 0.0
+
+    @classmethod
+    def from_config(cfg_cls, cfg: Config) -> "PlantParams":
+        p, cyl = cfg.plant, cfg.cylinder
+        o = orifice_from_config(cfg, plant=True)
+        if p.load_rod_m >= p.load_bore_m > 0.0:
+            raise EhssError(f"plant.load_rod_m: got {p.load_rod_m:g} m with a load bore of "
+                            f"{p.load_bore_m:g} m; allowed: rod < bore")
+        al1 = math.pi / 4.0 * p.load_bore_m ** 2
+        al2 = math.pi / 4.0 * (p.load_bore_m ** 2 - p.load_rod_m ** 2) if al1 > 0 else 0.0
+        return cfg_cls(C_dt=o.C_dt, R_c=o.R_c, nu=o.nu, rho=o.rho, w=o.w, L=o.L,
+                       underlap=p.underlap, P_S=p.supply_pa or cfg.supply.P_S,
+                       P_R=cfg.supply.P_R, wv=2.0 * math.pi * p.spool_freq_hz,
+                       zeta=p.spool_damping, A1=cyl.area_a, A2=cyl.area_b, stroke=cyl.stroke,
+                       Vh=p.hose_volume_m3, beta=cfg.oil.bulk_modulus, M=p.mass_kg,
+                       b=p.viscous_n_s_m, Fc=p.coulomb_n, vc=p.coulomb_velocity_m_s,
+                       Cl=p.leakage_m3_s_pa, AL1=al1, AL2=al2, VLh=p.load_hose_volume_m3,
+                       Krv=p.relief_gain_m3_s_pa, Kck=p.check_gain_m3_s_pa, Pc=p.load_charge_pa)
+
+    @property
+    def orifice(self) -> Orifice:
+        return Orifice(C_dt=self.C_dt, R_c=self.R_c, nu=self.nu, rho=self.rho, w=self.w,
+                       L=self.L)
+
+    def vector(self) -> list[float]:
+        return [float(getattr(self, n)) for n in PARAMS]
+
+    def volumes(self, y: Any) -> tuple[Any, Any, Any, Any]:
+        """Geometric volumes V_1, V_2, V_L1, V_L2 (m^3) at piston position y."""
+        return (self.Vh + self.A1 * y, self.Vh + self.A2 * (self.stroke - y),
+                self.VLh + self.AL1 * (self.stroke - y), self.VLh + self.AL2 * y)
+
+    def natural_frequency(self, y: float) -> float:
+        """Small-signal hydraulic natural frequency (rad/s) at y, valve closed, no load:
+        w_h^2 = beta / M (A_1^2 / V_1 + A_2^2 / V_2)."""
+        v1, v2, _, _ = self.volumes(y)
+        return math.sqrt(self.beta / self.M * (self.A1 ** 2 / v1 + self.A2 ** 2 / v2))
+
+
+def pressure(m: Any, vol: Any, beta: float) -> Any:
+    """Chamber pressure from the oil held (m, volume at zero pressure) and the volume:
+    beta ln(m / V), floored at 0 (cavitation)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.maximum(beta * np.log(np.maximum(m, 1e-300) / vol), 0.0)
+
+
+def oil_for_pressure(p: Any, vol: Any, beta: float) -> Any:
+    """Inverse of :func:`pressure` for p >= 0: m = V exp(p / beta)."""
+    return vol * np.exp(np.asarray(p, dtype=np.float64) / beta)
+
+
+def edge_openings(pp: PlantParams, xv: Any) -> tuple[Array, Array]:
+    """Openings (m) of the edges P-A = B-T and A-T = P-B for spool position xv."""
+    s = np.clip(np.asarray(xv, dtype=np.float64) / pp.L, -1.0, 1.0)
+    return (np.maximum(s + pp.underlap, 0.0) * pp.L, np.maximum(pp.underlap - s, 0.0) * pp.L)
+
+
+def valve_flows(pp: PlantParams, xv: Any, p1: Any, p2: Any) -> tuple[Array, Array]:
+    """Net flows (m^3/s) into chamber A and chamber B (valve edges and internal leakage)."""
+    o = pp.orifice
+    x_pa, x_at = edge_openings(pp, xv)
+    leak = pp.Cl * (np.asarray(p1) - p2)
+    qa = orifice_flow(o, x_pa, pp.P_S - p1) - orifice_flow(o, x_at, p1 - pp.P_R) - leak
+    qb = orifice_flow(o, x_at, pp.P_S - p2) - orifice_flow(o, x_pa, p2 - pp.P_R) + leak
+    return qa, qb
+
+
+def pressures(pp: PlantParams, x: Array) -> tuple[Array, Array, Array, Array]:
+    """P_1, P_2, P_L1, P_L2 (Pa) of state x (shape (NSTATE,) or (NSTATE, n))."""
+    v1, v2, vl1, vl2 = pp.volumes(x[Y])
+    return (pressure(x[M1], v1, pp.beta), pressure(x[M2], v2, pp.beta),
+            pressure(x[ML1], vl1, pp.beta), pressure(x[ML2], vl2, pp.beta))
+
+
+def derivatives(pp: PlantParams, x: Array, u_cmd: float) -> Array:
+    """dx/dt of the plant (the numpy reference of ``hil/_plant.c``)."""
+    p1, p2, pl1, pl2 = pressures(pp, x)
+    qa, qb = valve_flows(pp, x[XV], p1, p2)
+    ql1 = (pp.Kck * np.maximum(pp.Pc - pl1, 0.0)
+           - pp.Krv * np.maximum(pl1 - pp.relief_ext, 0.0))
+    ql2 = (pp.Kck * np.maximum(pp.Pc - pl2, 0.0)
+           - pp.Krv * np.maximum(pl2 - pp.relief_ret, 0.0))
+    v = x[V]
+    force = (pp.A1 * p1 - pp.A2 * p2 - (pp.AL1 * pl1 - pp.AL2 * pl2) - pp.F_ext - pp.b * v
+             - pp.Fc * np.tanh(v / pp.vc))
+    d = np.empty_like(x)
+    d[XV] = x[VV]
+    d[VV] = pp.wv * pp.wv * (u_cmd * pp.L - x[XV]) - 2.0 * pp.zeta * pp.wv * x[VV]
+    d[Y] = v
+    d[V] = force / pp.M
+    d[M1] = qa
+    d[M2] = qb
+    d[ML1] = ql1
+    d[ML2] = ql2
+    d[QA] = qa
+    d[QB] = qb
+    return d
+
+
+def end_stops(pp: PlantParams, x: Array) -> None:
+    """Inelastic end stops, in place: clamp y to [0, stroke], zero a velocity into the stop."""
+    if x[Y] < 0.0:
+        x[Y] = 0.0
+        x[V] = max(x[V], 0.0)
+    elif x[Y] > pp.stroke:
+        x[Y] = pp.stroke
+        x[V] = min(x[V], 0.0)
+
+
+def rk4_step(pp: PlantParams, x: Array, u_cmd: float, h: float) -> Array:
+    """One classical Runge-Kutta step of size h, then the end stops."""
+    k1 = derivatives(pp, x, u_cmd)
+    k2 = derivatives(pp, x + 0.5 * h * k1, u_cmd)
+    k3 = derivatives(pp, x + 0.5 * h * k2, u_cmd)
+    k4 = derivatives(pp, x + h * k3, u_cmd)
+    out = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    end_stops(pp, out)
+    return out
+
+
+class Measurement(NamedTuple):
+    """What the bench's sensors see (unquantised): pressures in Pa, position in m."""
+
+    p1: float
+    p2: float
+    ps: float
+    pr: float
+    position: float
+    velocity: float
+
+
+_C_LIB: Any = None
+
+
+def _c_lib() -> Any:
+    """The compiled inner loop (built once per process, cached on disk by codegen.build)."""
+    global _C_LIB
+    if _C_LIB is None:
+        from codegen.build import build
+        here = Path(__file__).resolve().parent
+        _C_LIB = build([here / "_plant.c"], [here / "_plant.h"])
+    return _C_LIB
+
+
+class Plant:
+    """One simulated bench; see the module docstring for the API and the equations."""
+
+    def __init__(self, cfg: Config, scenario: "Scenario | None" = None, *,
+                 backend: str | None = None, step_s: float | None = None) -> None:
+        self.cfg = cfg
+        self.params = PlantParams.from_config(cfg)
+        self.backend = backend or cfg.plant.backend
+        if self.backend not in ("c", "numpy"):
+            raise EhssError(f"plant backend: got {self.backend!r}; allowed: 'c', 'numpy'")
+        self.step_s = step_s or cfg.plant.step_s
+        self.t = 0.0
+        self.state = np.zeros(NSTATE)
+        self._lib: Any = None
+        if self.backend == "c":
+            mod = _c_lib()
+            self._ffi, self._lib = mod.ffi, mod.lib
+            self._cparams = self._ffi.new("double[]", len(PARAMS))
+            self._cstate = self._ffi.new("double[]", NSTATE)
+        y0 = self.params.stroke / 2.0
+        if scenario is not None:
+            self.set_load(relief_extend_pa=scenario.relief_extend_pa,
+                          relief_retract_pa=scenario.relief_retract_pa,
+                          force_n=scenario.force_n)
+            y0 = scenario.start_m
+        self.reset(y=y0)
+
+    # -- set-up ---------------------------------------------------------------------------
+    def reset(self, *, y: float, v: float = 0.0, p1: float | None = None,
+              p2: float | None = None, xv: float = 0.0, t: float = 0.0) -> None:
+        """Put the plant at rest-like initial conditions: position y, velocity v, chamber
+        pressures (default: half supply), load chambers at the charge pressure."""
+        pp = self.params
+        half = 0.5 * (pp.P_S + pp.P_R)
+        v1, v2, vl1, vl2 = pp.volumes(y)
+        x = np.zeros(NSTATE)
+        x[XV], x[Y], x[V] = xv, y, v
+        x[M1] = oil_for_pressure(half if p1 is None else p1, v1, pp.beta)
+        x[M2] = oil_for_pressure(half if p2 is None else p2, v2, pp.beta)
+        x[ML1] = oil_for_pressure(pp.Pc, vl1, pp.beta)
+        x[ML2] = oil_for_pressure(pp.Pc, vl2, pp.beta)
+        self.state = x
+        self.t = t
+
+    def set_load(self, *, relief_extend_pa: float | None = None,
+                 relief_retract_pa: float | None = None, force_n: float | None = None) -> None:
+        """Relief set pressures of the load cylinder (resisting extension / retraction) and
+        the external force (N, positive opposes extension)."""
+        if relief_extend_pa is not None:
+            self.params.relief_ext = float(relief_extend_pa)
+        if relief_retract_pa is not None:
+            self.params.relief_ret = float(relief_retract_pa)
+        if force_n is not None:
+            self.params.F_ext = float(force_n)
+
+    # -- stepping -------------------------------------------------------------------------
+    def substeps(self, dt: float) -> int:
+        return max(1, math.ceil(dt / self.step_s - 1e-9))
+
+    def step(self, u_cmd: float, dt: float) -> None:
+        """Advance dt seconds with the valve command u_cmd (fraction of L) held."""
+        if not dt > 0.0:
+            raise EhssError(f"plant step: got dt = {dt!r} s; allowed: dt > 0")
+        u = min(max(float(u_cmd), -1.0), 1.0)
+        n = self.substeps(dt)
+        h = dt / n
+        if self._lib is not None:
+            cp, cs = self._cparams, self._cstate
+            cp[0:len(PARAMS)] = self.params.vector()
+            cs[0:NSTATE] = self.state.tolist()
+            self._lib.ehss_plant_advance(cp, cs, u, h, n)
+            self.state = np.frombuffer(self._ffi.buffer(cs), dtype=np.float64).copy()
+        else:
+            x = self.state
+            for _ in range(n):
+                x = rk4_step(self.params, x, u, h)
+            self.state = x
+        self.t += dt
+
+    # -- outputs --------------------------------------------------------------------------
+    def pressures(self) -> tuple[float, float, float, float]:
+        """P_1, P_2, P_L1, P_L2 (Pa)."""
+        p = pressures(self.params, self.state)
+        return float(p[0]), float(p[1]), float(p[2]), float(p[3])
+
+    def measure(self) -> Measurement:
+        p1, p2, _, _ = self.pressures()
+        pp = self.params
+        return Measurement(p1=p1, p2=p2, ps=pp.P_S, pr=pp.P_R, position=float(self.state[Y]),
+                           velocity=float(self.state[V]))
+
+    def flows(self) -> tuple[float, float]:
+        """Net flows into chambers A and B (m^3/s) at the present state."""
+        p1, p2, _, _ = self.pressures()
+        qa, qb = valve_flows(self.params, self.state[XV], p1, p2)
+        return float(qa), float(qb)

@@ -1,0 +1,161 @@
+"""Scenarios: the paper's experiments as data (``hil/scenarios/<name>.toml``) and their references.
+
+Two kinds:
+
+``sine``   the P position loop tracks ``center_m + amplitude_m sin(2 pi frequency_hz t)`` for
+           ``periods`` periods after ``settle_s`` of holding ``center_m``; the load is the load
+           cylinder's relief valves (``relief_extend_pa`` resists driving out,
+           ``relief_retract_pa`` driving in) and an optional constant ``force_n``.
+``steady`` the valve test of the paper's Figs. 3-9: for every demanded opening in ``inputs``
+           and valve drop in ``dps_pa`` the valve command is held (through the compensator when
+           it is on) while the bench trims the load force until the active edge sees that drop;
+           the flow is measured from the piston velocity over the last ``measure_s`` of
+           ``hold_s``.
+
+A scenario is named by its file stem (``sine-heavy-load``) or given as a path to a TOML file.
+Unknown keys, missing keys and bad values are an :class:`~codegen.errors.EhssError` naming them.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from codegen.errors import EhssError
+
+SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+
+_COMMON = {"kind", "description", "center_m", "relief_extend_pa", "relief_retract_pa", "force_n"}
+_KEYS = {
+    "sine": _COMMON | {"amplitude_m", "frequency_hz", "periods", "settle_s"},
+    "steady": _COMMON | {"inputs", "dps_pa", "hold_s", "measure_s"},
+}
+_REQUIRED = {
+    "sine": {"amplitude_m", "frequency_hz", "periods", "center_m"},
+    "steady": {"inputs", "dps_pa", "center_m"},
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    kind: str
+    description: str = ""
+    center_m: float = 0.1
+    relief_extend_pa: float = 0.0
+    relief_retract_pa: float = 0.0
+    force_n: float = 0.0
+    # sine
+    amplitude_m: float = 0.0
+    frequency_hz: float = 0.0
+    periods: float = 0.0
+    settle_s: float = 1.0
+    # steady
+    inputs: tuple[float, ...] = field(default_factory=tuple)
+    dps_pa: tuple[float, ...] = field(default_factory=tuple)
+    hold_s: float = 1.0
+    measure_s: float = 0.3
+
+    @property
+    def start_m(self) -> float:
+        return self.center_m
+
+    @property
+    def duration_s(self) -> float:
+        """Recorded time of a sine run (s)."""
+        return self.periods / self.frequency_hz if self.kind == "sine" else 0.0
+
+    def reference(self, t: float) -> float:
+        """Position reference (m) at recorded time t (t < 0: settling, held at the centre)."""
+        if self.kind != "sine" or t <= 0.0:
+            return self.center_m
+        return self.center_m + self.amplitude_m * math.sin(2.0 * math.pi * self.frequency_hz * t)
+
+    def with_(self, **changes: Any) -> "Scenario":
+        """A modified copy (e.g. fewer periods for a quick test)."""
+        import dataclasses
+        return dataclasses.replace(self, **changes)
+
+
+def available() -> list[str]:
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def _number(name: str, key: str, v: Any, *, gt: float | None = None,
+            ge: float | None = None) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise EhssError(f"scenario {name}: {key}: got {v!r}; expected a finite number")
+    if gt is not None and not v > gt:
+        raise EhssError(f"scenario {name}: {key}: got {v!r}; allowed: > {gt:g}")
+    if ge is not None and not v >= ge:
+        raise EhssError(f"scenario {name}: {key}: got {v!r}; allowed: >= {ge:g}")
+    return float(v)
+
+
+def from_dict(name: str, data: dict[str, Any], stroke_m: float | None = None) -> Scenario:
+    """Validate a parsed scenario table."""
+    kind = data.get("kind")
+    if kind not in _KEYS:
+        raise EhssError(f"scenario {name}: kind: got {kind!r}; allowed: "
+                        f"{', '.join(map(repr, sorted(_KEYS)))}")
+    for k in data:
+        if k not in _KEYS[kind]:
+            raise EhssError(f"scenario {name}: {k}: unknown key; allowed for kind {kind!r}: "
+                            f"{', '.join(sorted(_KEYS[kind]))}")
+    for k in sorted(_REQUIRED[kind]):
+        if k not in data:
+            raise EhssError(f"scenario {name}: {k}: missing (required for kind {kind!r})")
+    kw: dict[str, Any] = {"name": name, "kind": kind}
+    if "description" in data:
+        if not isinstance(data["description"], str):
+            raise EhssError(f"scenario {name}: description: expected a string")
+        kw["description"] = data["description"]
+    positive = {"amplitude_m", "frequency_hz", "periods", "hold_s", "measure_s"}
+    nonneg = {"relief_extend_pa", "relief_retract_pa", "settle_s", "center_m"}
+    for k in positive | nonneg | {"force_n"}:
+        if k in data:
+            kw[k] = _number(name, k, data[k], gt=0.0 if k in positive else None,
+                            ge=0.0 if k in nonneg else None)
+    for k, lo, hi in (("inputs", -1.0, 1.0), ("dps_pa", 0.0, math.inf)):
+        if k in data:
+            vals = data[k]
+            if not isinstance(vals, list) or not vals:
+                raise EhssError(f"scenario {name}: {k}: expected a non-empty list of numbers")
+            out = tuple(_number(name, f"{k}[{i}]", v) for i, v in enumerate(vals))
+            bad = [v for v in out if not (lo <= v <= hi) or (k == "dps_pa" and v <= 0)]
+            if bad:
+                allowed = "-1 <= u <= 1" if k == "inputs" else "dp > 0 Pa"
+                raise EhssError(f"scenario {name}: {k}: got {bad[0]!r}; allowed: {allowed}")
+            kw[k] = out
+    sc = Scenario(**kw)
+    if sc.kind == "steady" and sc.measure_s >= sc.hold_s:
+        raise EhssError(f"scenario {name}: measure_s: got {sc.measure_s:g} s with hold_s = "
+                        f"{sc.hold_s:g} s; allowed: measure_s < hold_s")
+    if stroke_m is not None:
+        lo_m = sc.center_m - sc.amplitude_m
+        hi_m = sc.center_m + sc.amplitude_m
+        if lo_m < 0.0 or hi_m > stroke_m:
+            raise EhssError(f"scenario {name}: center_m/amplitude_m: the motion "
+                            f"{lo_m:g}..{hi_m:g} m leaves the stroke; allowed: within "
+                            f"0..{stroke_m:g} m (cylinder.stroke)")
+    return sc
+
+
+def load(name_or_path: str, stroke_m: float | None = None) -> Scenario:
+    """A scenario by name (``hil/scenarios/<name>.toml``) or by path to a TOML file."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" and p.exists():
+        path, name = p, p.stem
+    else:
+        path, name = SCENARIO_DIR / f"{name_or_path}.toml", str(name_or_path)
+        if not path.exists():
+            raise EhssError(f"scenario: got {name_or_path!r}; allowed: "
+                            f"{', '.join(available())} or a path to a .toml file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+        raise EhssError(f"scenario {name}: cannot read {path}: {e}") from None
+    return from_dict(name, data, stroke_m)

@@ -23,9 +23,12 @@ import sys
 import types
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from .errors import EhssError
+
+if TYPE_CHECKING:
+    from .config import Config
 
 ROOT = Path(__file__).resolve().parent.parent
 CACHE = ROOT / "build" / "cffi"
@@ -176,3 +179,32 @@ def sanitizer_env(cc: str = "gcc") -> dict[str, str]:
     env["ASAN_OPTIONS"] = "detect_leaks=0:abort_on_error=1"
     env["UBSAN_OPTIONS"] = "print_stacktrace=1:halt_on_error=1"
     return env
+
+
+HARNESS = Path(__file__).resolve().parent / "harness"
+
+
+def generated_dir_for(cfg: "Config") -> Path:
+    """Generate the controller for ``cfg`` into a cache folder named by its hash; return it."""
+    from .config import config_sha256
+    from .design import design
+    from .generate import write_files
+    from .render import render
+
+    out = ROOT / "build" / "gen-cache" / config_sha256(cfg)[:16]
+    files = render(design(cfg))
+    if not all((out / n).exists() and (out / n).read_text() == t for n, t in files.items()):
+        write_files(files, out)
+    return out
+
+
+def build_for_config(cfg: "Config", flavor: Flavor = Flavor(), *,
+                     harness: bool = True) -> types.ModuleType:
+    """Generate and build the controller for ``cfg`` (with the batch harness by default)."""
+    gen = generated_dir_for(cfg)
+    sources = [gen / "ehss_ctrl.c"]
+    headers = [gen / "ehss_ctrl.h"]
+    if harness:
+        sources.append(HARNESS / "ehss_batch.c")
+        headers.append(HARNESS / "ehss_batch.h")
+    return build(sources, headers, flavor)

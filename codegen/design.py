@@ -1,0 +1,280 @@
+"""Fixed-point design: integer constants, formats and the overflow proof of the generated C.
+
+The compensator is computed in the division-last form (see MATH.md for the dimensionless one).
+With A = |u| in Q15 counts (N = 32767 is 100 %), D the active drop in pressure counts, clamped to
+[D_min, D_cap], Dn = (P_S - P_R) / lsb the nominal drop in counts and kP = Dn / lambda:
+
+    U = N u'' = ( P + sqrt(Y) ) / D,     P = kP A,
+    Y = A W,   W = kP^2 A + D G,   G = kP 2 mu N + (Dn / 2) A,
+
+which is the stable form of MATH.md multiplied through by N Dn / lambda (checked numerically by
+the tests). Every quantity is an unsigned integer with F fractional bits per pressure-count unit
+(P, sqrt(Y): 2^-F; W, Y: 2^-2F). The one division is the last step and is rounded to nearest,
+so the result is within 0.5 LSB plus a few thousandths of the exact value.
+
+The square root is a fixed number of steps, no data-dependent loop: normalise Y by an even
+shift k (count leading zeros), look its top 6 bits up in a 48-entry table of 1/sqrt seeds
+(Q15), do two Newton steps for 1/sqrt in Q30 with 32x32->64 products, multiply back.
+
+Interval analysis: every intermediate is a monotone non-decreasing function of A and D (each
+step is a sum, a product or a floor shift of non-negative terms), so its exact range over the
+whole input space is its value at (A, D) = (1, D_min) and (N, D_cap), computed here with Python
+integers through the same operations. The design picks the largest F for which every range fits
+its C type and records each one in the manifest (`proof`); if none does, the config is
+rejected.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from . import __version__
+from .config import Config, config_sha256
+from .errors import DesignError
+from .model import CompensatorParams, compensator_from_config
+from .qformat import Q15_ONE, U32_MAX, U64_MAX, frac_bits_for, round_half_away
+
+N = Q15_ONE
+
+# 1/sqrt seed table: x = Yn >> 32 in [2^30, 2^32); index (x >> 26) - 16 in 0..47.
+SEED_BITS = 6
+SEED_FIRST = 1 << (SEED_BITS - 2)            # x >> 26 >= 16 for x >= 2^30
+SEED_COUNT = (1 << SEED_BITS) - SEED_FIRST   # 48 entries
+NEWTON_STEPS = 2
+
+
+def seed_table() -> tuple[int, ...]:
+    """Q15 seeds 1/sqrt(X) at the middle of each interval X in [(16+i)/64, (17+i)/64)."""
+    return tuple(round_half_away(32768.0 / math.sqrt((SEED_FIRST + i + 0.5) / (1 << SEED_BITS)))
+                 for i in range(SEED_COUNT))
+
+
+def seed_rel_error(table: tuple[int, ...]) -> float:
+    worst = 0.0
+    for i, t in enumerate(table):
+        r = t / 32768.0
+        for x in ((SEED_FIRST + i) / 64.0, (SEED_FIRST + i + 1) / 64.0):
+            worst = max(worst, abs(r * math.sqrt(x) - 1.0))
+    return worst
+
+
+def isqrt_rel_error_bound(table: tuple[int, ...]) -> float:
+    """Bound on |s / sqrt(Y) - 1| of the square-root routine (s before the final floor)."""
+    e = seed_rel_error(table)
+    trunc = 3.0 * 2.0 ** -28       # three floored products per Newton step, Q28/Q30
+    for _ in range(NEWTON_STEPS):
+        e = 1.5 * e * e + 0.5 * e ** 3 + trunc
+    return e + 2.0 ** -29 + 2.0 ** -30  # final product floor, dropped low word of Yn
+
+
+@dataclass(frozen=True)
+class Intermediate:
+    """One quantity of the generated arithmetic, with its proven range."""
+
+    name: str
+    ctype: str
+    fmt: str
+    lsb: str
+    lo: int
+    hi: int
+    limit: int
+    doc: str
+
+    @property
+    def headroom_bits(self) -> float:
+        return math.log2((self.limit + 1) / (self.hi + 1))
+
+
+@dataclass(frozen=True)
+class Design:
+    """Everything the templates substitute, worked out in Python (none of it in Jinja)."""
+
+    generator_version: str
+    config_sha256: str
+    name: str
+    # physics (double) the constants come from
+    lam: float
+    mu: float
+    dp_nominal_pa: float
+    pressure_lsb_pa: float
+    position_lsb_m: float
+    valve_L_m: float
+    dn_counts: float
+    kp_counts: float
+    delta_min: float          # effective: D_min / Dn
+    # compensator constants
+    d_min: int
+    d_cap: int
+    frac: int                 # F
+    kp_q: int
+    kp_shift: int
+    k2_q: int
+    k2_shift: int
+    g0_q: int
+    g1_q: int
+    g_shift: int
+    seeds: tuple[int, ...]
+    # loop constants
+    K_p: float                # 1/m, as configured
+    kq: float                 # K_p in Q15 codes per position count (double)
+    kq_q: int
+    kq_shift: int
+    u_limit_q15: int
+    p_max_counts: int
+    x_max_counts: int
+    p1_margin_counts: int
+    compensator_default: bool
+    sample_period_s: float
+    # the double model's parameters, with the effective delta_min of this design
+    params: CompensatorParams
+    # proof and accuracy
+    intermediates: tuple[Intermediate, ...] = field(default=())
+    isqrt_rel_error: float = 0.0
+    error_bound_lsb: float = 0.0
+
+    def proof(self) -> list[dict[str, Any]]:
+        return [dict(asdict(i), headroom_bits=round(i.headroom_bits, 3))
+                for i in self.intermediates]
+
+
+def _eval(d: dict[str, int], A: int, D: int) -> dict[str, int]:
+    """The generated arithmetic on exact Python integers (unsaturated path, for the proof)."""
+    F = d["frac"]
+    P = (d["kp_q"] * A + (1 << (d["kp_shift"] - 1))) >> d["kp_shift"]
+    G = d["g0_q"] + d["g1_q"] * A
+    T1 = (d["k2_q"] * A) >> d["k2_shift"]
+    T2 = (D * G) >> d["g_shift"]
+    W = T1 + T2
+    Y = A * W
+    S = math.isqrt(Y)
+    den = D << F
+    M = N * den
+    return dict(P=P, G=G, T1=T1, T2=T2, W=W, Y=Y, S=S, den=den, M=M,
+                KA=d["kp_q"] * A, K2A=d["k2_q"] * A, DG=D * G)
+
+
+def _loop_constants(cfg: Config) -> dict[str, Any]:
+    c, pos = cfg.controller, cfg.sensors.position
+    kq = c.K_p * pos.lsb_m * N  # Q15 codes per count of position error
+    if kq * pos.max_counts < 1.0:
+        raise DesignError("controller.K_p",
+                          f"got {c.K_p:g} 1/m, which is {kq:.3g} Q15 LSB per position count: "
+                          f"a full-range error gives less than 1 LSB; allowed: K_p >= "
+                          f"{1.0 / (pos.lsb_m * N * pos.max_counts):.3g} 1/m")
+    shift = min(frac_bits_for(kq), 56)
+    if shift < 16:
+        kmax = 65536.0 / (pos.lsb_m * N)
+        raise DesignError("controller.K_p",
+                          f"got {c.K_p:g} 1/m, which is {kq:.6g} Q15 LSB per position count; its "
+                          f"fixed-point form (uint32 with 16 or more fraction bits) would "
+                          f"overflow; allowed: K_p < {kmax:.6g} 1/m")
+    kq_q = round_half_away(kq * 2.0 ** shift)
+    return dict(K_p=c.K_p, kq=kq, kq_q=kq_q, kq_shift=shift,
+                u_limit_q15=max(1, round_half_away(c.u_limit * N)),
+                p_max_counts=cfg.sensors.pressure.max_counts, x_max_counts=pos.max_counts,
+                p1_margin_counts=round_half_away(c.p1_margin_pa / cfg.sensors.pressure.lsb_pa),
+                compensator_default=c.compensator, sample_period_s=c.sample_period_s)
+
+
+def _comp_constants(F: int, kP: float, w2: float, dn: float) -> dict[str, int]:
+    sp = frac_bits_for(kP * 2.0 ** F)
+    s2 = frac_bits_for(kP * kP * 2.0 ** (2 * F))
+    if sp < 1 or s2 < 0:
+        raise DesignError("valve", f"kP = Dn/lambda = {kP:.6g} counts is too large for a 32-bit "
+                          "constant; allowed: lambda > Dn / 2^15")
+    sg = frac_bits_for((w2 + dn / 2.0 * N) * 2.0 ** (2 * F))
+    while True:
+        g0 = round_half_away(w2 * 2.0 ** (2 * F + sg))
+        g1 = round_half_away(dn / 2.0 * 2.0 ** (2 * F + sg))
+        if g0 + g1 * N <= U32_MAX:
+            break
+        sg -= 1
+    if sg < 0:
+        raise DesignError("valve", "G = kP 2 mu N + Dn/2 A does not fit in 32 bits")
+    return dict(frac=F, kp_q=round_half_away(kP * 2.0 ** (F + sp)), kp_shift=sp,
+                k2_q=round_half_away(kP * kP * 2.0 ** (2 * F + s2)), k2_shift=s2,
+                g0_q=g0, g1_q=g1, g_shift=sg)
+
+
+def _intermediates(d: dict[str, int], d_min: int, d_cap: int) -> list[Intermediate]:
+    F = d["frac"]
+    lo, hi = _eval(d, 1, d_min), _eval(d, N, d_cap)
+    u32, u64 = "uint32_t", "uint64_t"
+    f = lambda frac: f"UQ.{frac}" if frac else "integer"  # noqa: E731
+    rows = [
+        ("A", "uint32_t", "Q15", "1/32767 of full opening", 1, N, U32_MAX,
+         "|u_q15|; -32768 reads as 32767"),
+        ("D", "uint32_t", "integer", "1 pressure count", d_min, d_cap, U32_MAX,
+         "active drop ps-p1 (u>0) or p1-pr (u<0), clamped to [D_min, D_cap]"),
+        ("kp_q*A", u64, f(F + d["kp_shift"]), f"2^-{F + d['kp_shift']} count", lo["KA"],
+         hi["KA"], U64_MAX, "product for P"),
+        ("P", u32, f(F), f"2^-{F} pressure count", lo["P"], hi["P"], U32_MAX,
+         "kP A, rounded: the linear term"),
+        ("G", u32, f(2 * F + d["g_shift"]), f"2^-{2 * F + d['g_shift']} count", lo["G"],
+         hi["G"], U32_MAX, "kP 2 mu N + Dn/2 A"),
+        ("k2_q*A", u64, f(2 * F + d["k2_shift"]), f"2^-{2 * F + d['k2_shift']} count^2",
+         lo["K2A"], hi["K2A"], U64_MAX, "product for kP^2 A"),
+        ("D*G", u64, f(2 * F + d["g_shift"]), f"2^-{2 * F + d['g_shift']} count^2", lo["DG"],
+         hi["DG"], U64_MAX, "product for D G"),
+        ("W", u64, f(2 * F), f"2^-{2 * F} count^2", lo["W"], hi["W"], U64_MAX,
+         "kP^2 A + D G (each floored)"),
+        ("Y", u64, f(2 * F), f"2^-{2 * F} count^2", lo["Y"], hi["Y"], U64_MAX,
+         "A W, the radicand"),
+        ("S", u32, f(F), f"2^-{F} count", lo["S"], hi["S"], U32_MAX,
+         "sqrt(Y), from (s << 2) >> k/2 with s < 2^30"),
+        ("den", u32, f(F), f"2^-{F} count", lo["den"], hi["den"], U32_MAX, "D << F"),
+        ("M", u32, f(F), f"2^-{F} count", lo["M"], hi["M"], U32_MAX,
+         "N den: P + S >= M saturates"),
+        ("num", u32, f(F), f"2^-{F} count", 0, hi["M"] + (hi["den"] >> 1) - 1, U32_MAX,
+         "P + S + den/2, formed only when P + S < M"),
+        ("U", "uint32_t", "Q15", "1/32767 of full opening", 0, N, N,
+         "(num / den), <= N because P + S < M"),
+    ]
+    return [Intermediate(*r) for r in rows]
+
+
+def design(cfg: Config) -> Design:
+    """Work out the integer constants for ``cfg`` and prove that nothing can overflow."""
+    p = compensator_from_config(cfg)
+    sha = config_sha256(cfg)
+    lsb = cfg.sensors.pressure.lsb_pa
+    dn = p.dp_nominal / lsb
+    lam, mu = p.lam, p.mu
+    kP = dn / lam
+    d_min = max(1, math.ceil(cfg.controller.delta_min * dn - 1e-9))
+    d_cap = cfg.sensors.pressure.max_counts
+    w2 = kP * 2.0 * mu * N
+
+    f_div = 0
+    while (2 * N + 1) * d_cap * (1 << (f_div + 1)) < (1 << 33):
+        f_div += 1
+    chosen = None
+    for F in range(f_div, -1, -1):
+        d = _comp_constants(F, kP, w2, dn)
+        rows = _intermediates(d, d_min, d_cap)
+        if all(r.hi <= r.limit for r in rows):
+            chosen = (d, rows)
+            break
+    if chosen is None:
+        worst = max(rows, key=lambda r: r.hi / r.limit)
+        raise DesignError("valve", f"no overflow-free design: {worst.name} reaches {worst.hi} > "
+                          f"{worst.limit} even with F = 0 (lambda = {lam:.4g}, mu = {mu:.4g}); "
+                          "allowed: configs whose radicand fits 64 bits")
+    d, rows = chosen
+    F = d["frac"]
+    seeds = seed_table()
+    eta = isqrt_rel_error_bound(seeds)
+    w_min = _eval(d, 1, d_min)["W"]
+    eta_w = 0.5 * (2.0 / w_min + 2.0 ** -30)
+    bound = 0.5 + N * (eta + eta_w + 2.0 ** -31) + 1.5 / (d_min * 2.0 ** F)
+    return Design(
+        generator_version=__version__, config_sha256=sha, name=cfg.name, lam=lam, mu=mu,
+        dp_nominal_pa=p.dp_nominal, pressure_lsb_pa=lsb,
+        position_lsb_m=cfg.sensors.position.lsb_m, valve_L_m=cfg.valve.L, dn_counts=dn, kp_counts=kP,
+        delta_min=d_min / dn, d_min=d_min, d_cap=d_cap, seeds=seeds, **d,
+        **_loop_constants(cfg), intermediates=tuple(rows), isqrt_rel_error=eta,
+        params=CompensatorParams(orifice=p.orifice, dp_nominal=p.dp_nominal,
+                                 delta_min=d_min / dn),
+        error_bound_lsb=bound)

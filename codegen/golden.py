@@ -1,0 +1,177 @@
+"""Golden integer model: the generated C's arithmetic, bit for bit, in numpy (vectorised).
+
+Each function mirrors its C counterpart in ``templates/ehss_ctrl.c.j2`` step by step, on uint64
+arrays (products that the C forms in uint64_t; the overflow proof in :mod:`codegen.design`
+shows that none wraps). The tests compare the compiled C with these functions exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .design import SEED_FIRST, Design
+
+I64 = NDArray[np.int64]
+U64 = NDArray[np.uint64]
+
+FLAG_P_SAT = 0x01
+FLAG_COMP_SAT = 0x02
+FLAG_DP_CLAMPED = 0x04
+FLAG_FAULT = 0x08
+
+FAULT_NONE = 0
+FAULT_PRESSURE_RANGE = 1
+FAULT_POSITION_RANGE = 2
+FAULT_P1_IMPLAUSIBLE = 3
+
+
+def _u(x: ArrayLike) -> U64:
+    return np.asarray(x).astype(np.uint64)
+
+
+def clz_even(v: U64) -> U64:
+    """Even shift k with (v << k) in [2^62, 2^64) for 0 < v < 2^64 (portable C fallback)."""
+    v = _u(v).copy()
+    k = np.zeros_like(v)
+    for width, mask in ((32, 0xFFFFFFFF), (16, 0xFFFFFFFFFFFF), (8, 0xFFFFFFFFFFFFFF),
+                        (4, 0x0FFFFFFFFFFFFFFF), (2, 0x3FFFFFFFFFFFFFFF)):
+        small = v <= np.uint64(mask)
+        k = np.where(small, k + np.uint64(width), k)
+        v = np.where(small, v << np.uint64(width), v)
+    return k
+
+
+def isqrt(y: ArrayLike, seeds: tuple[int, ...]) -> U64:
+    """The C's square root: sqrt(y) for 0 < y < 2^64, floored, after two Newton steps."""
+    y = _u(y)
+    table = np.asarray(seeds, dtype=np.uint64)
+    k = clz_even(y)
+    x = (y << k) >> np.uint64(32)                              # [2^30, 2^32)
+    r = table[(x >> np.uint64(26)) - np.uint64(SEED_FIRST)] << np.uint64(15)   # Q30
+    m32 = np.uint64(0xFFFFFFFF)
+    for _ in range(2):
+        r2 = (r * r) >> np.uint64(32)                          # Q28
+        xr2 = (x * r2) >> np.uint64(32)                        # Q28
+        t = np.uint64(3 << 28) - xr2                           # Q28
+        r = ((r * t) >> np.uint64(29)) & m32                   # Q30
+    s = (x * r) >> np.uint64(32)                               # Q30, sqrt(x / 2^32)
+    return (s << np.uint64(2)) >> (k >> np.uint64(1))
+
+
+@dataclass(frozen=True)
+class CompResult:
+    u: I64        # commanded opening, Q15
+    flags: I64    # FLAG_COMP_SAT (output saturated), FLAG_DP_CLAMPED (drop below D_min)
+    dp: I64       # drop across the active edge (P->A for u >= 0), counts, clamped
+
+
+def compensate_ex(d: Design, u_q15: ArrayLike, p1: ArrayLike, ps: ArrayLike,
+                  pr: ArrayLike) -> CompResult:
+    u = np.asarray(u_q15, dtype=np.int64)
+    p1 = np.asarray(p1, dtype=np.int64)
+    ps = np.asarray(ps, dtype=np.int64)
+    pr = np.asarray(pr, dtype=np.int64)
+    u, p1, ps, pr = np.broadcast_arrays(u, p1, ps, pr)
+    neg = u < 0
+    a = np.minimum(np.abs(u), 32767)
+    dp = np.where(neg, p1 - pr, ps - p1)
+    clamped = dp < d.d_min
+    D = np.clip(dp, d.d_min, d.d_cap)
+    A = _u(a)
+    Du = _u(D)
+    F = np.uint64(d.frac)
+    P = (np.uint64(d.kp_q) * A + np.uint64(1 << (d.kp_shift - 1))) >> np.uint64(d.kp_shift)
+    G = np.uint64(d.g0_q) + np.uint64(d.g1_q) * A
+    W = ((np.uint64(d.k2_q) * A) >> np.uint64(d.k2_shift)) + ((Du * G) >> np.uint64(d.g_shift))
+    Y = A * W
+    # A == 0 returns before the root in C; feed a harmless 1 here and mask the result below.
+    S = isqrt(np.where(A == 0, np.uint64(1), Y), d.seeds)
+    den = Du << F
+    M = np.uint64(32767) * den
+    sat = (P >= M) | (S >= M - np.minimum(P, M))
+    num = np.where(sat, np.uint64(0), P + S + (den >> np.uint64(1)))
+    U = np.where(sat, np.uint64(32767), num // den).astype(np.int64)
+    U = np.where(a == 0, 0, U)
+    sat = sat & (a != 0)
+    flags = np.where(sat, FLAG_COMP_SAT, 0) | np.where(clamped, FLAG_DP_CLAMPED, 0)
+    return CompResult(u=np.where(neg, -U, U), flags=flags.astype(np.int64), dp=D)
+
+
+def compensate(d: Design, u_q15: ArrayLike, p1: ArrayLike, ps: ArrayLike,
+               pr: ArrayLike) -> I64:
+    """``ehss_compensate``: commanded opening (Q15) for a demand (Q15) and pressures (counts)."""
+    return compensate_ex(d, u_q15, p1, ps, pr).u
+
+
+def p_loop(d: Design, ref: ArrayLike, pos: ArrayLike) -> tuple[I64, I64]:
+    """u = sat(K_p (r - y)) in Q15, rounded half away from zero; returns (u, FLAG_P_SAT)."""
+    e = np.asarray(ref, dtype=np.int64) - np.asarray(pos, dtype=np.int64)
+    mag = _u(np.abs(e))
+    v = (mag * np.uint64(d.kq_q) + np.uint64(1 << (d.kq_shift - 1))) >> np.uint64(d.kq_shift)
+    lim = np.uint64(d.u_limit_q15)
+    psat = v > lim
+    v = np.minimum(v, lim).astype(np.int64)
+    return np.where(e < 0, -v, v), np.where(psat, FLAG_P_SAT, 0).astype(np.int64)
+
+
+@dataclass
+class LoopState:
+    """Mirror of ``ehss_loop_t``."""
+
+    compensator_on: int = 1
+    flags: int = 0
+    fault: int = 0
+    u_demand_q15: int = 0
+    u_cmd_q15: int = 0
+    dp_counts: int = 0
+    steps: int = 0
+
+
+def loop_init(d: Design) -> LoopState:
+    return LoopState(compensator_on=int(d.compensator_default))
+
+
+def fault_code(d: Design, ref: ArrayLike, pos: ArrayLike, p1: ArrayLike, ps: ArrayLike,
+               pr: ArrayLike) -> I64:
+    ref, pos = np.asarray(ref, dtype=np.int64), np.asarray(pos, dtype=np.int64)
+    p1, ps, pr = (np.asarray(v, dtype=np.int64) for v in (p1, ps, pr))
+    pmax, xmax = d.p_max_counts, d.x_max_counts
+    prange = (p1 > pmax) | (ps > pmax) | (pr > pmax)
+    xrange = (pos < 0) | (pos > xmax) | (ref < 0) | (ref > xmax)
+    impl = p1 > ps + d.p1_margin_counts
+    return np.where(prange, FAULT_PRESSURE_RANGE,
+                    np.where(xrange, FAULT_POSITION_RANGE,
+                             np.where(impl, FAULT_P1_IMPLAUSIBLE, FAULT_NONE))).astype(np.int64)
+
+
+def loop_step_vec(d: Design, comp_on: ArrayLike, ref: ArrayLike, pos: ArrayLike,
+                  p1: ArrayLike, ps: ArrayLike, pr: ArrayLike) -> dict[str, I64]:
+    """``ehss_loop_step`` on independent vectors (the step has no memory but the counter)."""
+    fault = fault_code(d, ref, pos, p1, ps, pr)
+    ok = fault == FAULT_NONE
+    refc = np.where(ok, ref, 0)
+    posc = np.where(ok, pos, 0)
+    u, pflags = p_loop(d, refc, posc)
+    c = compensate_ex(d, u, np.where(ok, p1, 0), np.where(ok, ps, 0), np.where(ok, pr, 0))
+    on = np.asarray(comp_on, dtype=np.int64) != 0
+    cmd = np.where(on, c.u, u)
+    flags = pflags | np.where(on, c.flags, 0)
+    dp = np.where(on, c.dp, 0)
+    return dict(u_cmd=np.where(ok, cmd, 0), u_demand=np.where(ok, u, 0),
+                flags=np.where(ok, flags, FLAG_FAULT), fault=fault,
+                dp=np.where(ok, dp, 0))
+
+
+def loop_step(d: Design, s: LoopState, ref: int, pos: int, p1: int, ps: int, pr: int) -> int:
+    """One ``ehss_loop_step`` on a :class:`LoopState` (scalar)."""
+    r = loop_step_vec(d, s.compensator_on, ref, pos, p1, ps, pr)
+    s.u_cmd_q15 = int(r["u_cmd"])
+    s.u_demand_q15 = int(r["u_demand"])
+    s.flags = int(r["flags"])
+    s.fault = int(r["fault"])
+    s.dp_counts = int(r["dp"])
+    s.steps = (s.steps + 1) & 0xFFFFFFFF
+    return s.u_cmd_q15

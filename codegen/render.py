@@ -1,0 +1,115 @@
+"""Rendering: a :class:`~codegen.design.Design` in, ``{file name: text}`` out. Pure.
+
+A view model (:func:`view`) works out every C fact as a string or an integer; the Jinja
+templates in ``templates/`` only substitute. Only the CLI writes files
+(:func:`codegen.generate.write_files`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import jinja2
+
+from .design import Design, seed_rel_error
+
+TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
+CONTROLLER_FILES = ("ehss_ctrl.h", "ehss_ctrl.c")
+
+
+def environment() -> jinja2.Environment:
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)),
+                              undefined=jinja2.StrictUndefined, trim_blocks=True,
+                              lstrip_blocks=True, keep_trailing_newline=True,
+                              autoescape=False)
+
+
+def _g(x: float, digits: int = 6) -> str:
+    return f"{x:.{digits}g}"
+
+
+def view(d: Design) -> dict[str, Any]:
+    """Every value the templates print, formatted here."""
+    seeds = list(d.seeds)
+    rows = [", ".join(str(s) for s in seeds[i:i + 8]) + "," for i in range(0, len(seeds), 8)]
+    proof = []
+    for r in d.intermediates:
+        proof.append(f"{r.name:<7} {r.ctype:<8} {r.fmt:<8} {r.lo}..{r.hi} "
+                     f"(limit {r.limit}, {r.headroom_bits:.2f} bits spare)")
+    x_bits = max(1, math.ceil(math.log2(d.x_max_counts + 1)))
+    return dict(
+        version=d.generator_version, sha=d.config_sha256, name=d.name,
+        config_id=f"0x{d.config_sha256[:8]}",
+        dp_nominal=_g(d.dp_nominal_pa), lam=_g(d.lam), mu=_g(d.mu), delta_min=_g(d.delta_min),
+        L=_g(d.valve_L_m), p_lsb=_g(d.pressure_lsb_pa), p_max=d.p_max_counts,
+        p_full=_g(d.pressure_lsb_pa * d.p_max_counts), x_lsb=_g(d.position_lsb_m),
+        x_max=d.x_max_counts, period=_g(d.sample_period_s),
+        period_us=max(1, round(d.sample_period_s * 1e6)),
+        p_lsb_mpa=max(1, round(d.pressure_lsb_pa * 1000.0)),
+        x_lsb_nm=max(1, round(d.position_lsb_m * 1e9)),
+        margin=d.p1_margin_counts, margin_pa=_g(d.p1_margin_counts * d.pressure_lsb_pa),
+        u_limit=d.u_limit_q15, u_limit_frac=_g(d.u_limit_q15 / 32767.0, 4),
+        d_min=d.d_min, d_cap=d.d_cap, dn=_g(d.dn_counts), kp=_g(d.kp_counts),
+        frac=d.frac, kp_q=d.kp_q, kp_shift=d.kp_shift,
+        kp_q_real=_g(d.kp_counts * 2.0 ** (d.frac + d.kp_shift), 12),
+        k2_q=d.k2_q, k2_shift=d.k2_shift,
+        k2_q_real=_g(d.kp_counts ** 2 * 2.0 ** (2 * d.frac + d.k2_shift), 12),
+        g0_q=d.g0_q, g1_q=d.g1_q, g_shift=d.g_shift, g_frac=2 * d.frac + d.g_shift,
+        kq=_g(d.kq), K_p=_g(d.K_p), kq_q=d.kq_q, kq_shift=d.kq_shift,
+        kq_prod_bits=x_bits + 32, x_bits=x_bits,
+        seeds=seeds, seed_rows=rows, seed_min=min(seeds), seed_max=max(seeds),
+        seed_err=_g(_seed_err(d), 3), isqrt_err=_g(d.isqrt_rel_error, 3),
+        proof=proof, den_min=d.d_min << d.frac,
+        error_bound=_g(d.error_bound_lsb, 4),
+        comp_default=1 if d.compensator_default else 0,
+        check_p_range=d.p_max_counts < 65535,
+    )
+
+
+def _seed_err(d: Design) -> float:
+    return seed_rel_error(d.seeds)
+
+
+def manifest(d: Design, can: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The machine-readable facts beside the C (keys fixed by ARCHITECTURE.md, plus more)."""
+    return {
+        "generator_version": d.generator_version,
+        "config_sha256": d.config_sha256,
+        "name": d.name,
+        "pressure_lsb_pa": d.pressure_lsb_pa,
+        "pressure_max_counts": d.p_max_counts,
+        "position_lsb_m": d.position_lsb_m,
+        "position_max_counts": d.x_max_counts,
+        "nominal_supply_drop_pa": d.dp_nominal_pa,
+        "delta_min": d.delta_min,
+        "lambda": d.lam,
+        "mu": d.mu,
+        "error_bound_lsb": d.error_bound_lsb,
+        "sample_period_s": d.sample_period_s,
+        "q15_one": 32767,
+        "compensator": {
+            "d_min_counts": d.d_min, "d_cap_counts": d.d_cap, "frac_bits": d.frac,
+            "kp_counts": d.kp_counts, "dn_counts": d.dn_counts,
+            "isqrt_rel_error_bound": d.isqrt_rel_error,
+            "constants": {"kp_q": d.kp_q, "kp_shift": d.kp_shift, "k2_q": d.k2_q,
+                          "k2_shift": d.k2_shift, "g0_q": d.g0_q, "g1_q": d.g1_q,
+                          "g_shift": d.g_shift},
+        },
+        "loop": {"kq_q15_per_count": d.kq, "kq_q": d.kq_q, "kq_shift": d.kq_shift,
+                 "u_limit_q15": d.u_limit_q15, "p1_margin_counts": d.p1_margin_counts,
+                 "compensator_default": d.compensator_default},
+        "proof": d.proof(),
+        "can": can if can is not None else {},
+    }
+
+
+def render(d: Design, can: dict[str, Any] | None = None) -> dict[str, str]:
+    """The controller's files: ehss_ctrl.h, ehss_ctrl.c and manifest.json."""
+    env = environment()
+    v = view(d)
+    files = {name: env.get_template(f"{name}.j2").render(v=v) for name in CONTROLLER_FILES}
+    files["manifest.json"] = json.dumps(manifest(d, can), indent=2, sort_keys=True) + "\n"
+    return files

@@ -1,0 +1,579 @@
+"""The CAN message set: config -> DBC (with cantools) -> C pack/unpack, plus E2E in Python.
+
+The DBC is the single source of truth. :func:`build_database` lays the frames out from the
+config (IDs, periods, E2E data IDs, sensor widths and scales) as a cantools database;
+:func:`render_dbc` dumps it; :func:`render_files` re-reads that DBC text with cantools and
+derives every C fact of ``ehss_can.[ch]`` from the *loaded* database (a view model in the
+style of cantools' own generator: C type, raw limits, which clamps are needed), so the C can
+only say what the DBC says. Unlike cantools' generator, our encoders saturate to each signal's
+declared range instead of wrapping, and the decoders reject raw values outside it.
+
+Every frame is protected AUTOSAR E2E profile 1 style (identical to profile 11 in data-ID mode
+"both" on classic CAN): byte 0 is a CRC-8 SAE J1850 (polynomial 0x1D) taken with start value
+0x00 and no final XOR over the data ID's low byte, its high byte and payload bytes 1..7; the low
+nibble of byte 1 is a 4-bit alive counter 0..14. The CRC core is :func:`crc8_sae_j1850`, the
+AUTOSAR CRC library function (start 0xFF, final XOR 0xFF), pinned to its published check values.
+
+The sensor data do not fit one classic frame at the sensors' resolution (3 pressures of up to
+16 bits and a position of up to 25 bits, plus 12 E2E bits), so the plant sends two frames each
+period with the same alive counter: ``EHSS_Sensor`` (P_1, P_2, P_S) at ``can.sensor.id`` and
+``EHSS_Position`` (position, P_R) at ``can.sensor.id + 1`` (data ID ``can.sensor.data_id + 1``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from . import __version__
+from .config import Config, config_sha256
+from .errors import ConfigError, EhssError
+
+FRAME_LEN = 8
+ALIVE_MAX = 14          # profile 1: 15 is not a valid counter value
+CRC_BYTE = 0
+ALIVE_BIT = 8           # low nibble of byte 1
+ECU_HOST, ECU_PLANT, ECU_CTRL = "Host", "Plant", "Controller"
+
+# E2E check results (same numbers as the C EHSS_E2E_* codes).
+E2E_OK = 0
+E2E_BAD_LENGTH = 1
+E2E_BAD_CRC = 2
+E2E_BAD_COUNTER = 3     # 15, not a valid alive counter
+E2E_REPEATED = 4        # same counter as the previous accepted frame
+E2E_BAD_RANGE = 5       # a raw value outside the signal's declared range
+E2E_NAMES = {E2E_OK: "ok", E2E_BAD_LENGTH: "wrong length", E2E_BAD_CRC: "bad CRC",
+             E2E_BAD_COUNTER: "invalid alive counter", E2E_REPEATED: "repeated alive counter",
+             E2E_BAD_RANGE: "value out of range"}
+
+# Controller-task fault codes beyond the loop's (EHSS_FAULT_* 0..3 of ehss_ctrl.h).
+FAULT_SENSOR_TIMEOUT = 4
+FAULT_SETPOINT_TIMEOUT = 5
+FAULT_NAMES = {0: "none", 1: "pressure out of range", 2: "position out of range",
+               3: "P_1 implausible", FAULT_SENSOR_TIMEOUT: "sensor frames timed out",
+               FAULT_SETPOINT_TIMEOUT: "setpoint frames timed out"}
+
+Q15_FULL = 32767
+
+
+# --------------------------------------------------------------------------------------------
+# E2E in Python
+
+
+def _crc8_table() -> tuple[int, ...]:
+    table = []
+    for i in range(256):
+        r = i
+        for _ in range(8):
+            r = ((r << 1) ^ 0x1D) & 0xFF if r & 0x80 else (r << 1) & 0xFF
+        table.append(r)
+    return tuple(table)
+
+
+_CRC8 = _crc8_table()
+
+
+def crc8_sae_j1850(data: bytes | bytearray | memoryview, start: int = 0xFF,
+                   first_call: bool = True) -> int:
+    """AUTOSAR ``Crc_CalculateCRC8``: poly 0x1D, start 0xFF, final XOR 0xFF (check 0x4B).
+
+    For a continued call pass the previous result as ``start`` with ``first_call=False``.
+    """
+    r = 0xFF if first_call else (start ^ 0xFF)
+    for b in data:
+        r = _CRC8[r ^ b]
+    return r ^ 0xFF
+
+
+def e2e_crc(data_id: int, frame: bytes | bytearray | memoryview) -> int:
+    """The E2E CRC of a frame: start 0x00, no final XOR, over id lo, id hi, bytes 1.. ."""
+    r = 0
+    for b in (data_id & 0xFF, (data_id >> 8) & 0xFF, *bytes(frame[1:])):
+        r = _CRC8[r ^ b]
+    return r
+
+
+def e2e_protect(frame: bytearray, data_id: int, alive: int) -> bytearray:
+    """Write the alive counter (0..14) into byte 1's low nibble and the CRC into byte 0."""
+    if not 0 <= alive <= ALIVE_MAX:
+        raise ValueError(f"alive counter {alive} outside 0..{ALIVE_MAX}")
+    frame[1] = (frame[1] & 0xF0) | alive
+    frame[0] = e2e_crc(data_id, frame)
+    return frame
+
+
+def next_alive(alive: int) -> int:
+    return 0 if alive >= ALIVE_MAX else alive + 1
+
+
+@dataclass
+class E2EReceiver:
+    """Receive-side state of one message: the last accepted counter, and why frames failed."""
+
+    data_id: int
+    length: int = FRAME_LEN
+    last: int | None = None
+    accepted: int = 0
+    rejected: int = 0
+    lost: int = 0                           # counter gaps (frames missing between accepted ones)
+    reasons: dict[str, int] = field(default_factory=dict)
+
+    def check(self, data: bytes | bytearray) -> int:
+        """E2E_OK or the E2E_* reason; a rejection is counted."""
+        if len(data) != self.length:
+            return self._reject(E2E_BAD_LENGTH)
+        if e2e_crc(self.data_id, data) != data[0]:
+            return self._reject(E2E_BAD_CRC)
+        alive = data[1] & 0x0F
+        if alive > ALIVE_MAX:
+            return self._reject(E2E_BAD_COUNTER)
+        if self.last is not None:
+            delta = (alive - self.last) % (ALIVE_MAX + 1)
+            if delta == 0:
+                return self._reject(E2E_REPEATED)
+            self.lost += delta - 1
+        self.last = alive
+        self.accepted += 1
+        return E2E_OK
+
+    def _reject(self, code: int) -> int:
+        self.rejected += 1
+        name = E2E_NAMES[code]
+        self.reasons[name] = self.reasons.get(name, 0) + 1
+        return code
+
+
+# --------------------------------------------------------------------------------------------
+# The message layout (from the config) as a cantools database
+
+
+@dataclass(frozen=True)
+class SigSpec:
+    name: str
+    length: int
+    signed: bool = False
+    scale: float = 1.0
+    offset: float = 0.0
+    raw_min: int = 0
+    raw_max: int = 0
+    unit: str = ""
+    comment: str = ""
+    start: int = -1         # -1: placed by the layout
+
+
+@dataclass(frozen=True)
+class MsgSpec:
+    key: str                # config key (sensor, position, setpoint, command, status)
+    name: str               # DBC name
+    frame_id: int
+    period_s: float
+    data_id: int
+    sender: str
+    receivers: tuple[str, ...]
+    comment: str
+    signals: tuple[SigSpec, ...]
+
+
+def _tidy(x: float) -> float:
+    """A scale without binary noise (200 Pa in MPa is 0.0002, not 0.00019999999999999998)."""
+    return float(f"{x:.12g}")
+
+
+def _bits(n: int) -> int:
+    return max(1, int(n).bit_length())
+
+
+def _place(key: str, signals: Iterable[SigSpec]) -> tuple[SigSpec, ...]:
+    """CRC at bit 0, alive at 8..11; the others follow, byte-aligned where that still fits."""
+    sigs = list(signals)
+    fixed = [SigSpec("CRC", 8, start=0, raw_max=255,
+                     comment="E2E CRC-8 SAE J1850 over data ID lo, hi and bytes 1..7"),
+             SigSpec("AliveCounter", 4, start=ALIVE_BIT, raw_max=ALIVE_MAX,
+                     comment="E2E alive counter, 0..14, +1 per frame")]
+    for align in (True, False):
+        out, pos, small = [], 16, 12
+        for s in sigs:
+            if s.start >= 0:
+                out.append(s)
+                continue
+            if s.length <= 4 and small + s.length <= 16:
+                out.append(_with_start(s, small))
+                small += s.length
+                continue
+            if align and s.length >= 8 and pos % 8:
+                pos += 8 - pos % 8
+            out.append(_with_start(s, pos))
+            pos += s.length
+        if pos <= 64:
+            return tuple(fixed + out)
+    total = 12 + sum(s.length for s in sigs)
+    raise ConfigError(f"can.{key}", f"the signals need {total} bits; allowed: at most 64 "
+                      "(classic CAN, 8 bytes, 12 of them E2E); lower the sensor max_counts")
+
+
+def _with_start(s: SigSpec, start: int) -> SigSpec:
+    return SigSpec(s.name, s.length, s.signed, s.scale, s.offset, s.raw_min, s.raw_max, s.unit,
+                   s.comment, start)
+
+
+def position_message(cfg: Config) -> tuple[int, float, int]:
+    """(id, period, data_id) of the second sensor frame (see the module docstring)."""
+    c = cfg.can
+    pos = getattr(c, "position", None)
+    if pos is not None:
+        return pos.id, pos.period_s, pos.data_id
+    return c.sensor.id + 1, c.sensor.period_s, (c.sensor.data_id + 1) & 0xFFFF
+
+
+def message_specs(cfg: Config) -> tuple[MsgSpec, ...]:
+    """The frames of the message set, laid out from the config (pure)."""
+    c = cfg.can
+    pr, px = cfg.sensors.pressure, cfg.sensors.position
+    pbits, xbits = _bits(pr.max_counts), _bits(px.max_counts)
+    p_scale = _tidy(pr.lsb_pa * 1e-6)
+    x_scale = _tidy(px.lsb_m * 1e3)
+    u_scale = _tidy(100.0 / Q15_FULL)
+
+    def press(name: str, what: str) -> SigSpec:
+        return SigSpec(name, pbits, scale=p_scale, raw_max=pr.max_counts, unit="MPa",
+                       comment=f"{what}; raw = sensor counts ({pr.lsb_pa:g} Pa each)")
+
+    def posn(name: str, what: str) -> SigSpec:
+        return SigSpec(name, xbits, scale=x_scale, raw_max=px.max_counts, unit="mm",
+                       comment=f"{what}; raw = sensor counts ({px.lsb_m:g} m each)")
+
+    pos_id, pos_period, pos_data_id = position_message(cfg)
+    ids = {c.sensor.id: "sensor", c.setpoint.id: "setpoint", c.command.id: "command",
+           c.status.id: "status"}
+    if pos_id in ids:
+        raise ConfigError("can.sensor.id", f"the position frame takes id {pos_id:#x} "
+                          f"(can.sensor.id + 1), already used by can.{ids[pos_id]}; allowed: "
+                          "a sensor id whose successor is free")
+    data_ids = [c.sensor.data_id, pos_data_id, c.setpoint.data_id, c.command.data_id,
+                c.status.data_id]
+    if len(set(data_ids)) != len(data_ids):
+        raise ConfigError("can", "E2E data IDs must be distinct (the position frame uses "
+                          "can.sensor.data_id + 1)")
+    u_range = dict(signed=True, scale=u_scale, raw_min=-Q15_FULL, raw_max=Q15_FULL, unit="%")
+    msgs = [
+        MsgSpec("sensor", "EHSS_Sensor", c.sensor.id, c.sensor.period_s, c.sensor.data_id,
+                ECU_PLANT, (ECU_CTRL, ECU_HOST), "chamber and supply pressures, every period",
+                _place("sensor", [press("P_1", "rodless-chamber pressure"),
+                                  press("P_2", "rod-chamber pressure"),
+                                  press("P_S", "supply pressure")])),
+        MsgSpec("position", "EHSS_Position", pos_id, pos_period, pos_data_id, ECU_PLANT,
+                (ECU_CTRL, ECU_HOST),
+                "piston position and tank pressure, every period, after EHSS_Sensor with the "
+                "same alive counter; completes the controller's input",
+                _place("sensor", [posn("Position", "piston position"),
+                                  press("P_R", "tank (return) pressure")])),
+        MsgSpec("setpoint", "EHSS_Setpoint", c.setpoint.id, c.setpoint.period_s,
+                c.setpoint.data_id, ECU_HOST, (ECU_CTRL,), "position reference and mode",
+                _place("setpoint", [
+                    SigSpec("Enable", 1, raw_max=1, comment="1: run the loop; 0: valve closed"),
+                    SigSpec("CompensatorOn", 1, raw_max=1,
+                            comment="1: laminar-flow compensator on"),
+                    posn("PositionRef", "position reference")])),
+        MsgSpec("command", "EHSS_Command", c.command.id, c.command.period_s, c.command.data_id,
+                ECU_CTRL, (ECU_PLANT, ECU_HOST), "valve command, once per sensor period",
+                _place("command", [
+                    SigSpec("SensorAlive", 4, raw_max=ALIVE_MAX,
+                            comment="alive counter of the sensor frames this command answers"),
+                    SigSpec("UCmd", 16, comment="commanded opening (after the compensator), "
+                            "raw Q15", **u_range),  # type: ignore[arg-type]
+                    SigSpec("UDemand", 16, comment="uncompensated demand of the P loop, raw Q15",
+                            **u_range),  # type: ignore[arg-type]
+                    SigSpec("Saturated", 1, raw_max=1, comment="P loop or compensator saturated"),
+                    SigSpec("Fault", 1, raw_max=1, comment="controller in fault: valve closed"),
+                    SigSpec("LoopFlags", 8, raw_max=255, comment="EHSS_FLAG_* bits of the loop"),
+                ])),
+        MsgSpec("status", "EHSS_Status", c.status.id, c.status.period_s, c.status.data_id,
+                ECU_CTRL, (ECU_HOST,), "controller status, slow",
+                _place("status", [
+                    SigSpec("Enabled", 1, raw_max=1, comment="loop enabled"),
+                    SigSpec("CompensatorOn", 1, raw_max=1, comment="compensator on"),
+                    SigSpec("Faulted", 1, raw_max=1, comment="fault latched"),
+                    SigSpec("FaultCode", 8, raw_max=255,
+                            comment="0 none, 1 pressure range, 2 position range, 3 P_1 "
+                            "implausible, 4 sensor timeout, 5 setpoint timeout"),
+                    SigSpec("DpInUse", pbits, scale=p_scale, raw_max=pr.max_counts, unit="MPa",
+                            comment="valve drop the compensator used, pressure counts"),
+                    SigSpec("LoopCounter", 16, raw_max=65535,
+                            comment="control steps run, modulo 65536"),
+                    SigSpec("RxRejected", 8, raw_max=255,
+                            comment="frames the controller rejected (E2E, length, range), "
+                            "saturating at 255"),
+                ])),
+    ]
+    return tuple(msgs)
+
+
+def build_database(cfg: Config) -> Any:
+    """The message set as a cantools database (``cantools.database.can.Database``)."""
+    from cantools.database.can import Database, Message, Node, Signal
+    from cantools.database.can.formats.dbc.dbc_attribute import DbcAttribute
+    from cantools.database.can.formats.dbc.dbc_attribute_definition import (
+        DbcAttributeDefinition)
+    from cantools.database.can.formats.dbc.dbc_specifics import DbcSpecifics
+    from cantools.database.conversion import BaseConversion
+
+    defs: OrderedDict[str, Any] = OrderedDict()
+    defs["GenMsgCycleTime"] = DbcAttributeDefinition(
+        "GenMsgCycleTime", default_value=0, kind="BO_", type_name="INT", minimum=0,
+        maximum=65535)
+    defs["EHSS_E2EDataID"] = DbcAttributeDefinition(
+        "EHSS_E2EDataID", default_value=0, kind="BO_", type_name="INT", minimum=0,
+        maximum=65535)
+    defs["EHSS_E2EProfile"] = DbcAttributeDefinition(
+        "EHSS_E2EProfile", default_value="P01_BOTH", kind="BO_", type_name="STRING")
+    defs["EHSS_TimeoutPeriods"] = DbcAttributeDefinition(
+        "EHSS_TimeoutPeriods", default_value=0, kind="BU_", type_name="INT", minimum=0,
+        maximum=1000)
+    messages = []
+    for m in message_specs(cfg):
+        sigs = []
+        for s in m.signals:
+            sigs.append(Signal(
+                s.name, s.start, s.length, byte_order="little_endian", is_signed=s.signed,
+                conversion=BaseConversion.factory(scale=s.scale, offset=s.offset,
+                                                  is_float=False),
+                minimum=s.raw_min * s.scale + s.offset, maximum=s.raw_max * s.scale + s.offset,
+                unit=s.unit or None, comment=s.comment or None,
+                receivers=list(m.receivers)))
+        attrs: OrderedDict[str, Any] = OrderedDict()
+        attrs["EHSS_E2EDataID"] = DbcAttribute(m.data_id, defs["EHSS_E2EDataID"])
+        messages.append(Message(
+            m.frame_id, m.name, FRAME_LEN, sigs, comment=m.comment, senders=[m.sender],
+            cycle_time=int(round(m.period_s * 1000)) or 1,
+            dbc_specifics=DbcSpecifics(attributes=attrs), strict=True))
+    ctrl_attrs: OrderedDict[str, Any] = OrderedDict()
+    ctrl_attrs["EHSS_TimeoutPeriods"] = DbcAttribute(cfg.can.timeout_periods,
+                                                     defs["EHSS_TimeoutPeriods"])
+    nodes = [Node(ECU_HOST, comment="test host: setpoints, logging"),
+             Node(ECU_PLANT, comment="simulated plant process"),
+             Node(ECU_CTRL, comment="ehss controller node",
+                  dbc_specifics=DbcSpecifics(attributes=ctrl_attrs))]
+    return Database(messages=messages, nodes=nodes, version=banner(cfg),
+                    dbc_specifics=DbcSpecifics(attribute_definitions=defs))
+
+
+def banner(cfg: Config) -> str:
+    return f"generated by ehss {__version__}, config {config_sha256(cfg)}, do not edit"
+
+
+def render_dbc(cfg: Config) -> str:
+    text = build_database(cfg).as_dbc_string()
+    return text.replace("\r\n", "\n")
+
+
+def load_dbc(text: str) -> Any:
+    import cantools
+    return cantools.database.load_string(text, database_format="dbc", strict=True)
+
+
+def load_dbc_file(path: str | Path) -> Any:
+    import cantools
+    try:
+        return cantools.database.load_file(str(path), database_format="dbc", strict=True)
+    except Exception as e:  # cantools raises several types
+        raise EhssError(f"{path}: not a valid DBC: {e}") from None
+
+
+# --------------------------------------------------------------------------------------------
+# C view model, derived from the *loaded* DBC
+
+
+@dataclass(frozen=True)
+class CSignal:
+    """Every C fact of one signal, worked out here so the template only substitutes."""
+
+    name: str               # DBC name
+    member: str             # C struct member
+    start: int              # little-endian start bit (LSB) in the 64-bit frame word
+    length: int
+    signed: bool
+    ctype: str              # struct member type
+    tmp: str                # working type in pack/unpack (int32_t or uint32_t)
+    lo_lit: str             # raw_min as a C literal
+    hi_lit: str
+    pack_lo: bool           # pack must clamp below (raw_min above the member type's minimum)
+    pack_hi: bool
+    unpack_lo: bool         # unpack must check below (raw_min above the bit field's minimum)
+    unpack_hi: bool
+    mask_lit: str           # (1 << length) - 1
+    sign_lit: str           # 1 << (length - 1), signed only
+    comment: str
+
+
+@dataclass(frozen=True)
+class CMessage:
+    name: str               # DBC name
+    lname: str              # c identifier part: sensor, position, ...
+    uname: str
+    frame_id: int
+    period_us: int
+    data_id: int
+    sender: str
+    comment: str
+    signals: tuple[CSignal, ...]    # without CRC and AliveCounter
+
+
+_CTYPES = [("uint8_t", False, 0, 255), ("uint16_t", False, 0, 65535),
+           ("uint32_t", False, 0, 2 ** 32 - 1), ("int8_t", True, -128, 127),
+           ("int16_t", True, -32768, 32767), ("int32_t", True, -(2 ** 31), 2 ** 31 - 1)]
+
+
+def _snake(name: str) -> str:
+    out = []
+    for i, ch in enumerate(name):
+        if ch.isupper() and i and (name[i - 1].islower() or name[i - 1].isdigit()):
+            out.append("_")
+        out.append(ch.lower())
+    return "".join(out).replace("__", "_")
+
+
+def _lit(v: int, signed: bool) -> str:
+    if signed:
+        return f"{v}" if v >= 0 else f"({v})"
+    return f"{v}u"
+
+
+def c_view(db: Any) -> tuple[CMessage, ...]:
+    """The C view model of a loaded DBC (messages by ID, signals by start bit)."""
+    out = []
+    for msg in sorted(db.messages, key=lambda m: m.frame_id):
+        sigs = []
+        for s in sorted(msg.signals, key=lambda s: s.start):
+            if s.name in ("CRC", "AliveCounter"):
+                continue
+            if s.byte_order != "little_endian" or not 1 <= s.length <= 31:
+                raise EhssError(f"{msg.name}.{s.name}: only little-endian signals of 1..31 "
+                                "bits are supported")
+            raw_min = int(round((s.minimum - s.offset) / s.scale))
+            raw_max = int(round((s.maximum - s.offset) / s.scale))
+            ctype, _, tmin, tmax = next(t for t in _CTYPES if t[1] == s.is_signed
+                                        and t[2] <= raw_min and raw_max <= t[3])
+            fmin, fmax = ((-(1 << (s.length - 1)), (1 << (s.length - 1)) - 1) if s.is_signed
+                          else (0, (1 << s.length) - 1))
+            if not fmin <= raw_min <= raw_max <= fmax:
+                raise EhssError(f"{msg.name}.{s.name}: range {raw_min}..{raw_max} does not fit "
+                                f"{s.length} bits")
+            unit = f" {s.unit}" if s.unit else ""
+            phys = (f"raw {raw_min}..{raw_max}; physical = raw * {s.scale:g}{unit} "
+                    f"+ {s.offset:g}{unit}")
+            sigs.append(CSignal(
+                s.name, _snake(s.name), s.start, s.length, s.is_signed, ctype,
+                "int32_t" if s.is_signed else "uint32_t",
+                _lit(raw_min, s.is_signed), _lit(raw_max, s.is_signed),
+                raw_min > tmin, raw_max < tmax, raw_min > fmin, raw_max < fmax,
+                f"0x{(1 << s.length) - 1:X}u", f"0x{1 << (s.length - 1):X}u",
+                f"{phys}; {s.comment}" if s.comment else phys))
+        lname = _snake(msg.name.removeprefix("EHSS_"))
+        data_id = msg.dbc.attributes["EHSS_E2EDataID"].value
+        out.append(CMessage(msg.name, lname, lname.upper(), msg.frame_id,
+                            int(msg.cycle_time) * 1000, int(data_id), msg.senders[0],
+                            msg.comment or "", tuple(sigs)))
+    return tuple(out)
+
+
+@lru_cache(maxsize=1)
+def _env() -> Any:
+    import jinja2
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(Path(__file__).resolve().parent.parent / "templates")),
+        undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
+        keep_trailing_newline=True)
+
+
+def render_files(cfg: Config) -> dict[str, str]:
+    """{"ehss.dbc", "ehss_can.c", "ehss_can.h"}: pure, byte-stable."""
+    dbc = render_dbc(cfg)
+    db = load_dbc(dbc)
+    msgs = c_view(db)
+    timeout = int(db.get_node_by_name(ECU_CTRL).dbc.attributes["EHSS_TimeoutPeriods"].value)
+    ctx = dict(banner=banner(cfg), messages=msgs, frame_len=FRAME_LEN, alive_max=ALIVE_MAX,
+               crc_table=[f"0x{v:02X}u" for v in _CRC8],
+               timeout_periods=timeout,
+               dbc_sha256=hashlib.sha256(dbc.encode()).hexdigest(),
+               status_every=max(1, int(round(cfg.can.status.period_s
+                                              / cfg.controller.sample_period_s))),
+               version_guard=CAN_API_VERSION)
+    return {"ehss.dbc": dbc,
+            "ehss_can.h": _env().get_template("ehss_can.h.j2").render(**ctx),
+            "ehss_can.c": _env().get_template("ehss_can.c.j2").render(**ctx)}
+
+
+CAN_API_VERSION = 1     # bump when ehss_can.h's API changes; ehss_task.c checks it
+
+
+def manifest_entry(cfg: Config) -> dict[str, Any]:
+    """The ``"can"`` value of manifest.json."""
+    return {
+        "dbc": "ehss.dbc",
+        "e2e": {"profile": "AUTOSAR E2E profile 1 (= 11), data ID mode both",
+                "crc": "CRC-8 SAE J1850, poly 0x1D, start 0x00, no final xor, over data ID "
+                       "lo, hi, bytes 1..7; in byte 0",
+                "alive_counter": "low nibble of byte 1, 0..14"},
+        "timeout_periods": cfg.can.timeout_periods,
+        "messages": [{"name": m.name, "id": m.frame_id, "period_s": m.period_s,
+                      "data_id": m.data_id, "length": FRAME_LEN, "sender": m.sender,
+                      "receivers": list(m.receivers)} for m in message_specs(cfg)],
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# Python codec: cantools for the signals, our E2E on top
+
+
+class Codec:
+    """Encode/decode the ehss frames with cantools plus E2E (plant, host and log tools)."""
+
+    def __init__(self, cfg: Config, db: Any | None = None) -> None:
+        self.cfg = cfg
+        self.db = db if db is not None else load_dbc(render_dbc(cfg))
+        self.specs = {m.key: m for m in message_specs(cfg)}
+        self.by_key = {k: self.db.get_message_by_frame_id(m.frame_id)
+                       for k, m in self.specs.items()}
+        self.key_by_id = {m.frame_id: k for k, m in self.specs.items()}
+        self._alive = {k: 0 for k in self.specs}
+        self._sig = {k: {s.name: s for s in m.signals} for k, m in self.specs.items()}
+
+    def id(self, key: str) -> int:
+        return self.specs[key].frame_id
+
+    def data_id(self, key: str) -> int:
+        return self.specs[key].data_id
+
+    def receiver(self, key: str) -> E2EReceiver:
+        return E2EReceiver(self.specs[key].data_id)
+
+    def encode_raw(self, key: str, raw: Mapping[str, int], alive: int | None = None) -> bytes:
+        """Raw signal values (saturated to their declared range) -> protected frame bytes.
+
+        ``alive`` None takes the next counter of this codec's own sequence.
+        """
+        sig = self._sig[key]
+        vals = {"CRC": 0, "AliveCounter": 0}
+        for name, v in raw.items():
+            s = sig[name]
+            vals[name] = min(max(int(v), s.raw_min), s.raw_max)
+        for name in sig:
+            vals.setdefault(name, 0)
+        data = bytearray(self.by_key[key].encode(vals, scaling=False, strict=False))
+        if alive is None:
+            alive = self._alive[key]
+            self._alive[key] = next_alive(alive)
+        return bytes(e2e_protect(data, self.specs[key].data_id, alive))
+
+    def decode(self, frame_id: int, data: bytes, scaling: bool = True) -> dict[str, Any]:
+        return dict(self.db.decode_message(frame_id, bytes(data), scaling=scaling,
+                                           decode_choices=False))
+
+    def check_range(self, key: str, raw: Mapping[str, Any]) -> bool:
+        sig = self._sig[key]
+        return all(sig[n].raw_min <= int(v) <= sig[n].raw_max for n, v in raw.items()
+                   if n in sig)

@@ -1,0 +1,214 @@
+/*
+ * ehss_task.c - the portable control task (see ehss_task.h). C99, no heap, no floating point.
+ */
+#include "ehss_task.h"
+
+#if EHSS_CAN_API_VERSION != 1
+#error "ehss_can.h has another API version than ehss_task.c expects: regenerate"
+#endif
+#if EHSS_CTRL_API_VERSION != 1
+#error "ehss_ctrl.h has another API version than ehss_task.c expects: regenerate"
+#endif
+
+#define EHSS_TASK_MAX_FRAMES_PER_POLL 64
+
+static void send_frame(ehss_task_t *t, uint32_t id, const uint8_t *data)
+{
+    ehss_frame_t f;
+    uint8_t i;
+    f.id = id;
+    f.len = (uint8_t)EHSS_CAN_FRAME_LEN;
+    for (i = 0u; i < EHSS_CAN_FRAME_LEN; i++) {
+        f.data[i] = data[i];
+    }
+    if (ehss_port_can_send(&f) == 0) {
+        t->tx_ok++;
+    } else {
+        t->tx_failed++;
+    }
+}
+
+static uint8_t next_alive(uint8_t a)
+{
+    return (uint8_t)(a >= EHSS_CAN_ALIVE_MAX ? 0u : a + 1u);
+}
+
+static void latch(ehss_task_t *t, uint8_t code)
+{
+    if (t->fault == 0u) {
+        t->fault = code;
+        ehss_port_fault(1u);
+    }
+}
+
+static void send_status(ehss_task_t *t)
+{
+    ehss_can_status_t s;
+    uint8_t buf[EHSS_CAN_FRAME_LEN];
+    s.enabled = (uint8_t)(t->have_setpoint && t->setpoint.enable ? 1u : 0u);
+    s.compensator_on = (uint8_t)(t->loop.compensator_on ? 1u : 0u);
+    s.faulted = (uint8_t)(t->fault != 0u ? 1u : 0u);
+    s.fault_code = t->fault;
+    s.dp_in_use = t->loop.dp_counts;
+    s.loop_counter = (uint16_t)(t->steps & 0xFFFFu);
+    s.rx_rejected = (uint8_t)(t->rx_rejected > 255u ? 255u : t->rx_rejected);
+    ehss_can_status_pack(buf, &s, t->tx_status_alive);
+    t->tx_status_alive = next_alive(t->tx_status_alive);
+    send_frame(t, EHSS_CAN_STATUS_ID, buf);
+}
+
+static void send_command(ehss_task_t *t, int16_t u_cmd, uint8_t sensor_alive)
+{
+    ehss_can_command_t c;
+    uint8_t buf[EHSS_CAN_FRAME_LEN];
+    uint8_t flags = t->loop.flags;
+    if (t->fault != 0u) {
+        flags = (uint8_t)(flags | EHSS_FLAG_FAULT);
+    }
+    c.sensor_alive = sensor_alive;
+    c.ucmd = u_cmd;
+    c.udemand = t->loop.u_demand_q15;
+    c.saturated = (uint8_t)((flags & (EHSS_FLAG_P_SAT | EHSS_FLAG_COMP_SAT)) != 0u ? 1u : 0u);
+    c.fault = (uint8_t)(t->fault != 0u ? 1u : 0u);
+    c.loop_flags = flags;
+    ehss_can_command_pack(buf, &c, t->tx_command_alive);
+    t->tx_command_alive = next_alive(t->tx_command_alive);
+    send_frame(t, EHSS_CAN_COMMAND_ID, buf);
+}
+
+/* One control step on a verified sensor pair. */
+static void control_step(ehss_task_t *t, const ehss_can_position_t *pos, uint8_t alive,
+                         uint32_t t0)
+{
+    int16_t u = 0;
+    uint32_t dt;
+    t->sensor_age = 0u;
+    if (t->setpoint_age < 0xFFFFu) {
+        t->setpoint_age++;
+    }
+    if (t->setpoint_age > EHSS_CAN_TIMEOUT_PERIODS) {
+        latch(t, (uint8_t)EHSS_TASK_FAULT_SETPOINT_TIMEOUT);
+    }
+    if (t->fault == 0u && t->have_setpoint && t->setpoint.enable) {
+        t->loop.compensator_on = t->setpoint.compensator_on;
+        /* position_ref and position are range-checked by unpack (<= 2^25), so they fit. */
+        u = ehss_loop_step(&t->loop, (int32_t)t->setpoint.position_ref,
+                           (int32_t)pos->position, t->sensor.p_1, t->sensor.p_s, pos->p_r);
+        if (t->loop.fault != 0u) {
+            latch(t, t->loop.fault);
+            u = 0;
+        }
+    }
+    t->steps++;
+    send_command(t, u, alive);
+    if (t->steps % EHSS_CAN_STATUS_EVERY == 0u) {
+        send_status(t);
+    }
+    dt = ehss_port_micros() - t0;  /* unsigned: correct across the counter's wrap */
+    if (dt > t->exec_us_max) {
+        t->exec_us_max = dt;
+    }
+}
+
+static int accept(ehss_task_t *t, ehss_e2e_rx_t *rx, int rc, uint8_t alive)
+{
+    uint8_t lost = 0u;
+    if (rc == EHSS_E2E_OK) {
+        rc = ehss_e2e_sequence(rx, alive, &lost);
+    }
+    if (rc != EHSS_E2E_OK) {
+        t->rx_rejected++;
+        return 0;
+    }
+    t->rx_lost += lost;
+    t->rx_ok++;
+    return 1;
+}
+
+static int handle(ehss_task_t *t, const ehss_frame_t *f, uint32_t t0)
+{
+    uint8_t alive = 0u;
+    int rc;
+    if (f->id == EHSS_CAN_SETPOINT_ID) {
+        ehss_can_setpoint_t sp;
+        rc = ehss_can_setpoint_unpack(&sp, &alive, f->data, f->len);
+        if (accept(t, &t->rx_setpoint, rc, alive)) {
+            if (!sp.enable && (t->fault != 0u || (t->have_setpoint && t->setpoint.enable))) {
+                t->fault = 0u;  /* re-arm */
+                ehss_port_fault(0u);
+                ehss_loop_init(&t->loop);
+            }
+            t->setpoint = sp;
+            t->have_setpoint = 1u;
+            t->setpoint_age = 0u;
+        }
+    } else if (f->id == EHSS_CAN_SENSOR_ID) {
+        ehss_can_sensor_t s;
+        rc = ehss_can_sensor_unpack(&s, &alive, f->data, f->len);
+        if (accept(t, &t->rx_sensor, rc, alive)) {
+            t->sensor = s;
+            t->sensor_alive = alive;
+            t->have_sensor = 1u;
+        }
+    } else if (f->id == EHSS_CAN_POSITION_ID) {
+        ehss_can_position_t p;
+        rc = ehss_can_position_unpack(&p, &alive, f->data, f->len);
+        if (accept(t, &t->rx_position, rc, alive)) {
+            if (t->have_sensor && t->sensor_alive == alive) {
+                t->have_sensor = 0u;
+                control_step(t, &p, alive, t0);
+                return 1;
+            }
+            t->rx_unpaired++;
+        }
+    } else {
+        t->rx_ignored++;
+    }
+    return 0;
+}
+
+void ehss_task_init(ehss_task_t *t, uint8_t compensator_on)
+{
+    ehss_task_t z = {0};
+    *t = z;
+    ehss_loop_init(&t->loop);
+    t->loop.compensator_on = (uint8_t)(compensator_on ? 1u : 0u);
+    ehss_port_fault(0u);
+}
+
+int ehss_task_poll(ehss_task_t *t)
+{
+    int steps = 0;
+    int n;
+    for (n = 0; n < EHSS_TASK_MAX_FRAMES_PER_POLL; n++) {
+        ehss_frame_t f;
+        uint32_t t0 = ehss_port_micros();
+        int rc = ehss_port_can_recv(&f);
+        if (rc == 0) {
+            break;
+        }
+        if (rc < 0) {
+            t->rx_errors++;
+            break;
+        }
+        steps += handle(t, &f, t0);
+    }
+    return steps;
+}
+
+void ehss_task_tick(ehss_task_t *t)
+{
+    if (t->sensor_age < 0xFFFFu) {
+        t->sensor_age++;
+    }
+    if (t->sensor_age == EHSS_CAN_TIMEOUT_PERIODS + 1u) {
+        latch(t, (uint8_t)EHSS_TASK_FAULT_SENSOR_TIMEOUT);
+        send_command(t, 0, t->sensor_alive);
+        send_status(t);
+    }
+}
+
+uint8_t ehss_task_fault(const ehss_task_t *t)
+{
+    return t->fault;
+}

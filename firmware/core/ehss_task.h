@@ -1,0 +1,77 @@
+/*
+ * ehss_task.h - the portable control task: CAN frames in, ehss_loop_step, CAN frames out.
+ *
+ * Per control period the plant side sends EHSS_Sensor (P_1, P_2, P_S) then EHSS_Position
+ * (position, P_R) with the same alive counter; a complete, verified pair runs one
+ * ehss_loop_step() with the latest verified EHSS_Setpoint and sends EHSS_Command (and every
+ * EHSS_CAN_STATUS_EVERY steps EHSS_Status). Frames are checked by the generated unpack
+ * (length, E2E CRC, counter value, raw ranges) and by the alive-counter sequence; a failed
+ * frame is counted in rx_rejected and otherwise ignored.
+ *
+ * Faults latch (the command is 0 with its Fault bit set): a loop fault (EHSS_FAULT_* of
+ * ehss_ctrl.h), no sensor pair for EHSS_CAN_TIMEOUT_PERIODS calls of ehss_task_tick(), or no
+ * setpoint for EHSS_CAN_TIMEOUT_PERIODS control steps. A setpoint with Enable = 0 clears the
+ * latch (and re-initialises the loop); Enable = 1 runs the loop again.
+ *
+ * Not reentrant: one ehss_task_t per control task, all calls from that task.
+ */
+#ifndef EHSS_TASK_H
+#define EHSS_TASK_H
+
+#include <stdint.h>
+
+#include "ehss_port.h"
+#include "ehss_ctrl.h"
+#include "ehss_can.h"
+
+#define EHSS_TASK_API_VERSION 1
+
+/* cffi-begin */
+/* Task fault codes beyond the loop's EHSS_FAULT_* (0..3). */
+#define EHSS_TASK_FAULT_SENSOR_TIMEOUT 4
+#define EHSS_TASK_FAULT_SETPOINT_TIMEOUT 5
+
+typedef struct {
+    ehss_loop_t loop;               /* the generated position loop */
+    ehss_e2e_rx_t rx_sensor;        /* E2E receive state per message */
+    ehss_e2e_rx_t rx_position;
+    ehss_e2e_rx_t rx_setpoint;
+    ehss_can_sensor_t sensor;       /* latest verified EHSS_Sensor */
+    ehss_can_setpoint_t setpoint;   /* latest verified EHSS_Setpoint */
+    uint8_t sensor_alive;           /* its alive counter */
+    uint8_t have_sensor;            /* an EHSS_Sensor waits for its EHSS_Position */
+    uint8_t have_setpoint;          /* a setpoint was received since init */
+    uint8_t fault;                  /* latched fault code, 0: none */
+    uint8_t tx_command_alive;       /* next alive counter to send */
+    uint8_t tx_status_alive;
+    uint16_t sensor_age;            /* ehss_task_tick() calls since the last sensor pair */
+    uint16_t setpoint_age;          /* control steps since the last setpoint */
+    uint32_t steps;                 /* control steps run (ehss_loop_step calls) */
+    uint32_t rx_ok;                 /* frames of ours accepted */
+    uint32_t rx_rejected;           /* frames of ours rejected (length, CRC, counter, range) */
+    uint32_t rx_lost;               /* alive-counter gaps seen (frames missing) */
+    uint32_t rx_unpaired;           /* EHSS_Position without a matching EHSS_Sensor */
+    uint32_t rx_ignored;            /* frames with other identifiers */
+    uint32_t tx_ok;                 /* frames queued */
+    uint32_t tx_failed;             /* ehss_port_can_send() refused */
+    uint32_t rx_errors;             /* ehss_port_can_recv() errors */
+    uint32_t exec_us_max;           /* longest step, receive to command queued (ehss_port_micros) */
+} ehss_task_t;
+
+/* Start state; compensator_on is the mode before the first setpoint arrives. */
+void ehss_task_init(ehss_task_t *t, uint8_t compensator_on);
+
+/* Take every waiting frame (at most 64 per call) and act on it. Returns the number of control
+ * steps run (commands sent). Never blocks. */
+int ehss_task_poll(ehss_task_t *t);
+
+/* Call once per control period from a timer (not in lockstep): ages the sensor data and
+ * latches EHSS_TASK_FAULT_SENSOR_TIMEOUT (sending one faulted command and status) when no
+ * sensor pair came for EHSS_CAN_TIMEOUT_PERIODS periods. */
+void ehss_task_tick(ehss_task_t *t);
+
+/* The fault code in force: the latched one, else 0. */
+uint8_t ehss_task_fault(const ehss_task_t *t);
+/* cffi-end */
+
+#endif /* EHSS_TASK_H */

@@ -123,8 +123,10 @@ class Plant:
     spool_freq_hz: float = _f("spool natural frequency", "Hz", gt=0.0, default=100.0)
     spool_damping: float = _f("spool damping ratio", "", gt=0.0, default=0.7)
     underlap: float = _f("valve underlap, fraction of L", "", ge=0.0, lt=0.5, default=0.02)
+    underlap_edges: str = _f("edge shape of the underlap (see hil.plant)", "",
+                             choices=("rounded", "sharp"), default="rounded")
     leakage_m3_s_pa: float = _f("internal leakage coefficient A<->B", "m^3/(s Pa)", ge=0.0,
-                                default=1e-13)
+                                default=1e-14)
     hose_volume_m3: float = _f("dead volume per chamber (hoses, ports)", "m^3", gt=0.0,
                                default=5e-5)
     mass_kg: float = _f("moving mass (both rods and the coupling)", "kg", gt=0.0, default=60.0)

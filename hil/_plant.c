@@ -4,7 +4,7 @@
 #include <math.h>
 
 enum { XV, VV, Y, V, M1, M2, ML1, ML2, QA, QB };
-enum { C_DT, R_C, NU, RHO, W, L, UNDERLAP, P_S, P_R, WV, ZETA, A1, A2, STROKE, VH, BETA, MASS,
+enum { C_DT, R_C, NU, RHO, W, L, UNDERLAP, LAP_SHARP, P_S, P_R, WV, ZETA, A1, A2, STROKE, VH, BETA, MASS,
        B, FC, VC, CL, AL1, AL2, VLH, KRV, KCK, PC, RELIEF_EXT, RELIEF_RET, F_EXT };
 
 static double max0(double a) { return a > 0.0 ? a : 0.0; }
@@ -38,8 +38,14 @@ void ehss_plant_derivatives(const double *k, const double *x, double u_cmd, doub
     double s = x[XV] / k[L];
     double x_pa, x_at, leak, qa, qb, force;
     s = s > 1.0 ? 1.0 : (s < -1.0 ? -1.0 : s);
-    x_pa = max0(s + k[UNDERLAP]) * k[L];
-    x_at = max0(k[UNDERLAP] - s) * k[L];
+    if (k[LAP_SHARP] != 0.0) {
+        x_pa = max0(s + k[UNDERLAP]) * k[L];
+        x_at = max0(k[UNDERLAP] - s) * k[L];
+    } else {
+        double r = sqrt(s * s + k[UNDERLAP] * k[UNDERLAP]);
+        x_pa = 0.5 * (r + s) * k[L];
+        x_at = 0.5 * (r - s) * k[L];
+    }
     leak = k[CL] * (p1 - p2);
     qa = orifice(k, x_pa, k[P_S] - p1) - orifice(k, x_at, p1 - k[P_R]) - leak;
     qb = orifice(k, x_at, k[P_S] - p2) - orifice(k, x_pa, p2 - k[P_R]) + leak;

@@ -10,7 +10,7 @@
 /* cffi-begin */
 /* Number of doubles in the state and parameter vectors. */
 #define EHSS_PLANT_NSTATE 10
-#define EHSS_PLANT_NPARAMS 30
+#define EHSS_PLANT_NPARAMS 31
 
 /* Advance the state by n RK4 steps of size h (s) with the valve command u_cmd (fraction of L,
  * clipped to [-1, 1]) held; end stops applied after every step. params: PARAMS order. */

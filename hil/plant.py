@@ -22,11 +22,16 @@ Spool, a second-order lag of the command (frequency f_v, damping zeta_v)::
     x_v'' = w_v^2 (u_cmd L - x_v) - 2 zeta_v w_v x_v',    w_v = 2 pi f_v,
     s = clip(x_v / L, -1, 1)
 
-Four metering edges of an underlapped (by U, fraction of L) critical-centre valve, each with the
-signed laminar-turbulent orifice flow Q(x, dp) of MATH.md (``codegen.model.orifice_flow``, the
-plant's C_dt, R_c, nu)::
+Four metering edges of a valve underlapped by U (fraction of L), each with the signed
+laminar-turbulent orifice flow Q(x, dp) of MATH.md (``codegen.model.orifice_flow``, the plant's
+C_dt, R_c, nu). Sharp edges (``plant.underlap_edges = "sharp"``) would add U to the opening at
+every spool position; real edges are rounded and the clearance flow fades as the edge opens, so
+the default ``"rounded"`` edge is the hyperbola asymptotic to the critical-centre opening
+max(s, 0), open by U/2 at null (flow gain doubled there, the effect gone beyond |s| of a few U,
+as the paper's Fig. 6 shows)::
 
-    x_PA = x_BT = max(s + U, 0) L,     x_AT = x_PB = max(U - s, 0) L
+    rounded:  x_PA = x_BT = (sqrt(s^2 + U^2) + s) L / 2,   x_AT = x_PB = (sqrt(s^2 + U^2) - s) L / 2
+    sharp:    x_PA = x_BT = max(s + U, 0) L,               x_AT = x_PB = max(U - s, 0) L
     Q_A = Q(x_PA, P_S - P_1) - Q(x_AT, P_1 - P_R) - C_l (P_1 - P_2)
     Q_B = Q(x_PB, P_S - P_2) - Q(x_BT, P_2 - P_R) + C_l (P_1 - P_2)
 
@@ -86,7 +91,7 @@ XV, VV, Y, V, M1, M2, ML1, ML2, QA, QB = range(len(STATE))
 NSTATE = len(STATE)
 
 # Parameter vector layout (shared with hil/_plant.c, struct ehss_plant_params_t, same order).
-PARAMS = ("C_dt", "R_c", "nu", "rho", "w", "L", "underlap", "P_S", "P_R", "wv", "zeta",
+PARAMS = ("C_dt", "R_c", "nu", "rho", "w", "L", "underlap", "lap_sharp", "P_S", "P_R", "wv", "zeta",
           "A1", "A2", "stroke", "Vh", "beta", "M", "b", "Fc", "vc", "Cl",
           "AL1", "AL2", "VLh", "Krv", "Kck", "Pc",
           "relief_ext", "relief_ret", "F_ext")
@@ -103,6 +108,7 @@ class PlantParams:
     w: float
     L: float
     underlap: float
+    lap_sharp: float
     P_S: float
     P_R: float
     wv: float
@@ -137,7 +143,8 @@ class PlantParams:
         al1 = math.pi / 4.0 * p.load_bore_m ** 2
         al2 = math.pi / 4.0 * (p.load_bore_m ** 2 - p.load_rod_m ** 2) if al1 > 0 else 0.0
         return cfg_cls(C_dt=o.C_dt, R_c=o.R_c, nu=o.nu, rho=o.rho, w=o.w, L=o.L,
-                       underlap=p.underlap, P_S=p.supply_pa or cfg.supply.P_S,
+                       underlap=p.underlap, lap_sharp=float(p.underlap_edges == "sharp"),
+                       P_S=p.supply_pa or cfg.supply.P_S,
                        P_R=cfg.supply.P_R, wv=2.0 * math.pi * p.spool_freq_hz,
                        zeta=p.spool_damping, A1=cyl.area_a, A2=cyl.area_b, stroke=cyl.stroke,
                        Vh=p.hose_volume_m3, beta=cfg.oil.bulk_modulus, M=p.mass_kg,
@@ -180,7 +187,11 @@ def oil_for_pressure(p: Any, vol: Any, beta: float) -> Any:
 def edge_openings(pp: PlantParams, xv: Any) -> tuple[Array, Array]:
     """Openings (m) of the edges P-A = B-T and A-T = P-B for spool position xv."""
     s = np.clip(np.asarray(xv, dtype=np.float64) / pp.L, -1.0, 1.0)
-    return (np.maximum(s + pp.underlap, 0.0) * pp.L, np.maximum(pp.underlap - s, 0.0) * pp.L)
+    U = pp.underlap
+    if pp.lap_sharp:
+        return np.maximum(s + U, 0.0) * pp.L, np.maximum(U - s, 0.0) * pp.L
+    r = np.sqrt(s * s + U * U)
+    return 0.5 * (r + s) * pp.L, 0.5 * (r - s) * pp.L
 
 
 def valve_flows(pp: PlantParams, xv: Any, p1: Any, p2: Any) -> tuple[Array, Array]:

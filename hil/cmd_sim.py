@@ -1,0 +1,59 @@
+"""`ehss sim SCENARIO [--config CONFIG] [--compensator on|off|both] [-o DIR]`: closed loop, no CAN.
+
+Runs a scenario of ``hil/scenarios`` (or a scenario TOML file) against the simulated plant and
+writes ``run.csv``, ``summary.json`` and the PNG plots into DIR (default ``build/sim/SCENARIO``);
+with ``both`` each run goes into ``comp-on/`` and ``comp-off/`` and the plots overlay them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from codegen.config import load as load_config
+from codegen.errors import EhssError
+
+DEFAULT_CONFIG = "examples/bench.toml"
+
+
+def add_parser(subparsers: Any) -> None:
+    from .scenarios import available
+    p = subparsers.add_parser(
+        "sim", help="closed-loop simulation without CAN",
+        description=__doc__.splitlines()[0] if __doc__ else None)
+    p.add_argument("scenario", metavar="SCENARIO",
+                   help=f"one of {', '.join(available())}, or a scenario .toml file")
+    p.add_argument("--config", default=DEFAULT_CONFIG,
+                   help=f"bench config (default {DEFAULT_CONFIG})")
+    p.add_argument("--compensator", default="both",
+                   help="on, off or both (default both: the paper's comparison)")
+    p.add_argument("--controller", default="fixed",
+                   help="fixed (the generated C, default) or double (the model)")
+    p.add_argument("-o", "--out", default=None, metavar="DIR",
+                   help="output folder (default build/sim/SCENARIO)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from . import sim
+    from .scenarios import load as load_scenario
+    choices = {"on": (True,), "off": (False,), "both": (False, True)}
+    if args.compensator not in choices:
+        raise EhssError(f"--compensator: got {args.compensator!r}; allowed: on, off, both")
+    if args.controller not in ("fixed", "double"):
+        raise EhssError(f"--controller: got {args.controller!r}; allowed: fixed, double")
+    cfg = load_config(args.config)
+    sc = load_scenario(args.scenario, cfg.cylinder.stroke)
+    out = Path(args.out) if args.out else Path("build") / "sim" / sc.name
+    _, info = sim.run_many(cfg, sc, choices[args.compensator], controller=args.controller,
+                           out_dir=out, plots=not args.no_plots)
+    keep = ("compensator", "controller", "max_abs_error_mm", "rms_error_mm", "dp_min_mpa",
+            "dp_max_mpa", "p1_min_mpa", "p1_max_mpa", "max_abs_flow_error_pct")
+    for s in info["summaries"]:
+        print(json.dumps({k: s[k] for k in keep if k in s}))
+    print(f"wrote {out}/summary.json" + (f" and {len(info['plots'])} plots"
+                                         if info["plots"] else ""))
+    return 0

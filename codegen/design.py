@@ -5,7 +5,7 @@ With A = |u| in Q15 counts (N = 32767 is 100 %), D the active drop in pressure c
 [D_min, D_cap], Dn = (P_S - P_R) / lsb the nominal drop in counts and kP = Dn / lambda:
 
     U = N u'' = ( P + sqrt(Y) ) / D,     P = kP A,
-    Y = A W,   W = kP^2 A + D G,   G = kP 2 mu N + (Dn / 2) A,
+    Y = A W,   W = kP^2 A + (kP 2 mu N) D + (Dn / 2) (A D),
 
 which is the stable form of MATH.md multiplied through by N Dn / lambda (checked numerically by
 the tests). Every quantity is an unsigned integer with F fractional bits per pressure-count unit
@@ -98,6 +98,8 @@ class Design:
     lam: float
     mu: float
     dp_nominal_pa: float
+    supply_pa: float
+    tank_pa: float
     pressure_lsb_pa: float
     position_lsb_m: float
     valve_L_m: float
@@ -112,9 +114,10 @@ class Design:
     kp_shift: int
     k2_q: int
     k2_shift: int
-    g0_q: int
-    g1_q: int
-    g_shift: int
+    k0_q: int
+    k0_shift: int
+    k3_q: int
+    k3_shift: int
     seeds: tuple[int, ...]
     # loop constants
     K_p: float                # 1/m, as configured
@@ -143,16 +146,17 @@ def _eval(d: dict[str, int], A: int, D: int) -> dict[str, int]:
     """The generated arithmetic on exact Python integers (unsaturated path, for the proof)."""
     F = d["frac"]
     P = (d["kp_q"] * A + (1 << (d["kp_shift"] - 1))) >> d["kp_shift"]
-    G = d["g0_q"] + d["g1_q"] * A
+    AD = A * D
     T1 = (d["k2_q"] * A) >> d["k2_shift"]
-    T2 = (D * G) >> d["g_shift"]
-    W = T1 + T2
+    T2 = (d["k0_q"] * D) >> d["k0_shift"]
+    T3 = (d["k3_q"] * AD) >> d["k3_shift"]
+    W = T1 + T2 + T3
     Y = A * W
     S = math.isqrt(Y)
     den = D << F
     M = N * den
-    return dict(P=P, G=G, T1=T1, T2=T2, W=W, Y=Y, S=S, den=den, M=M,
-                KA=d["kp_q"] * A, K2A=d["k2_q"] * A, DG=D * G)
+    return dict(P=P, AD=AD, T1=T1, T2=T2, T3=T3, W=W, Y=Y, S=S, den=den, M=M,
+                KA=d["kp_q"] * A, K2A=d["k2_q"] * A, K0D=d["k0_q"] * D, K3AD=d["k3_q"] * AD)
 
 
 def _loop_constants(cfg: Config) -> dict[str, Any]:
@@ -178,24 +182,24 @@ def _loop_constants(cfg: Config) -> dict[str, Any]:
                 compensator_default=c.compensator, sample_period_s=c.sample_period_s)
 
 
+def _const(value: float, what: str) -> tuple[int, int]:
+    """(q, shift) with q = round(value 2^shift) in [2^31, 2^32): full 32-bit precision."""
+    shift = frac_bits_for(value)
+    if shift < 0:
+        raise DesignError("valve", f"{what} = {value:.6g} does not fit a 32-bit constant")
+    return round_half_away(value * 2.0 ** shift), shift
+
+
 def _comp_constants(F: int, kP: float, w2: float, dn: float) -> dict[str, int]:
-    sp = frac_bits_for(kP * 2.0 ** F)
-    s2 = frac_bits_for(kP * kP * 2.0 ** (2 * F))
-    if sp < 1 or s2 < 0:
-        raise DesignError("valve", f"kP = Dn/lambda = {kP:.6g} counts is too large for a 32-bit "
-                          "constant; allowed: lambda > Dn / 2^15")
-    sg = frac_bits_for((w2 + dn / 2.0 * N) * 2.0 ** (2 * F))
-    while True:
-        g0 = round_half_away(w2 * 2.0 ** (2 * F + sg))
-        g1 = round_half_away(dn / 2.0 * 2.0 ** (2 * F + sg))
-        if g0 + g1 * N <= U32_MAX:
-            break
-        sg -= 1
-    if sg < 0:
-        raise DesignError("valve", "G = kP 2 mu N + Dn/2 A does not fit in 32 bits")
-    return dict(frac=F, kp_q=round_half_away(kP * 2.0 ** (F + sp)), kp_shift=sp,
-                k2_q=round_half_away(kP * kP * 2.0 ** (2 * F + s2)), k2_shift=s2,
-                g0_q=g0, g1_q=g1, g_shift=sg)
+    kp_q, sp = _const(kP * 2.0 ** F, "kP 2^F")
+    if sp < 1:
+        raise DesignError("valve", f"kP = Dn/lambda = {kP:.6g} counts is too large; allowed: "
+                          "lambda > Dn / 2^15")
+    k2_q, s2 = _const(kP * kP * 2.0 ** (2 * F), "kP^2 2^2F")
+    k0_q, s0 = _const(w2 * 2.0 ** (2 * F), "kP 2 mu N 2^2F")
+    k3_q, s3 = _const(dn / 2.0 * 2.0 ** (2 * F), "Dn/2 2^2F")
+    return dict(frac=F, kp_q=kp_q, kp_shift=sp, k2_q=k2_q, k2_shift=s2, k0_q=k0_q,
+                k0_shift=s0, k3_q=k3_q, k3_shift=s3)
 
 
 def _intermediates(d: dict[str, int], d_min: int, d_cap: int) -> list[Intermediate]:
@@ -212,14 +216,15 @@ def _intermediates(d: dict[str, int], d_min: int, d_cap: int) -> list[Intermedia
          hi["KA"], U64_MAX, "product for P"),
         ("P", u32, f(F), f"2^-{F} pressure count", lo["P"], hi["P"], U32_MAX,
          "kP A, rounded: the linear term"),
-        ("G", u32, f(2 * F + d["g_shift"]), f"2^-{2 * F + d['g_shift']} count", lo["G"],
-         hi["G"], U32_MAX, "kP 2 mu N + Dn/2 A"),
+        ("A*D", u32, "integer", "count", lo["AD"], hi["AD"], U32_MAX, "exact product"),
         ("k2_q*A", u64, f(2 * F + d["k2_shift"]), f"2^-{2 * F + d['k2_shift']} count^2",
          lo["K2A"], hi["K2A"], U64_MAX, "product for kP^2 A"),
-        ("D*G", u64, f(2 * F + d["g_shift"]), f"2^-{2 * F + d['g_shift']} count^2", lo["DG"],
-         hi["DG"], U64_MAX, "product for D G"),
+        ("k0_q*D", u64, f(2 * F + d["k0_shift"]), f"2^-{2 * F + d['k0_shift']} count^2",
+         lo["K0D"], hi["K0D"], U64_MAX, "product for kP 2 mu N D"),
+        ("k3_q*AD", u64, f(2 * F + d["k3_shift"]), f"2^-{2 * F + d['k3_shift']} count^2",
+         lo["K3AD"], hi["K3AD"], U64_MAX, "product for Dn/2 A D"),
         ("W", u64, f(2 * F), f"2^-{2 * F} count^2", lo["W"], hi["W"], U64_MAX,
-         "kP^2 A + D G (each floored)"),
+         "sum of the three floored terms"),
         ("Y", u64, f(2 * F), f"2^-{2 * F} count^2", lo["Y"], hi["Y"], U64_MAX,
          "A W, the radicand"),
         ("S", u32, f(F), f"2^-{F} count", lo["S"], hi["S"], U32_MAX,
@@ -251,27 +256,35 @@ def design(cfg: Config) -> Design:
     while (2 * N + 1) * d_cap * (1 << (f_div + 1)) < (1 << 33):
         f_div += 1
     chosen = None
+    failure = "no fraction bits tried"
     for F in range(f_div, -1, -1):
-        d = _comp_constants(F, kP, w2, dn)
+        try:
+            d = _comp_constants(F, kP, w2, dn)
+        except DesignError as e:
+            failure = str(e)
+            continue
         rows = _intermediates(d, d_min, d_cap)
-        if all(r.hi <= r.limit for r in rows):
+        worst = max(rows, key=lambda r: r.hi / r.limit)
+        if worst.hi <= worst.limit:
             chosen = (d, rows)
             break
+        failure = f"{worst.name} reaches {worst.hi} > {worst.limit}"
     if chosen is None:
-        worst = max(rows, key=lambda r: r.hi / r.limit)
-        raise DesignError("valve", f"no overflow-free design: {worst.name} reaches {worst.hi} > "
-                          f"{worst.limit} even with F = 0 (lambda = {lam:.4g}, mu = {mu:.4g}); "
-                          "allowed: configs whose radicand fits 64 bits")
+        raise DesignError("valve", f"no overflow-free fixed-point design even with F = 0 "
+                          f"({failure}; lambda = {lam:.4g}, mu = {mu:.4g}, Dn = {dn:.4g} "
+                          "counts); allowed: configs whose radicand A W fits 64 bits")
     d, rows = chosen
     F = d["frac"]
     seeds = seed_table()
     eta = isqrt_rel_error_bound(seeds)
     w_min = _eval(d, 1, d_min)["W"]
-    eta_w = 0.5 * (2.0 / w_min + 2.0 ** -30)
+    # W: three floored terms (1 unit each) and three constants rounded to 2^-32 relative
+    eta_w = 0.5 * (3.0 / w_min + 3.0 * 2.0 ** -32)
     bound = 0.5 + N * (eta + eta_w + 2.0 ** -31) + 1.5 / (d_min * 2.0 ** F)
     return Design(
         generator_version=__version__, config_sha256=sha, name=cfg.name, lam=lam, mu=mu,
-        dp_nominal_pa=p.dp_nominal, pressure_lsb_pa=lsb,
+        dp_nominal_pa=p.dp_nominal, supply_pa=cfg.supply.P_S, tank_pa=cfg.supply.P_R,
+        pressure_lsb_pa=lsb,
         position_lsb_m=cfg.sensors.position.lsb_m, valve_L_m=cfg.valve.L, dn_counts=dn, kp_counts=kP,
         delta_min=d_min / dn, d_min=d_min, d_cap=d_cap, seeds=seeds, **d,
         **_loop_constants(cfg), intermediates=tuple(rows), isqrt_rel_error=eta,

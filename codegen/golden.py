@@ -84,8 +84,10 @@ def compensate_ex(d: Design, u_q15: ArrayLike, p1: ArrayLike, ps: ArrayLike,
     Du = _u(D)
     F = np.uint64(d.frac)
     P = (np.uint64(d.kp_q) * A + np.uint64(1 << (d.kp_shift - 1))) >> np.uint64(d.kp_shift)
-    G = np.uint64(d.g0_q) + np.uint64(d.g1_q) * A
-    W = ((np.uint64(d.k2_q) * A) >> np.uint64(d.k2_shift)) + ((Du * G) >> np.uint64(d.g_shift))
+    AD = A * Du
+    W = (((np.uint64(d.k2_q) * A) >> np.uint64(d.k2_shift))
+         + ((np.uint64(d.k0_q) * Du) >> np.uint64(d.k0_shift))
+         + ((np.uint64(d.k3_q) * AD) >> np.uint64(d.k3_shift)))
     Y = A * W
     # A == 0 returns before the root in C; feed a harmless 1 here and mask the result below.
     S = isqrt(np.where(A == 0, np.uint64(1), Y), d.seeds)

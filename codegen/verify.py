@@ -1,0 +1,133 @@
+"""Back-to-back verification: the compiled C against the double model and the golden model.
+
+:func:`envelope` sweeps every one of the 65536 u codes against a pressure grid (stated in
+:func:`pressure_grid`) and reports the error in LSB of Q15 where the double result lies inside
+(-1, 1), and whether the C saturates exactly (to +-32767) where it does not. It also compares
+every vector with the golden integer model. `ehss verify` prints the table and fails when the
+error bound of the design (and the 1 LSB budget) is broken or any vector differs from the
+golden model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import golden, model
+from .design import Design
+from .qformat import Q15_ONE, TOL_BACK_TO_BACK_LSB, q15_to_frac
+
+ALL_U = np.arange(-32768, 32768, dtype=np.int64)
+
+
+@dataclass
+class Grid:
+    p1: NDArray[np.int64]
+    ps: NDArray[np.int64]
+    pr: NDArray[np.int64]
+    text: str
+
+
+def pressure_grid(d: Design, n_p1: int = 64) -> Grid:
+    """p1: n_p1 counts evenly from 0 to full scale (inversions P_1 > P_S and P_1 < P_R
+    included); ps: the nominal supply and full scale; pr: the nominal tank and 0."""
+    pmax = d.p_max_counts
+    lsb = d.pressure_lsb_pa
+    p1 = np.unique(np.round(np.linspace(0, pmax, n_p1)).astype(np.int64))
+    ps = np.unique(np.array([min(pmax, round(d.supply_pa / lsb)), pmax], dtype=np.int64))
+    pr = np.unique(np.array([0, min(pmax, round(d.tank_pa / lsb))], dtype=np.int64))
+    text = (f"all 65536 u codes x p1 {len(p1)} values 0..{pmax} counts x ps {[int(v) for v in ps]} x "
+            f"pr {[int(v) for v in pr]} ({65536 * len(p1) * len(ps) * len(pr):,} vectors)")
+    return Grid(p1=p1, ps=ps, pr=pr, text=text)
+
+
+def double_reference(d: Design, u: NDArray[np.int64], p1: NDArray[np.int64],
+                     ps: NDArray[np.int64], pr: NDArray[np.int64]) -> NDArray[np.float64]:
+    """The double model's u' in LSB of Q15 (unrounded) at the same quantised inputs.
+
+    The drop is capped at the sensor's full scale as the C does (D_cap); within the sensor
+    range that cap never acts."""
+    lsb = d.pressure_lsb_pa
+    dp_counts = np.where(u < 0, p1 - pr, ps - p1)
+    dp = np.minimum(dp_counts, d.d_cap) * lsb
+    return model.compensate(d.params, q15_to_frac(u), dp) * Q15_ONE
+
+
+@dataclass
+class Report:
+    grid: str
+    vectors: int
+    inside: int
+    max_err_lsb: float
+    mean_err_lsb: float
+    saturated_share: float
+    sat_mismatches: int
+    golden_mismatches: int
+    bound_lsb: float
+    worst: tuple[int, int, int, int]
+
+    @property
+    def ok(self) -> bool:
+        return (self.max_err_lsb <= min(self.bound_lsb, TOL_BACK_TO_BACK_LSB)
+                and self.sat_mismatches == 0 and self.golden_mismatches == 0)
+
+    def table(self) -> str:
+        rows = [
+            ("grid", self.grid),
+            ("vectors", f"{self.vectors:,}"),
+            ("unsaturated (double inside (-1, 1))", f"{self.inside:,}"),
+            ("max |C - double|", f"{self.max_err_lsb:.4f} LSB"),
+            ("mean |C - double|", f"{self.mean_err_lsb:.4f} LSB"),
+            ("error bound (design)", f"{self.bound_lsb:.4f} LSB (budget "
+             f"{TOL_BACK_TO_BACK_LSB:g} LSB; 0.5 is correct rounding)"),
+            ("share of the envelope saturated", f"{100 * self.saturated_share:.2f} %"),
+            ("saturated but not exactly +-32767", f"{self.sat_mismatches}"),
+            ("C != golden integer model", f"{self.golden_mismatches}"),
+            ("worst vector (u, p1, ps, pr)", str(self.worst)),
+            ("result", "PASS" if self.ok else "FAIL"),
+        ]
+        w = max(len(k) for k, _ in rows)
+        return "\n".join(f"{k:<{w}}  {v}" for k, v in rows)
+
+
+def compare(d: Design, c_out: NDArray[np.int64], u: NDArray[np.int64], p1: NDArray[np.int64],
+            ps: NDArray[np.int64], pr: NDArray[np.int64]) -> dict[str, object]:
+    """Error statistics of one batch of C results."""
+    ref = double_reference(d, u, p1, ps, pr)
+    inside = np.abs(ref) < Q15_ONE
+    err = np.abs(c_out - ref)
+    err_in = np.where(inside, err, 0.0)
+    sat_bad = (~inside) & (c_out != np.sign(ref) * Q15_ONE)
+    gold = golden.compensate(d, u, p1, ps, pr)
+    i = int(np.argmax(err_in))
+    return dict(n=len(u), inside=int(inside.sum()), max=float(err_in.max(initial=0.0)),
+                sum=float(err_in.sum()), sat=int((~inside).sum()), sat_bad=int(sat_bad.sum()),
+                gold_bad=int((gold != c_out).sum()),
+                worst=(int(u[i]), int(p1[i]), int(ps[i]), int(pr[i])))
+
+
+def envelope(d: Design, compensate, grid: Grid | None = None) -> Report:
+    """Run ``compensate(u, p1, ps, pr) -> int array`` (the C) over the whole envelope."""
+    grid = grid or pressure_grid(d)
+    tot = dict(n=0, inside=0, max=0.0, sum=0.0, sat=0, sat_bad=0, gold_bad=0)
+    worst = (0, 0, 0, 0)
+    for ps in grid.ps:
+        for pr in grid.pr:
+            uu, pp = np.meshgrid(ALL_U, grid.p1, indexing="ij")
+            u, p1 = uu.ravel(), pp.ravel()
+            psv = np.full_like(u, ps)
+            prv = np.full_like(u, pr)
+            r = compare(d, compensate(u, p1, psv, prv), u, p1, psv, prv)
+            if r["max"] >= tot["max"]:
+                worst = r["worst"]  # type: ignore[assignment]
+            for k in ("n", "inside", "sum", "sat", "sat_bad", "gold_bad"):
+                tot[k] += r[k]  # type: ignore[operator]
+            tot["max"] = max(tot["max"], r["max"])  # type: ignore[type-var]
+    return Report(grid=grid.text, vectors=int(tot["n"]), inside=int(tot["inside"]),
+                  max_err_lsb=float(tot["max"]),
+                  mean_err_lsb=float(tot["sum"]) / max(1, int(tot["inside"])),
+                  saturated_share=int(tot["sat"]) / max(1, int(tot["n"])),
+                  sat_mismatches=int(tot["sat_bad"]), golden_mismatches=int(tot["gold_bad"]),
+                  bound_lsb=d.error_bound_lsb, worst=worst)

@@ -1,0 +1,60 @@
+"""`ehss firmware --target TARGET [--config CONFIG] [-o DIR]`: flash-ready Cortex-M images.
+
+Generates the C for the config, cross-compiles it with the firmware core and the Cortex-M port
+under the strict warning flags, links ``.elf`` (and ``.hex``, ``.bin``, ``.map``) and prints the
+size report (text/data/bss per object, the controller core alone) and the worst-case stack of
+the control task. ``--target all`` builds every target into ``DIR/<target>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .config import load
+from .errors import EhssError
+
+DEFAULT_CONFIG = "examples/bench.toml"
+DEFAULT_OUT = "build/firmware"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    from .firmware import TARGETS
+
+    p = sub.add_parser("firmware", help="build Cortex-M images (.elf/.hex/.bin/.map, sizes)",
+                       description=__doc__)
+    p.add_argument("--target", required=True, metavar="TARGET",
+                   help=f"one of {', '.join(TARGETS)}, or all")
+    p.add_argument("--config", default=DEFAULT_CONFIG,
+                   help=f"bench config (default {DEFAULT_CONFIG})")
+    p.add_argument("-o", "--out", metavar="DIR", default=None,
+                   help=f"output folder (default {DEFAULT_OUT}/<target>)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from . import firmware as fw
+
+    names = list(fw.TARGETS) if args.target == "all" else [args.target]
+    for n in names:
+        fw.target(n)  # a bad --target is an error before anything is built
+    cfg = load(args.config)
+    for n in names:
+        if args.out is None:
+            out = Path(DEFAULT_OUT) / n
+        else:
+            out = Path(args.out) / n if len(names) > 1 else Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise EhssError(f"-o {out}: exists and is not a folder")
+        res = fw.build(cfg, n, out)
+        print(fw.format_sizes(res), end="")
+        print(fw.format_stack(res), end="")
+        files = [res.flash.elf, res.flash.hex, res.flash.bin, res.flash.map,
+                 res.out_dir / "size.txt", res.out_dir / "size.json", res.out_dir / "stack.txt"]
+        if res.mps2 is not None:
+            files.append(res.mps2.elf)
+        for f in files:
+            print(f)
+        if not res.has_task:
+            print("note: firmware/core/ehss_task.c is not there: the image runs the loop only")
+    return 0

@@ -1,0 +1,935 @@
+"""Cortex-M firmware: cross builds, size and stack reports, QEMU boots and Unicorn execution.
+
+:func:`build` turns a config into, for one target core (:data:`TARGETS`), in ``out_dir``:
+
+* ``ehss_<target>.elf/.hex/.bin/.map/.ld`` - the flash image: ``firmware/cortexm`` startup,
+  SysTick tick, bxCAN port, board file and main, the generated controller (and the control task
+  from ``firmware/core`` once it is there), linked for the part's memory (config ``[firmware]``
+  or the target's defaults) with ``--gc-sections``;
+* ``ehss_<target>_test.elf`` - the same controller object with the float anchor
+  (``firmware/bench``), run instruction by instruction by :class:`ArmRunner`;
+* for cortex-m3 / cortex-m4f ``ehss_<target>_mps2.elf`` - a whole image for QEMU's
+  mps2-an385 / mps2-an386 that boots from its vector table, runs canned inputs and reports
+  through semihosting (:func:`run_qemu`);
+* ``size.txt``/``size.json`` (text, data, bss per object, the controller core alone) and
+  ``stack.txt`` (worst-case stack of the control step from ``-fstack-usage`` and
+  ``-fcallgraph-info``).
+
+Every C file is compiled with the strict flags of :mod:`codegen.build` (warnings are errors,
+and any compiler or linker output at all fails the build).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import re
+import shutil
+import string
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from .build import STRICT_FLAGS
+from .errors import EhssError
+
+ROOT = Path(__file__).resolve().parent.parent
+FW = ROOT / "firmware"
+CORTEXM = FW / "cortexm"
+CORE = FW / "core"
+BENCH = FW / "bench"
+
+CC = "arm-none-eabi-gcc"
+OBJCOPY = "arm-none-eabi-objcopy"
+SIZE = "arm-none-eabi-size"
+
+COMMON_CFLAGS: tuple[str, ...] = (
+    "-ffunction-sections", "-fdata-sections", "-fstack-usage", "-fcallgraph-info=su", "-g",
+    "-fno-common",
+)
+
+
+class FirmwareError(EhssError):
+    """A firmware build, link, QEMU run or emulation failed (tool output attached)."""
+
+
+@dataclass(frozen=True)
+class Target:
+    """One Cortex-M core and the representative part whose memory it links for by default."""
+
+    name: str
+    arch_flags: tuple[str, ...]
+    uc_cpu: str            # unicorn.arm_const CPU model name
+    fpu: bool
+    part: str
+    flash_kb: int
+    ram_kb: int
+    qemu_machine: str | None = None
+
+
+TARGETS: dict[str, Target] = {t.name: t for t in (
+    Target("cortex-m0plus", ("-mcpu=cortex-m0plus", "-mthumb", "-mfloat-abi=soft"),
+           "UC_CPU_ARM_CORTEX_M0", False, "STM32F072-class (ARMv6-M, bxCAN)", 128, 16),
+    Target("cortex-m3", ("-mcpu=cortex-m3", "-mthumb", "-mfloat-abi=soft"),
+           "UC_CPU_ARM_CORTEX_M3", False, "STM32F205-class (bxCAN)", 256, 64, "mps2-an385"),
+    Target("cortex-m4f", ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard",
+                          "-mfpu=fpv4-sp-d16"),
+           "UC_CPU_ARM_CORTEX_M4", True, "STM32F407-class (bxCAN)", 1024, 128, "mps2-an386"),
+    Target("cortex-m7", ("-mcpu=cortex-m7", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv5-d16"),
+           "UC_CPU_ARM_CORTEX_M7", True, "STM32F746-class (bxCAN)", 1024, 320),
+)}
+
+# QEMU's mps2 boards: 4 MiB at 0 (boot, vector table) and 4 MiB of SRAM at 0x20000000.
+MPS2_FLASH = (0x00000000, 4096)
+MPS2_RAM = (0x20000000, 4096)
+MPS2_CORE_HZ = 25_000_000
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The `[firmware]` config values (read with defaults while config.py has no such table)."""
+
+    flash_origin: int = 0x08000000
+    ram_origin: int = 0x20000000
+    flash_kb: int | None = None   # None: the target's default part
+    ram_kb: int | None = None
+    stack_bytes: int = 1024
+    core_hz: int = 16_000_000     # STM32F4 reset clock (HSI)
+    can_pclk_hz: int = 16_000_000
+    can_bitrate: int = 500_000
+    opt: str = "-O2"
+
+
+def settings_from_config(cfg: Any) -> Settings:
+    """The firmware settings of a config: its ``firmware`` section if it has one, else defaults."""
+    sec = getattr(cfg, "firmware", None)
+    base = Settings()
+    if sec is None:
+        return base
+    kw = {f.name: getattr(sec, f.name) for f in dataclasses.fields(Settings)
+          if getattr(sec, f.name, None) is not None}
+    return dataclasses.replace(base, **kw)
+
+
+def target(name: str) -> Target:
+    try:
+        return TARGETS[name]
+    except KeyError:
+        raise EhssError(f"--target: got {name!r}; allowed: {', '.join(TARGETS)}") from None
+
+
+def check_toolchain() -> None:
+    """Raise a clear error when the cross compiler is missing."""
+    for tool in (CC, OBJCOPY, SIZE):
+        if shutil.which(tool) is None:
+            raise FirmwareError(f"{tool} not found on PATH; install Debian's gcc-arm-none-eabi, "
+                                "binutils-arm-none-eabi and libnewlib-arm-none-eabi")
+
+
+def _run(cmd: Sequence[str], what: str, *, allow_output: bool = False) -> str:
+    r = subprocess.run(list(cmd), capture_output=True, text=True)
+    out = (r.stdout + r.stderr).strip()
+    if r.returncode != 0 or (out and not allow_output):
+        raise FirmwareError(f"{what} failed:\n{' '.join(cmd)}\n{out}")
+    return r.stdout
+
+
+# --------------------------------------------------------------------------------------------
+# Design constants for the float anchor
+
+
+def float_defines(cfg: Any) -> list[str]:
+    """-D flags giving comp_float.c the design's constants (as float literals)."""
+    from .model import compensator_from_config
+
+    p = compensator_from_config(cfg)
+    dn_counts = p.dp_nominal / cfg.sensors.pressure.lsb_pa
+    kp_counts = cfg.controller.K_p * cfg.sensors.position.lsb_m
+
+    def lit(x: float) -> str:
+        return f"{float(x):.9e}f"
+
+    return [f"-DEHSS_F_LAMBDA={lit(p.lam)}", f"-DEHSS_F_MU={lit(p.mu)}",
+            f"-DEHSS_F_INV_DN={lit(1.0 / dn_counts)}", f"-DEHSS_F_DELTA_MIN={lit(p.delta_min)}",
+            f"-DEHSS_F_KP_COUNTS={lit(kp_counts)}",
+            f"-DEHSS_F_U_LIMIT={lit(cfg.controller.u_limit)}"]
+
+
+# --------------------------------------------------------------------------------------------
+# Canned vectors (edge table + seeded random)
+
+COMP_DTYPE = np.dtype([("u", "<i2"), ("p1", "<u2"), ("ps", "<u2"), ("pr", "<u2")])
+STEP_DTYPE = np.dtype([("ref", "<i4"), ("pos", "<i4"), ("p1", "<u2"), ("ps", "<u2"),
+                       ("pr", "<u2")])
+
+
+def edge_comp_vectors(cfg: Any) -> np.ndarray:
+    """The labelled edge table for ehss_compensate: demand extremes and +-1 LSB around zero and
+    half scale, against pressure triples at zero, full scale, the counter limit, equal
+    pressures (no drop), reversed drops, and the nominal supply."""
+    pmax = int(cfg.sensors.pressure.max_counts)
+    lsb = cfg.sensors.pressure.lsb_pa
+    ps_nom = min(int(round(cfg.supply.P_S / lsb)), 65535)
+    pr_nom = min(int(round(cfg.supply.P_R / lsb)), 65535)
+    us = [0, 1, -1, 2, -2, 100, -100, 16383, 16384, -16384, 32766, -32766, 32767, -32767,
+          -32768]
+    pvals = sorted({0, 1, ps_nom // 50, ps_nom // 2, ps_nom - 1, ps_nom, ps_nom + 1, pmax,
+                    min(pmax + 1, 65535), 65535, pr_nom})
+    rows = []
+    for u in us:
+        for p1 in pvals:
+            for ps in (0, ps_nom, pmax, 65535, p1):
+                for pr in (0, pr_nom, p1, 65535):
+                    rows.append((u, p1, ps, pr))
+    arr = np.array(sorted(set(rows)), dtype=np.int64)
+    out = np.zeros(len(arr), dtype=COMP_DTYPE)
+    for i, k in enumerate(("u", "p1", "ps", "pr")):
+        out[k] = arr[:, i]
+    return out
+
+
+def comp_vectors(cfg: Any, n: int, seed: int = 5) -> np.ndarray:
+    """At least ``n`` compensator inputs: the edge table, then seeded random ones (half over the
+    sensors' range, half over the whole uint16 range)."""
+    edge = edge_comp_vectors(cfg)
+    rng = np.random.default_rng(seed)
+    m = max(n - len(edge), 0)
+    pmax = int(cfg.sensors.pressure.max_counts)
+    rnd = np.zeros(m, dtype=COMP_DTYPE)
+    rnd["u"] = rng.integers(-32768, 32768, m)
+    half = m // 2
+    for k in ("p1", "ps", "pr"):
+        rnd[k][:half] = rng.integers(0, pmax + 1, half)
+        rnd[k][half:] = rng.integers(0, 65536, m - half)
+    # a quarter of the in-range ones with a realistic supply and tank
+    lsb = cfg.sensors.pressure.lsb_pa
+    q = half // 2
+    rnd["ps"][:q] = np.clip(rng.normal(cfg.supply.P_S / lsb, 0.05 * cfg.supply.P_S / lsb, q),
+                            0, pmax).astype(np.uint16)
+    rnd["pr"][:q] = np.clip(rng.normal(cfg.supply.P_R / lsb, 200.0, q), 0, pmax).astype(
+        np.uint16)
+    return np.concatenate([edge, rnd])
+
+
+def step_vectors(cfg: Any, n: int, seed: int = 7) -> np.ndarray:
+    """A loop-step sequence: a position trajectory (steps and ramps near the reference, then
+    far errors and the int32 extremes) with pressures that move and sometimes fault."""
+    rng = np.random.default_rng(seed)
+    pos_max = int(cfg.sensors.position.max_counts)
+    pmax = int(cfg.sensors.pressure.max_counts)
+    lsb = cfg.sensors.pressure.lsb_pa
+    out = np.zeros(n, dtype=STEP_DTYPE)
+    t = np.arange(n)
+    ref = (pos_max // 2 + (pos_max // 40) * np.sin(2 * np.pi * t / 500.0)).astype(np.int64)
+    pos = ref + rng.integers(-3000, 3001, n)
+    k = n // 5
+    pos[k:2 * k] = rng.integers(0, pos_max + 1, k)
+    ref[2 * k:3 * k] = rng.integers(-(2 ** 31), 2 ** 31, k)
+    pos[2 * k:3 * k] = rng.integers(-(2 ** 31), 2 ** 31, k)
+    edge = np.array([0, 1, -1, pos_max, -pos_max, 2 ** 31 - 1, -(2 ** 31)], dtype=np.int64)
+    e = min(len(edge) ** 2, n - 3 * k)
+    ref[3 * k:3 * k + e] = np.repeat(edge, len(edge))[:e]
+    pos[3 * k:3 * k + e] = np.tile(edge, len(edge))[:e]
+    out["ref"] = ref
+    out["pos"] = pos
+    ps = np.clip(rng.normal(cfg.supply.P_S / lsb, 0.02 * cfg.supply.P_S / lsb, n), 0, pmax)
+    p1 = np.clip(ps * (0.4 + 0.45 * np.sin(2 * np.pi * t / 300.0) ** 2), 0, pmax)
+    pr = np.clip(rng.normal(cfg.supply.P_R / lsb + 100.0, 50.0, n), 0, pmax)
+    out["ps"] = ps.astype(np.uint16)
+    out["p1"] = p1.astype(np.uint16)
+    out["pr"] = pr.astype(np.uint16)
+    # faults: a stretch of P_1 above P_S, and raw uint16 garbage
+    j = 4 * k
+    f = max(1, min(50, (n - j) // 3))
+    out["p1"][j:j + f] = np.minimum(out["ps"][j:j + f].astype(np.int64) + 5000, 65535)
+    g0 = j + 2 * f
+    if g0 < n:
+        g = rng.integers(0, 65536, (3, n - g0))
+        out["p1"][g0:], out["ps"][g0:], out["pr"][g0:] = g
+    return out
+
+
+def vectors_header(comp: np.ndarray, steps: np.ndarray) -> str:
+    """ehss_vectors.h for main_qemu.c: the canned inputs as C tables."""
+    lines = ["/* ehss_vectors.h - canned inputs for the QEMU test image (written by ehss "
+             "firmware; do not edit). */",
+             "#ifndef EHSS_VECTORS_H", "#define EHSS_VECTORS_H", "#include <stdint.h>",
+             "typedef struct { int16_t u_q15; uint16_t p1; uint16_t ps; uint16_t pr; } "
+             "ehss_vec_comp_t;",
+             "typedef struct { int32_t ref_counts; int32_t pos_counts; uint16_t p1; uint16_t ps;"
+             " uint16_t pr; } ehss_vec_step_t;",
+             f"#define EHSS_VEC_NCOMP {len(comp)}u", f"#define EHSS_VEC_NSTEP {len(steps)}u",
+             "static const ehss_vec_comp_t ehss_vec_comp[EHSS_VEC_NCOMP] = {"]
+    for r in comp:
+        u = int(r["u"])
+        us = "INT16_MIN" if u == -32768 else str(u)
+        lines.append(f"    {{{us}, {int(r['p1'])}u, {int(r['ps'])}u, {int(r['pr'])}u}},")
+    lines.append("};")
+    lines.append("static const ehss_vec_step_t ehss_vec_step[EHSS_VEC_NSTEP] = {")
+
+    def i32(v: int) -> str:
+        return "INT32_MIN" if v == -(2 ** 31) else str(v)
+
+    for r in steps:
+        lines.append(f"    {{{i32(int(r['ref']))}, {i32(int(r['pos']))}, {int(r['p1'])}u, "
+                     f"{int(r['ps'])}u, {int(r['pr'])}u}},")
+    lines += ["};", "#endif", ""]
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------
+# Build
+
+
+@dataclass
+class Image:
+    """One linked image and what was measured about it."""
+
+    name: str
+    elf: Path
+    objects: list[Path]
+    map: Path
+    hex: Path | None = None
+    bin: Path | None = None
+
+
+@dataclass
+class BuildResult:
+    target: Target
+    settings: Settings
+    out_dir: Path
+    gen_dir: Path
+    flash: Image
+    test: Image
+    mps2: Image | None
+    has_task: bool
+    sizes: dict[str, Any] = field(default_factory=dict)
+    stack: dict[str, Any] = field(default_factory=dict)
+    comp_vectors: np.ndarray | None = None
+    step_vectors: np.ndarray | None = None
+
+
+def generate_sources(cfg: Any, gen_dir: Path) -> Path:
+    """Write the generated C for ``cfg`` into ``gen_dir`` (codegen.generate)."""
+    try:
+        from . import generate as gen
+    except ModuleNotFoundError as e:  # pragma: no cover - only before the generator exists
+        raise FirmwareError(f"the C generator is not available ({e})") from None
+    files = gen.generate(cfg)
+    gen.write_files(files, gen_dir)
+    return gen_dir
+
+
+def task_sources() -> tuple[list[Path], bool]:
+    """The control task's sources in firmware/core if it is there."""
+    c = CORE / "ehss_task.c"
+    return ([c], True) if c.exists() and (CORE / "ehss_task.h").exists() else ([], False)
+
+
+def _compile(src: Path, obj: Path, tgt: Target, st: Settings, include: Sequence[Path],
+             defines: Sequence[str] = ()) -> Path:
+    obj.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [CC, *tgt.arch_flags, *STRICT_FLAGS, st.opt, *COMMON_CFLAGS,
+           *[f"-I{i}" for i in include], *defines, "-c", str(src), "-o", str(obj)]
+    _run(cmd, f"{CC} on {src.name}")
+    return obj
+
+
+def linker_script(origin_flash: int, flash_kb: int, origin_ram: int, ram_kb: int,
+                  stack_bytes: int) -> str:
+    tpl = string.Template((CORTEXM / "cortexm.ld.in").read_text())
+    return tpl.substitute(FLASH_ORIGIN=f"0x{origin_flash:08X}", FLASH_KB=flash_kb,
+                          RAM_ORIGIN=f"0x{origin_ram:08X}", RAM_KB=ram_kb,
+                          STACK_BYTES=stack_bytes)
+
+
+def _link(name: str, objs: Sequence[Path], ld_text: str, out_dir: Path, tgt: Target,
+          keep: Sequence[str] = (), libs: Sequence[str] = ("-lgcc",), images: bool = True
+          ) -> Image:
+    ld = out_dir / f"{name}.ld"
+    ld.write_text(ld_text)
+    elf = out_dir / f"{name}.elf"
+    mp = out_dir / f"{name}.map"
+    cmd = [CC, *tgt.arch_flags, "-nostdlib", "-nostartfiles", "-T", str(ld),
+           "-Wl,--gc-sections", f"-Wl,-Map={mp}", "-Wl,--cref", "-Wl,--fatal-warnings",
+           *[f"-Wl,--undefined={k}" for k in keep], *map(str, objs),
+           "-Wl,--start-group", *libs, "-Wl,--end-group", "-o", str(elf)]
+    _run(cmd, f"link of {name}")
+    img = Image(name=name, elf=elf, objects=list(objs), map=mp)
+    if images:
+        img.hex = out_dir / f"{name}.hex"
+        img.bin = out_dir / f"{name}.bin"
+        _run([OBJCOPY, "-O", "ihex", str(elf), str(img.hex)], "objcopy -O ihex")
+        _run([OBJCOPY, "-O", "binary", str(elf), str(img.bin)], "objcopy -O binary")
+    return img
+
+
+def build(cfg: Any, target_name: str, out_dir: Path, *, gen_dir: Path | None = None,
+          n_qemu_comp: int = 600, n_qemu_steps: int = 400) -> BuildResult:
+    """Build every image of one target into ``out_dir`` and write the size and stack reports.
+
+    ``gen_dir``: use already generated C there instead of generating into ``out_dir/gen``.
+    """
+    check_toolchain()
+    tgt = target(target_name)
+    st = settings_from_config(cfg)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if gen_dir is None:
+        gen_dir = generate_sources(cfg, out_dir / "gen")
+    gen_dir = Path(gen_dir)
+    obj_dir = out_dir / "obj"
+    if obj_dir.exists():
+        shutil.rmtree(obj_dir)
+    tsrc, has_task = task_sources()
+
+    inc = [gen_dir, CORE, CORTEXM, BENCH]
+    period_us = max(1, int(round(cfg.controller.sample_period_s * 1e6)))
+    defs = [f"-DEHSS_CORE_HZ={st.core_hz}u", f"-DEHSS_CAN_PCLK_HZ={st.can_pclk_hz}u",
+            f"-DEHSS_CAN_BITRATE={st.can_bitrate}u", f"-DEHSS_PERIOD_US={period_us}u"]
+    if has_task:
+        defs.append("-DEHSS_HAVE_TASK")
+    defs.append(f"-DEHSS_COMPENSATOR_ON={1 if cfg.controller.compensator else 0}u")
+
+    def cc(src: Path, sub: str, extra: Sequence[str] = ()) -> Path:
+        return _compile(src, obj_dir / sub / (src.stem + ".o"), tgt, st, inc, [*defs, *extra])
+
+    ctrl = cc(gen_dir / "ehss_ctrl.c", "common")
+    if has_task and not (gen_dir / "ehss_can.c").exists():
+        raise FirmwareError(f"{gen_dir}: no ehss_can.c for the control task (regenerate)")
+    gen_can = [cc(gen_dir / "ehss_can.c", "common")] if has_task else []
+    task_objs = [cc(s, "common") for s in tsrc]
+    startup = cc(CORTEXM / "startup.c", "common")
+    systick = cc(CORTEXM / "systick.c", "common")
+    flash_objs = [startup, cc(CORTEXM / "main_stm32.c", "flash"), systick,
+                  cc(CORTEXM / "bxcan.c", "flash"), cc(CORTEXM / "board_stm32f4.c", "flash"),
+                  ctrl, *gen_can, *task_objs]
+    flash_kb = st.flash_kb or tgt.flash_kb
+    ram_kb = st.ram_kb or tgt.ram_kb
+    ld = linker_script(st.flash_origin, flash_kb, st.ram_origin, ram_kb, st.stack_bytes)
+    flash = _link(f"ehss_{tgt.name}", flash_objs, ld, out_dir, tgt, libs=("-lc_nano", "-lgcc"))
+
+    fl = cc(BENCH / "comp_float.c", "test", float_defines(cfg))
+    test_objs = [startup, cc(BENCH / "main_bench.c", "test"), ctrl, fl]
+    test = _link(f"ehss_{tgt.name}_test", test_objs, ld, out_dir, tgt,
+                 keep=("ehss_compensate", "ehss_loop_step", "ehss_loop_init",
+                       "ehss_compensate_f32", "ehss_loop_step_f32"),
+                 libs=("-lm", "-lc_nano", "-lgcc"), images=False)
+
+    res = BuildResult(target=tgt, settings=st, out_dir=out_dir, gen_dir=gen_dir, flash=flash,
+                      test=test, mps2=None, has_task=has_task)
+    if tgt.qemu_machine:
+        comp = comp_vectors(cfg, n_qemu_comp, seed=11)
+        comp = np.concatenate([edge_comp_vectors(cfg)[:: max(1, len(edge_comp_vectors(cfg))
+                                                              // (n_qemu_comp // 2))],
+                               comp[-(n_qemu_comp // 2):]])
+        steps = step_vectors(cfg, n_qemu_steps, seed=13)
+        vdir = obj_dir / "mps2"
+        vdir.mkdir(parents=True, exist_ok=True)
+        (vdir / "ehss_vectors.h").write_text(vectors_header(comp, steps))
+        qdefs = [f"-DEHSS_CORE_HZ={MPS2_CORE_HZ}u", f"-DEHSS_PERIOD_US={period_us}u"]
+        qobjs = [startup,
+                 _compile(CORTEXM / "main_qemu.c", vdir / "main_qemu.o", tgt, st,
+                          [vdir, *inc], qdefs),
+                 _compile(CORTEXM / "systick.c", vdir / "systick.o", tgt, st, inc, qdefs),
+                 cc(CORTEXM / "semihost.c", "mps2"), ctrl]
+        qld = linker_script(MPS2_FLASH[0], MPS2_FLASH[1], MPS2_RAM[0], MPS2_RAM[1],
+                            st.stack_bytes)
+        res.mps2 = _link(f"ehss_{tgt.name}_mps2", qobjs, qld, out_dir, tgt, images=False)
+        res.comp_vectors = comp
+        res.step_vectors = steps
+
+    res.sizes = size_report(flash, ctrl, out_dir)
+    res.stack = stack_report(obj_dir, roots=_stack_roots(has_task))
+    write_reports(res)
+    return res
+
+
+# --------------------------------------------------------------------------------------------
+# Sizes from the link map
+
+_TEXT_PREFIXES = (".text", ".rodata", ".isr_vector", ".glue_7", ".vfp11", ".v4_bx", ".ARM.exidx",
+                  ".ARM.extab")
+
+
+def _classify(section: str) -> str | None:
+    if section.startswith((".data",)):
+        return "data"
+    if section.startswith((".bss",)) or section == "COMMON":
+        return "bss"
+    if section.startswith(_TEXT_PREFIXES):
+        return "text"
+    return None
+
+
+def _short_object(path: str) -> str:
+    m = re.match(r"(.*/)?([^/]+\.a)\((.+)\)$", path)
+    if m:
+        return f"{m.group(2)}({m.group(3)})"
+    return Path(path).name
+
+
+def parse_map(map_path: Path) -> dict[str, dict[str, int]]:
+    """text/data/bss bytes per input object of a GNU ld map (kept sections only)."""
+    per: dict[str, dict[str, int]] = {}
+    lines = Path(map_path).read_text().splitlines()
+    try:
+        start = next(i for i, ln in enumerate(lines) if ln.startswith("Linker script and memory"))
+    except StopIteration:
+        raise FirmwareError(f"{map_path}: not a GNU ld map") from None
+    pending: str | None = None
+    row = re.compile(r"^ (\S+)?\s+0x([0-9a-fA-F]+)\s+0x([0-9a-fA-F]+)\s+(\S.*)$")
+    for ln in lines[start:]:
+        if not ln.startswith(" "):
+            pending = None
+            continue
+        m1 = re.match(r"^ (\S+)$", ln)
+        if m1:
+            pending = m1.group(1)
+            continue
+        m = row.match(ln)
+        if not m:
+            pending = None
+            continue
+        sec = m.group(1) or pending
+        pending = None
+        if sec is None or sec == "*fill*":
+            continue
+        size = int(m.group(3), 16)
+        obj = m.group(4).strip()
+        kind = _classify(sec)
+        if kind is None or size == 0 or obj.startswith("load address"):
+            continue
+        d = per.setdefault(_short_object(obj), {"text": 0, "data": 0, "bss": 0})
+        d[kind] += size
+    return per
+
+
+def archive_members_pulled_by(map_path: Path, obj_name: str) -> list[str]:
+    """Library members linked in (transitively) because ``obj_name`` referenced them."""
+    text = Path(map_path).read_text()
+    sec = text.split("Archive member included to satisfy reference by file (symbol)", 1)
+    if len(sec) < 2:
+        return []
+    body = sec[1].split("\n\n", 2)[1] if sec[1].startswith("\n\n") else sec[1]
+    body = body.split("\nDiscarded input sections", 1)[0].split("\nMemory Configuration", 1)[0]
+    edges: list[tuple[str, str]] = []
+    member: str | None = None
+    for ln in body.splitlines():
+        if not ln.strip():
+            continue
+        if not ln.startswith(" "):
+            member = _short_object(ln.strip())
+            continue
+        by = ln.strip()
+        by = re.sub(r"\s*\(.*\)$", "", by)
+        if member is not None:
+            edges.append((member, _short_object(by)))
+    pulled: list[str] = []
+    frontier = {obj_name}
+    while frontier:
+        nxt = {m for m, by in edges if by in frontier and m not in pulled}
+        pulled.extend(sorted(nxt))
+        frontier = nxt
+    return pulled
+
+
+def size_report(img: Image, ctrl_obj: Path, out_dir: Path) -> dict[str, Any]:
+    per = parse_map(img.map)
+    berkeley = _run([SIZE, "-B", str(img.elf)], "size", allow_output=True)
+    vals = berkeley.splitlines()[1].split()
+    total = {"text": int(vals[0]), "data": int(vals[1]), "bss": int(vals[2])}
+    ctrl = per.get(ctrl_obj.name, {"text": 0, "data": 0, "bss": 0})
+    helpers = archive_members_pulled_by(img.map, ctrl_obj.name)
+    helper_sz = {k: sum(per.get(h, {}).get(k, 0) for h in helpers) for k in ("text", "data",
+                                                                              "bss")}
+    core = {"object": ctrl_obj.name, **ctrl, "helpers": helpers,
+            "helpers_text": helper_sz["text"],
+            "flash": ctrl["text"] + ctrl["data"] + helper_sz["text"] + helper_sz["data"],
+            "ram": ctrl["data"] + ctrl["bss"] + helper_sz["data"] + helper_sz["bss"]}
+    return {"image": img.elf.name, "total": total, "objects": per, "controller_core": core}
+
+
+# --------------------------------------------------------------------------------------------
+# Stack: -fstack-usage (.su) and -fcallgraph-info=su (.ci)
+
+# libgcc/newlib helpers have no .su; their stack is taken from their sources (ARM libgcc's
+# lib1funcs.S and bpabi*.S), in bytes. A helper not listed is reported as unknown.
+HELPER_STACK: dict[str, int] = {
+    "__aeabi_uidiv": 8, "__udivsi3": 8, "__aeabi_uidivmod": 8, "__aeabi_idiv": 8,
+    "__divsi3": 8, "__aeabi_idivmod": 8, "__aeabi_lmul": 16, "__muldi3": 16,
+    "__aeabi_ldivmod": 24, "__aeabi_uldivmod": 24, "__clzsi2": 0, "__clzdi2": 8,
+    "__aeabi_llsl": 0, "__aeabi_llsr": 0, "__aeabi_lasr": 0, "__ashldi3": 0, "__lshrdi3": 0,
+    "__ashrdi3": 0, "__aeabi_idiv0": 0, "__aeabi_ldiv0": 0,
+}
+
+
+def _stack_roots(has_task: bool) -> list[str]:
+    roots = ["ehss_compensate", "ehss_loop_step", "main", "SysTick_Handler"]
+    if has_task:
+        roots[2:2] = ["ehss_task_poll", "ehss_task_tick"]
+    return roots
+
+
+def parse_callgraph(obj_dir: Path) -> tuple[dict[str, tuple[int, str]], dict[str, set[str]]]:
+    """Per-function (static stack bytes, qualifier) and call edges from every .ci file."""
+    frames: dict[str, tuple[int, str]] = {}
+    calls: dict[str, set[str]] = {}
+    node = re.compile(r'node: \{ title: "([^"]+)" label: "([^"]*)"')
+    edge = re.compile(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"')
+    for ci in sorted(Path(obj_dir).rglob("*.ci")):
+        for ln in ci.read_text().splitlines():
+            m = node.search(ln)
+            if m:
+                name, label = m.group(1), m.group(2)
+                s = re.search(r"\\n(\d+) bytes \((\w+(?:,\w+)*)\)", label)
+                if s:
+                    frames[name.split(":")[-1]] = (int(s.group(1)), s.group(2))
+                continue
+            m = edge.search(ln)
+            if m:
+                calls.setdefault(m.group(1).split(":")[-1], set()).add(m.group(2).split(":")[-1])
+    return frames, calls
+
+
+def worst_stack(root: str, frames: Mapping[str, tuple[int, str]],
+                calls: Mapping[str, set[str]]) -> dict[str, Any]:
+    """Deepest path from ``root``: bytes, the path, helpers assumed and functions unknown."""
+    unknown: set[str] = set()
+    dynamic: set[str] = set()
+    memo: dict[str, tuple[int, list[str]]] = {}
+
+    def walk(fn: str, active: tuple[str, ...]) -> tuple[int, list[str]]:
+        if fn in active:
+            raise FirmwareError(f"stack: recursion through {' -> '.join((*active, fn))}")
+        if fn in memo:
+            return memo[fn]
+        if fn in frames:
+            own, qual = frames[fn]
+            if "dynamic" in qual:
+                dynamic.add(fn)
+        elif fn in HELPER_STACK:
+            own = HELPER_STACK[fn]
+        else:
+            unknown.add(fn)
+            own = 0
+        best: tuple[int, list[str]] = (0, [])
+        for callee in sorted(calls.get(fn, ())):
+            c = walk(callee, (*active, fn))
+            if c[0] > best[0]:
+                best = c
+        memo[fn] = (own + best[0], [fn, *best[1]])
+        return memo[fn]
+
+    total, path = walk(root, ())
+    return {"root": root, "bytes": total, "path": path, "unknown": sorted(unknown),
+            "dynamic": sorted(dynamic)}
+
+
+def stack_report(obj_dir: Path, roots: Sequence[str]) -> dict[str, Any]:
+    frames, calls = parse_callgraph(obj_dir)
+    out: dict[str, Any] = {"functions": {k: v[0] for k, v in sorted(frames.items())}}
+    for r in roots:
+        if r in frames:
+            out[r] = worst_stack(r, frames, calls)
+    return out
+
+
+# M-profile exception entry stacks 8 words (32 bytes), 26 words (104 bytes) with an FPU frame.
+def exception_frame_bytes(tgt: Target) -> int:
+    return 104 if tgt.fpu else 32
+
+
+def write_reports(res: BuildResult) -> None:
+    """size.txt, size.json and stack.txt in the output folder."""
+    (res.out_dir / "size.json").write_text(json.dumps(
+        {"target": res.target.name, **res.sizes, "stack": res.stack}, indent=2) + "\n")
+    (res.out_dir / "size.txt").write_text(format_sizes(res))
+    (res.out_dir / "stack.txt").write_text(format_stack(res))
+
+
+def format_sizes(res: BuildResult) -> str:
+    s = res.sizes
+    lines = [f"{s['image']} ({res.target.name}, {res.target.part} memory: flash "
+             f"{res.settings.flash_kb or res.target.flash_kb} KiB, RAM "
+             f"{res.settings.ram_kb or res.target.ram_kb} KiB)",
+             f"{'object':<40} {'text':>7} {'data':>7} {'bss':>7}"]
+    for obj, d in sorted(s["objects"].items(), key=lambda kv: -sum(kv[1].values())):
+        lines.append(f"{obj:<40} {d['text']:>7} {d['data']:>7} {d['bss']:>7}")
+    t = s["total"]
+    lines.append(f"{'total (arm-none-eabi-size)':<40} {t['text']:>7} {t['data']:>7} "
+                 f"{t['bss']:>7}")
+    c = s["controller_core"]
+    lines.append("")
+    lines.append(f"controller core alone: {c['object']} text {c['text']} data {c['data']} "
+                 f"bss {c['bss']}; with its library helpers "
+                 f"({', '.join(c['helpers']) or 'none'}: {c['helpers_text']} bytes) "
+                 f"flash {c['flash']} B, RAM {c['ram']} B")
+    lines.append(f"stack reserved: {res.settings.stack_bytes} B")
+    return "\n".join(lines) + "\n"
+
+
+def format_stack(res: BuildResult) -> str:
+    lines = [f"worst-case stack ({res.target.name}, from -fstack-usage/-fcallgraph-info; "
+             "library helpers from their sources)"]
+    for r in _stack_roots(res.has_task):
+        w = res.stack.get(r)
+        if not w:
+            continue
+        extra = ""
+        if w["unknown"]:
+            extra += f"; unknown (counted 0): {', '.join(w['unknown'])}"
+        if w["dynamic"]:
+            extra += f"; dynamic frames: {', '.join(w['dynamic'])}"
+        lines.append(f"  {r:<20} {w['bytes']:>5} B  via {' -> '.join(w['path'])}{extra}")
+    lines.append(f"  exception entry frame: {exception_frame_bytes(res.target)} B "
+                 "(+ SysTick_Handler above) on top of the deepest thread-mode path")
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------------------------
+# QEMU
+
+
+def run_qemu(elf: Path, machine: str, timeout: float = 60.0) -> tuple[int, str]:
+    """Boot ``elf`` on a QEMU mps2 board with semihosting; (exit status, console output)."""
+    qemu = shutil.which("qemu-system-arm")
+    if qemu is None:
+        raise FirmwareError("qemu-system-arm not found on PATH; install Debian's "
+                            "qemu-system-arm")
+    cmd = [qemu, "-M", machine, "-nographic", "-monitor", "none", "-serial", "none",
+           "-semihosting-config", "enable=on,target=native", "-kernel", str(elf)]
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                           stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired as e:
+        raise FirmwareError(f"{machine}: {elf.name} did not exit within {timeout:g} s") from e
+    return r.returncode, r.stdout + r.stderr
+
+
+def parse_qemu_output(text: str) -> dict[str, Any]:
+    comp: dict[int, int] = {}
+    steps: dict[int, list[int]] = {}
+    end: list[int] | None = None
+    for ln in text.splitlines():
+        f = ln.split()
+        if not f:
+            continue
+        if f[0] == "C" and len(f) == 3:
+            comp[int(f[1])] = int(f[2])
+        elif f[0] == "S" and len(f) == 8:
+            steps[int(f[1])] = [int(x) for x in f[2:]]
+        elif f[0] == "E" and len(f) == 4:
+            end = [int(x) for x in f[1:]]
+    return {"comp": comp, "steps": steps, "end": end}
+
+
+# --------------------------------------------------------------------------------------------
+# Unicorn
+
+
+def _i16(r: int) -> int:
+    """The int16 a function returned in r0 (AAPCS: extended to 32 bits, either way)."""
+    v = r & 0xFFFF
+    return v - 0x10000 if v & 0x8000 else v
+
+
+def _thumb_count(code: bytes) -> int:
+    """Instructions in a run of Thumb code (32-bit encodings start 0b11101/0b11110/0b11111)."""
+    n = i = 0
+    while i + 1 < len(code):
+        hw = code[i] | (code[i + 1] << 8)
+        i += 4 if (hw >> 11) in (0x1D, 0x1E, 0x1F) else 2
+        n += 1
+    return n
+
+
+class ArmRunner:
+    """An ELF for one Cortex-M target loaded into Unicorn, its functions callable from Python.
+
+    Every call counts the instructions executed from the function's entry to its return
+    (basic-block hook; each block's instructions decoded once) and tracks the lowest stack
+    pointer reached (stack painted with a pattern, checked after each batch).
+    """
+
+    STOP = 0x0F000000  # a mapped, never-executed page: LR points here
+    STACK_PAINT = 0xDEADBEEF
+
+    def __init__(self, elf: Path, tgt: Target) -> None:
+        try:
+            import unicorn
+            from unicorn import arm_const
+        except ModuleNotFoundError:
+            raise FirmwareError("the Python package 'unicorn' is needed (pip install unicorn)") \
+                from None
+        from elftools.elf.elffile import ELFFile
+
+        self._uc_mod = unicorn
+        self.tgt = tgt
+        uc = unicorn.Uc(unicorn.UC_ARCH_ARM, unicorn.UC_MODE_THUMB | unicorn.UC_MODE_MCLASS)
+        uc.ctl_set_cpu_model(getattr(arm_const, tgt.uc_cpu))
+        self.uc = uc
+        self.A = arm_const
+        with open(elf, "rb") as fh:
+            ef = ELFFile(fh)
+            segs = [(s["p_paddr"], s["p_vaddr"], s.data(), s["p_memsz"])
+                    for s in ef.iter_segments() if s["p_type"] == "PT_LOAD"]
+            symtab = ef.get_section_by_name(".symtab")
+            self.symbols = {s.name: s["st_value"] for s in symtab.iter_symbols()
+                            if s.name and s["st_info"]["type"] in ("STT_FUNC", "STT_OBJECT",
+                                                                   "STT_NOTYPE")}
+        self.ram_lo = self.symbols["_sdata"] & ~0xFFF
+        self.ram_top = self.symbols["_estack"]
+        self.flash_lo = min(p for p, _v, _d, _m in segs if p < self.ram_lo) & ~0xFFF
+        flash_hi = max(p + len(d) for p, _v, d, _m in segs if p < self.ram_lo)
+        uc.mem_map(self.flash_lo, (flash_hi - self.flash_lo + 0xFFFF) & ~0xFFF)
+        uc.mem_map(self.ram_lo, (self.ram_top - self.ram_lo + 0xFFF) & ~0xFFF)
+        uc.mem_map(self.STOP, 0x1000)
+        for paddr, vaddr, data, memsz in segs:
+            uc.mem_write(paddr, data)  # load image (flash)
+            if vaddr != paddr:
+                uc.mem_write(vaddr, data)  # .data initialised, as Reset_Handler does
+        # .bss zero (fresh mapping is zero)
+        self.scratch = (self.symbols["_ebss"] + 63) & ~63   # loop state etc. after .bss
+        self.stack_floor = self.scratch + 256
+        if tgt.fpu:  # what Reset_Handler does: CP10/CP11 full access, FPU enabled
+            uc.reg_write(arm_const.UC_ARM_REG_C1_C0_2, 0xF << 20)
+            uc.reg_write(arm_const.UC_ARM_REG_FPEXC, 0x40000000)
+        self._block_len: dict[tuple[int, int], int] = {}
+        self.count = 0
+        uc.hook_add(unicorn.UC_HOOK_BLOCK, self._on_block)
+        self.min_sp = self.ram_top
+
+    def _on_block(self, uc: Any, address: int, size: int, _user: Any) -> None:
+        key = (address, size)
+        n = self._block_len.get(key)
+        if n is None:
+            n = _thumb_count(bytes(uc.mem_read(address, size)))
+            self._block_len[key] = n
+        self.count += n
+
+    def addr(self, name: str) -> int:
+        try:
+            return self.symbols[name]
+        except KeyError:
+            raise FirmwareError(f"{name} not in the image") from None
+
+    def paint_stack(self) -> None:
+        n = (self.ram_top - self.stack_floor) // 4
+        self.uc.mem_write(self.stack_floor, self.STACK_PAINT.to_bytes(4, "little") * n)
+
+    def stack_used(self) -> int:
+        """Bytes of stack touched since :meth:`paint_stack` (highest-water mark)."""
+        data = bytes(self.uc.mem_read(self.stack_floor, self.ram_top - self.stack_floor))
+        pat = self.STACK_PAINT.to_bytes(4, "little")
+        for off in range(0, len(data), 4):
+            if data[off:off + 4] != pat:
+                return self.ram_top - (self.stack_floor + off)
+        return 0
+
+    def call(self, fn: int, args: Sequence[int]) -> tuple[int, int]:
+        """Call the Thumb function at ``fn`` with up to 6 integer arguments (AAPCS);
+        returns (r0, instructions executed)."""
+        uc, A = self.uc, self.A
+        regs = (A.UC_ARM_REG_R0, A.UC_ARM_REG_R1, A.UC_ARM_REG_R2, A.UC_ARM_REG_R3)
+        sp = self.ram_top - 16
+        stacked = list(args[4:])
+        if stacked:
+            uc.mem_write(sp, b"".join((int(a) & 0xFFFFFFFF).to_bytes(4, "little")
+                                      for a in stacked))
+        for r, a in zip(regs, args[:4]):
+            uc.reg_write(r, int(a) & 0xFFFFFFFF)
+        uc.reg_write(A.UC_ARM_REG_SP, sp)
+        uc.reg_write(A.UC_ARM_REG_LR, self.STOP | 1)
+        self.count = 0
+        uc.emu_start(fn | 1, self.STOP, count=100000)
+        if uc.reg_read(A.UC_ARM_REG_PC) != self.STOP:
+            raise FirmwareError(f"call at {fn:#x} did not return (pc "
+                                f"{uc.reg_read(A.UC_ARM_REG_PC):#x})")
+        return uc.reg_read(A.UC_ARM_REG_R0), self.count
+
+    def compensate(self, vec: np.ndarray, fn: str = "ehss_compensate"
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """ehss_compensate (or the float anchor) on every row of a COMP_DTYPE array:
+        (results int16, instructions per call)."""
+        f = self.addr(fn)
+        out = np.empty(len(vec), dtype=np.int16)
+        cnt = np.empty(len(vec), dtype=np.int32)
+        u = vec["u"].astype(np.int64)
+        p1 = vec["p1"].tolist()
+        ps = vec["ps"].tolist()
+        pr = vec["pr"].tolist()
+        ul = u.tolist()
+        for i in range(len(vec)):
+            r, c = self.call(f, (ul[i], p1[i], ps[i], pr[i]))
+            out[i] = _i16(r)
+            cnt[i] = c
+        return out, cnt
+
+    LOOP_FIELDS = ("compensator_on", "flags", "fault", "u_demand_q15", "u_cmd_q15", "dp_counts",
+                   "steps")
+
+    def loop_run(self, steps: np.ndarray, layout: Mapping[str, tuple[int, str]],
+                 size: int, compensator_on: int | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """ehss_loop_init, then ehss_loop_step over a STEP_DTYPE sequence. ``layout`` gives
+        each ehss_loop_t field's (offset, numpy dtype) (from the host's cffi, same ABI
+        rules). Returns (results, instructions per step, field values after each step)."""
+        state = self.scratch
+        self.uc.mem_write(state, bytes(size))
+        self.call(self.addr("ehss_loop_init"), (state,))
+        if compensator_on is not None:
+            off, _dt = layout["compensator_on"]
+            self.uc.mem_write(state + off, bytes([compensator_on]))
+        f = self.addr("ehss_loop_step")
+        n = len(steps)
+        out = np.empty(n, dtype=np.int16)
+        cnt = np.empty(n, dtype=np.int32)
+        fields = {k: np.empty(n, dtype=np.dtype(dt)) for k, (_o, dt) in layout.items()}
+        ref = steps["ref"].tolist()
+        pos = steps["pos"].tolist()
+        p1 = steps["p1"].tolist()
+        ps = steps["ps"].tolist()
+        pr = steps["pr"].tolist()
+        for i in range(n):
+            r, c = self.call(f, (state, ref[i], pos[i], p1[i], ps[i], pr[i]))
+            out[i] = _i16(r)
+            cnt[i] = c
+            raw = bytes(self.uc.mem_read(state, size))
+            for k, (o, dt) in layout.items():
+                fields[k][i] = np.frombuffer(raw, dtype=dt, count=1, offset=o)[0]
+        return out, cnt, fields
+
+
+def loop_layout(ffi: Any) -> tuple[dict[str, tuple[int, str]], int]:
+    """ehss_loop_t field offsets and dtypes from the host build's cffi (the ARM EABI lays the
+    struct out the same way: natural alignment of uint8/int16/uint16/uint32 members)."""
+    dts = {"uint8_t": "<u1", "int8_t": "<i1", "int16_t": "<i2", "uint16_t": "<u2",
+           "int32_t": "<i4", "uint32_t": "<u4"}
+    t = ffi.typeof("ehss_loop_t")
+    layout = {}
+    for name, fld in t.fields:
+        cname = fld.type.cname
+        if cname in dts:
+            layout[name] = (fld.offset, dts[cname])
+    return layout, ffi.sizeof("ehss_loop_t")
+
+
+def summarize(counts: Iterable[int] | np.ndarray) -> tuple[int, float, int]:
+    a = np.asarray(counts)
+    return int(a.min()), float(a.mean()), int(a.max())
+
+
+def cpus() -> int:
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+               else (os.cpu_count() or 1))
+
+
+__all__ = ["TARGETS", "Target", "Settings", "build", "BuildResult", "ArmRunner", "run_qemu",
+           "parse_qemu_output", "comp_vectors", "step_vectors", "edge_comp_vectors",
+           "loop_layout", "summarize", "settings_from_config", "FirmwareError", "math"]

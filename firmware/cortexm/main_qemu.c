@@ -1,0 +1,79 @@
+/*
+ * main_qemu.c - a whole-image test for QEMU's mps2-an385 (Cortex-M3) and mps2-an386
+ * (Cortex-M4): boots from its vector table like the flash image, starts SysTick, runs the
+ * compensator over a canned table and the position loop over a canned sequence, one step per
+ * tick, prints every result through semihosting and exits with status 0 (3 if SysTick could not
+ * be started). The canned inputs are compiled in from ehss_vectors.h, which `ehss firmware`
+ * writes; the host test feeds the same inputs to the host build and compares every line.
+ *
+ * Output lines:
+ *   C <index> <ehss_compensate result>
+ *   S <index> <ehss_loop_step result> <fault> <flags> <u_demand_q15> <dp_counts> <steps>
+ *   E <compensator vectors> <loop steps> <ticks elapsed>
+ */
+#include <stdint.h>
+
+#include "ehss_ctrl.h"
+#include "ehss_vectors.h"
+#include "semihost.h"
+#include "systick.h"
+
+#ifndef EHSS_CORE_HZ
+#define EHSS_CORE_HZ 25000000u /* the mps2 boards' core clock in QEMU */
+#endif
+#ifndef EHSS_PERIOD_US
+#define EHSS_PERIOD_US 1000u
+#endif
+
+static char line[128];
+
+static void emit(char tag, uint32_t index, const int32_t *vals, uint32_t nvals)
+{
+    uint32_t pos = 0u;
+    uint32_t k;
+    line[pos++] = tag;
+    line[pos++] = ' ';
+    ehss_sh_put_i32(line, &pos, (int32_t)index);
+    for (k = 0u; k < nvals; ++k) {
+        line[pos++] = ' ';
+        ehss_sh_put_i32(line, &pos, vals[k]);
+    }
+    line[pos++] = '\n';
+    line[pos] = '\0';
+    ehss_sh_write0(line);
+}
+
+int main(void)
+{
+    static ehss_loop_t loop;
+    uint32_t i;
+    uint32_t t0;
+    int32_t v[6];
+
+    for (i = 0u; i < EHSS_VEC_NCOMP; ++i) {
+        const ehss_vec_comp_t *c = &ehss_vec_comp[i];
+        v[0] = ehss_compensate(c->u_q15, c->p1, c->ps, c->pr);
+        emit('C', i, v, 1u);
+    }
+    if (ehss_systick_init(EHSS_CORE_HZ, EHSS_PERIOD_US) != 0) {
+        ehss_sh_write0("SysTick: period does not fit\n");
+        ehss_sh_exit(3u);
+    }
+    t0 = ehss_systick_ticks();
+    ehss_loop_init(&loop);
+    for (i = 0u; i < EHSS_VEC_NSTEP; ++i) {
+        const ehss_vec_step_t *s = &ehss_vec_step[i];
+        (void)ehss_systick_wait();
+        v[0] = ehss_loop_step(&loop, s->ref_counts, s->pos_counts, s->p1, s->ps, s->pr);
+        v[1] = loop.fault;
+        v[2] = loop.flags;
+        v[3] = loop.u_demand_q15;
+        v[4] = (int32_t)loop.dp_counts;
+        v[5] = (int32_t)loop.steps;
+        emit('S', i, v, 6u);
+    }
+    v[0] = (int32_t)EHSS_VEC_NSTEP;
+    v[1] = (int32_t)(ehss_systick_ticks() - t0);
+    emit('E', EHSS_VEC_NCOMP, v, 2u);
+    ehss_sh_exit(0u);
+}

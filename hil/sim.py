@@ -119,14 +119,22 @@ class DoubleController:
         return u, self.compensate(u, c)
 
 
+_FIXED: dict[str, Any] = {}
+
+
 def _fixed_module(cfg: Config) -> Any:
+    """The generated controller for cfg, built once per process (cached by config hash)."""
     from codegen import build as b
+    from codegen.config import config_sha256
     fn = getattr(b, "build_for_config", None)
     if fn is None:
         raise EhssError("controller 'fixed': the generated controller is not available in "
                         "this tree (codegen.build.build_for_config missing); allowed now: "
                         "'double'")
-    return fn(cfg)
+    key = config_sha256(cfg)
+    if key not in _FIXED:
+        _FIXED[key] = fn(cfg)
+    return _FIXED[key]
 
 
 class FixedController:

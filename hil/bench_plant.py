@@ -1,0 +1,61 @@
+"""Benchmark of the simulated plant: real-time factor (simulated s per wall s, one core).
+
+Measured on ``sine-heavy-load`` at the configured integrator step (``plant.step_s``, the step
+the convergence test accepts): the plant alone replaying the valve commands of a recorded
+closed-loop run (C inner loop and the numpy reference), and the whole closed loop (controller
++ sensors + plant + recording) with each controller available. Not a test: nothing is asserted.
+"""
+
+from __future__ import annotations
+
+import time
+
+from codegen.config import Config
+
+from . import sim
+from .plant import Plant
+from .scenarios import load as load_scenario
+
+
+def _plant_rtf(cfg: Config, sc: object, commands: list[float], backend: str) -> float:
+    T = cfg.controller.sample_period_s
+    plant = Plant(cfg, sc, backend=backend)  # type: ignore[arg-type]
+    t0 = time.perf_counter()
+    for u in commands:
+        plant.step(u, T)
+        plant.measure()
+    return len(commands) * T / (time.perf_counter() - t0)
+
+
+def bench(cfg: Config) -> str:
+    """Run the plant benchmark and return the printed table."""
+    sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)
+    T = cfg.controller.sample_period_s
+    rec = sim.simulate(cfg, sc, controller="double", compensator=True)
+    cmds = [float(u) for u in rec.columns["u_cmd"][:-1]]
+    n_sub = Plant(cfg).substeps(T)
+    rows = [("plant alone, C inner loop", _plant_rtf(cfg, sc, cmds, "c"))]
+    short = cmds[: max(1, int(round(0.5 / T)))]
+    rows.append(("plant alone, numpy reference", _plant_rtf(cfg, sc, short, "numpy")))
+    kinds = ["double"] + (["fixed"] if sim.fixed_available() else [])
+    for kind in kinds:
+        ctrl = sim.make_controller(cfg, kind)
+        t0 = time.perf_counter()
+        r = sim.simulate(cfg, sc, compensator=True, ctrl=ctrl)
+        wall = time.perf_counter() - t0
+        sim_s = len(r.columns["t_s"]) * T + sc.settle_s
+        rows.append((f"closed loop, {kind} controller", sim_s / wall))
+    lines = [f"plant real-time factor, sine-heavy-load, RK4 step {cfg.plant.step_s:g} s "
+             f"({n_sub} per {T * 1e3:g} ms period), one core",
+             f"{'what':<34} {'simulated s / wall s':>21}"]
+    lines += [f"{name:<34} {rtf:>20.1f}x" for name, rtf in rows]
+    lines.append("target >= 5x, aim 20x (plant alone, C inner loop)")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import sys
+
+    from codegen.config import load
+
+    print(bench(load(sys.argv[1] if len(sys.argv) > 1 else "examples/bench.toml")))

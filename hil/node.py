@@ -1,0 +1,312 @@
+"""The two controller nodes: the same generated C and the same task, two hosts for it.
+
+``python``: the generated controller (ehss_ctrl.c), the generated pack/unpack (ehss_can.c), the
+portable task (firmware/core/ehss_task.c) and an in-memory port (firmware/linux/ehss_port_shim.c)
+built into one cffi module; a thread moves frames between a python-can bus and the port's
+queues and calls ``ehss_task_poll``/``ehss_task_tick``.
+
+``native``: the same C plus the Linux port (firmware/linux) linked into an executable with the
+strict flags; it opens a raw AF_CAN socket itself on ``socketcan:``, and elsewhere speaks
+struct can_frame records on stdin/stdout, bridged to the bus by two threads here.
+
+Both report the task's counters in :meth:`Node.stop` (a dict: steps, rx_ok, rx_rejected, ...).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import struct
+import subprocess
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from codegen.build import ROOT, STRICT_FLAGS, BuildError, Flavor, build
+from codegen.config import Config, config_sha256
+from codegen.errors import EhssError
+
+from .can_bus import BusSpec, open_bus
+
+FW = ROOT / "firmware"
+NODES = ("python", "native")
+REC = struct.Struct("<IB3x8s")      # the 16-byte struct can_frame record of --stdio
+
+
+def generated_dir(cfg: Config) -> Path:
+    """The generated files for ``cfg`` (written once into build/hil/gen-<hash>)."""
+    from codegen.generate import generate, write_files
+    files = generate(cfg)
+    h = hashlib.sha256("".join(f"{k}\0{v}" for k, v in files.items()).encode()).hexdigest()
+    d = ROOT / "build" / "hil" / f"gen-{h[:16]}"
+    if not (d / "ehss_can.c").exists():
+        write_files(files, d)
+    return d
+
+
+def _task_sources(gen: Path) -> tuple[list[Path], list[Path]]:
+    return ([gen / "ehss_ctrl.c", gen / "ehss_can.c", FW / "core" / "ehss_task.c"],
+            [gen / "ehss_ctrl.h", gen / "ehss_can.h", FW / "core" / "ehss_port.h",
+             FW / "core" / "ehss_task.h"])
+
+
+def build_python_node(gen: Path, flavor: Flavor = Flavor()) -> Any:
+    """The cffi module hosting the task with the in-memory port."""
+    src, hdr = _task_sources(gen)
+    return build([*src, FW / "linux" / "ehss_port_shim.c"],
+                 [*hdr, FW / "linux" / "ehss_port_shim.h"], flavor)
+
+
+def build_native_node(gen: Path, cc: str = "gcc") -> Path:
+    """The native node executable (cached by a hash of its sources and flags)."""
+    src, hdr = _task_sources(gen)
+    src += [FW / "linux" / "ehss_port_linux.c", FW / "linux" / "main.c"]
+    hdr += [FW / "linux" / "ehss_port_linux.h"]
+    flags = [*STRICT_FLAGS, "-O2"]
+    h = hashlib.sha256()
+    for p in (*src, *hdr):
+        h.update(p.name.encode() + b"\0" + p.read_bytes())
+    h.update(repr((cc, flags)).encode())
+    exe = ROOT / "build" / "native" / h.hexdigest()[:16] / "ehss-node"
+    if exe.exists():
+        return exe
+    if shutil.which(cc) is None:
+        raise BuildError(f"compiler {cc!r} not found on PATH")
+    exe.parent.mkdir(parents=True, exist_ok=True)
+    incs = sorted({str(p.parent) for p in hdr})
+    cmd = [cc, *flags, *[f"-I{i}" for i in incs], *map(str, src), "-o", str(exe) + ".tmp"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0 or r.stderr.strip():
+        raise BuildError(f"native node build failed:\n{' '.join(cmd)}\n{r.stderr}")
+    Path(str(exe) + ".tmp").rename(exe)
+    return exe
+
+
+class Node:
+    """A running controller node (base: the interface the host uses)."""
+
+    kind = ""
+
+    def start(self) -> None: ...
+
+    def alive(self) -> str | None:
+        """None while running, else why it stopped."""
+        return None
+
+    def stop(self) -> dict[str, Any]:
+        return {}
+
+
+class PythonNode(Node):
+    kind = "python"
+
+    def __init__(self, cfg: Config, gen: Path, bus: BusSpec, *, compensator: bool,
+                 lockstep: bool) -> None:
+        self.cfg, self.spec, self.lockstep = cfg, bus, lockstep
+        self.mod = build_python_node(gen)
+        self.ffi, self.lib = self.mod.ffi, self.mod.lib
+        self.task = self.ffi.new("ehss_task_t *")
+        self.lib.ehss_shim_reset()
+        self.lib.ehss_task_init(self.task, 1 if compensator else 0)
+        self._stop = threading.Event()
+        self._err: str | None = None
+        self._thread: threading.Thread | None = None
+        self._buf = self.ffi.new("uint8_t[8]")
+        self._id = self.ffi.new("uint32_t *")
+        self._len = self.ffi.new("uint8_t *")
+        self.bus = open_bus(bus)
+
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._run, name="ehss-python-node", daemon=True)
+        self._thread.start()
+
+    def _flush(self) -> None:
+        import can
+        lib = self.lib
+        while lib.ehss_shim_pop_tx(self._id, self._len, self._buf):
+            n = int(self._len[0])
+            self.bus.send(can.Message(arbitration_id=int(self._id[0]), is_extended_id=False,
+                                      data=bytes(self.ffi.buffer(self._buf, n))))
+
+    def _run(self) -> None:
+        lib, ffi = self.lib, self.ffi
+        T = self.cfg.controller.sample_period_s
+        t0 = time.perf_counter()
+        next_tick = t0 + T
+        try:
+            while not self._stop.is_set():
+                now = time.perf_counter()
+                timeout = 0.05 if self.lockstep else max(0.0, next_tick - now)
+                msg = self.bus.recv(timeout)
+                now = time.perf_counter()
+                lib.ehss_shim_set_micros(int((now - t0) * 1e6) & 0xFFFFFFFF)
+                if msg is not None and not msg.is_error_frame and not msg.is_remote_frame:
+                    data = bytes(msg.data)[:8]
+                    if lib.ehss_shim_push_rx(msg.arbitration_id, len(data),
+                                             ffi.from_buffer("uint8_t[]", data.ljust(8, b"\0"))):
+                        self.task.rx_errors += 1
+                    lib.ehss_task_poll(self.task)
+                    self._flush()
+                if not self.lockstep:
+                    while now >= next_tick:
+                        lib.ehss_task_tick(self.task)
+                        next_tick += T
+                    self._flush()
+        except Exception as e:  # a bus failure ends the node; the host reports it
+            self._err = f"python node: {type(e).__name__}: {e}"
+
+    def alive(self) -> str | None:
+        if self._err:
+            return self._err
+        if self._thread is not None and not self._thread.is_alive():
+            return "python node thread ended"
+        return None
+
+    def stop(self) -> dict[str, Any]:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        self.bus.shutdown()
+        t = self.task
+        return {k: int(getattr(t, k)) for k in (
+            "steps", "rx_ok", "rx_rejected", "rx_lost", "rx_unpaired", "rx_ignored", "tx_ok",
+            "tx_failed", "rx_errors", "exec_us_max")} | {"fault": int(t.fault)}
+
+
+class NativeNode(Node):
+    kind = "native"
+
+    def __init__(self, cfg: Config, gen: Path, bus: BusSpec, *, compensator: bool,
+                 lockstep: bool, idle_timeout_s: float = 0.0) -> None:
+        self.cfg, self.spec = cfg, bus
+        self.exe = build_native_node(gen)
+        self.cmd = [str(self.exe)]
+        self.cmd += (["--can", bus.channel] if bus.interface == "socketcan" else ["--stdio"])
+        self.cmd += ["--compensator", "on" if compensator else "off"]
+        if lockstep:
+            self.cmd.append("--lockstep")
+        if idle_timeout_s > 0:
+            self.cmd += ["--idle-timeout-ms", str(int(idle_timeout_s * 1000))]
+        self.bridge = bus.interface != "socketcan"
+        self.bus = open_bus(bus) if self.bridge else None
+        from codegen.can import Codec
+        codec = Codec(cfg)
+        self.rx_ids = {codec.id("sensor"), codec.id("position"), codec.id("setpoint")}
+        self.proc: subprocess.Popen[bytes] | None = None
+        self._stderr: list[str] = []
+        self._ready = threading.Event()
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._err: str | None = None
+
+    def start(self) -> None:
+        self.proc = subprocess.Popen(self.cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, bufsize=0)
+        self._spawn(self._read_stderr)
+        if self.bridge:
+            self._spawn(self._bus_to_node)
+            self._spawn(self._node_to_bus)
+        if not self._ready.wait(10.0):
+            why = self.alive() or "no ready line within 10 s"
+            self.stop()
+            raise EhssError(f"native node did not start: {why}")
+
+    def _spawn(self, fn: Any) -> None:
+        th = threading.Thread(target=fn, name=f"ehss-native-{fn.__name__}", daemon=True)
+        th.start()
+        self._threads.append(th)
+
+    def _read_stderr(self) -> None:
+        assert self.proc is not None and self.proc.stderr is not None
+        for raw in self.proc.stderr:
+            line = raw.decode(errors="replace").strip()
+            self._stderr.append(line)
+            if '"ready"' in line:
+                self._ready.set()
+
+    def _bus_to_node(self) -> None:
+        assert self.proc is not None and self.proc.stdin is not None and self.bus is not None
+        try:
+            while not self._stop.is_set():
+                msg = self.bus.recv(0.05)
+                if msg is None or msg.arbitration_id not in self.rx_ids or msg.is_error_frame:
+                    continue
+                data = bytes(msg.data)[:8]
+                self.proc.stdin.write(REC.pack(msg.arbitration_id, len(data), data))
+        except (BrokenPipeError, ValueError, OSError) as e:
+            if not self._stop.is_set():
+                self._err = f"native node bridge: {e}"
+
+    def _node_to_bus(self) -> None:
+        import can
+        assert self.proc is not None and self.proc.stdout is not None and self.bus is not None
+        buf = b""
+        out = self.proc.stdout
+        while True:
+            chunk = out.read(REC.size * 4) if len(buf) < REC.size else b""
+            if not chunk and len(buf) < REC.size:
+                break
+            buf += chunk
+            while len(buf) >= REC.size:
+                fid, n, data = REC.unpack(buf[:REC.size])
+                buf = buf[REC.size:]
+                try:
+                    self.bus.send(can.Message(arbitration_id=fid, is_extended_id=False,
+                                              data=data[:n]))
+                except can.CanError as e:
+                    self._err = f"native node bridge: send failed: {e}"
+
+    def alive(self) -> str | None:
+        if self._err:
+            return self._err
+        if self.proc is not None and self.proc.poll() is not None:
+            tail = "; ".join(self._stderr[-3:])
+            return f"native node exited with status {self.proc.returncode}: {tail}"
+        return None
+
+    def stop(self) -> dict[str, Any]:
+        self._stop.set()
+        p = self.proc
+        if p is not None:
+            if p.poll() is None:
+                if self.bridge and p.stdin is not None:
+                    try:
+                        p.stdin.close()   # end of input: the node prints its counters
+                    except OSError:
+                        pass
+                else:
+                    p.terminate()
+            try:
+                p.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        for th in self._threads:
+            th.join(timeout=5.0)
+        if self.bus is not None:
+            self.bus.shutdown()
+        stats: dict[str, Any] = {}
+        for line in reversed(self._stderr):
+            if line.startswith("{") and '"ehss_node"' in line and '"ready"' not in line:
+                stats = json.loads(line)
+                break
+        if not stats:
+            raise EhssError("native node: no counters on exit; its stderr: "
+                            + " | ".join(self._stderr[-5:]))
+        stats["exit_status"] = p.returncode if p is not None else None
+        return stats
+
+
+def make_node(kind: str, cfg: Config, gen: Path, bus: BusSpec, *, compensator: bool,
+              lockstep: bool) -> Node:
+    if kind == "python":
+        return PythonNode(cfg, gen, bus, compensator=compensator, lockstep=lockstep)
+    if kind == "native":
+        return NativeNode(cfg, gen, bus, compensator=compensator, lockstep=lockstep)
+    raise EhssError(f"--node: got {kind!r}; allowed: {', '.join(NODES)}")
+
+
+def config_tag(cfg: Config) -> str:
+    return config_sha256(cfg)[:12]

@@ -341,7 +341,8 @@ def build_database(cfg: Config) -> Any:
                 s.name, s.start, s.length, byte_order="little_endian", is_signed=s.signed,
                 conversion=BaseConversion.factory(scale=s.scale, offset=s.offset,
                                                   is_float=False),
-                minimum=s.raw_min * s.scale + s.offset, maximum=s.raw_max * s.scale + s.offset,
+                minimum=_tidy(s.raw_min * s.scale + s.offset),
+                maximum=_tidy(s.raw_max * s.scale + s.offset),
                 unit=s.unit or None, comment=s.comment or None,
                 receivers=list(m.receivers)))
         attrs: OrderedDict[str, Any] = OrderedDict()

@@ -116,6 +116,7 @@ class PlantNode:
         for k in range(n_steps):
             if self._wait_for(self.ids["setpoint"], "EHSS_Setpoint") is None:
                 return
+            ts = time.perf_counter()
             self._send_sensors()
             while True:
                 msg = self._wait_for(self.ids["command"], "EHSS_Command")
@@ -128,6 +129,10 @@ class PlantNode:
                 if alive != self.alive:
                     self.mismatched += 1
                     continue
+                lat = time.perf_counter() - ts
+                self.latency_us.append(lat * 1e6)
+                if lat > self.T:
+                    self.deadline_misses += 1   # would have missed the period in real time
                 break
             self.alive = 0 if self.alive >= 14 else self.alive + 1
             self.steps += 1

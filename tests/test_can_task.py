@@ -1,0 +1,168 @@
+"""The portable control task (firmware/core/ehss_task.c) through the in-memory port: frame
+checks, counting, pairing, timeouts and the fault latch."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from codegen import can
+from codegen.config import Config
+from hil.node import build_python_node, generated_dir
+
+
+class Harness:
+    def __init__(self, cfg: Config) -> None:
+        self.mod = build_python_node(generated_dir(cfg))
+        self.ffi, self.lib = self.mod.ffi, self.mod.lib
+        self.codec = can.Codec(cfg)
+        self.task = self.ffi.new("ehss_task_t *")
+        self.lib.ehss_shim_reset()
+        self.lib.ehss_task_init(self.task, 1)
+        self.alive = 0
+        self.x = cfg.sensors.position
+
+    def push(self, key: str, data: bytes) -> list[tuple[int, bytes]]:
+        buf = self.ffi.from_buffer("uint8_t[]", data.ljust(8, b"\0"))
+        assert self.lib.ehss_shim_push_rx(self.codec.id(key), len(data), buf) == 0
+        self.lib.ehss_task_poll(self.task)
+        return self.pop()
+
+    def pop(self) -> list[tuple[int, bytes]]:
+        out = []
+        fid, n, data = self.ffi.new("uint32_t *"), self.ffi.new("uint8_t *"), \
+            self.ffi.new("uint8_t[8]")
+        while self.lib.ehss_shim_pop_tx(fid, n, data):
+            out.append((int(fid[0]), bytes(self.ffi.buffer(data, n[0]))))
+        return out
+
+    def setpoint(self, ref: int, enable: int = 1, comp: int = 1) -> bytes:
+        return self.codec.encode_raw("setpoint", {"PositionRef": ref, "Enable": enable,
+                                                  "CompensatorOn": comp})
+
+    def sensors(self, pos: int, p1: int = 15000, ps: int = 25000) -> tuple[bytes, bytes]:
+        a = self.alive
+        self.alive = can.next_alive(a)
+        return (self.codec.encode_raw("sensor", {"P_1": p1, "P_2": 10000, "P_S": ps}, alive=a),
+                self.codec.encode_raw("position", {"Position": pos, "P_R": 0}, alive=a))
+
+    def period(self, pos: int, **kw: Any) -> list[tuple[int, bytes]]:
+        s, p = self.sensors(pos, **kw)
+        assert self.push("sensor", s) == []
+        return self.push("position", p)
+
+    def command(self, frames: list[tuple[int, bytes]]) -> dict[str, Any]:
+        cmd = [d for i, d in frames if i == self.codec.id("command")]
+        assert len(cmd) == 1, frames
+        assert self.codec.receiver("command").check(cmd[0]) == can.E2E_OK
+        return self.codec.decode(self.codec.id("command"), cmd[0], scaling=False)
+
+
+@pytest.fixture()
+def h(bench_cfg: Config) -> Harness:
+    return Harness(bench_cfg)
+
+
+def test_pair_runs_one_step_and_matches_loop(h: Harness) -> None:
+    h.push("setpoint", h.setpoint(100_500))
+    cmd = h.command(h.period(100_000))
+    loop = h.ffi.new("ehss_loop_t *")
+    h.lib.ehss_loop_init(loop)
+    loop.compensator_on = 1
+    u = h.lib.ehss_loop_step(loop, 100_500, 100_000, 15000, 25000, 0)
+    assert cmd["UCmd"] == u != 0
+    assert cmd["UDemand"] == loop.u_demand_q15
+    assert cmd["SensorAlive"] == 0 and cmd["Fault"] == 0
+    assert h.task.steps == 1 and h.task.rx_ok == 3 and h.task.rx_rejected == 0
+
+
+def test_compensator_bit_is_used(h: Harness) -> None:
+    h.push("setpoint", h.setpoint(100_500, comp=0))
+    off = h.command(h.period(100_000))["UCmd"]
+    h.push("setpoint", h.setpoint(100_500, comp=1))
+    on = h.command(h.period(100_000))["UCmd"]
+    assert off != on
+
+
+def test_bad_frames_rejected_and_counted(h: Harness) -> None:
+    sp = h.setpoint(100_000)
+    h.push("setpoint", sp)
+    assert h.push("setpoint", sp) == []                          # repeated counter
+    flipped = bytearray(h.setpoint(100_000))
+    flipped[3] ^= 0x04
+    h.push("setpoint", bytes(flipped))                           # CRC
+    h.push("setpoint", h.setpoint(100_000)[:6])                  # wrong length
+    s, p = h.sensors(100_000)
+    h.push("sensor", s)
+    bad_p = bytearray(p)
+    bad_p[7] ^= 0x80
+    assert h.push("position", bytes(bad_p)) == []                # no step on a bad frame
+    assert h.task.rx_rejected == 4 and h.task.steps == 0
+    assert h.push("position", p) != []                           # the good one still steps
+    assert h.task.steps == 1 and h.task.rx_rejected == 4
+
+
+def test_unpaired_position_does_not_step(h: Harness) -> None:
+    h.push("setpoint", h.setpoint(100_000))
+    s, _ = h.sensors(100_000)
+    _, p = h.sensors(100_000)       # the next period's position: counters differ
+    h.push("sensor", s)
+    assert h.push("position", p) == []
+    assert h.task.rx_unpaired == 1 and h.task.steps == 0
+
+
+def test_setpoint_timeout_latches_fault_and_rearm(h: Harness, bench_cfg: Config) -> None:
+    h.push("setpoint", h.setpoint(100_500))
+    n = bench_cfg.can.timeout_periods
+    for _ in range(n):
+        assert h.command(h.period(100_000))["Fault"] == 0
+    cmd = h.command(h.period(100_000))
+    assert cmd["Fault"] == 1 and cmd["UCmd"] == 0
+    assert h.task.fault == can.FAULT_SETPOINT_TIMEOUT
+    assert h.lib.ehss_shim_fault_output() == 1
+    h.push("setpoint", h.setpoint(100_500, enable=0))            # re-arm
+    assert h.task.fault == 0
+    h.push("setpoint", h.setpoint(100_500, enable=1))
+    cmd = h.command(h.period(100_000))
+    assert cmd["Fault"] == 0 and cmd["UCmd"] != 0
+
+
+def test_sensor_timeout_by_tick(h: Harness, bench_cfg: Config) -> None:
+    h.push("setpoint", h.setpoint(100_500))
+    h.command(h.period(100_000))
+    for _ in range(bench_cfg.can.timeout_periods):
+        h.lib.ehss_task_tick(h.task)
+    assert h.task.fault == 0 and h.pop() == []
+    h.lib.ehss_task_tick(h.task)
+    out = h.pop()
+    assert h.task.fault == can.FAULT_SENSOR_TIMEOUT
+    assert h.command(out)["Fault"] == 1
+    status = [d for i, d in out if i == h.codec.id("status")]
+    assert h.codec.decode(h.codec.id("status"), status[0], scaling=False)["FaultCode"] == 4
+
+
+def test_loop_fault_latches(h: Harness, bench_cfg: Config) -> None:
+    h.push("setpoint", h.setpoint(100_500))
+    margin = int(bench_cfg.controller.p1_margin_pa / bench_cfg.sensors.pressure.lsb_pa)
+    cmd = h.command(h.period(100_000, p1=25000 + margin + 10, ps=25000))
+    assert cmd["Fault"] == 1 and cmd["UCmd"] == 0 and h.task.fault == 3
+    assert h.command(h.period(100_000))["Fault"] == 1      # latched
+
+
+def test_status_every_period(h: Harness, bench_cfg: Config) -> None:
+    every = round(bench_cfg.can.status.period_s / bench_cfg.controller.sample_period_s)
+    h.push("setpoint", h.setpoint(100_000))
+    n_status = 0
+    for _ in range(every * 2):
+        h.push("setpoint", h.setpoint(100_000))
+        out = h.period(100_000)
+        n_status += sum(1 for i, _ in out if i == h.codec.id("status"))
+    assert n_status == 2
+
+
+def test_other_ids_ignored(h: Harness) -> None:
+    buf = h.ffi.from_buffer("uint8_t[]", bytes(8))
+    h.lib.ehss_shim_push_rx(0x7FF, 8, buf)
+    h.lib.ehss_task_poll(h.task)
+    assert h.task.rx_ignored == 1 and h.task.rx_rejected == 0 and h.pop() == []

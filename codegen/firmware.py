@@ -445,7 +445,8 @@ def build(cfg: Any, target_name: str, out_dir: Path, *, gen_dir: Path | None = N
         res.step_vectors = steps
 
     res.sizes = size_report(flash, ctrl, out_dir)
-    res.stack = stack_report(obj_dir, roots=_stack_roots(has_task))
+    res.stack = stack_report(obj_dir, roots=_stack_roots(has_task),
+                             elfs=[flash.elf, test.elf])
     write_reports(res)
     return res
 
@@ -483,10 +484,13 @@ def parse_map(map_path: Path) -> dict[str, dict[str, int]]:
     except StopIteration:
         raise FirmwareError(f"{map_path}: not a GNU ld map") from None
     pending: str | None = None
-    row = re.compile(r"^ (\S+)?\s+0x([0-9a-fA-F]+)\s+0x([0-9a-fA-F]+)\s+(\S.*)$")
+    out_sec = ""
+    row = re.compile(r"^ (\S+)?\s+0x([0-9a-fA-F]+)\s+0x([0-9a-fA-F]+)\s*(.*)$")
     for ln in lines[start:]:
         if not ln.startswith(" "):
             pending = None
+            if ln.strip():
+                out_sec = ln.split()[0]
             continue
         m1 = re.match(r"^ (\S+)$", ln)
         if m1:
@@ -498,11 +502,15 @@ def parse_map(map_path: Path) -> dict[str, dict[str, int]]:
             continue
         sec = m.group(1) or pending
         pending = None
-        if sec is None or sec == "*fill*":
-            continue
         size = int(m.group(3), 16)
         obj = m.group(4).strip()
-        kind = _classify(sec)
+        if sec == "*fill*":  # alignment padding, or the stack reservation
+            kind = "bss" if out_sec == ".stack_reserve" else _classify(out_sec)
+            obj = "(stack reserve)" if out_sec == ".stack_reserve" else "(alignment fill)"
+        elif sec is None or not obj:
+            continue
+        else:
+            kind = _classify(sec)
         if kind is None or size == 0 or obj.startswith("load address"):
             continue
         d = per.setdefault(_short_object(obj), {"text": 0, "data": 0, "bss": 0})
@@ -510,33 +518,36 @@ def parse_map(map_path: Path) -> dict[str, dict[str, int]]:
     return per
 
 
-def archive_members_pulled_by(map_path: Path, obj_name: str) -> list[str]:
-    """Library members linked in (transitively) because ``obj_name`` referenced them."""
+def library_members_used_by(map_path: Path, obj_name: str) -> list[str]:
+    """Library members (``lib.a(member.o)``) that ``obj_name`` needs, transitively, from the
+    map's cross-reference table (``--cref``): a symbol's first file defines it, the rest use it."""
     text = Path(map_path).read_text()
-    sec = text.split("Archive member included to satisfy reference by file (symbol)", 1)
-    if len(sec) < 2:
-        return []
-    body = sec[1].split("\n\n", 2)[1] if sec[1].startswith("\n\n") else sec[1]
-    body = body.split("\nDiscarded input sections", 1)[0].split("\nMemory Configuration", 1)[0]
-    edges: list[tuple[str, str]] = []
-    member: str | None = None
-    for ln in body.splitlines():
-        if not ln.strip():
+    if "Cross Reference Table" not in text:
+        raise FirmwareError(f"{map_path}: no cross-reference table (link with --cref)")
+    body = text.split("Cross Reference Table", 1)[1]
+    defined_by: dict[str, str] = {}
+    users: dict[str, set[str]] = {}
+    sym: str | None = None
+    for ln in body.splitlines()[1:]:
+        if not ln.strip() or ln.startswith("Symbol"):
             continue
         if not ln.startswith(" "):
-            member = _short_object(ln.strip())
+            f = ln.split()
+            sym = f[0]
+            if len(f) > 1:
+                defined_by[sym] = _short_object(f[-1])
             continue
-        by = ln.strip()
-        by = re.sub(r"\s*\(.*\)$", "", by)
-        if member is not None:
-            edges.append((member, _short_object(by)))
-    pulled: list[str] = []
+        if sym is not None:
+            users.setdefault(_short_object(ln.strip()), set()).add(sym)
+    needed: list[str] = []
     frontier = {obj_name}
     while frontier:
-        nxt = {m for m, by in edges if by in frontier and m not in pulled}
-        pulled.extend(sorted(nxt))
+        syms = set().union(*(users.get(o, set()) for o in frontier))
+        nxt = {defined_by[x] for x in syms if x in defined_by} - set(needed) - {obj_name}
+        nxt = {m for m in nxt if ".a(" in m}
+        needed.extend(sorted(nxt))
         frontier = nxt
-    return pulled
+    return needed
 
 
 def size_report(img: Image, ctrl_obj: Path, out_dir: Path) -> dict[str, Any]:
@@ -545,7 +556,7 @@ def size_report(img: Image, ctrl_obj: Path, out_dir: Path) -> dict[str, Any]:
     vals = berkeley.splitlines()[1].split()
     total = {"text": int(vals[0]), "data": int(vals[1]), "bss": int(vals[2])}
     ctrl = per.get(ctrl_obj.name, {"text": 0, "data": 0, "bss": 0})
-    helpers = archive_members_pulled_by(img.map, ctrl_obj.name)
+    helpers = library_members_used_by(img.map, ctrl_obj.name)
     helper_sz = {k: sum(per.get(h, {}).get(k, 0) for h in helpers) for k in ("text", "data",
                                                                               "bss")}
     core = {"object": ctrl_obj.name, **ctrl, "helpers": helpers,
@@ -558,15 +569,76 @@ def size_report(img: Image, ctrl_obj: Path, out_dir: Path) -> dict[str, Any]:
 # --------------------------------------------------------------------------------------------
 # Stack: -fstack-usage (.su) and -fcallgraph-info=su (.ci)
 
-# libgcc/newlib helpers have no .su; their stack is taken from their sources (ARM libgcc's
-# lib1funcs.S and bpabi*.S), in bytes. A helper not listed is reported as unknown.
-HELPER_STACK: dict[str, int] = {
-    "__aeabi_uidiv": 8, "__udivsi3": 8, "__aeabi_uidivmod": 8, "__aeabi_idiv": 8,
-    "__divsi3": 8, "__aeabi_idivmod": 8, "__aeabi_lmul": 16, "__muldi3": 16,
-    "__aeabi_ldivmod": 24, "__aeabi_uldivmod": 24, "__clzsi2": 0, "__clzdi2": 8,
-    "__aeabi_llsl": 0, "__aeabi_llsr": 0, "__aeabi_lasr": 0, "__ashldi3": 0, "__lshrdi3": 0,
-    "__ashrdi3": 0, "__aeabi_idiv0": 0, "__aeabi_ldiv0": 0,
-}
+OBJDUMP = "arm-none-eabi-objdump"
+NM = "arm-none-eabi-nm"
+
+
+def _reglist_bytes(ops: str) -> int:
+    m = re.search(r"\{([^}]*)\}", ops)
+    if not m:
+        return 0
+    n = 0
+    for part in m.group(1).split(","):
+        part = part.strip()
+        r = re.match(r"([rsd])(\d+)-[rsd](\d+)", part)
+        width = 8 if part.startswith("d") else 4
+        n += (int(r.group(3)) - int(r.group(2)) + 1) * width if r else width
+    return n
+
+
+def disasm_frames(elfs: Sequence[Path]) -> tuple[dict[str, tuple[int, str]],
+                                                dict[str, set[str]]]:
+    """Stack bytes and calls of every function in linked images, read from the machine code:
+    every push/stmdb sp!/vpush and `sub sp` in the body is added (an upper bound when several
+    paths push), bl/blx and tail-call branches to another function are calls. Used for the
+    library functions (libgcc, newlib) that have no -fstack-usage record."""
+    frames: dict[str, tuple[int, str]] = {}
+    calls: dict[str, set[str]] = {}
+    head = re.compile(r"^[0-9a-f]+ <([^>]+)>:$")
+    ins = re.compile(r"^\s*[0-9a-f]+:\s+(\S+)\s*(.*)$")
+    for elf in elfs:
+        text = _run([OBJDUMP, "-d", "--no-show-raw-insn", str(elf)], "objdump",
+                    allow_output=True)
+        fn: str | None = None
+        at: dict[int, str] = {}
+        for ln in text.splitlines():
+            h = head.match(ln)
+            if h:
+                fn = h.group(1)
+                at[int(ln.split()[0], 16)] = fn
+                frames[fn] = (0, "disassembly")
+                continue
+            m = ins.match(ln)
+            if not m or fn is None:
+                continue
+            op, ops = m.group(1), m.group(2)
+            add = 0
+            qual = frames[fn][1]
+            if op in ("push", "push.w", "vpush", "vpush.64", "vpush.32") or (
+                    op.startswith("stmdb") and ops.startswith("sp!")):
+                add = _reglist_bytes(ops)
+            elif op.startswith("sub") and re.match(r"sp,\s*(sp,\s*)?", ops):
+                k = re.search(r"#(\d+)", ops)
+                if k:
+                    add = int(k.group(1))
+                else:
+                    qual = "disassembly,dynamic"
+            elif op.split(".")[0] in ("bl", "blx", "b"):
+                t = re.search(r"<([^>+]+)>", ops)
+                if t and t.group(1) != fn and (op.split(".")[0] != "b" or "+" not in ops):
+                    calls.setdefault(fn, set()).add(t.group(1))
+            if add or qual != frames[fn][1]:
+                frames[fn] = (frames[fn][0] + add, qual)
+        # aliases (__aeabi_uidiv = __udivsi3): objdump labels an address with one name only
+        nm = _run([NM, str(elf)], "nm", allow_output=True)
+        for ln in nm.splitlines():
+            f = ln.split()
+            if len(f) == 3 and f[1] in "Tt" and f[2] not in frames:
+                base = at.get(int(f[0], 16) & ~1)
+                if base is not None:
+                    frames[f[2]] = frames[base]
+                    calls[f[2]] = {base}
+    return frames, calls
 
 
 def _stack_roots(has_task: bool) -> list[str]:
@@ -613,8 +685,6 @@ def worst_stack(root: str, frames: Mapping[str, tuple[int, str]],
             own, qual = frames[fn]
             if "dynamic" in qual:
                 dynamic.add(fn)
-        elif fn in HELPER_STACK:
-            own = HELPER_STACK[fn]
         else:
             unknown.add(fn)
             own = 0
@@ -627,12 +697,21 @@ def worst_stack(root: str, frames: Mapping[str, tuple[int, str]],
         return memo[fn]
 
     total, path = walk(root, ())
+    lib = sorted(f for f in memo if "disassembly" in frames.get(f, (0, ""))[1])
     return {"root": root, "bytes": total, "path": path, "unknown": sorted(unknown),
-            "dynamic": sorted(dynamic)}
+            "dynamic": sorted(dynamic), "from_machine_code": lib}
 
 
-def stack_report(obj_dir: Path, roots: Sequence[str]) -> dict[str, Any]:
+def stack_report(obj_dir: Path, roots: Sequence[str], elfs: Sequence[Path] = ()
+                 ) -> dict[str, Any]:
+    """Worst-case stack from each root: the compiler's records (.su/.ci) for our C, the machine
+    code (:func:`disasm_frames`) for library functions that have none."""
     frames, calls = parse_callgraph(obj_dir)
+    dframes, dcalls = disasm_frames(elfs) if elfs else ({}, {})
+    from_code = sorted(set(dframes) - set(frames))
+    for fn in from_code:
+        frames[fn] = dframes[fn]
+        calls[fn] = dcalls.get(fn, set())
     out: dict[str, Any] = {"functions": {k: v[0] for k, v in sorted(frames.items())}}
     for r in roots:
         if r in frames:
@@ -676,7 +755,7 @@ def format_sizes(res: BuildResult) -> str:
 
 def format_stack(res: BuildResult) -> str:
     lines = [f"worst-case stack ({res.target.name}, from -fstack-usage/-fcallgraph-info; "
-             "library helpers from their sources)"]
+             "library functions from their machine code)"]
     for r in _stack_roots(res.has_task):
         w = res.stack.get(r)
         if not w:
@@ -686,6 +765,8 @@ def format_stack(res: BuildResult) -> str:
             extra += f"; unknown (counted 0): {', '.join(w['unknown'])}"
         if w["dynamic"]:
             extra += f"; dynamic frames: {', '.join(w['dynamic'])}"
+        if w.get("from_machine_code"):
+            extra += f"; from the machine code: {', '.join(w['from_machine_code'])}"
         lines.append(f"  {r:<20} {w['bytes']:>5} B  via {' -> '.join(w['path'])}{extra}")
     lines.append(f"  exception entry frame: {exception_frame_bytes(res.target)} B "
                  "(+ SysTick_Handler above) on top of the deepest thread-mode path")
@@ -875,35 +956,93 @@ class ArmRunner:
                    "steps")
 
     def loop_run(self, steps: np.ndarray, layout: Mapping[str, tuple[int, str]],
-                 size: int, compensator_on: int | None = None
+                 size: int, comp_on: np.ndarray | None = None
                  ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        """ehss_loop_init, then ehss_loop_step over a STEP_DTYPE sequence. ``layout`` gives
-        each ehss_loop_t field's (offset, numpy dtype) (from the host's cffi, same ABI
-        rules). Returns (results, instructions per step, field values after each step)."""
+        """ehss_loop_init, then ehss_loop_step over a STEP_DTYPE sequence, as the host's
+        ehss_loop_batch does (``compensator_on`` set from ``comp_on`` before each step when
+        given). ``layout`` gives each ehss_loop_t field's (offset, numpy dtype), from the host's
+        cffi (the ARM EABI lays the struct out the same way). Returns (results, instructions per
+        step, every field after each step)."""
         state = self.scratch
         self.uc.mem_write(state, bytes(size))
         self.call(self.addr("ehss_loop_init"), (state,))
-        if compensator_on is not None:
-            off, _dt = layout["compensator_on"]
-            self.uc.mem_write(state + off, bytes([compensator_on]))
         f = self.addr("ehss_loop_step")
         n = len(steps)
         out = np.empty(n, dtype=np.int16)
         cnt = np.empty(n, dtype=np.int32)
-        fields = {k: np.empty(n, dtype=np.dtype(dt)) for k, (_o, dt) in layout.items()}
+        raws = bytearray(size * n)
         ref = steps["ref"].tolist()
         pos = steps["pos"].tolist()
         p1 = steps["p1"].tolist()
         ps = steps["ps"].tolist()
         pr = steps["pr"].tolist()
+        on = None if comp_on is None else [int(x) & 0xFF for x in comp_on]
+        con = layout["compensator_on"][0]
+        mw, mr = self.uc.mem_write, self.uc.mem_read
         for i in range(n):
+            if on is not None:
+                mw(state + con, bytes((on[i],)))
             r, c = self.call(f, (state, ref[i], pos[i], p1[i], ps[i], pr[i]))
             out[i] = _i16(r)
             cnt[i] = c
-            raw = bytes(self.uc.mem_read(state, size))
-            for k, (o, dt) in layout.items():
-                fields[k][i] = np.frombuffer(raw, dtype=dt, count=1, offset=o)[0]
+            raws[i * size:(i + 1) * size] = mr(state, size)
+        rec = np.frombuffer(bytes(raws), dtype=np.uint8).reshape(n, size)
+        fields = {k: rec[:, o:o + np.dtype(dt).itemsize].copy().view(dt).reshape(n)
+                  for k, (o, dt) in layout.items()}
         return out, cnt, fields
+
+    def count_by_instruction(self, fn: str, args: Sequence[int]) -> int:
+        """Instructions of one call counted one by one (UC_HOOK_CODE), a check of the
+        block-based count of :meth:`call`. QEMU does not report a conditional instruction of an
+        IT block whose condition fails (the core still issues it, in one cycle); those are
+        added back, and any other instruction of an executed block that was not reported is an
+        error."""
+        events: list[tuple[int, int]] = []  # (address, block size) or (address, -1)
+
+        def one(_uc: Any, a: int, _s: int, _u: Any) -> None:
+            events.append((a, -1))
+
+        def blk(_uc: Any, a: int, s: int, _u: Any) -> None:
+            events.append((a, s))
+
+        h1 = self.uc.hook_add(self._uc_mod.UC_HOOK_CODE, one)
+        h2 = self.uc.hook_add(self._uc_mod.UC_HOOK_BLOCK, blk)
+        self.uc.ctl_flush_tb()  # code already translated has no per-instruction hook
+        try:
+            self.call(self.addr(fn), args)
+        finally:
+            self.uc.hook_del(h1)
+            self.uc.hook_del(h2)
+            self.uc.ctl_flush_tb()
+        seen = [a for a, s in events if s < 0]
+        skipped = 0
+        k = 0
+        while k < len(events):
+            a, s = events[k]
+            k += 1
+            if s < 0:
+                continue
+            executed = set()
+            while k < len(events) and events[k][1] < 0:
+                executed.add(events[k][0])
+                k += 1
+            code = bytes(self.uc.mem_read(a, s))
+            i = 0
+            it_left = 0
+            while i + 1 < len(code):
+                hw = code[i] | (code[i + 1] << 8)
+                size = 4 if (hw >> 11) in (0x1D, 0x1E, 0x1F) else 2
+                if a + i not in executed:
+                    if it_left == 0:
+                        raise FirmwareError(f"{a + i:#x} in an executed block was not executed")
+                    skipped += 1
+                if it_left:
+                    it_left -= 1
+                if size == 2 and (hw & 0xFF00) == 0xBF00 and (hw & 0xF) != 0:  # IT
+                    mask = hw & 0xF
+                    it_left = 4 - ((mask & -mask).bit_length() - 1)
+                i += size
+        return len(seen) + skipped
 
 
 def loop_layout(ffi: Any) -> tuple[dict[str, tuple[int, str]], int]:

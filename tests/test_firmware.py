@@ -1,0 +1,383 @@
+"""Cortex-M firmware (issue 5): every target builds under the strict flags with no output at all,
+its sizes and stack are reported, the ARM code run instruction by instruction in Unicorn gives
+the host's and the golden model's result on every vector, and the mps2 images boot in QEMU and
+print what the host computes."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import struct
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen import config, design, golden
+from codegen import firmware as fw
+from codegen.cli import main as cli_main
+
+from .conftest import CONFIGS, host_for
+
+needs_arm = pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,
+                               reason="arm-none-eabi-gcc not installed (gcc-arm-none-eabi)")
+needs_qemu = pytest.mark.skipif(shutil.which("qemu-system-arm") is None,
+                                reason="qemu-system-arm not installed")
+pytestmark = needs_arm
+
+N_VECTORS = 100_000  # per target, compensator and loop step each
+
+_builds: dict[tuple[str, str], fw.BuildResult] = {}
+
+
+def build_for(cfg: config.Config, target: str, tmp_root: Path) -> fw.BuildResult:
+    key = (config.config_sha256(cfg), target)
+    if key not in _builds:
+        _builds[key] = fw.build(cfg, target, tmp_root / f"{target}-{key[0][:8]}")
+    return _builds[key]
+
+
+@pytest.fixture(scope="module")
+def fw_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("firmware")
+
+
+@pytest.fixture(scope="module", params=list(fw.TARGETS))
+def built(request: pytest.FixtureRequest, bench_cfg: config.Config,
+          fw_root: Path) -> fw.BuildResult:
+    return build_for(bench_cfg, request.param, fw_root)
+
+
+# --------------------------------------------------------------------------------------------
+# Builds
+
+
+def test_every_target_builds_all_artifacts(built: fw.BuildResult) -> None:
+    img = built.flash
+    for p in (img.elf, img.hex, img.bin, img.map, built.out_dir / "size.txt",
+              built.out_dir / "size.json", built.out_dir / "stack.txt"):
+        assert p.exists() and p.stat().st_size > 0, p
+    # the binary starts with the vector table: initial SP = end of RAM, reset vector = Thumb
+    # address of Reset_Handler
+    sp, reset = struct.unpack("<II", img.bin.read_bytes()[:8])
+    syms = _symbols(img.elf)
+    st, tgt = built.settings, built.target
+    assert sp == st.ram_origin + 1024 * (st.ram_kb or tgt.ram_kb)
+    assert reset == syms["Reset_Handler"] | 1
+    assert syms["ehss_vectors"] == st.flash_origin
+    # the hex holds the same bytes as the bin
+    assert _hex_bytes(img.hex, st.flash_origin, len(img.bin.read_bytes())) == img.bin.read_bytes()
+
+
+def test_image_uses_the_control_task_and_bxcan(built: fw.BuildResult) -> None:
+    syms = _symbols(built.flash.elf)
+    for name in ("ehss_loop_step", "ehss_port_can_send", "ehss_port_can_recv",
+                 "ehss_port_fault", "ehss_port_micros", "SysTick_Handler", "ehss_bxcan_init"):
+        assert name in syms, name
+    if built.has_task:
+        assert {"ehss_task_poll", "ehss_task_tick", "ehss_task_init"} <= set(syms)
+    # objects were built for the target's core
+    attrs = subprocess.run(["arm-none-eabi-readelf", "-A", str(built.flash.elf)],
+                           capture_output=True, text=True, check=True).stdout
+    want = {"cortex-m0plus": "v6S-M", "cortex-m3": "v7", "cortex-m4f": "v7E-M",
+            "cortex-m7": "v7E-M"}[built.target.name]
+    assert f"Tag_CPU_arch: {want}" in attrs
+    assert ("Tag_FP_arch" in attrs) == built.target.fpu
+
+
+def test_size_report_adds_up(built: fw.BuildResult) -> None:
+    rep = json.loads((built.out_dir / "size.json").read_text())
+    objs, total = rep["objects"], rep["total"]
+    assert "ehss_ctrl.o" in objs and "startup.o" in objs and "bxcan.o" in objs
+    # per-object text/data from the map equals what arm-none-eabi-size reads from the ELF
+    assert sum(o["text"] for o in objs.values()) == total["text"]
+    assert sum(o["data"] for o in objs.values()) == total["data"]
+    assert sum(o["bss"] for o in objs.values()) == total["bss"]
+    reserve = objs["(stack reserve)"]["bss"]  # the stack, 8-byte aligned
+    assert built.settings.stack_bytes <= reserve < built.settings.stack_bytes + 8
+    core = rep["controller_core"]
+    assert core["text"] == objs["ehss_ctrl.o"]["text"] > 0
+    # the issue's aim: controller core under 2 KB of flash (the object; libgcc helpers that
+    # ARMv6-M needs for division and 64-bit products are reported beside it)
+    assert core["text"] + core["data"] < 2048
+    assert core["flash"] == core["text"] + core["data"] + core["helpers_text"]
+    assert "controller core alone" in (built.out_dir / "size.txt").read_text()
+
+
+def test_stack_report_covers_the_control_task(built: fw.BuildResult) -> None:
+    root = "ehss_task_poll" if built.has_task else "ehss_loop_step"
+    w = built.stack[root]
+    assert w["bytes"] > 0 and w["unknown"] == [] and w["dynamic"] == []
+    assert w["path"][0] == root
+    assert built.stack["main"]["bytes"] >= w["bytes"]
+    assert built.stack["main"]["unknown"] == []
+    assert built.stack["main"]["bytes"] + 200 < built.settings.stack_bytes
+    assert root in (built.out_dir / "stack.txt").read_text()
+
+
+def test_a_warning_fails_the_build(tmp_path: Path) -> None:
+    src = tmp_path / "warn.c"
+    src.write_text("#include <stdint.h>\nint8_t f(int32_t x);\n"
+                   "int8_t f(int32_t x) { return x; }\n")  # -Wconversion
+    with pytest.raises(fw.FirmwareError, match="Wconversion"):
+        fw._compile(src, tmp_path / "warn.o", fw.TARGETS["cortex-m3"], fw.Settings(), [])
+
+
+def test_linker_script_rejects_an_image_that_does_not_fit(bench_cfg: config.Config,
+                                                          tmp_path: Path) -> None:
+    small = fw.Settings(ram_kb=1, stack_bytes=2048)
+    cfg = _with_firmware(bench_cfg, small)
+    gen = fw.generate_sources(bench_cfg, tmp_path / "gen")
+    with pytest.raises(fw.FirmwareError, match="RAM"):
+        fw.build(cfg, "cortex-m3", tmp_path / "small", gen_dir=gen)
+
+
+def test_flash_and_ram_sizes_come_from_the_config(bench_cfg: config.Config,
+                                                  tmp_path: Path) -> None:
+    cfg = _with_firmware(bench_cfg, fw.Settings(flash_kb=64, ram_kb=20, stack_bytes=768))
+    gen = fw.generate_sources(bench_cfg, tmp_path / "gen")
+    res = fw.build(cfg, "cortex-m4f", tmp_path / "cfg", gen_dir=gen)
+    ld = res.flash.elf.with_suffix(".ld").read_text()
+    assert "LENGTH = 64K" in ld and "LENGTH = 20K" in ld and "_stack_bytes = 768" in ld
+    sp = struct.unpack("<I", res.flash.bin.read_bytes()[:4])[0]
+    assert sp == 0x20000000 + 20 * 1024
+
+
+def test_cli_firmware(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "cli"
+    rc = cli_main(["firmware", "--target", "cortex-m0plus", "--config", str(CONFIGS["bench"]),
+                   "-o", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 0
+    assert (out / "ehss_cortex-m0plus.elf").exists() and (out / "ehss_cortex-m0plus.hex").exists()
+    assert "controller core alone" in text and "worst-case stack" in text
+
+
+@pytest.mark.parametrize("argv,msg", [
+    (["firmware", "--target", "cortex-m9"], "--target: got 'cortex-m9'"),
+    (["firmware"], "--target"),
+    (["firmware", "--target", "cortex-m3", "--config", "/nonexistent.toml"], "cannot read"),
+])
+def test_cli_firmware_bad_input(argv: list[str], msg: str,
+                                capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli_main(argv) == 2
+    err = capsys.readouterr().err
+    assert msg in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+# --------------------------------------------------------------------------------------------
+# Execution on the ARM instruction set (Unicorn)
+
+
+@pytest.mark.slow
+def test_arm_compensate_equals_host_and_golden(built: fw.BuildResult,
+                                               bench_cfg: config.Config) -> None:
+    vec = fw.comp_vectors(bench_cfg, N_VECTORS)
+    assert len(vec) >= N_VECTORS
+    runner = fw.ArmRunner(built.test.elf, built.target)
+    arm, counts = runner.compensate(vec)
+    host = host_for(bench_cfg).compensate(vec["u"], vec["p1"], vec["ps"], vec["pr"])
+    gold = golden.compensate(design.design(bench_cfg), vec["u"], vec["p1"], vec["ps"],
+                             vec["pr"])
+    _assert_equal(arm, host, vec, "ARM vs host")
+    _assert_equal(arm, gold, vec, "ARM vs golden")
+    assert (counts > 0).all()
+    # no data-dependent loop: the longest call is within a small factor of the shortest path
+    # that does the full computation
+    assert counts.max() < 4000
+
+
+@pytest.mark.slow
+def test_arm_loop_step_equals_host_and_golden(built: fw.BuildResult,
+                                              bench_cfg: config.Config) -> None:
+    steps = fw.step_vectors(bench_cfg, N_VECTORS)
+    on = ((np.arange(len(steps)) // 997) % 3 != 0).astype(np.uint8)
+    host = host_for(bench_cfg)
+    layout, size = fw.loop_layout(host.ffi)
+    runner = fw.ArmRunner(built.test.elf, built.target)
+    arm, counts, f = runner.loop_run(steps, layout, size, on)
+    h = host.loop_run(host.new_loop(), on, steps["ref"], steps["pos"], steps["p1"],
+                      steps["ps"], steps["pr"])
+    g = golden.loop_step_vec(design.design(bench_cfg), on.astype(np.int64), steps["ref"],
+                             steps["pos"], steps["p1"], steps["ps"], steps["pr"])
+    for name, ref in (("host", h), ("golden", g)):
+        _assert_equal(arm, ref["u_cmd"], steps, f"u_cmd ARM vs {name}")
+        _assert_equal(f["u_cmd_q15"], ref["u_cmd"], steps, f"state u_cmd ARM vs {name}")
+        _assert_equal(f["u_demand_q15"], ref["u_demand"], steps, f"u_demand ARM vs {name}")
+        _assert_equal(f["flags"], ref["flags"], steps, f"flags ARM vs {name}")
+        _assert_equal(f["fault"], ref["fault"], steps, f"fault ARM vs {name}")
+        _assert_equal(f["dp_counts"], ref["dp"], steps, f"dp ARM vs {name}")
+    assert (f["steps"] == np.arange(1, len(steps) + 1)).all()
+    # the sequence exercises every fault code and both modes
+    assert set(np.unique(f["fault"]).tolist()) == {0, 1, 2, 3}
+    assert (counts > 0).all()
+
+
+def test_arm_instruction_count_is_exact(built: fw.BuildResult, bench_cfg: config.Config) -> None:
+    """The per-call count from basic blocks equals counting every instruction with a code
+    hook, on the edge table's first vectors and a few loop steps."""
+    runner = fw.ArmRunner(built.test.elf, built.target)
+    vec = fw.edge_comp_vectors(bench_cfg)[::37][:60]
+    _out, counts = runner.compensate(vec)
+    for row, c in zip(vec, counts):
+        args = (int(row["u"]), int(row["p1"]), int(row["ps"]), int(row["pr"]))
+        assert runner.count_by_instruction("ehss_compensate", args) == c
+    fl_out, fl_counts = runner.compensate(vec[:10], "ehss_compensate_f32")
+    for row, c in zip(vec[:10], fl_counts):
+        args = (int(row["u"]), int(row["p1"]), int(row["ps"]), int(row["pr"]))
+        assert runner.count_by_instruction("ehss_compensate_f32", args) == c
+
+
+def test_arm_stack_within_static_bound(built: fw.BuildResult, bench_cfg: config.Config) -> None:
+    """What the code really pushes (painted stack, Unicorn) stays inside the reported bound."""
+    runner = fw.ArmRunner(built.test.elf, built.target)
+    host = host_for(bench_cfg)
+    layout, size = fw.loop_layout(host.ffi)
+    runner.paint_stack()
+    runner.compensate(fw.edge_comp_vectors(bench_cfg))
+    used_comp = runner.stack_used()
+    runner.paint_stack()
+    runner.loop_run(fw.step_vectors(bench_cfg, 2000), layout, size)
+    used_loop = runner.stack_used()
+    call_frame = 16  # ArmRunner.call starts each call 16 bytes below the top
+    assert 0 < used_comp - call_frame <= built.stack["ehss_compensate"]["bytes"]
+    assert 0 < used_loop - call_frame <= built.stack["ehss_loop_step"]["bytes"]
+
+
+def test_float_anchor_is_the_model_formula(bench_cfg: config.Config, fw_root: Path) -> None:
+    """The benchmark's float anchor computes codegen.model's compensator (to float rounding)."""
+    from codegen.model import compensator_from_config, compensate_pressures
+
+    res = build_for(bench_cfg, "cortex-m4f", fw_root)
+    runner = fw.ArmRunner(res.test.elf, res.target)
+    vec = fw.comp_vectors(bench_cfg, 3000)
+    vec = vec[(vec["u"] != -32768)]
+    lsb = bench_cfg.sensors.pressure.lsb_pa
+    ok = np.maximum.reduce([vec["p1"], vec["ps"], vec["pr"]]) <= \
+        bench_cfg.sensors.pressure.max_counts
+    vec = vec[ok]
+    out, _c = runner.compensate(vec, "ehss_compensate_f32")
+    p = compensator_from_config(bench_cfg)
+    ref = compensate_pressures(p, vec["u"] / 32767.0, vec["p1"] * lsb, vec["ps"] * lsb,
+                               vec["pr"] * lsb) * 32767.0
+    assert np.abs(out - ref).max() <= 2.0
+
+
+# --------------------------------------------------------------------------------------------
+# Whole images in QEMU
+
+
+@needs_qemu
+@pytest.mark.parametrize("target", [t for t, v in fw.TARGETS.items() if v.qemu_machine])
+def test_qemu_image_boots_and_matches_host(target: str, bench_cfg: config.Config,
+                                           fw_root: Path) -> None:
+    res = build_for(bench_cfg, target, fw_root)
+    assert res.mps2 is not None and res.comp_vectors is not None and res.step_vectors is not None
+    rc, text = fw.run_qemu(res.mps2.elf, res.target.qemu_machine or "", timeout=120)
+    assert rc == 0, text[-2000:]
+    got = fw.parse_qemu_output(text)
+    comp, steps = res.comp_vectors, res.step_vectors
+    host = host_for(bench_cfg)
+    want_c = host.compensate(comp["u"], comp["p1"], comp["ps"], comp["pr"])
+    assert len(got["comp"]) == len(comp)
+    assert [got["comp"][i] for i in range(len(comp))] == want_c.tolist()
+    h = host.loop_run(host.new_loop(), np.full(len(steps), int(bench_cfg.controller.compensator),
+                                               dtype=np.uint8),
+                      steps["ref"], steps["pos"], steps["p1"], steps["ps"], steps["pr"])
+    assert len(got["steps"]) == len(steps)
+    for i in range(len(steps)):
+        assert got["steps"][i] == [int(h["u_cmd"][i]), int(h["fault"][i]), int(h["flags"][i]),
+                                   int(h["u_demand"][i]), int(h["dp"][i]), i + 1], i
+    assert got["end"] is not None
+    n_comp, n_steps, ticks = got["end"]
+    assert (n_comp, n_steps) == (len(comp), len(steps))
+    assert ticks >= n_steps  # one step per SysTick period: the tick ran
+
+
+@needs_qemu
+def test_qemu_exit_status_reaches_the_host(tmp_path: Path, bench_cfg: config.Config,
+                                           fw_root: Path) -> None:
+    """A failing image is seen as failing: an impossible SysTick period exits with status 3."""
+    res = build_for(bench_cfg, "cortex-m3", fw_root)
+    tgt = res.target
+    inc = [res.gen_dir, fw.CORE, fw.CORTEXM, res.out_dir / "obj" / "mps2"]
+    objs = [res.out_dir / "obj" / "common" / "startup.o",
+            fw._compile(fw.CORTEXM / "main_qemu.c", tmp_path / "main_qemu.o", tgt, res.settings,
+                        inc, ["-DEHSS_CORE_HZ=25000000u", "-DEHSS_PERIOD_US=4000000u"]),
+            res.out_dir / "obj" / "common" / "systick.o",
+            res.out_dir / "obj" / "mps2" / "semihost.o",
+            res.out_dir / "obj" / "common" / "ehss_ctrl.o"]
+    ld = fw.linker_script(fw.MPS2_FLASH[0], fw.MPS2_FLASH[1], fw.MPS2_RAM[0], fw.MPS2_RAM[1],
+                          1024)
+    img = fw._link("bad_period", objs, ld, tmp_path, tgt, images=False)
+    rc, text = fw.run_qemu(img.elf, "mps2-an385", timeout=60)
+    assert rc == 3 and "SysTick: period does not fit" in text
+
+
+# --------------------------------------------------------------------------------------------
+# The second example config: nothing is tuned to the first
+
+
+@pytest.mark.slow
+def test_alt_config_on_arm(alt_cfg: config.Config, fw_root: Path) -> None:
+    res = build_for(alt_cfg, "cortex-m0plus", fw_root)
+    vec = fw.comp_vectors(alt_cfg, 10_000, seed=99)
+    arm, _c = fw.ArmRunner(res.test.elf, res.target).compensate(vec)
+    gold = golden.compensate(design.design(alt_cfg), vec["u"], vec["p1"], vec["ps"], vec["pr"])
+    _assert_equal(arm, gold, vec, "ARM vs golden (alt config)")
+
+
+# --------------------------------------------------------------------------------------------
+# helpers
+
+
+def _assert_equal(got: np.ndarray, want: np.ndarray, vec: np.ndarray, what: str) -> None:
+    got = np.asarray(got, dtype=np.int64)
+    want = np.asarray(want, dtype=np.int64)
+    bad = np.nonzero(got != want)[0]
+    if len(bad):
+        i = int(bad[0])
+        raise AssertionError(f"{what}: {len(bad)} of {len(got)} differ; first at {i}: "
+                             f"input {vec[i]}, got {got[i]}, want {want[i]}")
+
+
+def _symbols(elf: Path) -> dict[str, int]:
+    out = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True,
+                         check=True).stdout
+    syms = {}
+    for ln in out.splitlines():
+        f = ln.split()
+        if len(f) == 3:
+            syms[f[2]] = int(f[0], 16)
+    return syms
+
+
+def _hex_bytes(path: Path, base: int, n: int) -> bytes:
+    mem = bytearray(n)
+    upper = 0
+    for ln in path.read_text().splitlines():
+        raw = bytes.fromhex(ln[1:])
+        cnt, addr, kind = raw[0], (raw[1] << 8) | raw[2], raw[3]
+        data = raw[4:4 + cnt]
+        assert (sum(raw) & 0xFF) == 0, "bad checksum"
+        if kind == 4:
+            upper = (data[0] << 8 | data[1]) << 16
+        elif kind == 0:
+            a = upper + addr - base
+            if 0 <= a < n:
+                mem[a:a + cnt] = data[:max(0, min(cnt, n - a))]
+    return bytes(mem)
+
+
+def _with_firmware(cfg: config.Config, st: fw.Settings) -> object:
+    """cfg with a ``firmware`` attribute (what config.py's [firmware] table will provide)."""
+
+    class _Cfg:
+        def __init__(self) -> None:
+            self.firmware = st
+
+        def __getattr__(self, name: str) -> object:
+            return getattr(cfg, name)
+
+    return _Cfg()

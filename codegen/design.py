@@ -43,6 +43,9 @@ SEED_BITS = 6
 SEED_FIRST = 1 << (SEED_BITS - 2)            # x >> 26 >= 16 for x >= 2^30
 SEED_COUNT = (1 << SEED_BITS) - SEED_FIRST   # 48 entries
 NEWTON_STEPS = 2
+# The root's last step is (s << 2) >> (k/2) with s <= 2^30 (1 + eta): a radicand below 2^62
+# has k >= 2, which keeps the result below 2^32.
+Y_LIMIT = (1 << 62) - 1
 
 
 def seed_table() -> tuple[int, ...]:
@@ -225,10 +228,10 @@ def _intermediates(d: dict[str, int], d_min: int, d_cap: int) -> list[Intermedia
          lo["K3AD"], hi["K3AD"], U64_MAX, "product for Dn/2 A D"),
         ("W", u64, f(2 * F), f"2^-{2 * F} count^2", lo["W"], hi["W"], U64_MAX,
          "sum of the three floored terms"),
-        ("Y", u64, f(2 * F), f"2^-{2 * F} count^2", lo["Y"], hi["Y"], U64_MAX,
-         "A W, the radicand"),
+        ("Y", u64, f(2 * F), f"2^-{2 * F} count^2", lo["Y"], hi["Y"], Y_LIMIT,
+         "A W, the radicand; < 2^62 so the root's normalising shift k >= 2"),
         ("S", u32, f(F), f"2^-{F} count", lo["S"], hi["S"], U32_MAX,
-         "sqrt(Y), from (s << 2) >> k/2 with s < 2^30"),
+         "sqrt(Y) (1 +- eta), from (s << 2) >> k/2, k >= 2"),
         ("den", u32, f(F), f"2^-{F} count", lo["den"], hi["den"], U32_MAX, "D << F"),
         ("M", u32, f(F), f"2^-{F} count", lo["M"], hi["M"], U32_MAX,
          "N den: P + S >= M saturates"),

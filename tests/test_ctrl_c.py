@@ -1,0 +1,221 @@
+"""The generated C through cffi (gcc and clang, strict warnings) against the models."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen import config, design, golden, verify
+from codegen.build import STRICT_FLAGS, Flavor, generated_dir_for
+from codegen.qformat import Q15_ONE, TOL_BACK_TO_BACK_LSB
+
+from .conftest import host_for
+
+COMPILERS = ["gcc", "clang"]
+
+
+@pytest.mark.parametrize("cc", COMPILERS)
+def test_back_to_back_over_the_whole_envelope(any_cfg: config.Config, cc: str) -> None:
+    """Every u code x pressures from 0 to full scale (inversions included): within 1 LSB of the
+    double model where it is inside (-1, 1), exactly +-32767 where it is not, and equal to the
+    golden model everywhere."""
+    d = design.design(any_cfg)
+    h = host_for(any_cfg, Flavor(cc=cc))
+    r = verify.envelope(d, h.compensate)
+    assert r.vectors >= 65536 * 64
+    assert r.inside > 0.5 * r.vectors and r.saturated_share > 0.0
+    assert r.max_err_lsb <= TOL_BACK_TO_BACK_LSB
+    assert r.max_err_lsb <= d.error_bound_lsb
+    assert r.sat_mismatches == 0
+    assert r.golden_mismatches == 0
+
+
+def _edge_table(d: design.Design) -> list[tuple[str, int, int, int, int]]:
+    pmax = d.p_max_counts
+    ps = min(pmax, round(d.supply_pa / d.pressure_lsb_pa))
+    pr = min(pmax, round(d.tank_pa / d.pressure_lsb_pa))
+    mid = (ps + pr) // 2
+    rows = []
+    for u in (0, 1, -1, 2, -2, 16384, -16384, 32766, -32766, 32767, -32767, -32768):
+        rows += [
+            (f"u={u} at half supply", u, mid, ps, pr),
+            (f"u={u} dp=0", u, ps if u >= 0 else pr, ps, pr),
+            (f"u={u} dp<0 (inversion)", u, min(pmax, ps + 40) if u >= 0 else 0, ps,
+             min(pmax, pr + 40)),
+            (f"u={u} dp=D_min", u, ps - d.d_min if u >= 0 else pr + d.d_min, ps, pr),
+            (f"u={u} sensors at 0", u, 0, 0, 0),
+            (f"u={u} sensors at full scale", u, pmax, pmax, pmax),
+            (f"u={u} full drop", u, 0 if u >= 0 else pmax, pmax, 0),
+        ]
+    return rows
+
+
+def test_edge_table(any_cfg: config.Config) -> None:
+    d = design.design(any_cfg)
+    h = host_for(any_cfg)
+    rows = _edge_table(d)
+    u, p1, ps, pr = (np.array([r[i] for r in rows]) for i in range(1, 5))
+    c = h.compensate(u, p1, ps, pr)
+    g = golden.compensate(d, u, p1, ps, pr)
+    ref = verify.double_reference(d, u, p1, ps, pr)
+    for (label, *_), ci, gi, ri in zip(rows, c, g, ref):
+        assert ci == gi, label
+        assert -Q15_ONE <= ci <= Q15_ONE, label
+        if abs(ri) < Q15_ONE:
+            assert abs(ci - ri) <= TOL_BACK_TO_BACK_LSB, (label, ci, ri)
+        else:
+            assert ci == np.sign(ri) * Q15_ONE, (label, ci, ri)
+    by = {r[0]: ci for r, ci in zip(rows, c)}
+    assert all(by[f"u=0 {k}"] == 0 for k in ("at half supply", "dp=0", "sensors at 0"))
+    assert by["u=-32768 at half supply"] == by["u=-32767 at half supply"]
+    # an inversion is clamped like a zero drop: the compensator saturates large demands there
+    assert by["u=32767 dp<0 (inversion)"] == by["u=32767 dp=0"] == Q15_ONE
+    assert by["u=1 dp<0 (inversion)"] == by["u=1 dp=0"]
+    assert by["u=1 at half supply"] >= 1
+
+
+def _random_vectors(n: int, seed: int) -> tuple[np.ndarray, ...]:
+    rng = np.random.default_rng(seed)
+    u = rng.integers(-32768, 32768, n)
+    p = [rng.integers(0, 65536, n) for _ in range(3)]
+    return (u, *p)
+
+
+def test_c_equals_golden_on_a_million_vectors(any_cfg: config.Config) -> None:
+    """Over the whole input types (pressures beyond the sensor range included)."""
+    d = design.design(any_cfg)
+    u, p1, ps, pr = _random_vectors(1_000_000, 11)
+    assert np.array_equal(host_for(any_cfg).compensate(u, p1, ps, pr),
+                          golden.compensate(d, u, p1, ps, pr))
+
+
+def test_monotone_in_u(any_cfg: config.Config) -> None:
+    """At fixed pressures the command never decreases as the demand increases."""
+    d = design.design(any_cfg)
+    h = host_for(any_cfg)
+    grid = verify.pressure_grid(d, n_p1=24)
+    u = verify.ALL_U
+    for ps in grid.ps:
+        for pr in grid.pr:
+            for p1 in grid.p1:
+                out = h.compensate(u, p1, ps, pr)
+                assert np.all(np.diff(out) >= 0), (p1, ps, pr)
+
+
+def test_loop_equals_golden_as_a_time_series(any_cfg: config.Config) -> None:
+    d = design.design(any_cfg)
+    h = host_for(any_cfg)
+    rng = np.random.default_rng(5)
+    n = 300_000
+    xmax, pmax = d.x_max_counts, d.p_max_counts
+    ref = rng.integers(-50, xmax + 50, n)
+    pos = np.clip(ref + rng.integers(-20000, 20000, n), -10, xmax + 10)
+    p1 = rng.integers(0, min(65535, pmax + 20) + 1, n)
+    ps = rng.integers(0, min(65535, pmax + 20) + 1, n)
+    pr = rng.integers(0, min(65535, pmax + 20) + 1, n)
+    on = rng.integers(0, 2, n)
+    loop = h.new_loop()
+    got = h.loop_run(loop, on, ref, pos, p1, ps, pr)
+    want = golden.loop_step_vec(d, on, ref, pos, p1, ps, pr)
+    for k in want:
+        assert np.array_equal(got[k], want[k]), k
+    assert loop.steps == n
+    # every fault kind and every flag occurs in this run, so the comparison covered them
+    assert set(np.unique(got["fault"])) >= {golden.FAULT_NONE, golden.FAULT_PRESSURE_RANGE,
+                                            golden.FAULT_POSITION_RANGE,
+                                            golden.FAULT_P1_IMPLAUSIBLE} - (
+        {golden.FAULT_PRESSURE_RANGE} if pmax == 65535 else set())
+    for f in (golden.FLAG_P_SAT, golden.FLAG_COMP_SAT, golden.FLAG_DP_CLAMPED, golden.FLAG_FAULT):
+        assert np.any(got["flags"] & f), f
+
+
+def test_p_loop_and_runtime_switch(bench_cfg: config.Config) -> None:
+    d = design.design(bench_cfg)
+    h = host_for(bench_cfg)
+    lib, ffi = h.lib, h.ffi
+    loop = ffi.new("ehss_loop_t *")
+    lib.ehss_loop_init(loop)
+    assert loop.compensator_on == int(bench_cfg.controller.compensator)
+    ps, pr, p1 = 25000, 0, 15000
+    x0 = 100000
+    err = 30  # counts
+    u_expected = round(bench_cfg.controller.K_p * bench_cfg.sensors.position.lsb_m * err * 32767)
+    loop.compensator_on = 0
+    u_off = lib.ehss_loop_step(loop, x0 + err, x0, p1, ps, pr)
+    assert u_off == loop.u_demand_q15 == u_expected
+    loop.compensator_on = 1
+    u_on = lib.ehss_loop_step(loop, x0 + err, x0, p1, ps, pr)
+    assert loop.u_demand_q15 == u_expected and u_on == lib.ehss_compensate(u_expected, p1, ps, pr)
+    assert u_on > u_off  # 2 MPa of 5: the laminar drop needs a wider opening
+    assert lib.ehss_loop_step(loop, x0 - err, x0, p1, ps, pr) == lib.ehss_compensate(
+        -u_expected, p1, ps, pr)
+    # a huge error saturates at u_limit, flagged
+    lib.ehss_loop_step(loop, d.x_max_counts, 0, p1, ps, pr)
+    assert loop.u_demand_q15 == d.u_limit_q15 and loop.flags & golden.FLAG_P_SAT
+    # sensor faults force 0 and name the fault
+    for args, fault in (((x0, x0, d.p_max_counts + 1, ps, pr), golden.FAULT_PRESSURE_RANGE),
+                        ((x0, -1, p1, ps, pr), golden.FAULT_POSITION_RANGE),
+                        ((x0 + 9999, x0, ps + d.p1_margin_counts + 1, ps, pr),
+                         golden.FAULT_P1_IMPLAUSIBLE)):
+        assert lib.ehss_loop_step(loop, *args) == 0
+        assert loop.fault == fault and loop.flags == golden.FLAG_FAULT
+    assert loop.steps == 7
+
+
+@pytest.mark.parametrize("cc", COMPILERS)
+@pytest.mark.parametrize("extra", [[], ["-DEHSS_PORTABLE_CLZ"], ["-O0"], ["-Os"], ["-O3"]])
+def test_strict_compile(any_cfg: config.Config, cc: str, extra: list[str],
+                        tmp_path: Path) -> None:
+    gen = generated_dir_for(any_cfg)
+    r = subprocess.run([cc, *STRICT_FLAGS, "-Wcast-align", "-Wundef", "-Wstrict-prototypes",
+                        "-Wmissing-prototypes", "-O2", *extra, "-c", str(gen / "ehss_ctrl.c"),
+                        "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+
+
+def test_no_float_libm_or_heap(any_cfg: config.Config) -> None:
+    import re
+    gen = generated_dir_for(any_cfg)
+    text = (gen / "ehss_ctrl.c").read_text() + (gen / "ehss_ctrl.h").read_text()
+    code = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+    for word in ("float", "double", "malloc", "free", "math.h", "sqrt", "/ 2.0", "%"):
+        assert not re.search(r"\b" + re.escape(word) + r"\b", code), word
+    includes = {line for line in code.splitlines() if line.startswith("#include")}
+    assert includes == {"#include <stdint.h>", '#include "ehss_ctrl.h"'}
+    # one division in the whole file, and no mutable file-scope state (only the const table)
+    assert len(re.findall(r"[^/*]/[^/*]", code)) == 1
+    statics = [line for line in code.splitlines() if line.startswith("static ")
+               and "(" not in line]
+    assert len(statics) == 1 and statics[0].startswith("static const uint16_t")
+
+
+def test_portable_clz_matches(bench_cfg: config.Config, tmp_path: Path) -> None:
+    """The fallback for compilers without __builtin_clz gives the same results."""
+    from codegen.build import HARNESS, build
+    gen = generated_dir_for(bench_cfg)
+    src = tmp_path / "ehss_ctrl.c"
+    src.write_text("#define EHSS_PORTABLE_CLZ 1\n" + (gen / "ehss_ctrl.c").read_text())
+    (tmp_path / "ehss_ctrl.h").write_text((gen / "ehss_ctrl.h").read_text())
+    mod = build([src, HARNESS / "ehss_batch.c"], [tmp_path / "ehss_ctrl.h",
+                                                 HARNESS / "ehss_batch.h"])
+    u, p1, ps, pr = _random_vectors(200_000, 17)
+    n = len(u)
+    out = np.zeros(n, dtype=np.int16)
+    arrs = [np.ascontiguousarray(a.astype(t)) for a, t in
+            ((u, np.int16), (p1, np.uint16), (ps, np.uint16), (pr, np.uint16))]
+    ptr = [mod.ffi.cast(f"{t} *", mod.ffi.from_buffer(a)) for a, t in
+           zip(arrs, ("int16_t", "uint16_t", "uint16_t", "uint16_t"))]
+    mod.lib.ehss_compensate_batch(*ptr, mod.ffi.cast("int16_t *", mod.ffi.from_buffer(out)), n)
+    assert np.array_equal(out.astype(np.int64),
+                          golden.compensate(design.design(bench_cfg), u, p1, ps, pr))
+
+
+def test_cffi_rejects_out_of_type_arguments(bench_cfg: config.Config) -> None:
+    lib = host_for(bench_cfg).lib
+    assert lib.ehss_compensate(-32768, 65535, 0, 0) == -lib.ehss_compensate(32767, 0, 65535, 0)
+    for args in ((32768, 0, 0, 0), (0, -1, 0, 0), (0, 0, 65536, 0)):
+        with pytest.raises(OverflowError):
+            lib.ehss_compensate(*args)

@@ -300,6 +300,7 @@ class Plant:
             self._ffi, self._lib = mod.ffi, mod.lib
             self._cparams = self._ffi.new("double[]", len(PARAMS))
             self._cstate = self._ffi.new("double[]", NSTATE)
+            self._cvec: list[float] = []
         y0 = self.params.stroke / 2.0
         if scenario is not None:
             self.set_load(relief_extend_pa=scenario.relief_extend_pa,
@@ -349,7 +350,10 @@ class Plant:
         h = dt / n
         if self._lib is not None:
             cp, cs = self._cparams, self._cstate
-            cp[0:len(PARAMS)] = self.params.vector()
+            vec = self.params.vector()
+            if vec != self._cvec:
+                cp[0:len(PARAMS)] = vec
+                self._cvec = vec
             cs[0:NSTATE] = self.state.tolist()
             self._lib.ehss_plant_advance(cp, cs, u, h, n)
             self.state = np.frombuffer(self._ffi.buffer(cs), dtype=np.float64).copy()
@@ -362,9 +366,13 @@ class Plant:
 
     # -- outputs --------------------------------------------------------------------------
     def pressures(self) -> tuple[float, float, float, float]:
-        """P_1, P_2, P_L1, P_L2 (Pa)."""
-        p = pressures(self.params, self.state)
-        return float(p[0]), float(p[1]), float(p[2]), float(p[3])
+        """P_1, P_2, P_L1, P_L2 (Pa); scalar arithmetic, the same formula as :func:`pressure`."""
+        pp, x = self.params, self.state.tolist()
+        beta, log = pp.beta, math.log
+        out = []
+        for m, vol in zip((x[M1], x[M2], x[ML1], x[ML2]), pp.volumes(x[Y])):
+            out.append(beta * log(m / vol) if m > vol else 0.0)
+        return out[0], out[1], out[2], out[3]
 
     def measure(self) -> Measurement:
         p1, p2, _, _ = self.pressures()

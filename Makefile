@@ -34,7 +34,7 @@ bench: venv
 	$(VPY) -m codegen.cli bench --config $(CONFIG)
 
 golden: venv
-	$(VPY) -m tests.golden refresh
+	$(VPY) -m tests.refresh_golden
 
 generate: venv
 	$(EHSS) generate $(CONFIG) -o $(OUT)

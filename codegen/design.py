@@ -209,7 +209,9 @@ def _intermediates(d: dict[str, int], d_min: int, d_cap: int) -> list[Intermedia
     F = d["frac"]
     lo, hi = _eval(d, 1, d_min), _eval(d, N, d_cap)
     u32, u64 = "uint32_t", "uint64_t"
-    f = lambda frac: f"UQ.{frac}" if frac else "integer"  # noqa: E731
+    def f(frac: int, width: int = 64) -> str:
+        return f"UQ{width - frac}.{frac}" if frac else "integer"
+
     rows = [
         ("A", "uint32_t", "Q15", "1/32767 of full opening", 1, N, U32_MAX,
          "|u_q15|; -32768 reads as 32767"),
@@ -217,7 +219,7 @@ def _intermediates(d: dict[str, int], d_min: int, d_cap: int) -> list[Intermedia
          "active drop ps-p1 (u>0) or p1-pr (u<0), clamped to [D_min, D_cap]"),
         ("kp_q*A", u64, f(F + d["kp_shift"]), f"2^-{F + d['kp_shift']} count", lo["KA"],
          hi["KA"], U64_MAX, "product for P"),
-        ("P", u32, f(F), f"2^-{F} pressure count", lo["P"], hi["P"], U32_MAX,
+        ("P", u32, f(F, 32), f"2^-{F} pressure count", lo["P"], hi["P"], U32_MAX,
          "kP A, rounded: the linear term"),
         ("A*D", u32, "integer", "count", lo["AD"], hi["AD"], U32_MAX, "exact product"),
         ("k2_q*A", u64, f(2 * F + d["k2_shift"]), f"2^-{2 * F + d['k2_shift']} count^2",
@@ -230,12 +232,12 @@ def _intermediates(d: dict[str, int], d_min: int, d_cap: int) -> list[Intermedia
          "sum of the three floored terms"),
         ("Y", u64, f(2 * F), f"2^-{2 * F} count^2", lo["Y"], hi["Y"], Y_LIMIT,
          "A W, the radicand; < 2^62 so the root's normalising shift k >= 2"),
-        ("S", u32, f(F), f"2^-{F} count", lo["S"], hi["S"], U32_MAX,
+        ("S", u32, f(F, 32), f"2^-{F} count", lo["S"], hi["S"], U32_MAX,
          "sqrt(Y) (1 +- eta), from (s << 2) >> k/2, k >= 2"),
-        ("den", u32, f(F), f"2^-{F} count", lo["den"], hi["den"], U32_MAX, "D << F"),
-        ("M", u32, f(F), f"2^-{F} count", lo["M"], hi["M"], U32_MAX,
+        ("den", u32, f(F, 32), f"2^-{F} count", lo["den"], hi["den"], U32_MAX, "D << F"),
+        ("M", u32, f(F, 32), f"2^-{F} count", lo["M"], hi["M"], U32_MAX,
          "N den: P + S >= M saturates"),
-        ("num", u32, f(F), f"2^-{F} count", 0, hi["M"] + (hi["den"] >> 1) - 1, U32_MAX,
+        ("num", u32, f(F, 32), f"2^-{F} count", 0, hi["M"] + (hi["den"] >> 1) - 1, U32_MAX,
          "P + S + den/2, formed only when P + S < M"),
         ("U", "uint32_t", "Q15", "1/32767 of full opening", 0, N, N,
          "(num / den), <= N because P + S < M"),

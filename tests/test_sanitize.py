@@ -1,0 +1,24 @@
+"""The generated C under UBSan and ASan (-fno-wrapv, no recovery), in a child process so that
+a sanitizer report ends the run visibly instead of being swallowed by output capture."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from codegen.build import sanitizer_env
+
+from .conftest import CONFIGS, ROOT
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_sanitized_build_equals_golden(name: str, cc: str) -> None:
+    r = subprocess.run([sys.executable, "-m", "tests.san_check", str(CONFIGS[name]), cc,
+                        "1000000"], cwd=ROOT, env=sanitizer_env(cc), capture_output=True,
+                       text=True, timeout=900)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "0 mismatches" in r.stdout
+    assert "runtime error" not in r.stderr and "AddressSanitizer" not in r.stderr

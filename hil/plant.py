@@ -69,6 +69,7 @@ control period (zero-order hold).
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -95,6 +96,9 @@ PARAMS = ("C_dt", "R_c", "nu", "rho", "w", "L", "underlap", "lap_sharp", "P_S", 
           "A1", "A2", "stroke", "Vh", "beta", "M", "b", "Fc", "vc", "Cl",
           "AL1", "AL2", "VLh", "Krv", "Kck", "Pc",
           "relief_ext", "relief_ret", "F_ext")
+
+
+_PARAM_GETTER = operator.attrgetter(*PARAMS)
 
 
 @dataclass
@@ -157,8 +161,8 @@ class PlantParams:
         return Orifice(C_dt=self.C_dt, R_c=self.R_c, nu=self.nu, rho=self.rho, w=self.w,
                        L=self.L)
 
-    def vector(self) -> list[float]:
-        return [float(getattr(self, n)) for n in PARAMS]
+    def vector(self) -> tuple[float, ...]:
+        return _PARAM_GETTER(self)  # type: ignore[no-any-return]
 
     def volumes(self, y: Any) -> tuple[Any, Any, Any, Any]:
         """Geometric volumes V_1, V_2, V_L1, V_L2 (m^3) at piston position y."""
@@ -293,14 +297,17 @@ class Plant:
             raise EhssError(f"plant backend: got {self.backend!r}; allowed: 'c', 'numpy'")
         self.step_s = step_s or cfg.plant.step_s
         self.t = 0.0
-        self.state = np.zeros(NSTATE)
         self._lib: Any = None
+        self._cvec: tuple[float, ...] = ()
         if self.backend == "c":
             mod = _c_lib()
             self._ffi, self._lib = mod.ffi, mod.lib
             self._cparams = self._ffi.new("double[]", len(PARAMS))
             self._cstate = self._ffi.new("double[]", NSTATE)
-            self._cvec: list[float] = []
+            # the state array is a view of the C buffer: no copies per step
+            self._x = np.frombuffer(self._ffi.buffer(self._cstate), dtype=np.float64)
+        else:
+            self._x = np.zeros(NSTATE)
         y0 = self.params.stroke / 2.0
         if scenario is not None:
             self.set_load(relief_extend_pa=scenario.relief_extend_pa,
@@ -308,6 +315,15 @@ class Plant:
                           force_n=scenario.force_n)
             y0 = scenario.start_m
         self.reset(y=y0)
+
+    @property
+    def state(self) -> Array:
+        """The state vector (layout ``STATE``); assigning copies the values in."""
+        return self._x
+
+    @state.setter
+    def state(self, x: Array) -> None:
+        self._x[:] = x
 
     # -- set-up ---------------------------------------------------------------------------
     def reset(self, *, y: float, v: float = 0.0, p1: float | None = None,
@@ -349,19 +365,16 @@ class Plant:
         n = self.substeps(dt)
         h = dt / n
         if self._lib is not None:
-            cp, cs = self._cparams, self._cstate
             vec = self.params.vector()
             if vec != self._cvec:
-                cp[0:len(PARAMS)] = vec
+                self._cparams[0:len(PARAMS)] = vec
                 self._cvec = vec
-            cs[0:NSTATE] = self.state.tolist()
-            self._lib.ehss_plant_advance(cp, cs, u, h, n)
-            self.state = np.frombuffer(self._ffi.buffer(cs), dtype=np.float64).copy()
+            self._lib.ehss_plant_advance(self._cparams, self._cstate, u, h, n)
         else:
-            x = self.state
+            x = self._x.copy()
             for _ in range(n):
                 x = rk4_step(self.params, x, u, h)
-            self.state = x
+            self._x[:] = x
         self.t += dt
 
     # -- outputs --------------------------------------------------------------------------

@@ -40,8 +40,9 @@ Array = NDArray[np.float64]
 Q15 = 32767
 
 # The paper's measurements (Zeng, Tan, Yang 2021, sec. 6.3), for the demo table.
-PAPER = {"sine-heavy-load": {False: {"max_abs_error_mm": 0.8}, True: {"max_abs_error_mm": 0.4},
-                             "p1_mpa": (2.0, 4.2), "dp_mpa": (0.8, 3.0)}}
+PAPER_MAX_ERROR_MM = {False: 0.8, True: 0.4}   # sine-heavy-load, without / with compensator
+PAPER_P1_MPA = (2.0, 4.2)                       # P_1 swing
+PAPER_DP_MPA = (0.8, 3.0)                       # valve drop P_S - P_1
 
 
 # ------------------------------------------------------------------------------------------
@@ -423,23 +424,22 @@ def demo_table(cfg: Config, out_dir: str | Path, *, controller: str | None = Non
     t0 = time.perf_counter()
     recs, info = run_many(cfg, sc, (False, True), controller=kind, out_dir=out_dir)
     wall = time.perf_counter() - t0
-    paper = PAPER["sine-heavy-load"]
     lines = [f"sine-heavy-load: {sc.description}; controller {kind}, "
              f"{sc.periods:g} periods, {wall:.1f} s wall",
              f"{'scenario':<16} {'compensator':<11} {'max err mm':>10} {'rms err mm':>10} "
-             f"{'dp MPa':>11} {'P_1 MPa':>11} {'paper max err':>14}"]
+             f"{'P_S-P_1 MPa':>11} {'P_1 MPa':>11} {'paper max err':>14}"]
     for r in recs:
         s = r.summary
         lines.append(f"{s['scenario']:<16} {'on' if s['compensator'] else 'off':<11} "
                      f"{s['max_abs_error_mm']:>10.3f} {s['rms_error_mm']:>10.3f} "
                      f"{s['dp_min_mpa']:>5.2f}-{s['dp_max_mpa']:<5.2f} "
                      f"{s['p1_min_mpa']:>5.2f}-{s['p1_max_mpa']:<5.2f} "
-                     f"{paper[s['compensator']]['max_abs_error_mm']:>11.1f} mm")
+                     f"{PAPER_MAX_ERROR_MM[s['compensator']]:>11.1f} mm")
     on, off = (r.summary["max_abs_error_mm"] for r in sorted(recs, key=lambda r: r.compensator,
                                                                reverse=True))
     lines.append(f"ratio on/off {on / off:.2f} (paper 0.4/0.8 = 0.50); paper P_1 "
-                 f"{paper['p1_mpa'][0]}-{paper['p1_mpa'][1]} MPa, valve drop "
-                 f"{paper['dp_mpa'][0]}-{paper['dp_mpa'][1]} MPa")
+                 f"{PAPER_P1_MPA[0]}-{PAPER_P1_MPA[1]} MPa, valve drop "
+                 f"{PAPER_DP_MPA[0]}-{PAPER_DP_MPA[1]} MPa")
     lines.append("plots: " + ", ".join(info["plots"]))
     lines.append(f"summary: {Path(out_dir) / 'summary.json'}")
     return "\n".join(lines)

@@ -31,7 +31,7 @@ test-fast: venv
 	$(VPY) -m pytest -q -m "not slow"
 
 bench: venv
-	$(VPY) -m codegen.cli bench --config $(CONFIG)
+	$(EHSS) bench --config $(CONFIG)
 
 golden: venv
 	$(VPY) -m tests.refresh_golden

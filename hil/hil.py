@@ -169,6 +169,9 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
     log_path = out / "can.log"
 
     import can
+    switch = sys.getswitchinterval()
+    if mode == "realtime":
+        sys.setswitchinterval(5e-5)   # threads hand the GIL over within 50 us, not 5 ms
     log_bus = open_bus(spec)
     logger = can.Logger(str(log_path))
     notifier = can.Notifier(log_bus, [logger], timeout=0.05)
@@ -206,6 +209,7 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
                 pass
         raise
     finally:
+        sys.setswitchinterval(switch)
         if host_bus is not None:
             host_bus.shutdown()
         time.sleep(0.05)
@@ -257,12 +261,12 @@ class _Host:
         self.plsb = cfg.sensors.pressure.lsb_pa
         self.xlsb = cfg.sensors.position.lsb_m
 
-    def send_setpoint(self, ref_m: float) -> None:
+    def send_setpoint(self, ref_m: float, alive: int | None = None) -> None:
         import can
         x = self.cfg.sensors.position
         raw = {"PositionRef": quantise(ref_m, x.lsb_m, x.max_counts), "Enable": self.enable,
                "CompensatorOn": 1 if self.comp else 0}
-        data = self.codec.encode_raw("setpoint", raw)
+        data = self.codec.encode_raw("setpoint", raw, alive=alive)
         self.bus.send(can.Message(arbitration_id=self.ids["setpoint"], data=data,
                                   is_extended_id=False))
         self.sent += 1
@@ -290,30 +294,40 @@ class _Host:
                 raise PeerLost(f"hil: {why} (period {k}); the CAN log so far is kept")
 
     def run_lockstep(self, n_settle: int, n: int) -> list[tuple[float, ...]]:
+        """Period k: setpoint k out (alive counter k mod 15, as the plant's sensor pair k);
+        then wait for sensor, position and command of counter k, in whatever order the bus
+        delivers frames of different senders."""
         rows = []
         dec = self.codec.decode
+        sens: dict[int, Any] = {}
+        pos: dict[int, Any] = {}
+        cmds: dict[int, Any] = {}
         for k in range(-n_settle, n + 1):
             t = k * self.T
             ref = self.sc.reference(t)
-            self.send_setpoint(ref)
+            a = (k + n_settle) % 15
+            self.send_setpoint(ref, alive=a)
             deadline = time.monotonic() + self.timeout
-            sens = pos = None
-            while True:
-                msg = self._recv(deadline, "EHSS_Command", k)
+            while not (a in sens and a in pos and a in cmds):
+                msg = self._recv(deadline, "EHSS_Sensor/EHSS_Position/EHSS_Command", k)
                 fid = msg.arbitration_id
+                data = bytes(msg.data)
+                alive = data[1] & 0x0F if len(data) > 1 else -1
                 if fid == self.ids["sensor"]:
-                    sens = dec(fid, bytes(msg.data), scaling=False)
+                    sens[alive] = data
                 elif fid == self.ids["position"]:
-                    pos = dec(fid, bytes(msg.data), scaling=False)
+                    pos[alive] = data
                 elif fid == self.ids["status"]:
                     self._status(msg)
-                elif fid == self.ids["command"]:
-                    cmd = dec(fid, bytes(msg.data), scaling=False)
-                    if cmd.get("Fault"):
-                        self.faults.add(-1)
-                    break
-            if k >= 0 and sens is not None and pos is not None:
-                rows.append(self._row(t, ref, sens, pos, cmd))
+                elif fid == self.ids["command"] and len(data) == 8:
+                    cmds[data[1] >> 4] = data      # keyed by the SensorAlive it answers
+            s_raw = dec(self.ids["sensor"], sens.pop(a), scaling=False)
+            p_raw = dec(self.ids["position"], pos.pop(a), scaling=False)
+            cmd = dec(self.ids["command"], cmds.pop(a), scaling=False)
+            if cmd.get("Fault"):
+                self.faults.add(-1)
+            if k >= 0:
+                rows.append(self._row(t, ref, s_raw, p_raw, cmd))
         return rows
 
     def _row(self, t: float, ref: float, sens: dict[str, Any], pos: dict[str, Any],

@@ -110,6 +110,7 @@ class PythonNode(Node):
         self.task = self.ffi.new("ehss_task_t *")
         self.lib.ehss_shim_reset()
         self.lib.ehss_task_init(self.task, 1 if compensator else 0)
+        self.task.lockstep = 1 if lockstep else 0
         self._stop = threading.Event()
         self._err: str | None = None
         self._thread: threading.Thread | None = None

@@ -166,3 +166,18 @@ def test_other_ids_ignored(h: Harness) -> None:
     h.lib.ehss_shim_push_rx(0x7FF, 8, buf)
     h.lib.ehss_task_poll(h.task)
     assert h.task.rx_ignored == 1 and h.task.rx_rejected == 0 and h.pop() == []
+
+
+def test_lockstep_pair_waits_for_its_setpoint(h: Harness) -> None:
+    """In lockstep a pair that overtakes its setpoint waits for it (same alive counter)."""
+    h.task.lockstep = 1
+    assert h.push("setpoint", h.codec.encode_raw(
+        "setpoint", {"PositionRef": 100_000, "Enable": 1, "CompensatorOn": 1}, alive=0)) == []
+    assert h.command(h.period(100_000))["UCmd"] == 0          # pair 0 with setpoint 0
+    assert h.period(100_000) == []                            # pair 1 before setpoint 1
+    assert h.task.have_pending == 1 and h.task.steps == 1
+    out = h.push("setpoint", h.codec.encode_raw(
+        "setpoint", {"PositionRef": 100_500, "Enable": 1, "CompensatorOn": 1}, alive=1))
+    cmd = h.command(out)
+    assert cmd["SensorAlive"] == 1 and cmd["UCmd"] > 0        # used setpoint 1, not 0
+    assert h.task.steps == 2 and h.task.have_pending == 0

@@ -83,8 +83,8 @@ static void control_step(ehss_task_t *t, const ehss_can_position_t *pos, uint8_t
     int16_t u = 0;
     uint32_t dt;
     t->sensor_age = 0u;
-    if (t->setpoint_age < 0xFFFFu) {
-        t->setpoint_age++;
+    if (t->have_setpoint && t->setpoint_age < 0xFFFFu) {
+        t->setpoint_age++;  /* before the first setpoint the loop is simply not enabled */
     }
     if (t->setpoint_age > EHSS_CAN_TIMEOUT_PERIODS) {
         latch(t, (uint8_t)EHSS_TASK_FAULT_SETPOINT_TIMEOUT);
@@ -139,8 +139,14 @@ static int handle(ehss_task_t *t, const ehss_frame_t *f, uint32_t t0)
                 ehss_loop_init(&t->loop);
             }
             t->setpoint = sp;
+            t->setpoint_alive = alive;
             t->have_setpoint = 1u;
             t->setpoint_age = 0u;
+            if (t->have_pending && t->pending_alive == alive) {
+                t->have_pending = 0u;
+                control_step(t, &t->pending, alive, t0);
+                return 1;
+            }
         }
     } else if (f->id == EHSS_CAN_SENSOR_ID) {
         ehss_can_sensor_t s;
@@ -156,6 +162,12 @@ static int handle(ehss_task_t *t, const ehss_frame_t *f, uint32_t t0)
         if (accept(t, &t->rx_position, rc, alive)) {
             if (t->have_sensor && t->sensor_alive == alive) {
                 t->have_sensor = 0u;
+                if (t->lockstep && !(t->have_setpoint && t->setpoint_alive == alive)) {
+                    t->pending = p;         /* its setpoint is still on the way */
+                    t->pending_alive = alive;
+                    t->have_pending = 1u;
+                    return 0;
+                }
                 control_step(t, &p, alive, t0);
                 return 1;
             }
@@ -198,6 +210,9 @@ int ehss_task_poll(ehss_task_t *t)
 
 void ehss_task_tick(ehss_task_t *t)
 {
+    if (t->steps == 0u) {
+        return;  /* no sensor data yet: nothing goes stale before the plant starts */
+    }
     if (t->sensor_age < 0xFFFFu) {
         t->sensor_age++;
     }

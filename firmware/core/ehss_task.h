@@ -13,6 +13,11 @@
  * setpoint for EHSS_CAN_TIMEOUT_PERIODS control steps. A setpoint with Enable = 0 clears the
  * latch (and re-initialises the loop); Enable = 1 runs the loop again.
  *
+ * Lockstep (set t->lockstep = 1 after init; test benches only): the host numbers its setpoints
+ * with the same alive counter as the plant's sensor pairs, and a pair runs its step only with
+ * the setpoint of the same counter, whichever of them arrives first. So a lockstep run gives
+ * the same commands however the frames of different senders interleave on the bus.
+ *
  * Not reentrant: one ehss_task_t per control task, all calls from that task.
  */
 #ifndef EHSS_TASK_H
@@ -56,6 +61,11 @@ typedef struct {
     uint32_t tx_failed;             /* ehss_port_can_send() refused */
     uint32_t rx_errors;             /* ehss_port_can_recv() errors */
     uint32_t exec_us_max;           /* longest step, receive to command queued (ehss_port_micros) */
+    uint8_t lockstep;               /* 1: a sensor pair waits for the setpoint with its counter */
+    uint8_t setpoint_alive;         /* alive counter of the latest setpoint */
+    uint8_t have_pending;           /* lockstep: a verified pair waits for its setpoint */
+    ehss_can_position_t pending;    /* that pair's EHSS_Position (its EHSS_Sensor is in sensor) */
+    uint8_t pending_alive;
 } ehss_task_t;
 
 /* Start state; compensator_on is the mode before the first setpoint arrives. */
@@ -67,7 +77,8 @@ int ehss_task_poll(ehss_task_t *t);
 
 /* Call once per control period from a timer (not in lockstep): ages the sensor data and
  * latches EHSS_TASK_FAULT_SENSOR_TIMEOUT (sending one faulted command and status) when no
- * sensor pair came for EHSS_CAN_TIMEOUT_PERIODS periods. */
+ * sensor pair came for EHSS_CAN_TIMEOUT_PERIODS periods. Before the first control step it does
+ * nothing, and the setpoint ages only once a first setpoint came. */
 void ehss_task_tick(ehss_task_t *t);
 
 /* The fault code in force: the latched one, else 0. */

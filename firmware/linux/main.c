@@ -105,6 +105,7 @@ int main(int argc, char **argv)
     signal(SIGPIPE, SIG_IGN);
 
     ehss_task_init(&task, (uint8_t)comp);
+    task.lockstep = (uint8_t)(lockstep ? 1u : 0u);
     fprintf(stderr, "{\"ehss_node\": \"ready\"}\n");
     next_tick = ehss_linux_now_us() + period;
     last_rx = ehss_linux_now_us();

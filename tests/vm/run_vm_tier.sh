@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# tests/vm/run_vm_tier.sh - the real-SocketCAN tier: boots the VM (hil/vm/run.sh), which creates
+# vcan0, and runs tests/vm there with this tree's venv python. Exits with the tests' status
+# (124: VM timeout, 125: the VM could not run the tests).
+#
+#   tests/vm/run_vm_tier.sh [PYTEST ARGS...]
+#   EHSS_PY=/path/to/venv/bin/python tests/vm/run_vm_tier.sh
+#
+# The generated C, the cffi module and the native node are built on the host first (Python in
+# the VM runs about 17 times slower); the VM finds them in build/ over 9p.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/../.."
+PY=${EHSS_PY:-}
+if [ -z "$PY" ]; then
+    for c in "${VIRTUAL_ENV:-/nonexistent}/bin/python" .venv/bin/python /tmp/venv4/bin/python; do
+        if [ -x "$c" ]; then PY=$c; break; fi
+    done
+fi
+PY=${PY:-python3}
+export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
+"$PY" -m tests.vm.prebuild
+set +e
+bash hil/vm/run.sh -- "$PY" -m pytest -q -p no:cacheprovider tests/vm "$@"
+rc=$?
+set -e
+echo "vm tier: exit status $rc"
+exit $rc

@@ -1,0 +1,119 @@
+"""Over real SocketCAN (vcan0, in the VM tier): each node in lockstep equals the simulation
+without CAN, no frame is rejected or lost, the log decodes against the DBC, and can-utils
+(cansend/candump) talks to the native node with our frames."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen import can
+from codegen.build import ROOT
+from codegen.config import load
+from hil import hil, scenarios, sim
+from hil.can_bus import socketcan_available
+from hil.node import build_native_node, generated_dir
+
+CONFIG = ROOT / "examples" / "bench.toml"
+IFACE = os.environ.get("EHSS_VCAN", "vcan0")
+BUS = f"socketcan:{IFACE}"
+
+pytestmark = [pytest.mark.vcan,
+              pytest.mark.skipif(not socketcan_available(IFACE),
+                                 reason=f"no SocketCAN interface {IFACE} (runs in the VM tier)")]
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load(CONFIG)
+
+
+@pytest.fixture(scope="module")
+def short(cfg):
+    # a few seconds of sine in the VM: a quarter period after a short settle
+    return scenarios.load("sine-heavy-load", cfg.cylinder.stroke).with_(periods=0.25,
+                                                                       settle_s=0.2)
+
+
+@pytest.fixture(scope="module")
+def reference(cfg, short):
+    return sim.simulate(cfg, short, controller="fixed", compensator=True)
+
+
+@pytest.mark.parametrize("node", ["python", "native"])
+def test_lockstep_over_vcan_equals_simulation(cfg, short, reference, node, tmp_path):
+    r = hil.run_hil(cfg, short, bus=BUS, node=node, compensator=True, out_dir=tmp_path)
+    s = r.record.summary
+    ref = reference.summary["max_abs_error_mm"]
+    assert s["bus"] == BUS and s["node"] == node
+    assert abs(s["max_abs_error_mm"] - ref) <= 0.01 * ref
+    assert np.array_equal(r.record.columns["u_cmd"], reference.columns["u_cmd"])
+    assert s["frames_rejected"] == 0
+    assert s["frames_sent"] == s["frames_received"] + s["frames_rejected"]
+    # the candump log decodes against the generated DBC and holds every command
+    db = can.load_dbc_file(generated_dir(cfg) / "ehss.dbc")
+    import can as pycan
+    cmds = [db.decode_message(m.arbitration_id, m.data, scaling=False)["UCmd"]
+            for m in pycan.LogReader(str(r.log_path)) if m.arbitration_id == cfg.can.command.id]
+    n = len(r.record.columns["u_cmd"])
+    assert np.array_equal(np.asarray(cmds[-n:]) / can.Q15_FULL, r.record.columns["u_cmd"])
+
+
+def _hexframe(fid: int, data: bytes) -> str:
+    return f"{fid:03X}#{data.hex().upper()}"
+
+
+@pytest.mark.skipif(shutil.which("cansend") is None or shutil.which("candump") is None,
+                    reason="can-utils not installed")
+def test_can_utils_talk_to_native_node(cfg, tmp_path):
+    """cansend a setpoint and a sensor pair; candump captures the node's command; the capture
+    decodes against our DBC and carries a valid E2E CRC and the answered sensor counter."""
+    gen = generated_dir(cfg)
+    exe = build_native_node(gen)
+    codec = can.Codec(cfg)
+    node = subprocess.Popen([str(exe), "--can", IFACE, "--lockstep"], stderr=subprocess.PIPE,
+                            text=True)
+    cap = tmp_path / "candump.log"
+    dump = subprocess.Popen(["candump", "-L", f"{IFACE},{cfg.can.command.id:03X}:7FF"],
+                            stdout=cap.open("w"))
+    try:
+        assert "ready" in (node.stderr.readline() if node.stderr else "")
+        time.sleep(0.5)
+        x = cfg.sensors.position
+        ref = int(0.1005 / x.lsb_m)
+        pos = int(0.1 / x.lsb_m)
+        frames = [
+            (cfg.can.setpoint.id, codec.encode_raw("setpoint", {"PositionRef": ref, "Enable": 1,
+                                                                "CompensatorOn": 1}, alive=0)),
+            (cfg.can.sensor.id, codec.encode_raw("sensor", {"P_1": 15000, "P_2": 10000,
+                                                            "P_S": 25000}, alive=7)),
+            (codec.id("position"), codec.encode_raw("position", {"Position": pos, "P_R": 0},
+                                                    alive=7)),
+        ]
+        for fid, data in frames:
+            subprocess.run(["cansend", IFACE, _hexframe(fid, data)], check=True)
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and cfg.can.command.id.__format__("03X") \
+                not in cap.read_text():
+            time.sleep(0.2)
+    finally:
+        dump.terminate()
+        dump.wait(timeout=10)
+        node.terminate()
+        node.wait(timeout=10)
+    lines = [ln for ln in cap.read_text().splitlines() if ln.strip()]
+    assert lines, "candump captured no command"
+    # candump -L: "(time) vcan0 111#HEX"
+    fid_s, hexdata = lines[0].split()[2].split("#")
+    data = bytes.fromhex(hexdata)
+    db = can.load_dbc_file(gen / "ehss.dbc")
+    dec = db.decode_message(int(fid_s, 16), data, scaling=False)
+    assert can.E2EReceiver(cfg.can.command.data_id).check(data) == can.E2E_OK
+    assert dec["SensorAlive"] == 7 and dec["Fault"] == 0
+    assert dec["UCmd"] > 0 and dec["UDemand"] > 0      # reference ahead of position: extend

@@ -283,15 +283,16 @@ class _Host:
             left = deadline - time.monotonic()
             if left <= 0:
                 why = self.plant.alive() or self.ctrl.alive()
-                raise PeerLost(f"hil: no {what} for period {k} within {self.timeout:g} s: "
-                               + (why or "the controller node or the plant is lost")
+                raise PeerLost(f"hil: peer lost: no {what} for period {k} within "
+                               f"{self.timeout:g} s"
+                               + (f" ({why})" if why else " (controller node or plant silent)")
                                + "; the CAN log so far is kept")
             msg = self.bus.recv(min(left, 0.1))
             if msg is not None:
                 return msg
             why = self.plant.alive() or self.ctrl.alive()
             if why:
-                raise PeerLost(f"hil: {why} (period {k}); the CAN log so far is kept")
+                raise PeerLost(f"hil: peer lost: {why} (period {k}); the CAN log so far is kept")
 
     def run_lockstep(self, n_settle: int, n: int) -> list[tuple[float, ...]]:
         """Period k: setpoint k out (alive counter k mod 15, as the plant's sensor pair k);

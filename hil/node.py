@@ -260,12 +260,12 @@ class NativeNode(Node):
                     self._err = f"native node bridge: send failed: {e}"
 
     def alive(self) -> str | None:
-        if self._err:
-            return self._err
+        if self.proc is not None and self.proc.poll() is None and self._err:
+            time.sleep(0.05)      # a broken pipe usually means the process just died
         if self.proc is not None and self.proc.poll() is not None:
             tail = "; ".join(self._stderr[-3:])
             return f"native node exited with status {self.proc.returncode}: {tail}"
-        return None
+        return self._err
 
     def stop(self) -> dict[str, Any]:
         self._stop.set()

@@ -1,0 +1,259 @@
+"""HIL over CAN on the host: python-can's virtual bus (plant as a thread), udp_multicast (plant
+as its own process), both controller nodes; logs, accounting, bad frames, lost peers, CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+import threading
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import can as pycan
+
+from codegen import can
+from codegen.cli import main
+from codegen.config import Config
+from codegen.errors import EhssError
+from hil import hil, scenarios, sim
+from hil.can_bus import default_bus, parse_bus
+from hil.node import generated_dir
+
+CAN_KEYS = ("scenario", "compensator", "controller", "bus", "node", "max_abs_error_mm",
+            "rms_error_mm", "dp_min_mpa", "dp_max_mpa", "frames_sent", "frames_received",
+            "frames_rejected", "deadline_misses", "latency_us_p50", "latency_us_p99", "faults")
+
+
+@pytest.fixture(scope="module")
+def heavy(bench_cfg: Config) -> scenarios.Scenario:
+    return scenarios.load("sine-heavy-load", bench_cfg.cylinder.stroke)
+
+
+@pytest.fixture(scope="module")
+def short(heavy: scenarios.Scenario) -> scenarios.Scenario:
+    return heavy.with_(periods=0.2, settle_s=0.2)
+
+
+@pytest.fixture(scope="module")
+def sim_heavy(bench_cfg: Config, heavy: scenarios.Scenario) -> dict[bool, sim.Record]:
+    return {c: sim.simulate(bench_cfg, heavy, controller="fixed", compensator=c)
+            for c in (False, True)}
+
+
+@pytest.fixture(scope="module")
+def sim_short(bench_cfg: Config, short: scenarios.Scenario) -> sim.Record:
+    return sim.simulate(bench_cfg, short, controller="fixed", compensator=True)
+
+
+@pytest.fixture(scope="module")
+def python_both(bench_cfg: Config, heavy: scenarios.Scenario,
+                tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[hil.HilResult]]:
+    out = tmp_path_factory.mktemp("hil-python")
+    return out, hil.run_many(bench_cfg, heavy, (False, True), bus="virtual:test-hil-py",
+                             node="python", out_dir=out)
+
+
+def _same_as_sim(r: hil.HilResult, ref: sim.Record) -> None:
+    s = r.record.summary
+    want = ref.summary["max_abs_error_mm"]
+    assert abs(s["max_abs_error_mm"] - want) <= 0.01 * want
+    # stronger than 1 %: the CAN path changes no command at all
+    assert np.array_equal(r.record.columns["u_cmd"], ref.columns["u_cmd"])
+    assert s["frames_rejected"] == 0
+    assert s["frames_sent"] == s["frames_received"] + s["frames_rejected"]
+    assert s["faults"] == []
+
+
+def test_python_node_lockstep_equals_simulation(python_both: Any,
+                                                sim_heavy: dict[bool, sim.Record]) -> None:
+    _, results = python_both
+    for r in results:
+        _same_as_sim(r, sim_heavy[r.record.compensator])
+    off, on = (r.record.summary["max_abs_error_mm"] for r in results)
+    assert on < off          # the compensator helps over CAN as in the simulation
+
+
+def test_native_node_lockstep_equals_simulation(bench_cfg: Config, heavy: scenarios.Scenario,
+                                                sim_heavy: dict[bool, sim.Record],
+                                                tmp_path: Path) -> None:
+    r = hil.run_hil(bench_cfg, heavy, bus="virtual:test-hil-native", node="native",
+                    compensator=True, out_dir=tmp_path)
+    _same_as_sim(r, sim_heavy[True])
+    assert r.node["exit_status"] == 0 and r.node["steps"] == r.record.summary["steps"]
+
+
+def test_outputs_summary_keys_csv_plots(python_both: Any) -> None:
+    out, _ = python_both
+    top = json.loads((out / "summary.json").read_text())
+    assert len(top["runs"]) == 2
+    for run in top["runs"]:
+        assert all(k in run for k in CAN_KEYS)
+        assert run["bus"] == "virtual:test-hil-py" and run["node"] == "python"
+        assert run["controller"] == "fixed"
+    for d in ("comp-on", "comp-off"):
+        assert (out / d / "can.log").stat().st_size > 0
+        assert (out / d / "run.csv").exists()
+    assert list(out.glob("*.png"))
+
+
+def test_log_decodes_with_dbc_and_matches_csv(python_both: Any, bench_cfg: Config) -> None:
+    out, results = python_both
+    db = can.load_dbc_file(generated_dir(bench_cfg) / "ehss.dbc")
+    ids = {m.name: m.frame_id for m in db.messages}
+    msgs = list(pycan.LogReader(str(out / "comp-on" / "can.log")))
+    setpoints = [db.decode_message(m.arbitration_id, m.data) for m in msgs
+                 if m.arbitration_id == ids["EHSS_Setpoint"]]
+    commands = [db.decode_message(m.arbitration_id, m.data, scaling=False) for m in msgs
+                if m.arbitration_id == ids["EHSS_Command"]]
+    with (out / "comp-on" / "run.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    n = len(rows)
+    summ = results[1].record.summary
+    assert len(setpoints) == len(commands) == summ["steps"]
+    lsb = bench_cfg.sensors.position.lsb_m
+    for sp, cmd, row in zip(setpoints[-n:], commands[-n:], rows):
+        want_ref = sim.quantise(float(row["ref_m"]), lsb, bench_cfg.sensors.position.max_counts)
+        assert round(sp["PositionRef"] * 1e-3 / lsb) == want_ref          # mm in the DBC
+        assert sp["CompensatorOn"] == 1 and sp["Enable"] == 1
+        assert cmd["UCmd"] / can.Q15_FULL == pytest.approx(float(row["u_cmd"]), abs=1e-8)
+    # every logged frame is a frame of the DBC with a valid E2E CRC
+    rx = {m.frame_id: m.dbc.attributes["EHSS_E2EDataID"].value for m in db.messages}
+    for m in msgs:
+        assert can.e2e_crc(rx[m.arbitration_id], bytes(m.data)) == m.data[0]
+
+
+def test_bad_frames_are_rejected_and_counted(bench_cfg: Config, short: scenarios.Scenario,
+                                             sim_short: sim.Record, tmp_path: Path) -> None:
+    """A repeated counter, a flipped bit and a wrong length, on setpoint and sensor frames:
+    each rejected by its receiver and counted, and the run is unchanged."""
+    injected = []
+
+    def hook(host: Any, plant: Any, node: Any) -> None:
+        orig = host.send_setpoint
+        codec = host.codec
+
+        def send(ref: float, alive: int | None = None) -> None:
+            orig(ref, alive=alive)
+            if len(injected) or alive != 7:
+                return
+            good = codec.encode_raw("setpoint", {"PositionRef": 100_000, "Enable": 1,
+                                                 "CompensatorOn": 1}, alive=alive)
+            flipped = bytearray(good)
+            flipped[4] ^= 0x01
+            sensor = bytearray(codec.encode_raw("sensor", {"P_1": 1, "P_2": 2, "P_S": 3},
+                                                alive=3))
+            sensor[2] ^= 0x80
+            for fid, data in ((codec.id("setpoint"), good),            # repeated counter
+                              (codec.id("setpoint"), bytes(flipped)),  # CRC
+                              (codec.id("setpoint"), good[:5]),        # length
+                              (codec.id("sensor"), bytes(sensor))):    # CRC
+                host.bus.send(pycan.Message(arbitration_id=fid, data=data,
+                                            is_extended_id=False))
+                host.sent += 1
+                injected.append(fid)
+
+        host.send_setpoint = send
+
+    r = hil.run_hil(bench_cfg, short, bus="virtual:test-hil-bad", node="python",
+                    compensator=True, out_dir=tmp_path, fault_hook=hook)
+    s = r.record.summary
+    assert len(injected) == 4
+    assert s["frames_rejected"] == 4 == r.node["rx_rejected"]
+    assert s["frames_sent"] == s["frames_received"] + s["frames_rejected"]
+    assert np.array_equal(r.record.columns["u_cmd"], sim_short.columns["u_cmd"])
+
+
+def _run_with_loss(cfg: Config, sc: scenarios.Scenario, out: Path, node: str,
+                   kill: Any) -> BaseException | None:
+    result: dict[str, BaseException | None] = {"e": None}
+
+    def hook(host: Any, plant: Any, node: Any) -> None:
+        threading.Timer(0.3, kill, args=(plant, node)).start()
+
+    def target() -> None:
+        try:
+            hil.run_hil(cfg, sc.with_(periods=50.0), bus=f"virtual:test-lost-{node}", node=node,
+                        compensator=True, out_dir=out, peer_timeout_s=1.0, fault_hook=hook)
+        except BaseException as e:   # noqa: BLE001 - handed to the test
+            result["e"] = e
+
+    th = threading.Thread(target=target, daemon=True)
+    th.start()
+    th.join(timeout=120.0)
+    assert not th.is_alive(), "a lost peer must end the run, not hang it"
+    return result["e"]
+
+
+@pytest.mark.parametrize("node,kill,what", [
+    ("python", lambda plant, node: node._stop.set(), "lost"),
+    ("native", lambda plant, node: node.proc.kill(), "native node exited"),
+    ("python", lambda plant, node: plant.node.stop_event.set(), "plant"),
+])
+def test_lost_peer_ends_run_with_clear_error_and_keeps_log(
+        bench_cfg: Config, short: scenarios.Scenario, tmp_path: Path, node: str, kill: Any,
+        what: str) -> None:
+    e = _run_with_loss(bench_cfg, short, tmp_path, node, kill)
+    assert isinstance(e, EhssError), repr(e)
+    assert what in str(e) and "log" in str(e)
+    log = tmp_path / "can.log"
+    assert log.exists() and log.stat().st_size > 0
+    assert len(list(pycan.LogReader(str(log)))) > 100
+
+
+def test_udp_multicast_plant_in_its_own_process(bench_cfg: Config, short: scenarios.Scenario,
+                                                sim_short: sim.Record, tmp_path: Path) -> None:
+    try:
+        r = hil.run_hil(bench_cfg, short, bus="udp_multicast:239.74.163.9", node="native",
+                        compensator=True, out_dir=tmp_path)
+    except EhssError as e:
+        if "cannot open" in str(e):
+            pytest.skip(f"no multicast here: {e}")
+        raise
+    assert np.array_equal(r.record.columns["u_cmd"], sim_short.columns["u_cmd"])
+    s = r.record.summary
+    assert s["frames_rejected"] == 0
+    assert s["frames_sent"] == s["frames_received"]
+
+
+def test_realtime_mode_reports_latency(bench_cfg: Config, short: scenarios.Scenario,
+                                       tmp_path: Path) -> None:
+    r = hil.run_hil(bench_cfg, short, bus="virtual:test-hil-rt", node="python",
+                    compensator=True, mode="realtime", out_dir=tmp_path)
+    s = r.record.summary
+    T = bench_cfg.controller.sample_period_s
+    assert s["mode"] == "realtime"
+    assert s["steps"] == round(short.settle_s / T) + round(short.duration_s / T) + 1
+    assert s["latency_us_p50"] is not None and s["latency_us_p99"] >= s["latency_us_p50"]
+    assert isinstance(s["deadline_misses"], int)
+    assert len(r.record.columns["u_cmd"]) > 0
+
+
+def test_bus_specs() -> None:
+    assert str(parse_bus("socketcan:vcan0")) == "socketcan:vcan0"
+    assert parse_bus("udp_multicast").channel == "239.74.163.2"
+    assert default_bus() in ("socketcan:vcan0", "virtual:ehss")
+    for bad in ("", "vcan0", "pcan:1", "virtual:", "socketcan:a b"):
+        with pytest.raises(EhssError, match="allowed"):
+            parse_bus(bad)
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["--node", "java"], "--node: got 'java'; allowed: python, native"),
+    (["--mode", "fast"], "--mode: got 'fast'; allowed: lockstep, realtime"),
+    (["--bus", "kvaser:0"], "unknown interface 'kvaser'"),
+    (["--compensator", "maybe"], "--compensator: got 'maybe'"),
+    (["--periods", "-1"], "--periods"),
+])
+def test_cli_bad_arguments(capsys: pytest.CaptureFixture[str], args: list[str],
+                           msg: str) -> None:
+    assert main(["hil", "sine-heavy-load", *args]) == 2
+    err = capsys.readouterr().err
+    assert msg in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_steady_scenario_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["hil", "flow-map", "--bus", "virtual:cli"]) == 2
+    assert "allowed: sine scenarios" in capsys.readouterr().err

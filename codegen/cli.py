@@ -26,6 +26,10 @@ SUBCOMMANDS: tuple[tuple[str, str], ...] = (
 )
 
 
+DESCRIPTION = ("Generate, prove, run in the loop and ship the laminar-flow compensator and P "
+               "loop of an electro-hydraulic servo axis as fixed-point C.")
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, but a bad argument raises instead of printing usage and exiting."""
 
@@ -34,18 +38,12 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="ehss", description=__doc__.splitlines()[0] if __doc__ else None)
+    parser = _Parser(prog="ehss", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"ehss {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for _name, modname in SUBCOMMANDS:
-        try:
-            mod = importlib.import_module(modname)
-        except ModuleNotFoundError as e:  # a subcommand whose module is not there yet
-            if e.name != modname:
-                raise
-            continue
-        mod.add_parser(sub)
+        importlib.import_module(modname).add_parser(sub)
     return parser
 
 

@@ -14,6 +14,7 @@ import tempfile
 from pathlib import Path
 from typing import Mapping
 
+from . import can
 from .config import Config
 from .design import Design, design
 from .errors import EhssError
@@ -23,12 +24,6 @@ from .render import render
 def generate(cfg: Config, d: Design | None = None) -> dict[str, str]:
     """All generated files for ``cfg``, as texts (byte-stable: no timestamps)."""
     d = design(cfg) if d is None else d
-    try:
-        from . import can
-    except ModuleNotFoundError as e:  # transitional: the CAN generator lands separately
-        if e.name != "codegen.can":
-            raise
-        return dict(sorted(render(d).items()))
     files = render(d, can=can.manifest_entry(cfg))
     files.update(can.render_files(cfg))
     return dict(sorted(files.items()))

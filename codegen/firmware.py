@@ -43,6 +43,7 @@ FW = ROOT / "firmware"
 CORTEXM = FW / "cortexm"
 CORE = FW / "core"
 BENCH = FW / "bench"
+LINUX = FW / "linux"  # its in-memory port (ehss_port_shim.c) hosts the task in test images
 
 CC = "arm-none-eabi-gcc"
 OBJCOPY = "arm-none-eabi-objcopy"
@@ -283,6 +284,78 @@ def vectors_header(comp: np.ndarray, steps: np.ndarray) -> str:
 
 
 # --------------------------------------------------------------------------------------------
+# A canned CAN script for the control task: what arrives in each control period
+
+ScriptFrame = tuple[int, int, bytes]  # (period, CAN id, payload)
+
+
+def task_script(cfg: Any, periods: int = 300, seed: int = 17) -> list[ScriptFrame]:
+    """Frames received per control period by the control task: a setpoint and a sensor pair
+    each period along a position trajectory, with the events the task must handle: a corrupted
+    setpoint (CRC), a lost pair (alive gap), a frame of another node, a short frame, a sensor
+    timeout that latches a fault, a disable/enable that clears it, an implausible P_1 (loop
+    fault) and the compensator switched off and on again."""
+    from .can import Codec, next_alive
+
+    codec = Codec(cfg)
+    rng = np.random.default_rng(seed)
+    lsb = cfg.sensors.pressure.lsb_pa
+    pos_max = int(cfg.sensors.position.max_counts)
+    ps_n = int(round(cfg.supply.P_S / lsb))
+    pr_n = int(round(cfg.supply.P_R / lsb))
+    timeout = int(cfg.can.timeout_periods)
+    out: list[ScriptFrame] = []
+    alive = 0
+    gap0 = periods // 3
+    gap1 = gap0 + timeout + 5  # no sensor pair in [gap0, gap1): the sensor timeout latches
+    for k in range(periods):
+        ref = pos_max // 2 + int((pos_max // 40) * np.sin(2 * np.pi * k / 120.0))
+        pos = ref - int(rng.integers(-4000, 4001))
+        enable = 0 if k in (gap1 + 2, 2 * periods // 3 + 6) else 1
+        comp = 0 if periods // 2 <= k < periods // 2 + 20 else 1
+        sp = codec.encode_raw("setpoint", {"PositionRef": ref, "Enable": enable,
+                                           "CompensatorOn": comp})
+        if k == 10:
+            sp = bytes([sp[0] ^ 0x40]) + sp[1:]  # corrupted: CRC fails
+        out.append((k, codec.id("setpoint"), sp))
+        if k == 15:
+            out.append((k, 0x7A5, bytes([1, 2, 3])))   # another node's frame
+        if k == 20:
+            out.append((k, codec.id("sensor"), b"\x00\x01"))  # wrong length
+        if gap0 <= k < gap1:
+            continue
+        p_s = int(np.clip(rng.normal(ps_n, 0.01 * ps_n), 0, cfg.sensors.pressure.max_counts))
+        p_1 = int(p_s * (0.3 + 0.4 * np.sin(2 * np.pi * k / 90.0) ** 2))
+        if k == 2 * periods // 3:
+            p_1 = min(p_s + ps_n // 4 + 100, cfg.sensors.pressure.max_counts)  # implausible
+        if k == 40:
+            alive = next_alive(alive)  # a lost pair: the counter jumps
+        sen = codec.encode_raw("sensor", {"P_1": p_1, "P_2": p_s // 3, "P_S": p_s}, alive=alive)
+        po = codec.encode_raw("position", {"Position": pos, "P_R": pr_n + 20}, alive=alive)
+        alive = next_alive(alive)
+        out.append((k, codec.id("sensor"), sen))
+        out.append((k, codec.id("position"), po))
+    return out
+
+
+def script_header(script: Sequence[ScriptFrame], periods: int) -> str:
+    """ehss_script.h for main_qemu.c: the canned frames as a C table."""
+    lines = ["/* ehss_script.h - canned CAN frames for the QEMU test image (written by ehss "
+             "firmware; do not edit). */",
+             "#ifndef EHSS_SCRIPT_H", "#define EHSS_SCRIPT_H", "#include <stdint.h>",
+             "typedef struct { uint16_t period; uint16_t id; uint8_t len; uint8_t data[8]; } "
+             "ehss_script_frame_t;",
+             f"#define EHSS_SCRIPT_PERIODS {periods}u",
+             f"#define EHSS_SCRIPT_NFRAMES {len(script)}u",
+             "static const ehss_script_frame_t ehss_script[EHSS_SCRIPT_NFRAMES] = {"]
+    for k, fid, data in script:
+        d = ", ".join(f"{b}u" for b in data.ljust(8, b"\0"))
+        lines.append(f"    {{{k}u, 0x{fid:03X}u, {len(data)}u, {{{d}}}}},")
+    lines += ["};", "#endif", ""]
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------
 # Build
 
 
@@ -312,6 +385,8 @@ class BuildResult:
     stack: dict[str, Any] = field(default_factory=dict)
     comp_vectors: np.ndarray | None = None
     step_vectors: np.ndarray | None = None
+    script: list[ScriptFrame] | None = None
+    script_periods: int = 0
 
 
 def generate_sources(cfg: Any, gen_dir: Path) -> Path:
@@ -370,7 +445,8 @@ def _link(name: str, objs: Sequence[Path], ld_text: str, out_dir: Path, tgt: Tar
 
 
 def build(cfg: Any, target_name: str, out_dir: Path, *, gen_dir: Path | None = None,
-          n_qemu_comp: int = 600, n_qemu_steps: int = 400) -> BuildResult:
+          n_qemu_comp: int = 600, n_qemu_steps: int = 400, n_script_periods: int = 300
+          ) -> BuildResult:
     """Build every image of one target into ``out_dir`` and write the size and stack reports.
 
     ``gen_dir``: use already generated C there instead of generating into ``out_dir/gen``.
@@ -388,7 +464,7 @@ def build(cfg: Any, target_name: str, out_dir: Path, *, gen_dir: Path | None = N
         shutil.rmtree(obj_dir)
     tsrc, has_task = task_sources()
 
-    inc = [gen_dir, CORE, CORTEXM, BENCH]
+    inc = [gen_dir, CORE, CORTEXM, BENCH, LINUX]
     period_us = max(1, int(round(cfg.controller.sample_period_s * 1e6)))
     defs = [f"-DEHSS_CORE_HZ={st.core_hz}u", f"-DEHSS_CAN_PCLK_HZ={st.can_pclk_hz}u",
             f"-DEHSS_CAN_BITRATE={st.can_bitrate}u", f"-DEHSS_PERIOD_US={period_us}u"]
@@ -415,10 +491,16 @@ def build(cfg: Any, target_name: str, out_dir: Path, *, gen_dir: Path | None = N
     flash = _link(f"ehss_{tgt.name}", flash_objs, ld, out_dir, tgt, libs=("-lc_nano", "-lgcc"))
 
     fl = cc(BENCH / "comp_float.c", "test", float_defines(cfg))
-    test_objs = [startup, cc(BENCH / "main_bench.c", "test"), ctrl, fl]
-    test = _link(f"ehss_{tgt.name}_test", test_objs, ld, out_dir, tgt,
-                 keep=("ehss_compensate", "ehss_loop_step", "ehss_loop_init",
-                       "ehss_compensate_f32", "ehss_loop_step_f32"),
+    shim = [cc(LINUX / "ehss_port_shim.c", "test")] if has_task else []
+    test_objs = [startup, cc(BENCH / "main_bench.c", "test"), ctrl, fl, *gen_can, *task_objs,
+                 *shim]
+    keep = ["ehss_compensate", "ehss_loop_step", "ehss_loop_init", "ehss_compensate_f32",
+            "ehss_loop_step_f32"]
+    if has_task:
+        keep += ["ehss_task_init", "ehss_task_poll", "ehss_task_tick", "ehss_task_fault",
+                 "ehss_shim_push_rx", "ehss_shim_pop_tx", "ehss_shim_set_micros",
+                 "ehss_shim_reset"]
+    test = _link(f"ehss_{tgt.name}_test", test_objs, ld, out_dir, tgt, keep=keep,
                  libs=("-lm", "-lc_nano", "-lgcc"), images=False)
 
     res = BuildResult(target=tgt, settings=st, out_dir=out_dir, gen_dir=gen_dir, flash=flash,
@@ -432,15 +514,25 @@ def build(cfg: Any, target_name: str, out_dir: Path, *, gen_dir: Path | None = N
         vdir = obj_dir / "mps2"
         vdir.mkdir(parents=True, exist_ok=True)
         (vdir / "ehss_vectors.h").write_text(vectors_header(comp, steps))
-        qdefs = [f"-DEHSS_CORE_HZ={MPS2_CORE_HZ}u", f"-DEHSS_PERIOD_US={period_us}u"]
+        qdefs = [f"-DEHSS_CORE_HZ={MPS2_CORE_HZ}u", f"-DEHSS_PERIOD_US={period_us}u",
+                 f"-DEHSS_COMPENSATOR_ON={1 if cfg.controller.compensator else 0}u"]
+        task_qobjs: list[Path] = []
+        if has_task:
+            script = task_script(cfg, n_script_periods)
+            (vdir / "ehss_script.h").write_text(script_header(script, n_script_periods))
+            qdefs += ["-DEHSS_HAVE_TASK", "-DEHSS_SYSTICK_NO_PORT_MICROS"]
+            task_qobjs = [*gen_can, *task_objs, *shim]
+            res.script = script
+            res.script_periods = n_script_periods
         qobjs = [startup,
                  _compile(CORTEXM / "main_qemu.c", vdir / "main_qemu.o", tgt, st,
                           [vdir, *inc], qdefs),
                  _compile(CORTEXM / "systick.c", vdir / "systick.o", tgt, st, inc, qdefs),
-                 cc(CORTEXM / "semihost.c", "mps2"), ctrl]
+                 cc(CORTEXM / "semihost.c", "mps2"), ctrl, *task_qobjs]
         qld = linker_script(MPS2_FLASH[0], MPS2_FLASH[1], MPS2_RAM[0], MPS2_RAM[1],
                             st.stack_bytes)
-        res.mps2 = _link(f"ehss_{tgt.name}_mps2", qobjs, qld, out_dir, tgt, images=False)
+        res.mps2 = _link(f"ehss_{tgt.name}_mps2", qobjs, qld, out_dir, tgt, images=False,
+                         libs=("-lc_nano", "-lgcc"))
         res.comp_vectors = comp
         res.step_vectors = steps
 
@@ -794,8 +886,12 @@ def run_qemu(elf: Path, machine: str, timeout: float = 60.0) -> tuple[int, str]:
 
 
 def parse_qemu_output(text: str) -> dict[str, Any]:
+    """The lines main_qemu.c prints: C (compensator), S (loop step), F (frame the task sent),
+    P (task counters after a period), E (end)."""
     comp: dict[int, int] = {}
     steps: dict[int, list[int]] = {}
+    frames: list[tuple[int, int, bytes]] = []
+    periods: dict[int, list[int]] = {}
     end: list[int] | None = None
     for ln in text.splitlines():
         f = ln.split()
@@ -805,9 +901,13 @@ def parse_qemu_output(text: str) -> dict[str, Any]:
             comp[int(f[1])] = int(f[2])
         elif f[0] == "S" and len(f) == 8:
             steps[int(f[1])] = [int(x) for x in f[2:]]
+        elif f[0] == "F" and len(f) >= 4 and len(f) == 4 + int(f[3]):
+            frames.append((int(f[1]), int(f[2]), bytes(int(x) for x in f[4:])))
+        elif f[0] == "P" and len(f) == 9:
+            periods[int(f[1])] = [int(x) for x in f[2:]]
         elif f[0] == "E" and len(f) == 4:
             end = [int(x) for x in f[1:]]
-    return {"comp": comp, "steps": steps, "end": end}
+    return {"comp": comp, "steps": steps, "frames": frames, "periods": periods, "end": end}
 
 
 # --------------------------------------------------------------------------------------------
@@ -1043,6 +1143,120 @@ class ArmRunner:
                     it_left = 4 - ((mask & -mask).bit_length() - 1)
                 i += size
         return len(seen) + skipped
+
+
+TASK_COUNTERS = ("steps", "rx_ok", "rx_rejected", "rx_lost", "rx_ignored", "tx_ok")
+
+
+class HostTask:
+    """The control task with the in-memory port in a host cffi module (hil.node's python
+    node build), driven like the QEMU image's run_script()."""
+
+    def __init__(self, mod: Any, compensator_on: int) -> None:
+        self.ffi, self.lib = mod.ffi, mod.lib
+        self.task = self.ffi.new("ehss_task_t *")
+        self.lib.ehss_shim_reset()
+        self.lib.ehss_task_init(self.task, compensator_on)
+        self._id = self.ffi.new("uint32_t *")
+        self._len = self.ffi.new("uint8_t *")
+        self._data = self.ffi.new("uint8_t[8]")
+
+    def set_micros(self, us: int) -> None:
+        self.lib.ehss_shim_set_micros(us & 0xFFFFFFFF)
+
+    def tick(self) -> None:
+        self.lib.ehss_task_tick(self.task)
+
+    def push(self, fid: int, data: bytes) -> None:
+        buf = self.ffi.from_buffer("uint8_t[]", data.ljust(8, b"\0"))
+        self.lib.ehss_shim_push_rx(fid, len(data), buf)
+
+    def poll(self) -> int:
+        self.lib.ehss_task_poll(self.task)
+        return 0
+
+    def pop(self) -> list[tuple[int, bytes]]:
+        out = []
+        while self.lib.ehss_shim_pop_tx(self._id, self._len, self._data):
+            out.append((int(self._id[0]), bytes(self.ffi.buffer(self._data, self._len[0]))))
+        return out
+
+    def counters(self) -> list[int]:
+        return [int(self.lib.ehss_task_fault(self.task))] + [
+            int(getattr(self.task, k)) for k in TASK_COUNTERS]
+
+
+class ArmTask:
+    """The same on the ARM code in Unicorn (the test image links the task, the generated CAN
+    code and the in-memory port); :meth:`poll` returns the instructions ehss_task_poll took.
+    ``offsets`` are the ehss_task_t counter offsets (from the host's cffi: same layout rules)."""
+
+    def __init__(self, run: ArmRunner, offsets: Mapping[str, int], compensator_on: int) -> None:
+        self.run = run
+        self.off = offsets
+        self.task = run.scratch
+        self.buf = run.scratch + 2048  # frame bytes and pop results
+        run.uc.mem_write(self.task, bytes(2048))
+        run.call(run.addr("ehss_shim_reset"), ())
+        run.call(run.addr("ehss_task_init"), (self.task, compensator_on))
+        self.f = {n: run.addr(n) for n in ("ehss_task_tick", "ehss_task_poll", "ehss_task_fault",
+                                           "ehss_shim_push_rx", "ehss_shim_pop_tx",
+                                           "ehss_shim_set_micros")}
+
+    def set_micros(self, us: int) -> None:
+        self.run.call(self.f["ehss_shim_set_micros"], (us,))
+
+    def tick(self) -> None:
+        self.run.call(self.f["ehss_task_tick"], (self.task,))
+
+    def push(self, fid: int, data: bytes) -> None:
+        self.run.uc.mem_write(self.buf, data.ljust(8, b"\0"))
+        self.run.call(self.f["ehss_shim_push_rx"], (fid, len(data), self.buf))
+
+    def poll(self) -> int:
+        return self.run.call(self.f["ehss_task_poll"], (self.task,))[1]
+
+    def pop(self) -> list[tuple[int, bytes]]:
+        out = []
+        b = self.buf
+        while self.run.call(self.f["ehss_shim_pop_tx"], (b + 16, b + 20, b + 24))[0] == 1:
+            raw = bytes(self.run.uc.mem_read(b + 16, 16))
+            n = raw[4]
+            out.append((int.from_bytes(raw[:4], "little"), raw[8:8 + n]))
+        return out
+
+    def counters(self) -> list[int]:
+        fault = self.run.call(self.f["ehss_task_fault"], (self.task,))[0] & 0xFF
+        vals = [fault]
+        for k in TASK_COUNTERS:
+            raw = bytes(self.run.uc.mem_read(self.task + self.off[k], 4))
+            vals.append(int.from_bytes(raw, "little"))
+        return vals
+
+
+def task_offsets(ffi: Any) -> dict[str, int]:
+    return {k: ffi.offsetof("ehss_task_t", k) for k in TASK_COUNTERS}
+
+
+def run_task_script(task: Any, script: Sequence[ScriptFrame], periods: int, period_us: int
+                    ) -> dict[str, Any]:
+    """Drive a task (:class:`HostTask` or :class:`ArmTask`) as main_qemu.c's run_script does;
+    returns the frames it sent, the counters after every period and the instructions of each
+    ehss_task_poll (0 on the host)."""
+    frames: list[tuple[int, int, bytes]] = []
+    per: dict[int, list[int]] = {}
+    polls: list[int] = []
+    j = 0
+    for k in range(periods):
+        task.set_micros(k * period_us)
+        task.tick()
+        while j < len(script) and script[j][0] == k:
+            task.push(script[j][1], script[j][2])
+            j += 1
+        polls.append(task.poll())
+        frames.extend((k, fid, d) for fid, d in task.pop())
+        per[k] = task.counters()
+    return {"frames": frames, "periods": per, "polls": polls}
 
 
 def loop_layout(ffi: Any) -> tuple[dict[str, tuple[int, str]], int]:

@@ -264,6 +264,27 @@ def test_float_anchor_is_the_model_formula(bench_cfg: config.Config, fw_root: Pa
     assert np.abs(out - ref).max() <= 2.0
 
 
+def test_arm_control_task_equals_host(built: fw.BuildResult, bench_cfg: config.Config) -> None:
+    """The control task (CAN unpack, E2E checks, loop, pack, send) on the ARM code sends the
+    same frames and counts the same as the host build, period by period, through every event
+    of the script (corrupted and short frames, lost pair, timeout latch, loop fault, recovery)."""
+    assert built.has_task
+    script, periods = fw.task_script(bench_cfg), 300
+    mod = _python_node(built)
+    on = int(bench_cfg.controller.compensator)
+    want = fw.run_task_script(fw.HostTask(mod, on), script, periods, _period_us(bench_cfg))
+    run = fw.ArmRunner(built.test.elf, built.target)
+    got = fw.run_task_script(fw.ArmTask(run, fw.task_offsets(mod.ffi), on), script, periods,
+                             _period_us(bench_cfg))
+    assert got["frames"] == want["frames"]
+    assert got["periods"] == want["periods"]
+    faults = {p[0] for p in want["periods"].values()}
+    assert {0, 3, 4} <= faults  # none, a loop fault (P_1 implausible), the sensor timeout
+    last = want["periods"][periods - 1]
+    assert last[0] == 0 and last[3] > 0 and last[4] > 0 and last[5] > 0  # recovered; counted
+    assert min(got["polls"]) > 0
+
+
 # --------------------------------------------------------------------------------------------
 # Whole images in QEMU
 
@@ -292,7 +313,15 @@ def test_qemu_image_boots_and_matches_host(target: str, bench_cfg: config.Config
     assert got["end"] is not None
     n_comp, n_steps, ticks = got["end"]
     assert (n_comp, n_steps) == (len(comp), len(steps))
-    assert ticks >= n_steps  # one step per SysTick period: the tick ran
+    assert ticks >= n_steps + res.script_periods  # one step per SysTick period: the tick ran
+    # the control task over the canned CAN script: every frame it sent and its counters after
+    # every period equal the host build's
+    assert res.has_task and res.script
+    want = fw.run_task_script(fw.HostTask(_python_node(res), int(bench_cfg.controller.compensator)),
+                              res.script, res.script_periods, _period_us(bench_cfg))
+    assert len(got["periods"]) == res.script_periods
+    assert got["frames"] == want["frames"]
+    assert got["periods"] == want["periods"]
 
 
 @needs_qemu
@@ -330,6 +359,23 @@ def test_alt_config_on_arm(alt_cfg: config.Config, fw_root: Path) -> None:
 
 # --------------------------------------------------------------------------------------------
 # helpers
+
+
+_nodes: dict[str, object] = {}
+
+
+def _python_node(res: fw.BuildResult) -> object:
+    """The host build of the task with the in-memory port (hil.node), for res's generated C."""
+    from hil.node import build_python_node
+
+    key = str(res.gen_dir)
+    if key not in _nodes:
+        _nodes[key] = build_python_node(res.gen_dir)
+    return _nodes[key]
+
+
+def _period_us(cfg: config.Config) -> int:
+    return max(1, int(round(cfg.controller.sample_period_s * 1e6)))
 
 
 def _assert_equal(got: np.ndarray, want: np.ndarray, vec: np.ndarray, what: str) -> None:
@@ -370,14 +416,9 @@ def _hex_bytes(path: Path, base: int, n: int) -> bytes:
     return bytes(mem)
 
 
-def _with_firmware(cfg: config.Config, st: fw.Settings) -> object:
-    """cfg with a ``firmware`` attribute (what config.py's [firmware] table will provide)."""
-
-    class _Cfg:
-        def __init__(self) -> None:
-            self.firmware = st
-
-        def __getattr__(self, name: str) -> object:
-            return getattr(cfg, name)
-
-    return _Cfg()
+def _with_firmware(cfg: config.Config, st: fw.Settings) -> config.Config:
+    """A copy of cfg carrying a ``firmware`` section (what config.py's [firmware] table will
+    provide; fw.settings_from_config reads it by attribute)."""
+    c = cfg.replace()
+    object.__setattr__(c, "firmware", st)
+    return c

@@ -6,9 +6,16 @@
  * be started). The canned inputs are compiled in from ehss_vectors.h, which `ehss firmware`
  * writes; the host test feeds the same inputs to the host build and compares every line.
  *
+ * With the control task (EHSS_HAVE_TASK) it then runs the task over a canned CAN script
+ * (ehss_script.h: the frames that arrive in each control period) through the in-memory port of
+ * firmware/linux/ehss_port_shim.c, one period per tick: ehss_task_tick, the period's frames
+ * pushed, ehss_task_poll, and every frame the task sent printed.
+ *
  * Output lines:
  *   C <index> <ehss_compensate result>
  *   S <index> <ehss_loop_step result> <fault> <flags> <u_demand_q15> <dp_counts> <steps>
+ *   F <period> <id> <len> <data bytes...>            a frame the task sent
+ *   P <period> <fault> <steps> <rx_ok> <rx_rejected> <rx_lost> <rx_ignored> <tx_ok>
  *   E <compensator vectors> <loop steps> <ticks elapsed>
  */
 #include <stdint.h>
@@ -18,6 +25,15 @@
 #include "semihost.h"
 #include "systick.h"
 
+#if defined(EHSS_HAVE_TASK)
+#include "ehss_port_shim.h"
+#include "ehss_script.h"
+#include "ehss_task.h"
+#endif
+#ifndef EHSS_COMPENSATOR_ON
+#define EHSS_COMPENSATOR_ON 1u
+#endif
+
 #ifndef EHSS_CORE_HZ
 #define EHSS_CORE_HZ 25000000u /* the mps2 boards' core clock in QEMU */
 #endif
@@ -25,7 +41,7 @@
 #define EHSS_PERIOD_US 1000u
 #endif
 
-static char line[128];
+static char line[160];
 
 static void emit(char tag, uint32_t index, const int32_t *vals, uint32_t nvals)
 {
@@ -42,6 +58,50 @@ static void emit(char tag, uint32_t index, const int32_t *vals, uint32_t nvals)
     line[pos] = '\0';
     ehss_sh_write0(line);
 }
+
+#if defined(EHSS_HAVE_TASK)
+static ehss_task_t task;
+
+static void run_script(void)
+{
+    uint32_t k;
+    uint32_t j = 0u;
+    int32_t v[10];
+    uint32_t id;
+    uint8_t len;
+    uint8_t data[8];
+
+    ehss_shim_reset();
+    ehss_task_init(&task, (uint8_t)EHSS_COMPENSATOR_ON);
+    for (k = 0u; k < EHSS_SCRIPT_PERIODS; ++k) {
+        (void)ehss_systick_wait();
+        ehss_shim_set_micros(k * EHSS_PERIOD_US);
+        ehss_task_tick(&task);
+        while (j < EHSS_SCRIPT_NFRAMES && ehss_script[j].period == k) {
+            (void)ehss_shim_push_rx(ehss_script[j].id, ehss_script[j].len, ehss_script[j].data);
+            ++j;
+        }
+        (void)ehss_task_poll(&task);
+        while (ehss_shim_pop_tx(&id, &len, data) == 1) {
+            uint32_t b;
+            v[0] = (int32_t)id;
+            v[1] = len;
+            for (b = 0u; b < len && b < 8u; ++b) {
+                v[2u + b] = data[b];
+            }
+            emit('F', k, v, 2u + b);
+        }
+        v[0] = ehss_task_fault(&task);
+        v[1] = (int32_t)task.steps;
+        v[2] = (int32_t)task.rx_ok;
+        v[3] = (int32_t)task.rx_rejected;
+        v[4] = (int32_t)task.rx_lost;
+        v[5] = (int32_t)task.rx_ignored;
+        v[6] = (int32_t)task.tx_ok;
+        emit('P', k, v, 7u);
+    }
+}
+#endif
 
 int main(void)
 {
@@ -72,6 +132,9 @@ int main(void)
         v[5] = (int32_t)loop.steps;
         emit('S', i, v, 6u);
     }
+#if defined(EHSS_HAVE_TASK)
+    run_script();
+#endif
     v[0] = (int32_t)EHSS_VEC_NSTEP;
     v[1] = (int32_t)(ehss_systick_ticks() - t0);
     emit('E', EHSS_VEC_NCOMP, v, 2u);

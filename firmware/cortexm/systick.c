@@ -80,6 +80,7 @@ uint32_t ehss_systick_elapsed(void)
     return elapsed;
 }
 
+#if !defined(EHSS_SYSTICK_NO_PORT_MICROS) /* a test image whose port keeps its own clock */
 uint32_t ehss_port_micros(void)
 {
     uint32_t ticks;
@@ -93,3 +94,4 @@ uint32_t ehss_port_micros(void)
     }
     return ticks * systick_period_us + (systick_reload - cvr) / systick_clocks_per_us;
 }
+#endif

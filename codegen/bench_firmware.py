@@ -1,0 +1,138 @@
+"""Firmware benchmark: instructions per call on each Cortex-M core, flash and RAM, stack.
+
+:func:`bench` builds every target of :data:`codegen.firmware.TARGETS` (into
+``build/bench/firmware/<target>``), runs each call in Unicorn on the target's own machine code
+and counts its instructions (every instruction issued from the function's entry to its return,
+a conditional instruction skipped inside an IT block included): ``ehss_compensate`` and
+``ehss_loop_step`` beside the same formula in single-precision float (firmware/bench/
+comp_float.c, the same flags: soft float on M0+ and M3, the FPU on M4F and M7). Unicorn counts
+instructions, not cycles (no pipeline, wait-state or multiplier timing).
+
+Run alone: ``python -m codegen.bench_firmware [--config CONFIG] [-n N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import firmware as fw
+
+OUT = fw.ROOT / "build" / "bench" / "firmware"
+AIM_M3_COMP = 80  # the issue's aim: instructions per ehss_compensate on Cortex-M3
+AIM_CORE_FLASH = 2048
+
+
+def _host_layout(cfg: Any) -> tuple[dict[str, tuple[int, str]], int]:
+    from .host import HostController
+
+    return fw.loop_layout(HostController(cfg).ffi)
+
+
+def _fmt(s: tuple[int, float, int]) -> str:
+    return f"{s[0]} / {s[1]:.1f} / {s[2]}"
+
+
+def measure(cfg: Any, target: str, n: int, out_root: Path = OUT) -> dict[str, Any]:
+    """Build one target and measure it; a dict of the numbers :func:`bench` prints."""
+    res = fw.build(cfg, target, out_root / target)
+    run = fw.ArmRunner(res.test.elf, res.target)
+    vec = fw.comp_vectors(cfg, n)
+    _o, c_fix = run.compensate(vec)
+    _o, c_flt = run.compensate(vec, "ehss_compensate_f32")
+    steps = fw.step_vectors(cfg, n)
+    layout, size = _host_layout(cfg)
+    run.paint_stack()
+    _o, s_fix, _f = run.loop_run(steps, layout, size)
+    stack_seen = run.stack_used() - 16
+    flt = np.empty(len(steps), dtype=np.int32)
+    f = run.addr("ehss_loop_step_f32")
+    for i, r in enumerate(steps.tolist()):
+        _r, flt[i] = run.call(f, r)
+    core = res.sizes["controller_core"]
+    task_root = "ehss_task_poll" if res.has_task else "ehss_loop_step"
+    return {
+        "target": target, "n": len(vec), "n_steps": len(steps),
+        "comp": fw.summarize(c_fix), "comp_f32": fw.summarize(c_flt),
+        "step": fw.summarize(s_fix), "step_f32": fw.summarize(flt),
+        "core_text": core["text"], "core_data": core["data"], "core_bss": core["bss"],
+        "core_flash": core["flash"], "core_ram": core["ram"], "helpers": core["helpers"],
+        "image": res.sizes["total"], "stack_task": res.stack[task_root]["bytes"],
+        "stack_task_root": task_root, "stack_loop": res.stack["ehss_loop_step"]["bytes"],
+        "stack_loop_seen": stack_seen, "stack_main": res.stack["main"]["bytes"],
+        "exc_frame": fw.exception_frame_bytes(res.target), "has_task": res.has_task,
+    }
+
+
+def tables(rows: list[dict[str, Any]]) -> str:
+    n = rows[0]["n"]
+    out = [f"Instructions per call on the ARM instruction set (Unicorn, the target's own machine "
+           f"code; {n:,} compensator vectors: edge table + seeded random, {rows[0]['n_steps']:,} "
+           "loop steps; min / mean / max)",
+           f"{'target':<14} {'ehss_compensate':>20} {'float anchor':>20} "
+           f"{'ehss_loop_step':>20} {'float loop step':>20}"]
+    for r in rows:
+        out.append(f"{r['target']:<14} {_fmt(r['comp']):>20} {_fmt(r['comp_f32']):>20} "
+                   f"{_fmt(r['step']):>20} {_fmt(r['step_f32']):>20}")
+    m3 = next((r for r in rows if r["target"] == "cortex-m3"), None)
+    if m3:
+        ok = "met" if m3["comp"][2] <= AIM_M3_COMP else "NOT met"
+        out.append(f"aim <= {AIM_M3_COMP} instructions per ehss_compensate on Cortex-M3: {ok} "
+                   f"(worst case seen {m3['comp'][2]}, mean {m3['comp'][1]:.1f})")
+    out.append("")
+    out.append("Flash and RAM (bytes; controller core = ehss_ctrl.o, + the libgcc helpers it "
+               "needs; image = the whole flash image, bss includes the reserved stack)")
+    out.append(f"{'target':<14} {'core text':>9} {'+helpers':>9} {'core RAM':>9} "
+               f"{'image text':>10} {'data':>6} {'bss':>6}  helpers")
+    for r in rows:
+        out.append(f"{r['target']:<14} {r['core_text']:>9} {r['core_flash']:>9} "
+                   f"{r['core_ram']:>9} {r['image']['text']:>10} {r['image']['data']:>6} "
+                   f"{r['image']['bss']:>6}  {', '.join(r['helpers']) or '-'}")
+    out.append(f"aim: controller core under {AIM_CORE_FLASH} B of flash: "
+               + ", ".join(f"{r['target']} {'met' if r['core_flash'] < AIM_CORE_FLASH else 'NOT met'}"
+                           f"{'' if r['core_flash'] < AIM_CORE_FLASH else ' with helpers'}"
+                           for r in rows))
+    out.append("")
+    out.append("Worst-case stack (bytes, static: -fstack-usage call graph, library code from its "
+               "machine code; 'seen' = painted stack in Unicorn over the loop steps)")
+    out.append(f"{'target':<14} {'loop step':>9} {'seen':>6} {'control task':>13} {'main':>6} "
+               f"{'+exception':>11}")
+    for r in rows:
+        out.append(f"{r['target']:<14} {r['stack_loop']:>9} {r['stack_loop_seen']:>6} "
+                   f"{r['stack_task']:>13} {r['stack_main']:>6} {r['exc_frame']:>11}")
+    task = rows[0]["stack_task_root"]
+    out.append(f"control task = {task}" + ("" if rows[0]["has_task"] else
+                                           " (firmware/core/ehss_task.c not present)"))
+    return "\n".join(out) + "\n"
+
+
+def bench(cfg: Any, n: int = 20_000) -> str:
+    """The firmware benchmark tables for ``cfg`` (builds and runs every target)."""
+    fw.check_toolchain()
+    rows = [measure(cfg, t, n) for t in fw.TARGETS]
+    return tables(rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .config import load
+    from .errors import EhssError
+
+    p = argparse.ArgumentParser(prog="python -m codegen.bench_firmware",
+                                description=__doc__.splitlines()[0] if __doc__ else None)
+    p.add_argument("--config", default="examples/bench.toml")
+    p.add_argument("-n", type=int, default=20_000, help="vectors per measurement")
+    a = p.parse_args(argv)
+    try:
+        print(bench(load(a.config), n=a.n), end="")
+    except EhssError as e:
+        print(f"ehss: error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

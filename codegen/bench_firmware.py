@@ -33,6 +33,17 @@ def _host_layout(cfg: Any) -> tuple[dict[str, tuple[int, str]], int]:
     return fw.loop_layout(HostController(cfg).ffi)
 
 
+def _task_offsets(gen: Path) -> dict[str, int]:
+    """ehss_task_t counter offsets from a host cffi build of the task (as hil.node builds it)."""
+    from .build import build
+
+    src = [gen / "ehss_ctrl.c", gen / "ehss_can.c", fw.CORE / "ehss_task.c",
+           fw.LINUX / "ehss_port_shim.c"]
+    hdr = [gen / "ehss_ctrl.h", gen / "ehss_can.h", fw.CORE / "ehss_port.h",
+           fw.CORE / "ehss_task.h", fw.LINUX / "ehss_port_shim.h"]
+    return fw.task_offsets(build(src, hdr).ffi)
+
+
 def _fmt(s: tuple[int, float, int]) -> str:
     return f"{s[0]} / {s[1]:.1f} / {s[2]}"
 
@@ -53,12 +64,29 @@ def measure(cfg: Any, target: str, n: int, out_root: Path = OUT) -> dict[str, An
     f = run.addr("ehss_loop_step_f32")
     for i, r in enumerate(steps.tolist()):
         _r, flt[i] = run.call(f, r)
+    task_step: tuple[int, float, int] | None = None
+    if res.has_task:
+        script, periods = fw.task_script(cfg), 300
+        period_us = max(1, int(round(cfg.controller.sample_period_s * 1e6)))
+        t = fw.ArmTask(fw.ArmRunner(res.test.elf, res.target), _task_offsets(res.gen_dir),
+                       int(cfg.controller.compensator))
+        r = fw.run_task_script(t, script, periods, period_us)
+        # periods in which the poll ran exactly one control step (setpoint + sensor pair in,
+        # command out)
+        prev = 0
+        cs = []
+        for k in range(periods):
+            st = r["periods"][k][1]
+            if st == prev + 1:
+                cs.append(r["polls"][k])
+            prev = st
+        task_step = fw.summarize(cs)
     core = res.sizes["controller_core"]
     task_root = "ehss_task_poll" if res.has_task else "ehss_loop_step"
     return {
         "target": target, "n": len(vec), "n_steps": len(steps),
         "comp": fw.summarize(c_fix), "comp_f32": fw.summarize(c_flt),
-        "step": fw.summarize(s_fix), "step_f32": fw.summarize(flt),
+        "step": fw.summarize(s_fix), "step_f32": fw.summarize(flt), "task_step": task_step,
         "core_text": core["text"], "core_data": core["data"], "core_bss": core["bss"],
         "core_flash": core["flash"], "core_ram": core["ram"], "helpers": core["helpers"],
         "image": res.sizes["total"], "stack_task": res.stack[task_root]["bytes"],
@@ -73,11 +101,18 @@ def tables(rows: list[dict[str, Any]]) -> str:
     out = [f"Instructions per call on the ARM instruction set (Unicorn, the target's own machine "
            f"code; {n:,} compensator vectors: edge table + seeded random, {rows[0]['n_steps']:,} "
            "loop steps; min / mean / max)",
-           f"{'target':<14} {'ehss_compensate':>20} {'float anchor':>20} "
-           f"{'ehss_loop_step':>20} {'float loop step':>20}"]
+           f"{'target':<14} {'ehss_compensate':>20} {'float anchor':>22} "
+           f"{'ehss_loop_step':>20} {'float loop step':>22}"]
     for r in rows:
-        out.append(f"{r['target']:<14} {_fmt(r['comp']):>20} {_fmt(r['comp_f32']):>20} "
-                   f"{_fmt(r['step']):>20} {_fmt(r['step_f32']):>20}")
+        out.append(f"{r['target']:<14} {_fmt(r['comp']):>20} {_fmt(r['comp_f32']):>22} "
+                   f"{_fmt(r['step']):>20} {_fmt(r['step_f32']):>22}")
+    if all(r["task_step"] for r in rows):
+        out.append("")
+        out.append("Full control period through the control task (ehss_task_poll taking a setpoint "
+                   "and a sensor pair from the in-memory port: unpack, E2E checks, loop step, "
+                   "command packed and queued; canned CAN script, 300 periods)")
+        for r in rows:
+            out.append(f"{r['target']:<14} {_fmt(r['task_step']):>20}")
     m3 = next((r for r in rows if r["target"] == "cortex-m3"), None)
     if m3:
         ok = "met" if m3["comp"][2] <= AIM_M3_COMP else "NOT met"

@@ -558,16 +558,25 @@ class Codec:
         ``alive`` None takes the next counter of this codec's own sequence.
         """
         sig = self._sig[key]
-        vals = {"CRC": 0, "AliveCounter": 0}
+        word = 0
         for name, v in raw.items():
             s = sig[name]
-            vals[name] = min(max(int(v), s.raw_min), s.raw_max)
-        for name in sig:
-            vals.setdefault(name, 0)
-        data = bytearray(self.by_key[key].encode(vals, scaling=False, strict=False))
+            v = min(max(int(v), s.raw_min), s.raw_max)
+            word |= (v & ((1 << s.length) - 1)) << s.start
+        data = bytearray(word.to_bytes(FRAME_LEN, "little"))
         if alive is None:
             alive = self._alive[key]
             self._alive[key] = next_alive(alive)
+        return bytes(e2e_protect(data, self.specs[key].data_id, alive))
+
+    def encode_cantools(self, key: str, raw: Mapping[str, int], alive: int) -> bytes:
+        """The same frame as :meth:`encode_raw`, packed by cantools (the tests' reference;
+        encode_raw packs the DBC layout itself because it is ~10x faster at 1 kHz)."""
+        sig = self._sig[key]
+        vals = {n: 0 for n in sig}
+        vals.update({n: min(max(int(v), sig[n].raw_min), sig[n].raw_max)
+                     for n, v in raw.items()})
+        data = bytearray(self.by_key[key].encode(vals, scaling=False, strict=False))
         return bytes(e2e_protect(data, self.specs[key].data_id, alive))
 
     def decode(self, frame_id: int, data: bytes, scaling: bool = True) -> dict[str, Any]:

@@ -124,6 +124,13 @@ class _Plant:
         self.node.close()
         return res
 
+    def done_ok(self) -> bool:
+        """The plant finished its run without an error."""
+        if self.process:
+            assert self.proc is not None
+            return self.proc.poll() == 0
+        return not self.thread.is_alive() and not self.node.error
+
     def kill(self) -> None:
         if self.process and self.proc is not None and self.proc.poll() is None:
             self.proc.kill()
@@ -226,8 +233,11 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
                 + host.status_rx.accepted)
     rejected = (int(node_res["rx_rejected"]) + int(plant_res["commands_rejected"])
                 + host.status_rx.rejected)
-    faults = sorted({int(f) for f in host.faults if f} | ({int(node_res["fault"])}
-                                                          if node_res.get("fault") else set()))
+    # faults seen while the scenario ran (after it, a real-time node times the silent plant
+    # out: that is the end of the run, not a fault of it)
+    faults = sorted({int(f) for f in host.faults if f > 0}
+                    | ({int(node_res["fault"])} if node_res.get("fault") and mode == "lockstep"
+                       else set()))
     lat50, lat99 = plant_res.get("latency_us_p50"), plant_res.get("latency_us_p99")
     summ = sine_summary(
         sc, compensator, "fixed", cols, bus=str(spec), node=node,
@@ -278,8 +288,11 @@ class _Host:
             if raw.get("FaultCode"):
                 self.faults.add(int(raw["FaultCode"]))
 
-    def _recv(self, deadline: float, what: str, k: int) -> Any:
+    def _recv(self, deadline: float, what: str, k: int, end_ok: bool = False) -> Any:
+        """The next frame; None only when end_ok and the plant has finished its run."""
         while True:
+            if end_ok and self.plant.done_ok():
+                return None
             left = deadline - time.monotonic()
             if left <= 0:
                 why = self.plant.alive() or self.ctrl.alive()
@@ -367,7 +380,11 @@ class _Host:
         deadline = time.monotonic() + self.timeout
         try:
             while k <= n:
-                msg = self._recv(deadline, "frame", k)
+                if self.plant.done_ok():
+                    break                       # the plant ran its periods: the run is over
+                msg = self._recv(deadline, "frame", k, end_ok=True)
+                if msg is None:
+                    break
                 fid = msg.arbitration_id
                 if fid == self.ids["sensor"]:
                     sens = dec(fid, bytes(msg.data), scaling=False)
@@ -389,13 +406,16 @@ class _Host:
         return rows
 
     def drain(self, quiet_s: float) -> None:
-        """Take frames until the bus has been quiet for quiet_s (status frames counted)."""
+        """Take frames until the bus has been quiet for quiet_s (status frames counted, their
+        fault codes not: the scenario is over)."""
+        keep = set(self.faults)
         while True:
             msg = self.bus.recv(quiet_s)
             if msg is None:
-                return
+                break
             if msg.arbitration_id == self.ids["status"]:
                 self._status(msg)
+        self.faults = keep
 
 
 def run_many(cfg: Config, sc: Scenario, compensators: Sequence[bool], *, bus: str,

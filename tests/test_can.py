@@ -311,3 +311,14 @@ def test_signals_too_wide_is_config_error(bench_cfg: Config) -> None:
     cfg2 = from_dict(d)
     # 25 + 16 + 12 bits still fit one frame
     assert can.render_files(cfg2)["ehss.dbc"]
+
+
+def test_python_packer_equals_cantools(codec: can.Codec, bench_cfg: Config) -> None:
+    rng = random.Random(13)
+    for spec in can.message_specs(bench_cfg):
+        sigs = [s for s in spec.signals if s.name not in ("CRC", "AliveCounter")]
+        for _ in range(200):
+            raw = {s.name: rng.randint(s.raw_min - 3, s.raw_max + 3) for s in sigs}
+            alive = rng.randrange(15)
+            assert codec.encode_raw(spec.key, raw, alive=alive) == codec.encode_cantools(
+                spec.key, raw, alive)

@@ -1,0 +1,129 @@
+"""CAN benchmarks (not tests): lockstep throughput and real-time latency, per bus and node.
+
+:func:`bench` returns the printed tables: on the host's default bus (python-can ``virtual``
+unless vcan0 exists), lockstep sine-heavy-load throughput (control periods per second of wall
+time) and 10 s of real-time mode at the control rate (deadline misses, latency sensor pair out
+-> command in, p50/p99, send jitter); then the same on ``socketcan:vcan0`` inside the VM
+(``hil/vm/run.sh -- python -m hil.bench_can --json``) when the VM runner is there and
+``EHSS_BENCH_VM`` is not 0.
+
+Run alone: ``python -m hil.bench_can [--config CONFIG] [--realtime-s S] [--json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from codegen.build import ROOT
+from codegen.config import Config, load
+
+from .can_bus import default_bus
+
+
+def measure(cfg: Config, bus: str, *, realtime_s: float = 10.0, lockstep_s: float = 2.0,
+            nodes: tuple[str, ...] = ("python", "native")) -> list[dict[str, Any]]:
+    from . import hil
+    from .scenarios import load as load_scenario
+
+    sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)
+    rows = []
+    for node in nodes:
+        with tempfile.TemporaryDirectory(prefix="ehss-bench-") as d:
+            lock = sc.with_(periods=lockstep_s * sc.frequency_hz, settle_s=0.0)
+            hil.run_hil(cfg, lock.with_(periods=0.05), bus=bus, node=node, out_dir=d)  # warm
+            t0 = time.perf_counter()
+            r = hil.run_hil(cfg, lock, bus=bus, node=node, out_dir=d)
+            wall = time.perf_counter() - t0
+            steps = r.record.summary["steps"]
+            rt = hil.run_hil(cfg, sc.with_(periods=realtime_s * sc.frequency_hz, settle_s=0.0),
+                             bus=bus, node=node, mode="realtime", out_dir=d)
+            s = rt.record.summary
+            rows.append({"bus": bus, "node": node, "lockstep_steps": steps,
+                         "lockstep_periods_per_s": steps / wall,
+                         "realtime_s": realtime_s, "realtime_periods": s["steps"],
+                         "deadline_misses": s["deadline_misses"],
+                         "latency_us_p50": s["latency_us_p50"],
+                         "latency_us_p99": s["latency_us_p99"],
+                         "latency_us_max": rt.plant.get("latency_us_max"),
+                         "jitter_us_p99": rt.plant.get("jitter_us_p99"),
+                         "frames_lost": s["frames_lost"], "faults": s["faults"]})
+    return rows
+
+
+def table(rows: list[dict[str, Any]], title: str) -> str:
+    def f(v: Any, fmt: str) -> str:
+        return "-" if v is None else format(v, fmt)
+
+    lines = [title,
+             f"{'bus':<20} {'node':<7} {'lockstep periods/s':>18} {'RT periods':>10} "
+             f"{'misses':>7} {'lat p50 us':>10} {'lat p99 us':>10} {'lat max us':>10} "
+             f"{'jitter p99 us':>13} {'faults':>7}"]
+    for r in rows:
+        lines.append(f"{r['bus']:<20} {r['node']:<7} {f(r['lockstep_periods_per_s'], '.0f'):>18} "
+                     f"{r['realtime_periods']:>10} {r['deadline_misses']:>7} "
+                     f"{f(r['latency_us_p50'], '.0f'):>10} {f(r['latency_us_p99'], '.0f'):>10} "
+                     f"{f(r['latency_us_max'], '.0f'):>10} {f(r['jitter_us_p99'], '.0f'):>13} "
+                     f"{str(r['faults'] or '-'):>7}")
+    return "\n".join(lines)
+
+
+def _vm_rows(config: Path, realtime_s: float) -> tuple[list[dict[str, Any]], str]:
+    run = ROOT / "hil" / "vm" / "run.sh"
+    if not run.exists() or os.environ.get("EHSS_BENCH_VM", "1") == "0":
+        return [], "VM: skipped (hil/vm/run.sh missing or EHSS_BENCH_VM=0)"
+    from tests.vm.prebuild import main as prebuild
+    prebuild()
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    t0 = time.perf_counter()
+    r = subprocess.run(["bash", str(run), "--", sys.executable, "-m", "hil.bench_can", "--json",
+                        "--config", str(config), "--realtime-s", str(realtime_s)],
+                       capture_output=True, text=True, env=env, cwd=str(ROOT))
+    wall = time.perf_counter() - t0
+    for line in reversed(r.stdout.splitlines()):
+        if line.startswith("[{"):
+            return json.loads(line), f"VM run: {wall:.0f} s wall including boot"
+    return [], (f"VM: failed (exit {r.returncode}): "
+                + " | ".join((r.stdout + r.stderr).strip().splitlines()[-5:]))
+
+
+def bench(cfg: Config, *, config_path: str | Path = ROOT / "examples" / "bench.toml",
+          realtime_s: float = 10.0) -> str:
+    """The CAN benchmark tables (host bus, then vcan0 in the VM)."""
+    bus = default_bus()
+    host = measure(cfg, bus, realtime_s=realtime_s)
+    out = [table(host, f"CAN HIL on this host ({bus}; sine-heavy-load; real time "
+                       f"{realtime_s:g} s at {1 / cfg.controller.sample_period_s:g} Hz)")]
+    vm, note = _vm_rows(Path(config_path), realtime_s)
+    if vm:
+        out.append(table(vm, "CAN HIL in the VM (socketcan:vcan0, qemu TCG, Python ~17x "
+                             "slower)"))
+    out.append(note)
+    out.append("latency: plant sends EHSS_Sensor/EHSS_Position -> EHSS_Command answering them "
+               "received by the plant; a miss: no command before the next period's sensors")
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m hil.bench_can")
+    ap.add_argument("--config", default=str(ROOT / "examples" / "bench.toml"))
+    ap.add_argument("--realtime-s", type=float, default=10.0)
+    ap.add_argument("--json", action="store_true", help="only measure this machine's bus")
+    a = ap.parse_args(argv)
+    cfg = load(a.config)
+    if a.json:
+        print(json.dumps(measure(cfg, default_bus(), realtime_s=a.realtime_s)))
+    else:
+        print(bench(cfg, config_path=a.config, realtime_s=a.realtime_s))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

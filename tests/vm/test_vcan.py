@@ -77,11 +77,12 @@ def test_can_utils_talk_to_native_node(cfg, tmp_path):
     gen = generated_dir(cfg)
     exe = build_native_node(gen)
     codec = can.Codec(cfg)
+    # lockstep: the pair is used with the setpoint of the same alive counter (7 here)
     node = subprocess.Popen([str(exe), "--can", IFACE, "--lockstep"], stderr=subprocess.PIPE,
                             text=True)
     cap = tmp_path / "candump.log"
-    dump = subprocess.Popen(["candump", "-L", f"{IFACE},{cfg.can.command.id:03X}:7FF"],
-                            stdout=cap.open("w"))
+    dump = subprocess.Popen(["candump", "-L", "-n", "1",
+                             f"{IFACE},{cfg.can.command.id:03X}:7FF"], stdout=cap.open("w"))
     try:
         assert "ready" in (node.stderr.readline() if node.stderr else "")
         time.sleep(0.5)
@@ -90,7 +91,7 @@ def test_can_utils_talk_to_native_node(cfg, tmp_path):
         pos = int(0.1 / x.lsb_m)
         frames = [
             (cfg.can.setpoint.id, codec.encode_raw("setpoint", {"PositionRef": ref, "Enable": 1,
-                                                                "CompensatorOn": 1}, alive=0)),
+                                                                "CompensatorOn": 1}, alive=7)),
             (cfg.can.sensor.id, codec.encode_raw("sensor", {"P_1": 15000, "P_2": 10000,
                                                             "P_S": 25000}, alive=7)),
             (codec.id("position"), codec.encode_raw("position", {"Position": pos, "P_R": 0},
@@ -98,13 +99,14 @@ def test_can_utils_talk_to_native_node(cfg, tmp_path):
         ]
         for fid, data in frames:
             subprocess.run(["cansend", IFACE, _hexframe(fid, data)], check=True)
-        deadline = time.monotonic() + 30.0
-        while time.monotonic() < deadline and cfg.can.command.id.__format__("03X") \
-                not in cap.read_text():
-            time.sleep(0.2)
+        try:
+            dump.wait(timeout=30)          # -n 1: candump exits after the first command
+        except subprocess.TimeoutExpired:
+            pass
     finally:
-        dump.terminate()
-        dump.wait(timeout=10)
+        if dump.poll() is None:
+            dump.terminate()
+            dump.wait(timeout=10)
         node.terminate()
         node.wait(timeout=10)
     lines = [ln for ln in cap.read_text().splitlines() if ln.strip()]

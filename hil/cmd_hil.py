@@ -108,5 +108,10 @@ def demo(config: str = DEFAULT_CONFIG, out: str = "build/demo-hil", bus: str | N
     return "\n".join(lines)
 
 
-if __name__ == "__main__":
-    print(demo())
+if __name__ == "__main__":   # `make demo`: python -m hil.cmd_hil [CONFIG]
+    import sys
+    try:
+        print(demo(*sys.argv[1:2]))
+    except EhssError as e:
+        print(f"ehss: error: {e}", file=sys.stderr)
+        sys.exit(2)

@@ -55,6 +55,7 @@ def measure(cfg: Any, target: str, n: int, out_root: Path = OUT) -> dict[str, An
     vec = fw.comp_vectors(cfg, n)
     _o, c_fix = run.compensate(vec)
     _o, c_flt = run.compensate(vec, "ehss_compensate_f32")
+    prof = run.profile(vec[: min(len(vec), 5000)])
     steps = fw.step_vectors(cfg, n)
     layout, size = _host_layout(cfg)
     run.paint_stack()
@@ -85,7 +86,7 @@ def measure(cfg: Any, target: str, n: int, out_root: Path = OUT) -> dict[str, An
     task_root = "ehss_task_poll" if res.has_task else "ehss_loop_step"
     return {
         "target": target, "n": len(vec), "n_steps": len(steps),
-        "comp": fw.summarize(c_fix), "comp_f32": fw.summarize(c_flt),
+        "comp": fw.summarize(c_fix), "comp_f32": fw.summarize(c_flt), "profile": prof,
         "step": fw.summarize(s_fix), "step_f32": fw.summarize(flt), "task_step": task_step,
         "core_text": core["text"], "core_data": core["data"], "core_bss": core["bss"],
         "core_flash": core["flash"], "core_ram": core["ram"], "helpers": core["helpers"],
@@ -113,6 +114,11 @@ def tables(rows: list[dict[str, Any]]) -> str:
                    "command packed and queued; canned CAN script, 300 periods)")
         for r in rows:
             out.append(f"{r['target']:<14} {_fmt(r['task_step']):>20}")
+    out.append("")
+    out.append("Where an ehss_compensate call's instructions go (mean per call, by function)")
+    for r in rows:
+        out.append(f"{r['target']:<14} " + ", ".join(f"{k} {v:.1f}"
+                                                      for k, v in r["profile"].items()))
     m3 = next((r for r in rows if r["target"] == "cortex-m3"), None)
     if m3:
         ok = "met" if m3["comp"][2] <= AIM_M3_COMP else "NOT met"

@@ -106,15 +106,39 @@ class Settings:
     opt: str = "-O2"
 
 
+OPT_LEVELS = ("-O0", "-O1", "-O2", "-O3", "-Os", "-Og")
+
+
 def settings_from_config(cfg: Any) -> Settings:
-    """The firmware settings of a config: its ``firmware`` section if it has one, else defaults."""
+    """The firmware settings of a config: its ``firmware`` section if it has one, else defaults.
+
+    Values are checked here too (config.py owns the schema; this keeps a bad value from
+    reaching the compiler or the linker script): a bad one is a ConfigError naming the key."""
+    from .errors import ConfigError
+
     sec = getattr(cfg, "firmware", None)
     base = Settings()
     if sec is None:
         return base
     kw = {f.name: getattr(sec, f.name) for f in dataclasses.fields(Settings)
           if getattr(sec, f.name, None) is not None}
-    return dataclasses.replace(base, **kw)
+    st = dataclasses.replace(base, **kw)
+    for name in ("flash_kb", "ram_kb", "stack_bytes", "core_hz", "can_pclk_hz", "can_bitrate",
+                 "flash_origin", "ram_origin"):
+        v = getattr(st, name)
+        if v is None:
+            continue
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0 or v > 0xFFFFFFFF or (
+                v == 0 and name not in ("flash_origin",)):
+            raise ConfigError(f"firmware.{name}", f"got {v!r}; allowed: a positive integer")
+    if st.stack_bytes % 8 or st.stack_bytes < 256:
+        raise ConfigError("firmware.stack_bytes", f"got {st.stack_bytes}; allowed: a multiple "
+                          "of 8, at least 256")
+    if st.flash_origin % 4 or st.ram_origin % 4:
+        raise ConfigError("firmware.flash_origin", "allowed: word-aligned origins")
+    if st.opt not in OPT_LEVELS:
+        raise ConfigError("firmware.opt", f"got {st.opt!r}; allowed: {', '.join(OPT_LEVELS)}")
+    return st
 
 
 def target(name: str) -> Target:
@@ -860,8 +884,14 @@ def format_stack(res: BuildResult) -> str:
         if w.get("from_machine_code"):
             extra += f"; from the machine code: {', '.join(w['from_machine_code'])}"
         lines.append(f"  {r:<20} {w['bytes']:>5} B  via {' -> '.join(w['path'])}{extra}")
-    lines.append(f"  exception entry frame: {exception_frame_bytes(res.target)} B "
+    frame = exception_frame_bytes(res.target)
+    lines.append(f"  exception entry frame: {frame} B "
                  "(+ SysTick_Handler above) on top of the deepest thread-mode path")
+    m, t = res.stack.get("main"), res.stack.get("SysTick_Handler")
+    if m and t:
+        total = m["bytes"] + frame + t["bytes"]
+        lines.append(f"  worst case with the tick interrupt: {total} B of "
+                     f"{res.settings.stack_bytes} B reserved")
     return "\n".join(lines) + "\n"
 
 
@@ -964,6 +994,9 @@ class ArmRunner:
             self.symbols = {s.name: s["st_value"] for s in symtab.iter_symbols()
                             if s.name and s["st_info"]["type"] in ("STT_FUNC", "STT_OBJECT",
                                                                    "STT_NOTYPE")}
+            self.functions = sorted((s["st_value"] & ~1, s["st_size"], s.name)
+                                    for s in symtab.iter_symbols()
+                                    if s["st_info"]["type"] == "STT_FUNC" and s["st_size"])
         self.ram_lo = self.symbols["_sdata"] & ~0xFFF
         self.ram_top = self.symbols["_estack"]
         self.flash_lo = min(p for p, _v, _d, _m in segs if p < self.ram_lo) & ~0xFFF
@@ -1090,6 +1123,32 @@ class ArmRunner:
         fields = {k: rec[:, o:o + np.dtype(dt).itemsize].copy().view(dt).reshape(n)
                   for k, (o, dt) in layout.items()}
         return out, cnt, fields
+
+    def profile(self, vec: np.ndarray, fn: str = "ehss_compensate") -> dict[str, float]:
+        """Mean instructions per call of ``fn`` on COMP_DTYPE vectors, split by the function
+        the instructions belong to (where a call's time goes)."""
+        import bisect
+
+        starts = [f[0] for f in self.functions]
+        acc: dict[str, int] = {}
+
+        def blk(uc: Any, a: int, s: int, _u: Any) -> None:
+            i = bisect.bisect_right(starts, a) - 1
+            name = self.functions[i][2] if i >= 0 and a < starts[i] + self.functions[i][1] \
+                else f"{a:#x}"
+            n = self._block_len.get((a, s))
+            if n is None:
+                n = _thumb_count(bytes(uc.mem_read(a, s)))
+            acc[name] = acc.get(name, 0) + n
+
+        h = self.uc.hook_add(self._uc_mod.UC_HOOK_BLOCK, blk)
+        self.uc.ctl_flush_tb()  # blocks translated before the hook was added would skip it
+        try:
+            self.compensate(vec, fn)
+        finally:
+            self.uc.hook_del(h)
+            self.uc.ctl_flush_tb()
+        return {k: v / max(1, len(vec)) for k, v in sorted(acc.items(), key=lambda kv: -kv[1])}
 
     def count_by_instruction(self, fn: str, args: Sequence[int]) -> int:
         """Instructions of one call counted one by one (UC_HOOK_CODE), a check of the

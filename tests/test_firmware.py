@@ -422,3 +422,19 @@ def _with_firmware(cfg: config.Config, st: fw.Settings) -> config.Config:
     c = cfg.replace()
     object.__setattr__(c, "firmware", st)
     return c
+
+
+@pytest.mark.parametrize("field,value,msg", [
+    ("opt", "-O9", "firmware.opt"),
+    ("stack_bytes", 100, "firmware.stack_bytes"),
+    ("ram_kb", 0, "firmware.ram_kb"),
+    ("flash_kb", -4, "firmware.flash_kb"),
+    ("core_hz", 1.5, "firmware.core_hz"),
+])
+def test_bad_firmware_settings_name_the_key(bench_cfg: config.Config, field: str, value: object,
+                                            msg: str) -> None:
+    import dataclasses
+
+    bad = dataclasses.replace(fw.Settings(), **{field: value})
+    with pytest.raises(config.ConfigError, match=msg):
+        fw.settings_from_config(_with_firmware(bench_cfg, bad))

@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
-import os
 import re
 import shutil
 import string
@@ -1337,11 +1335,7 @@ def summarize(counts: Iterable[int] | np.ndarray) -> tuple[int, float, int]:
     return int(a.min()), float(a.mean()), int(a.max())
 
 
-def cpus() -> int:
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-               else (os.cpu_count() or 1))
-
-
 __all__ = ["TARGETS", "Target", "Settings", "build", "BuildResult", "ArmRunner", "run_qemu",
            "parse_qemu_output", "comp_vectors", "step_vectors", "edge_comp_vectors",
-           "loop_layout", "summarize", "settings_from_config", "FirmwareError", "math"]
+           "loop_layout", "summarize", "settings_from_config", "FirmwareError", "task_script",
+           "run_task_script", "HostTask", "ArmTask", "task_offsets"]

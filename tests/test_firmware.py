@@ -214,6 +214,25 @@ def test_arm_loop_step_equals_host_and_golden(built: fw.BuildResult,
     assert (counts > 0).all()
 
 
+def test_startup_code_sets_up_data_and_bss(built: fw.BuildResult) -> None:
+    """From the reset vector with RAM full of garbage: Reset_Handler copies .data, zeroes .bss
+    (and enables the FPU where there is one), then main runs and checks both probes."""
+    run = fw.ArmRunner(built.test.elf, built.target)
+    uc, A = run.uc, run.A
+    uc.mem_map(0xE000E000, 0x1000)  # System Control Space (CPACR) as plain memory
+    uc.mem_write(run.ram_lo, b"\xA5" * (run.ram_top - run.ram_lo))
+    vec = bytes(uc.mem_read(built.settings.flash_origin, 8))
+    sp, pc = struct.unpack("<II", vec)
+    uc.reg_write(A.UC_ARM_REG_SP, sp)
+    uc.emu_start(pc, 0xFFFFFFFF, count=20_000)  # ends in main's idle loop
+    word = lambda name: struct.unpack("<I", bytes(uc.mem_read(run.addr(name), 4)))[0]  # noqa
+    assert word("ehss_bench_boot") == 1
+    assert word("ehss_bench_data_probe") == 0x5EED1234 and word("ehss_bench_bss_probe") == 0
+    if built.target.fpu:
+        assert struct.unpack("<I", bytes(uc.mem_read(0xE000ED88, 4)))[0] & (0xF << 20) == \
+            0xF << 20
+
+
 def test_arm_instruction_count_is_exact(built: fw.BuildResult, bench_cfg: config.Config) -> None:
     """The per-call count from basic blocks equals counting every instruction with a code
     hook, on the edge table's first vectors and a few loop steps."""
@@ -223,7 +242,7 @@ def test_arm_instruction_count_is_exact(built: fw.BuildResult, bench_cfg: config
     for row, c in zip(vec, counts):
         args = (int(row["u"]), int(row["p1"]), int(row["ps"]), int(row["pr"]))
         assert runner.count_by_instruction("ehss_compensate", args) == c
-    fl_out, fl_counts = runner.compensate(vec[:10], "ehss_compensate_f32")
+    _fl, fl_counts = runner.compensate(vec[:10], "ehss_compensate_f32")
     for row, c in zip(vec[:10], fl_counts):
         args = (int(row["u"]), int(row["p1"]), int(row["ps"]), int(row["pr"]))
         assert runner.count_by_instruction("ehss_compensate_f32", args) == c

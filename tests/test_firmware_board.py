@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import shutil
 from collections import deque
-from pathlib import Path
 from typing import Any
 
 import pytest

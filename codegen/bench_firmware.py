@@ -82,11 +82,14 @@ def measure(cfg: Any, target: str, n: int, out_root: Path = OUT) -> dict[str, An
                 cs.append(r["polls"][k])
             prev = st
         task_step = fw.summarize(cs)
+    static = {f: fw.static_worst_case(res.test.elf, f)
+              for f in ("ehss_compensate", "ehss_loop_step", "ehss_compensate_f32",
+                        "ehss_loop_step_f32")}
     core = res.sizes["controller_core"]
     task_root = "ehss_task_poll" if res.has_task else "ehss_loop_step"
     return {
         "target": target, "n": len(vec), "n_steps": len(steps),
-        "comp": fw.summarize(c_fix), "comp_f32": fw.summarize(c_flt), "profile": prof,
+        "comp": fw.summarize(c_fix), "comp_f32": fw.summarize(c_flt), "profile": prof, "static": static,
         "step": fw.summarize(s_fix), "step_f32": fw.summarize(flt), "task_step": task_step,
         "core_text": core["text"], "core_data": core["data"], "core_bss": core["bss"],
         "core_flash": core["flash"], "core_ram": core["ram"], "helpers": core["helpers"],
@@ -107,6 +110,20 @@ def tables(rows: list[dict[str, Any]]) -> str:
     for r in rows:
         out.append(f"{r['target']:<14} {_fmt(r['comp']):>20} {_fmt(r['comp_f32']):>22} "
                    f"{_fmt(r['step']):>20} {_fmt(r['step_f32']):>22}")
+    out.append("")
+    out.append("Worst case from the code (longest path through the linked machine code, callees "
+               "included; '-' where a loop, e.g. in a library helper, leaves it unbounded)")
+    out.append(f"{'target':<14} {'ehss_compensate':>16} {'float anchor':>13} "
+               f"{'ehss_loop_step':>15} {'float loop step':>16}")
+    for r in rows:
+        st = r["static"]
+
+        def cell(k: str) -> str:
+            return "-" if st[k] is None else str(st[k])
+
+        out.append(f"{r['target']:<14} {cell('ehss_compensate'):>16} "
+                   f"{cell('ehss_compensate_f32'):>13} {cell('ehss_loop_step'):>15} "
+                   f"{cell('ehss_loop_step_f32'):>16}")
     if all(r["task_step"] for r in rows):
         out.append("")
         out.append("Full control period through the control task (ehss_task_poll taking a setpoint "
@@ -121,9 +138,12 @@ def tables(rows: list[dict[str, Any]]) -> str:
                                                       for k, v in r["profile"].items()))
     m3 = next((r for r in rows if r["target"] == "cortex-m3"), None)
     if m3:
-        ok = "met" if m3["comp"][2] <= AIM_M3_COMP else "NOT met"
+        worst = m3["static"]["ehss_compensate"]
+        w = worst if worst is not None else m3["comp"][2]
+        ok = "met" if w <= AIM_M3_COMP else "NOT met"
         out.append(f"aim <= {AIM_M3_COMP} instructions per ehss_compensate on Cortex-M3: {ok} "
-                   f"(worst case seen {m3['comp'][2]}, mean {m3['comp'][1]:.1f})")
+                   f"(worst case from the code {worst}, seen {m3['comp'][2]}, mean "
+                   f"{m3['comp'][1]:.1f})")
     out.append("")
     out.append("Flash and RAM (bytes; controller core = ehss_ctrl.o, + the libgcc helpers it "
                "needs; image = the whole flash image, bss includes the reserved stack)")

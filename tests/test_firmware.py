@@ -183,9 +183,13 @@ def test_arm_compensate_equals_host_and_golden(built: fw.BuildResult,
     _assert_equal(arm, host, vec, "ARM vs host")
     _assert_equal(arm, gold, vec, "ARM vs golden")
     assert (counts > 0).all()
-    # no data-dependent loop: the longest call is within a small factor of the shortest path
-    # that does the full computation
-    assert counts.max() < 4000
+    # the worst case known from the code bounds every call (M3/M4F/M7: the generated code has
+    # no loop; on M0+ libgcc's division has one, and the analysis gives no bound)
+    worst = fw.static_worst_case(built.test.elf, "ehss_compensate")
+    if built.target.name != "cortex-m0plus":
+        assert worst is not None
+    if worst is not None:
+        assert counts.max() <= worst
 
 
 @pytest.mark.slow
@@ -212,6 +216,34 @@ def test_arm_loop_step_equals_host_and_golden(built: fw.BuildResult,
     # the sequence exercises every fault code and both modes
     assert set(np.unique(f["fault"]).tolist()) == {0, 1, 2, 3}
     assert (counts > 0).all()
+    worst = fw.static_worst_case(built.test.elf, "ehss_loop_step")
+    if worst is not None:
+        assert counts.max() <= worst
+
+
+def test_static_worst_case_sees_loops_and_branches(tmp_path: Path) -> None:
+    """The longest-path analysis: a branch takes the longer arm, a loop gives no bound."""
+    src = tmp_path / "paths.c"
+    src.write_text(
+        "#include <stdint.h>\n"
+        "uint32_t pick(uint32_t x);\nuint32_t spin(uint32_t n);\nint main(void);\n"
+        "uint32_t pick(uint32_t x) { if (x > 7u) { x = x * 3u + 1u; x ^= x >> 3; "
+        "x += 0x55u; } return x; }\n"
+        "uint32_t spin(uint32_t n) { uint32_t s = 0; while (n--) { s += n; } return s; }\n"
+        "int main(void) { for (;;) { } }\n")
+    tgt = fw.TARGETS["cortex-m3"]
+    obj = fw._compile(src, tmp_path / "paths.o", tgt, fw.Settings(), [])
+    start = fw._compile(fw.CORTEXM / "startup.c", tmp_path / "startup.o", tgt, fw.Settings(), [])
+    ld = fw.linker_script(0x08000000, 64, 0x20000000, 16, 1024)
+    img = fw._link("paths", [start, obj], ld, tmp_path, tgt, keep=("pick", "spin"),
+                   images=False)
+    worst = fw.static_worst_case(img.elf, "pick")
+    assert worst is not None
+    run = fw.ArmRunner(img.elf, tgt)
+    short = run.call(run.addr("pick"), (3,))[1]
+    long_ = run.call(run.addr("pick"), (9,))[1]
+    assert short < long_ <= worst
+    assert fw.static_worst_case(img.elf, "spin") is None
 
 
 def test_startup_code_sets_up_data_and_bss(built: fw.BuildResult) -> None:

@@ -69,6 +69,7 @@ class Target:
     flash_kb: int
     ram_kb: int
     qemu_machine: str | None = None
+    mclass: bool = True    # False: an A-profile core run in the A32 (ARM) instruction set
 
 
 TARGETS: dict[str, Target] = {t.name: t for t in (
@@ -82,6 +83,11 @@ TARGETS: dict[str, Target] = {t.name: t for t in (
     Target("cortex-m7", ("-mcpu=cortex-m7", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv5-d16"),
            "UC_CPU_ARM_CORTEX_M7", True, "STM32F746-class (bxCAN)", 1024, 320),
 )}
+
+# Not a firmware target: the ARMv7-A A32 instruction set of ARM Linux PLC runtimes, for the
+# portability check (the generated C run bit-exact in ARM state, not Thumb).
+A32_CHECK = Target("armv7a-a32", ("-marm", "-mcpu=cortex-a7", "-mfloat-abi=soft"),
+                   "UC_CPU_ARM_CORTEX_A7", False, "ARMv7-A, A32 state", 1024, 1024, mclass=False)
 
 # QEMU's mps2 boards: 4 MiB at 0 (boot, vector table) and 4 MiB of SRAM at 0x20000000.
 MPS2_FLASH = (0x00000000, 4096)
@@ -1109,7 +1115,10 @@ class ArmRunner:
 
         self._uc_mod = unicorn
         self.tgt = tgt
-        uc = unicorn.Uc(unicorn.UC_ARCH_ARM, unicorn.UC_MODE_THUMB | unicorn.UC_MODE_MCLASS)
+        self.thumb = tgt.mclass
+        mode = unicorn.UC_MODE_THUMB | unicorn.UC_MODE_MCLASS if tgt.mclass else \
+            unicorn.UC_MODE_ARM
+        uc = unicorn.Uc(unicorn.UC_ARCH_ARM, mode)
         uc.ctl_set_cpu_model(getattr(arm_const, tgt.uc_cpu))
         self.uc = uc
         self.A = arm_const
@@ -1150,7 +1159,7 @@ class ArmRunner:
         key = (address, size)
         n = self._block_len.get(key)
         if n is None:
-            n = _thumb_count(bytes(uc.mem_read(address, size)))
+            n = _thumb_count(bytes(uc.mem_read(address, size))) if self.thumb else size // 4
             self._block_len[key] = n
         self.count += n
 
@@ -1186,9 +1195,10 @@ class ArmRunner:
         for r, a in zip(regs, args[:4]):
             uc.reg_write(r, int(a) & 0xFFFFFFFF)
         uc.reg_write(A.UC_ARM_REG_SP, sp)
-        uc.reg_write(A.UC_ARM_REG_LR, self.STOP | 1)
+        t = 1 if self.thumb else 0
+        uc.reg_write(A.UC_ARM_REG_LR, self.STOP | t)
         self.count = 0
-        uc.emu_start(fn | 1, self.STOP, count=100000)
+        uc.emu_start((fn & ~1) | t, self.STOP, count=100000)
         if uc.reg_read(A.UC_ARM_REG_PC) != self.STOP:
             raise FirmwareError(f"call at {fn:#x} did not return (pc "
                                 f"{uc.reg_read(A.UC_ARM_REG_PC):#x})")

@@ -2,10 +2,12 @@
 32-bit x86 or ARM) passes the back-to-back test against the double model and gives the 64-bit
 host build's and the golden model's result on every vector. A 32-bit object cannot be loaded
 into this 64-bit Python, so it runs as a small executable (firmware/bench/vecrun.c) fed
-through pipes."""
+through pipes. For 32-bit ARM runtimes the same C is also run in the A32 (ARM state) instruction
+set in Unicorn (the Cortex-M tests cover Thumb)."""
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -116,3 +118,36 @@ def test_m32_loop_step_equals_64_bit_host_and_golden(vecrun32: Path,
         assert (out[k].astype(np.int64) == h[k]).all(), k
         assert (out[k].astype(np.int64) == g[k]).all(), k
     assert (out["steps"] == np.arange(1, len(steps) + 1)).all()
+
+
+@pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,
+                    reason="arm-none-eabi-gcc not installed (gcc-arm-none-eabi)")
+def test_a32_arm_state_equals_host_and_golden(bench_cfg: config.Config, tmp_path: Path) -> None:
+    """ARM Linux PLC runtimes run A32 code (not Thumb): the generated C built -marm for a
+    Cortex-A7 and run in Unicorn in ARM state gives the golden result on every vector."""
+    tgt = fw.A32_CHECK
+    gen = fw.generate_sources(bench_cfg, tmp_path / "gen")
+    st = fw.Settings()
+    objs = [fw._compile(src, tmp_path / (src.stem + ".o"), tgt, st, [gen])
+            for src in (fw.CORTEXM / "startup.c", fw.BENCH / "main_bench.c",
+                        gen / "ehss_ctrl.c")]
+    ld = fw.linker_script(0x08000000, 1024, 0x20000000, 256, 4096)
+    img = fw._link("a32", objs, ld, tmp_path, tgt, keep=("ehss_compensate", "ehss_loop_step",
+                                                          "ehss_loop_init"), images=False)
+    attrs = subprocess.run(["arm-none-eabi-readelf", "-A", str(img.elf)], capture_output=True,
+                           text=True, check=True).stdout
+    assert "Tag_CPU_arch: v7" in attrs and "Tag_ARM_ISA_use: Yes" in attrs
+    run = fw.ArmRunner(img.elf, tgt)
+    assert run.addr("ehss_compensate") & 1 == 0  # an ARM-state function
+    vec = fw.comp_vectors(bench_cfg, 30_000, seed=34)
+    got, _n = run.compensate(vec)
+    gold = golden.compensate(design.design(bench_cfg), vec["u"], vec["p1"], vec["ps"], vec["pr"])
+    assert (got.astype(np.int64) == gold).all(), np.nonzero(got != gold)[0][:5]
+    host = host_for(bench_cfg)
+    layout, size = fw.loop_layout(host.ffi)
+    steps = fw.step_vectors(bench_cfg, 10_000, seed=35)
+    arm, _c, f = run.loop_run(steps, layout, size)
+    h = host.loop_run(host.new_loop(), np.ones(len(steps), dtype=np.uint8), steps["ref"],
+                      steps["pos"], steps["p1"], steps["ps"], steps["pr"])
+    assert (arm.astype(np.int64) == h["u_cmd"]).all()
+    assert (f["fault"].astype(np.int64) == h["fault"]).all()

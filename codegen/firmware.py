@@ -126,6 +126,9 @@ def settings_from_config(cfg: Any) -> Settings:
         return base
     kw = {f.name: getattr(sec, f.name) for f in dataclasses.fields(Settings)
           if getattr(sec, f.name, None) is not None}
+    for k in ("flash_kb", "ram_kb"):  # 0 (TOML has no null): the target's default part
+        if kw.get(k) == 0 and not isinstance(kw.get(k), bool):
+            kw[k] = None
     st = dataclasses.replace(base, **kw)
     for name in ("flash_kb", "ram_kb", "stack_bytes", "core_hz", "can_pclk_hz", "can_bitrate",
                  "flash_origin", "ram_origin"):

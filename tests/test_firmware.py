@@ -133,6 +133,11 @@ def test_linker_script_rejects_an_image_that_does_not_fit(bench_cfg: config.Conf
         fw.build(cfg, "cortex-m3", tmp_path / "small", gen_dir=gen)
 
 
+def test_zero_memory_size_means_the_targets_part(bench_cfg: config.Config) -> None:
+    st = fw.settings_from_config(_with_firmware(bench_cfg, fw.Settings(flash_kb=0, ram_kb=0)))
+    assert st.flash_kb is None and st.ram_kb is None
+
+
 def test_flash_and_ram_sizes_come_from_the_config(bench_cfg: config.Config,
                                                   tmp_path: Path) -> None:
     cfg = _with_firmware(bench_cfg, fw.Settings(flash_kb=64, ram_kb=20, stack_bytes=768))
@@ -478,7 +483,7 @@ def _with_firmware(cfg: config.Config, st: fw.Settings) -> config.Config:
 @pytest.mark.parametrize("field,value,msg", [
     ("opt", "-O9", "firmware.opt"),
     ("stack_bytes", 100, "firmware.stack_bytes"),
-    ("ram_kb", 0, "firmware.ram_kb"),
+    ("ram_kb", True, "firmware.ram_kb"),
     ("flash_kb", -4, "firmware.flash_kb"),
     ("core_hz", 1.5, "firmware.core_hz"),
 ])

@@ -537,10 +537,11 @@ def build(cfg: Any, target_name: str, out_dir: Path, *, gen_dir: Path | None = N
     res = BuildResult(target=tgt, settings=st, out_dir=out_dir, gen_dir=gen_dir, flash=flash,
                       test=test, mps2=None, has_task=has_task)
     if tgt.qemu_machine:
-        comp = comp_vectors(cfg, n_qemu_comp, seed=11)
-        comp = np.concatenate([edge_comp_vectors(cfg)[:: max(1, len(edge_comp_vectors(cfg))
-                                                              // (n_qemu_comp // 2))],
-                               comp[-(n_qemu_comp // 2):]])
+        # half the edge table (every k-th row) and as many seeded random vectors
+        edge = edge_comp_vectors(cfg)
+        half = n_qemu_comp // 2
+        rnd = comp_vectors(cfg, len(edge) + half, seed=11)[len(edge):]
+        comp = np.concatenate([edge[:: max(1, len(edge) // half)], rnd])
         steps = step_vectors(cfg, n_qemu_steps, seed=13)
         vdir = obj_dir / "mps2"
         vdir.mkdir(parents=True, exist_ok=True)

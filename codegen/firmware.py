@@ -76,7 +76,7 @@ TARGETS: dict[str, Target] = {t.name: t for t in (
     Target("cortex-m0plus", ("-mcpu=cortex-m0plus", "-mthumb", "-mfloat-abi=soft"),
            "UC_CPU_ARM_CORTEX_M0", False, "STM32F072-class (ARMv6-M, bxCAN)", 128, 16),
     Target("cortex-m3", ("-mcpu=cortex-m3", "-mthumb", "-mfloat-abi=soft"),
-           "UC_CPU_ARM_CORTEX_M3", False, "STM32F205-class (bxCAN)", 256, 64, "mps2-an385"),
+           "UC_CPU_ARM_CORTEX_M3", False, "STM32F103xC-class (bxCAN)", 256, 48, "mps2-an385"),
     Target("cortex-m4f", ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard",
                           "-mfpu=fpv4-sp-d16"),
            "UC_CPU_ARM_CORTEX_M4", True, "STM32F407-class (bxCAN)", 1024, 128, "mps2-an386"),

@@ -303,6 +303,8 @@ class _Host:
             msg = self.bus.recv(min(left, 0.1))
             if msg is not None:
                 return msg
+            if end_ok and self.plant.done_ok():
+                return None
             why = self.plant.alive() or self.ctrl.alive()
             if why:
                 raise PeerLost(f"hil: peer lost: {why} (period {k}); the CAN log so far is kept")

@@ -24,8 +24,13 @@ venv: $(VENV)/.stamp
 demo: venv
 	$(VPY) -m codegen.demo $(CONFIG)
 
+# Every tier: pytest on the host, then the real-SocketCAN tier in a qemu VM (tests/vm).
 test: venv
 	$(VPY) -m pytest -q
+	EHSS_PY=$(abspath $(VPY)) bash tests/vm/run_vm_tier.sh
+
+vm-test: venv
+	EHSS_PY=$(abspath $(VPY)) bash tests/vm/run_vm_tier.sh
 
 test-fast: venv
 	$(VPY) -m pytest -q -m "not slow"

@@ -17,7 +17,7 @@ AUTOSAR CRC library function (start 0xFF, final XOR 0xFF), pinned to its publish
 The sensor data do not fit one classic frame at the sensors' resolution (3 pressures of up to
 16 bits and a position of up to 25 bits, plus 12 E2E bits), so the plant sends two frames each
 period with the same alive counter: ``EHSS_Sensor`` (P_1, P_2, P_S) at ``can.sensor.id`` and
-``EHSS_Position`` (position, P_R) at ``can.sensor.id + 1`` (data ID ``can.sensor.data_id + 1``).
+``EHSS_Position`` (position, P_R) as ``can.position`` (by default id 0x102, data ID 0x0102).
 """
 
 from __future__ import annotations
@@ -222,11 +222,8 @@ def _with_start(s: SigSpec, start: int) -> SigSpec:
 
 def position_message(cfg: Config) -> tuple[int, float, int]:
     """(id, period, data_id) of the second sensor frame (see the module docstring)."""
-    c = cfg.can
-    pos = getattr(c, "position", None)
-    if pos is not None:
-        return pos.id, pos.period_s, pos.data_id
-    return c.sensor.id + 1, c.sensor.period_s, (c.sensor.data_id + 1) & 0xFFFF
+    pos = cfg.can.position
+    return pos.id, pos.period_s, pos.data_id
 
 
 def message_specs(cfg: Config) -> tuple[MsgSpec, ...]:
@@ -246,18 +243,7 @@ def message_specs(cfg: Config) -> tuple[MsgSpec, ...]:
         return SigSpec(name, xbits, scale=x_scale, raw_max=px.max_counts, unit="mm",
                        comment=f"{what}; raw = sensor counts ({px.lsb_m:g} m each)")
 
-    pos_id, pos_period, pos_data_id = position_message(cfg)
-    ids = {c.sensor.id: "sensor", c.setpoint.id: "setpoint", c.command.id: "command",
-           c.status.id: "status"}
-    if pos_id in ids:
-        raise ConfigError("can.sensor.id", f"the position frame takes id {pos_id:#x} "
-                          f"(can.sensor.id + 1), already used by can.{ids[pos_id]}; allowed: "
-                          "a sensor id whose successor is free")
-    data_ids = [c.sensor.data_id, pos_data_id, c.setpoint.data_id, c.command.data_id,
-                c.status.data_id]
-    if len(set(data_ids)) != len(data_ids):
-        raise ConfigError("can", "E2E data IDs must be distinct (the position frame uses "
-                          "can.sensor.data_id + 1)")
+    pos_id, pos_period, pos_data_id = position_message(cfg)  # distinct ids: codegen.config
     u_range = dict(signed=True, scale=u_scale, raw_min=-Q15_FULL, raw_max=Q15_FULL, unit="%")
     msgs = [
         MsgSpec("sensor", "EHSS_Sensor", c.sensor.id, c.sensor.period_s, c.sensor.data_id,

@@ -174,11 +174,32 @@ def _msg(id_: int, period: float, data_id: int) -> Any:
 @dataclass(frozen=True)
 class Can:
     sensor: CanMessage = _msg(0x101, 1e-3, 0x0101)
+    position: CanMessage = _msg(0x102, 1e-3, 0x0102)  # second sensor frame, sent after sensor
     setpoint: CanMessage = _msg(0x201, 1e-3, 0x0201)
     command: CanMessage = _msg(0x111, 1e-3, 0x0111)
     status: CanMessage = _msg(0x301, 0.1, 0x0301)
     timeout_periods: int = _f("frames missing this many periods in a row is a fault", "",
                               ge=1, le=1000, default=20)
+
+
+@dataclass(frozen=True)
+class Firmware:
+    """Cortex-M builds (`ehss firmware`); 0 KiB means the target's default part."""
+
+    flash_kb: int = _f("flash size (0: the target's default part)", "KiB", ge=0, le=65536,
+                       default=0)
+    ram_kb: int = _f("RAM size (0: the target's default part)", "KiB", ge=0, le=65536,
+                     default=0)
+    flash_origin: int = _f("flash start address", "", ge=0, le=0xFFFFFFFF, default=0x08000000)
+    ram_origin: int = _f("RAM start address", "", ge=0, le=0xFFFFFFFF, default=0x20000000)
+    stack_bytes: int = _f("main stack size, a multiple of 8", "bytes", ge=256, le=1 << 20,
+                          default=1024)
+    core_hz: int = _f("core clock", "Hz", ge=1, le=2_000_000_000, default=16_000_000)
+    can_pclk_hz: int = _f("CAN peripheral clock", "Hz", ge=1, le=1_000_000_000,
+                          default=16_000_000)
+    can_bitrate: int = _f("CAN bit rate", "bit/s", ge=10_000, le=1_000_000, default=500_000)
+    opt: str = _f("optimisation level", "", choices=("-O0", "-O1", "-O2", "-O3", "-Os", "-Og"),
+                  default="-O2")
 
 
 def _default_section(cls: type) -> Any:
@@ -197,6 +218,7 @@ class Config:
     controller: Controller
     plant: Plant = _default_section(Plant)
     can: Can = _default_section(Can)
+    firmware: Firmware = _default_section(Firmware)
     name: str = _f("bench name, used in banners", "", default="bench")
 
     def replace(self, **changes: Any) -> "Config":
@@ -278,7 +300,7 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
 
 _SECTIONS: dict[str, type] = {c.__name__: c for c in (
     Oil, Valve, Supply, Cylinder, PressureSensor, PositionSensor, Sensors, Controller, Plant,
-    CanMessage, Can, Config)}
+    CanMessage, Can, Firmware, Config)}
 
 
 def _cross_checks(cfg: Config) -> None:
@@ -305,13 +327,22 @@ def _cross_checks(cfg: Config) -> None:
         raise ConfigError("controller.delta_min",
                           f"got {c.delta_min:g}, which is {c.delta_min * dn:.3g} pressure counts; "
                           f"allowed: at least one count, delta_min >= {1.0 / dn:.3g}")
-    ids = [(n, getattr(cfg.can, n).id) for n in ("sensor", "setpoint", "command", "status")]
-    seen: dict[int, str] = {}
-    for n, i in ids:
-        if i in seen:
-            raise ConfigError(f"can.{n}.id", f"got {i:#x}, already used by can.{seen[i]}; "
-                              "allowed: distinct identifiers")
-        seen[i] = n
+    fw = cfg.firmware
+    if fw.stack_bytes % 8:
+        raise ConfigError("firmware.stack_bytes", f"got {fw.stack_bytes}; allowed: a multiple of 8")
+    for key in ("flash_origin", "ram_origin"):
+        if getattr(fw, key) % 4:
+            raise ConfigError(f"firmware.{key}", f"got {getattr(fw, key):#x}; allowed: "
+                              "word-aligned addresses")
+    names = ("sensor", "position", "setpoint", "command", "status")
+    for attr, what in (("id", "identifiers"), ("data_id", "E2E data IDs")):
+        seen: dict[int, str] = {}
+        for n in names:
+            i = getattr(getattr(cfg.can, n), attr)
+            if i in seen:
+                raise ConfigError(f"can.{n}.{attr}", f"got {i:#x}, already used by "
+                                  f"can.{seen[i]}; allowed: distinct {what}")
+            seen[i] = n
 
 
 def from_dict(data: Mapping[str, Any]) -> Config:

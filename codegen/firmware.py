@@ -97,7 +97,7 @@ MPS2_CORE_HZ = 25_000_000
 
 @dataclass(frozen=True)
 class Settings:
-    """The `[firmware]` config values (read with defaults while config.py has no such table)."""
+    """The `[firmware]` config values as the build uses them (None: the target's default)."""
 
     flash_origin: int = 0x08000000
     ram_origin: int = 0x20000000
@@ -114,38 +114,12 @@ OPT_LEVELS = ("-O0", "-O1", "-O2", "-O3", "-Os", "-Og")
 
 
 def settings_from_config(cfg: Any) -> Settings:
-    """The firmware settings of a config: its ``firmware`` section if it has one, else defaults.
-
-    Values are checked here too (config.py owns the schema; this keeps a bad value from
-    reaching the compiler or the linker script): a bad one is a ConfigError naming the key."""
-    from .errors import ConfigError
-
-    sec = getattr(cfg, "firmware", None)
-    base = Settings()
-    if sec is None:
-        return base
-    kw = {f.name: getattr(sec, f.name) for f in dataclasses.fields(Settings)
-          if getattr(sec, f.name, None) is not None}
+    """The firmware settings of a config's validated `[firmware]` section (codegen.config)."""
+    fw = cfg.firmware
+    kw = {f.name: getattr(fw, f.name) for f in dataclasses.fields(Settings)}
     for k in ("flash_kb", "ram_kb"):  # 0 (TOML has no null): the target's default part
-        if kw.get(k) == 0 and not isinstance(kw.get(k), bool):
-            kw[k] = None
-    st = dataclasses.replace(base, **kw)
-    for name in ("flash_kb", "ram_kb", "stack_bytes", "core_hz", "can_pclk_hz", "can_bitrate",
-                 "flash_origin", "ram_origin"):
-        v = getattr(st, name)
-        if v is None:
-            continue
-        if isinstance(v, bool) or not isinstance(v, int) or v < 0 or v > 0xFFFFFFFF or (
-                v == 0 and name not in ("flash_origin",)):
-            raise ConfigError(f"firmware.{name}", f"got {v!r}; allowed: a positive integer")
-    if st.stack_bytes % 8 or st.stack_bytes < 256:
-        raise ConfigError("firmware.stack_bytes", f"got {st.stack_bytes}; allowed: a multiple "
-                          "of 8, at least 256")
-    if st.flash_origin % 4 or st.ram_origin % 4:
-        raise ConfigError("firmware.flash_origin", "allowed: word-aligned origins")
-    if st.opt not in OPT_LEVELS:
-        raise ConfigError("firmware.opt", f"got {st.opt!r}; allowed: {', '.join(OPT_LEVELS)}")
-    return st
+        kw[k] = kw[k] or None
+    return Settings(**kw)
 
 
 def target(name: str) -> Target:

@@ -117,8 +117,8 @@ def test_dbc_byte_stable_with_banner(bench_cfg: Config) -> None:
 def test_dbc_messages_from_config(bench_cfg: Config) -> None:
     db = can.load_dbc(can.render_dbc(bench_cfg))
     c = bench_cfg.can
-    want = {"EHSS_Sensor": c.sensor, "EHSS_Setpoint": c.setpoint, "EHSS_Command": c.command,
-            "EHSS_Status": c.status}
+    want = {"EHSS_Sensor": c.sensor, "EHSS_Position": c.position, "EHSS_Setpoint": c.setpoint,
+            "EHSS_Command": c.command, "EHSS_Status": c.status}
     for name, m in want.items():
         msg = db.get_message_by_name(name)
         assert msg.frame_id == m.id
@@ -126,8 +126,6 @@ def test_dbc_messages_from_config(bench_cfg: Config) -> None:
         assert msg.dbc.attributes["EHSS_E2EDataID"].value == m.data_id
         assert msg.length == 8
         assert {s.name for s in msg.signals} >= {"CRC", "AliveCounter"}
-    pos = db.get_message_by_name("EHSS_Position")
-    assert pos.frame_id == c.sensor.id + 1
     sig = db.get_message_by_name("EHSS_Sensor").get_signal_by_name("P_1")
     assert sig.scale == pytest.approx(bench_cfg.sensors.pressure.lsb_pa * 1e-6)
     assert sig.unit == "MPa"
@@ -145,13 +143,6 @@ def test_dbc_follows_config_ids(bench_cfg: Config) -> None:
     assert db.get_message_by_name("EHSS_Command").frame_id == 0x123
     assert db.get_message_by_name("EHSS_Status").cycle_time == 50
     assert "EHSS_CAN_STATUS_EVERY 50u" in can.render_files(cfg2)["ehss_can.h"]
-
-
-def test_position_frame_id_collision_is_config_error(bench_cfg: Config) -> None:
-    d = to_dict(bench_cfg)
-    d["can"]["command"]["id"] = d["can"]["sensor"]["id"] + 1
-    with pytest.raises(ConfigError, match="can.sensor.id"):
-        can.message_specs(from_dict(d))
 
 
 def test_manifest_entry(bench_cfg: Config) -> None:

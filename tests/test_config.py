@@ -75,6 +75,8 @@ BAD = [
     ("compensator not a bool", _set("controller.compensator", "yes"),
      "controller.compensator", "true or false"),
     ("CAN id reused", _set("can.status.id", 0x101), "can.status.id", "distinct"),
+    ("CAN data ID reused", _set("can.position.data_id", 0x0201), "can.setpoint.data_id",
+     "distinct E2E data IDs"),
     ("CAN id beyond 11 bits", _set("can.sensor.id", 0x800), "can.sensor.id", "<= 2047"),
 ]
 

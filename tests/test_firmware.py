@@ -473,11 +473,11 @@ def _hex_bytes(path: Path, base: int, n: int) -> bytes:
 
 
 def _with_firmware(cfg: config.Config, st: fw.Settings) -> config.Config:
-    """A copy of cfg carrying a ``firmware`` section (what config.py's [firmware] table will
-    provide; fw.settings_from_config reads it by attribute)."""
-    c = cfg.replace()
-    object.__setattr__(c, "firmware", st)
-    return c
+    """A copy of cfg whose [firmware] section carries the given settings."""
+    import dataclasses
+
+    kw = {k: (0 if v is None else v) for k, v in dataclasses.asdict(st).items()}
+    return cfg.replace(firmware=config.Firmware(**kw))
 
 
 @pytest.mark.parametrize("field,value,msg", [
@@ -489,8 +489,13 @@ def _with_firmware(cfg: config.Config, st: fw.Settings) -> config.Config:
 ])
 def test_bad_firmware_settings_name_the_key(bench_cfg: config.Config, field: str, value: object,
                                             msg: str) -> None:
-    import dataclasses
+    import tomllib
 
-    bad = dataclasses.replace(fw.Settings(), **{field: value})
+    from .conftest import CONFIGS
+
+    data = tomllib.loads(CONFIGS["bench"].read_text())
+    data["firmware"] = {field: value}
     with pytest.raises(config.ConfigError, match=msg):
-        fw.settings_from_config(_with_firmware(bench_cfg, bad))
+        config.from_dict(data)
+
+

@@ -13,8 +13,8 @@ the tests). Every quantity is an unsigned integer with F fractional bits per pre
 so the result is within 0.5 LSB plus a few thousandths of the exact value.
 
 The square root is a fixed number of steps, no data-dependent loop: normalise Y by an even
-shift k (count leading zeros), look its top 6 bits up in a 48-entry table of 1/sqrt seeds
-(Q15), do two Newton steps for 1/sqrt in Q30 with 32x32->64 products, multiply back.
+shift k (count leading zeros), take a straight-line 1/sqrt seed from a 48-entry table indexed
+by its top bits, do one Newton step for 1/sqrt in Q30 with 32x32->64 products, multiply back.
 
 Interval analysis: every intermediate is a monotone non-decreasing function of A and D (each
 step is a sum, a product or a floor shift of non-negative terms), so its exact range over the
@@ -38,38 +38,69 @@ from .qformat import Q15_ONE, U32_MAX, U64_MAX, frac_bits_for, round_half_away
 
 N = Q15_ONE
 
-# 1/sqrt seed table: x = Yn >> 32 in [2^30, 2^32); index (x >> 26) - 16 in 0..47.
+# 1/sqrt seed table: x = Yn >> 32 in [2^30, 2^32); index (x >> 26) - 16 in 0..47. Each entry
+# packs a straight line over its interval: (T << 16) | S, with the seed in UQ2.30
+#     r0 = (T << 16) - S f,   f = (x >> 10) & 0xFFFF (the position inside the interval),
+# T the line's start in UQ2.14 and S its slope per f step in UQ2.30.
 SEED_BITS = 6
 SEED_FIRST = 1 << (SEED_BITS - 2)            # x >> 26 >= 16 for x >= 2^30
 SEED_COUNT = (1 << SEED_BITS) - SEED_FIRST   # 48 entries
-NEWTON_STEPS = 2
-# The root's last step is (s << 2) >> (k/2) with s <= 2^30 (1 + eta): a radicand below 2^62
-# has k >= 2, which keeps the result below 2^32.
+NEWTON_STEPS = 1
+# The root's last step is (s << 1) >> (k/2 - 1) with s <= 2^30 (1 + eta): a radicand below 2^62
+# has k >= 2.
 Y_LIMIT = (1 << 62) - 1
+_SAMPLES = 513  # points per interval where the seed's error is evaluated
+
+
+def _seed_x(i: int, f: "np.ndarray | float") -> "np.ndarray | float":
+    """X = x / 2^32 at position f (0..65535) of interval i."""
+    return (SEED_FIRST + i) / 64.0 + f * 2.0 ** -22
 
 
 def seed_table() -> tuple[int, ...]:
-    """Q15 seeds 1/sqrt(X) at the middle of each interval X in [(16+i)/64, (17+i)/64)."""
-    return tuple(round_half_away(32768.0 / math.sqrt((SEED_FIRST + i + 0.5) / (1 << SEED_BITS)))
-                 for i in range(SEED_COUNT))
+    """Packed (T << 16) | S lines fitted to 1/sqrt(X) on each interval (minimax offset)."""
+    import numpy as np
+
+    table = []
+    for i in range(SEED_COUNT):
+        r0 = 1.0 / math.sqrt(_seed_x(i, 0.0))
+        r1 = 1.0 / math.sqrt(_seed_x(i, 65536.0))
+        slope = round_half_away((r0 - r1) * 2.0 ** 14)       # UQ2.30 per f step
+        f = np.linspace(0.0, 65535.0, _SAMPLES)
+        # the secant lies above the convex 1/sqrt: lower the line by half its largest gap
+        gap = (r0 - slope * f * 2.0 ** -30) - 1.0 / np.sqrt(_seed_x(i, f))
+        start = round_half_away((r0 - 0.5 * float(gap.max())) * 2.0 ** 14)   # UQ2.14
+        table.append((start << 16) | slope)
+    return tuple(table)
+
+
+def seed_values(entry: int, f: "np.ndarray") -> "np.ndarray":
+    """r0 in UQ2.30 from a packed entry (as the C computes it)."""
+    return (entry >> 16 << 16) - (entry & 0xFFFF) * f
 
 
 def seed_rel_error(table: tuple[int, ...]) -> float:
+    """Largest |r0 sqrt(X) - 1| of the seeds, sampled densely on every interval."""
+    import numpy as np
+
+    f = np.unique(np.concatenate([np.linspace(0, 65535, 4 * _SAMPLES).round(),
+                                  [0.0, 65535.0]])).astype(np.int64)
     worst = 0.0
-    for i, t in enumerate(table):
-        r = t / 32768.0
-        for x in ((SEED_FIRST + i) / 64.0, (SEED_FIRST + i + 1) / 64.0):
-            worst = max(worst, abs(r * math.sqrt(x) - 1.0))
+    for i, e in enumerate(table):
+        r = seed_values(e, f) * 2.0 ** -30
+        x = np.concatenate([_seed_x(i, f), _seed_x(i, f + 1023.0 / 1024.0)])
+        rr = np.concatenate([r, r])
+        worst = max(worst, float(np.max(np.abs(rr * np.sqrt(x) - 1.0))))
     return worst
 
 
 def isqrt_rel_error_bound(table: tuple[int, ...]) -> float:
     """Bound on |s / sqrt(Y) - 1| of the square-root routine (s before the final floor)."""
-    e = seed_rel_error(table)
+    e = seed_rel_error(table) + 2.0 ** -20  # margin for the gaps between the samples
     trunc = 3.0 * 2.0 ** -28       # three floored products per Newton step, Q28/Q30
     for _ in range(NEWTON_STEPS):
         e = 1.5 * e * e + 0.5 * e ** 3 + trunc
-    return e + 2.0 ** -29 + 2.0 ** -30  # final product floor, dropped low word of Yn
+    return e + 2.0 ** -29 + 2.0 ** -30  # final product floor, dropped bits of y << k
 
 
 @dataclass(frozen=True)
@@ -121,6 +152,7 @@ class Design:
     k0_shift: int
     k3_q: int
     k3_shift: int
+    w_pair: str               # "ad", "d" or "": which term kP^2 A is summed with before a shift
     seeds: tuple[int, ...]
     # loop constants
     K_p: float                # 1/m, as configured
@@ -145,20 +177,34 @@ class Design:
                 for i in self.intermediates]
 
 
-def _eval(d: dict[str, int], A: int, D: int) -> dict[str, int]:
+def w_terms(d: Any, A: Any, D: Any, AD: Any) -> Any:
+    """W = kP^2 A + kP 2 mu N D + Dn/2 A D as the C forms it, on ints or uint64 arrays.
+
+    ``d`` is the constants (a mapping or a :class:`Design`)."""
+    g = d.__getitem__ if isinstance(d, dict) else lambda k: getattr(d, k)
+    t2 = g("k2_q") * A
+    t0 = g("k0_q") * D
+    t3 = g("k3_q") * AD
+    if g("w_pair") == "ad":
+        return ((t2 + t3) >> g("k3_shift")) + (t0 >> g("k0_shift"))
+    if g("w_pair") == "d":
+        return ((t2 + t0) >> g("k0_shift")) + (t3 >> g("k3_shift"))
+    return (t2 >> g("k2_shift")) + (t0 >> g("k0_shift")) + (t3 >> g("k3_shift"))
+
+
+def _eval(d: dict[str, Any], A: int, D: int) -> dict[str, int]:
     """The generated arithmetic on exact Python integers (unsaturated path, for the proof)."""
     F = d["frac"]
-    P = (d["kp_q"] * A + (1 << (d["kp_shift"] - 1))) >> d["kp_shift"]
+    P = (d["kp_q"] * A) >> d["kp_shift"]
     AD = A * D
-    T1 = (d["k2_q"] * A) >> d["k2_shift"]
-    T2 = (d["k0_q"] * D) >> d["k0_shift"]
-    T3 = (d["k3_q"] * AD) >> d["k3_shift"]
-    W = T1 + T2 + T3
+    W = w_terms(d, A, D, AD)
     Y = A * W
     S = math.isqrt(Y)
     den = D << F
     M = N * den
-    return dict(P=P, AD=AD, T1=T1, T2=T2, T3=T3, W=W, Y=Y, S=S, den=den, M=M,
+    pair_sum = {"ad": d["k2_q"] * A + d["k3_q"] * AD, "d": d["k2_q"] * A + d["k0_q"] * D,
+                "": 0}[str(d["w_pair"])]
+    return dict(P=P, AD=AD, W=W, Y=Y, S=S, den=den, M=M, pair=pair_sum,
                 KA=d["kp_q"] * A, K2A=d["k2_q"] * A, K0D=d["k0_q"] * D, K3AD=d["k3_q"] * AD)
 
 
@@ -193,19 +239,49 @@ def _const(value: float, what: str) -> tuple[int, int]:
     return round_half_away(value * 2.0 ** shift), shift
 
 
-def _comp_constants(F: int, kP: float, w2: float, dn: float) -> dict[str, int]:
+def _comp_constants(F: int, kP: float, w2: float, dn: float) -> dict[str, Any]:
     kp_q, sp = _const(kP * 2.0 ** F, "kP 2^F")
-    if sp < 1:
+    if sp > 32:  # the C forms P as the high word of KP_Q (a << (32 - KP_SHIFT))
+        sp = 32
+        kp_q = round_half_away(kP * 2.0 ** (F + sp))
+    if sp < 15:
         raise DesignError("valve", f"kP = Dn/lambda = {kP:.6g} counts is too large; allowed: "
                           "lambda > Dn / 2^15")
     k2_q, s2 = _const(kP * kP * 2.0 ** (2 * F), "kP^2 2^2F")
     k0_q, s0 = _const(w2 * 2.0 ** (2 * F), "kP 2 mu N 2^2F")
     k3_q, s3 = _const(dn / 2.0 * 2.0 ** (2 * F), "Dn/2 2^2F")
+    # The small kP^2 A term shares the shift of a partner whose own shift is not larger, so
+    # the two are summed before one 64-bit shift (the partner keeps its full precision; the
+    # error bound weighs kP^2 A's coarser constant by its small share of W).
+    pair = "ad" if s3 <= s2 else ("d" if s0 <= s2 else "")
+    if pair:
+        s2 = s3 if pair == "ad" else s0
+        k2_q = round_half_away(kP * kP * 2.0 ** (2 * F + s2))
     return dict(frac=F, kp_q=kp_q, kp_shift=sp, k2_q=k2_q, k2_shift=s2, k0_q=k0_q,
-                k0_shift=s0, k3_q=k3_q, k3_shift=s3)
+                k0_shift=s0, k3_q=k3_q, k3_shift=s3, w_pair=pair)
 
 
-def _intermediates(d: dict[str, int], d_min: int, d_cap: int) -> list[Intermediate]:
+def _w_constant_error(d: dict[str, Any], kP: float, w2: float, dn: float, d_min: int,
+                      d_cap: int) -> float:
+    """Bound on W's relative error from its rounded constants: each constant's relative
+    rounding error times the largest share of W its term takes (shares are monotone in A and
+    D, so the largest is at a corner of the domain)."""
+    F = d["frac"]
+    terms = ((kP * kP, "k2_q", lambda A, D: kP * kP * A),
+             (w2, "k0_q", lambda A, D: w2 * D),
+             (dn / 2.0, "k3_q", lambda A, D: dn / 2.0 * A * D))
+    total = 0.0
+    for value, name, term in terms:
+        shift = d[name.replace("_q", "_shift")]
+        exact = value * 2.0 ** (2 * F + shift)
+        rel = abs(d[name] - exact) / exact
+        share = max(term(A, D) / sum(t(A, D) for _, _, t in terms)
+                    for A in (1, N) for D in (d_min, d_cap))
+        total += rel * share
+    return total
+
+
+def _intermediates(d: dict[str, Any], d_min: int, d_cap: int) -> list[Intermediate]:
     F = d["frac"]
     lo, hi = _eval(d, 1, d_min), _eval(d, N, d_cap)
     u32, u64 = "uint32_t", "uint64_t"
@@ -220,7 +296,7 @@ def _intermediates(d: dict[str, int], d_min: int, d_cap: int) -> list[Intermedia
         ("kp_q*A", u64, f(F + d["kp_shift"]), f"2^-{F + d['kp_shift']} count", lo["KA"],
          hi["KA"], U64_MAX, "product for P"),
         ("P", u32, f(F, 32), f"2^-{F} pressure count", lo["P"], hi["P"], U32_MAX,
-         "kP A, rounded: the linear term"),
+         "kP A, floored: the linear term"),
         ("A*D", u32, "integer", "count", lo["AD"], hi["AD"], U32_MAX, "exact product"),
         ("k2_q*A", u64, f(2 * F + d["k2_shift"]), f"2^-{2 * F + d['k2_shift']} count^2",
          lo["K2A"], hi["K2A"], U64_MAX, "product for kP^2 A"),
@@ -228,6 +304,8 @@ def _intermediates(d: dict[str, int], d_min: int, d_cap: int) -> list[Intermedia
          lo["K0D"], hi["K0D"], U64_MAX, "product for kP 2 mu N D"),
         ("k3_q*AD", u64, f(2 * F + d["k3_shift"]), f"2^-{2 * F + d['k3_shift']} count^2",
          lo["K3AD"], hi["K3AD"], U64_MAX, "product for Dn/2 A D"),
+        ("pair", u64, "", "", lo["pair"], hi["pair"], U64_MAX,
+         "the two products summed before their common shift"),
         ("W", u64, f(2 * F), f"2^-{2 * F} count^2", lo["W"], hi["W"], U64_MAX,
          "sum of the three floored terms"),
         ("Y", u64, f(2 * F), f"2^-{2 * F} count^2", lo["Y"], hi["Y"], Y_LIMIT,
@@ -283,9 +361,11 @@ def design(cfg: Config) -> Design:
     seeds = seed_table()
     eta = isqrt_rel_error_bound(seeds)
     w_min = _eval(d, 1, d_min)["W"]
-    # W: three floored terms (1 unit each) and three constants rounded to 2^-32 relative
-    eta_w = 0.5 * (3.0 / w_min + 3.0 * 2.0 ** -32)
-    bound = 0.5 + N * (eta + eta_w + 2.0 ** -31) + 1.5 / (d_min * 2.0 ** F)
+    eta_w = 0.5 * (3.0 / w_min + _w_constant_error(d, kP, w2, dn, d_min, d_cap))
+    # rounding; S relative (root, W); P's constant; S's and P's floors (1 unit each)
+    kp_exact = kP * 2.0 ** (F + d["kp_shift"])
+    bound = (0.5 + N * (eta + eta_w + abs(d["kp_q"] - kp_exact) / kp_exact)
+             + 2.0 / (d_min * 2.0 ** F))
     return Design(
         generator_version=__version__, config_sha256=sha, name=cfg.name, lam=lam, mu=mu,
         dp_nominal_pa=p.dp_nominal, supply_pa=cfg.supply.P_S, tank_pa=cfg.supply.P_R,

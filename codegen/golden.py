@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .design import SEED_FIRST, Design
+from .design import SEED_FIRST, Design, w_terms
 
 I64 = NDArray[np.int64]
 U64 = NDArray[np.uint64]
@@ -45,26 +45,38 @@ def clz_even(v: U64) -> U64:
 
 
 def isqrt(y: ArrayLike, seeds: tuple[int, ...]) -> U64:
-    """The C's square root: sqrt(y) for 0 < y < 2^64, floored, after two Newton steps."""
+    """The C's square root of 0 < y < 2^62: a line seed and one Newton step, floored."""
     y = _u(y)
     table = np.asarray(seeds, dtype=np.uint64)
     k = clz_even(y)
     x = (y << k) >> np.uint64(32)                              # [2^30, 2^32)
-    r = table[(x >> np.uint64(26)) - np.uint64(SEED_FIRST)] << np.uint64(15)   # Q30
-    m32 = np.uint64(0xFFFFFFFF)
-    for _ in range(2):
-        r2 = (r * r) >> np.uint64(32)                          # Q28
-        xr2 = (x * r2) >> np.uint64(32)                        # Q28
-        t = np.uint64(3 << 28) - xr2                           # Q28
-        r = ((r * t) >> np.uint64(29)) & m32                   # Q30
-    s = (x * r) >> np.uint64(32)                               # Q30, sqrt(x / 2^32)
-    return (s << np.uint64(2)) >> (k >> np.uint64(1))
+    e = table[(x >> np.uint64(26)) - np.uint64(SEED_FIRST)]
+    f = (x >> np.uint64(10)) & np.uint64(0xFFFF)
+    s16 = e & np.uint64(0xFFFF)
+    r = (e - s16) - s16 * f                                    # UQ2.30
+    r2 = (r * r) >> np.uint64(32)                              # UQ4.28
+    xr2 = (x * r2) >> np.uint64(32)                            # UQ4.28
+    t = np.uint64(3 << 28) - xr2                               # UQ4.28
+    r = ((r * t) >> np.uint64(29)) & np.uint64(0xFFFFFFFF)     # UQ2.30
+    s = (x * r) >> np.uint64(32)                               # UQ2.30, sqrt(x / 2^32)
+    return ((s << np.uint64(1)) & np.uint64(0xFFFFFFFF)) >> ((k >> np.uint64(1)) - np.uint64(1))
+
+
+class _U64Constants:
+    """A design's integer constants as numpy uint64 scalars (for :func:`w_terms`)."""
+
+    def __init__(self, d: Design) -> None:
+        self.d = d
+
+    def __getattr__(self, name: str) -> object:
+        v = getattr(self.d, name)
+        return np.uint64(v) if isinstance(v, int) and not isinstance(v, bool) else v
 
 
 @dataclass(frozen=True)
 class CompResult:
     u: I64        # commanded opening, Q15
-    flags: I64    # FLAG_COMP_SAT (output saturated), FLAG_DP_CLAMPED (drop below D_min)
+    flags: I64    # FLAG_COMP_SAT (output at +-32767), FLAG_DP_CLAMPED (drop below D_min)
     dp: I64       # drop across the active edge (P->A for u >= 0), counts, clamped
 
 
@@ -83,11 +95,9 @@ def compensate_ex(d: Design, u_q15: ArrayLike, p1: ArrayLike, ps: ArrayLike,
     A = _u(a)
     Du = _u(D)
     F = np.uint64(d.frac)
-    P = (np.uint64(d.kp_q) * A + np.uint64(1 << (d.kp_shift - 1))) >> np.uint64(d.kp_shift)
+    P = (np.uint64(d.kp_q) * A) >> np.uint64(d.kp_shift)
     AD = A * Du
-    W = (((np.uint64(d.k2_q) * A) >> np.uint64(d.k2_shift))
-         + ((np.uint64(d.k0_q) * Du) >> np.uint64(d.k0_shift))
-         + ((np.uint64(d.k3_q) * AD) >> np.uint64(d.k3_shift)))
+    W = w_terms(_U64Constants(d), A, Du, AD)
     Y = A * W
     # A == 0 returns before the root in C; feed a harmless 1 here and mask the result below.
     S = isqrt(np.where(A == 0, np.uint64(1), Y), d.seeds)
@@ -97,9 +107,10 @@ def compensate_ex(d: Design, u_q15: ArrayLike, p1: ArrayLike, ps: ArrayLike,
     num = np.where(sat, np.uint64(0), P + S + (den >> np.uint64(1)))
     U = np.where(sat, np.uint64(32767), num // den).astype(np.int64)
     U = np.where(a == 0, 0, U)
-    sat = sat & (a != 0)
-    flags = np.where(sat, FLAG_COMP_SAT, 0) | np.where(clamped, FLAG_DP_CLAMPED, 0)
-    return CompResult(u=np.where(neg, -U, U), flags=flags.astype(np.int64), dp=D)
+    out = np.where(neg, -U, U)
+    flags = (np.where(np.abs(out) == 32767, FLAG_COMP_SAT, 0)
+             | np.where(clamped, FLAG_DP_CLAMPED, 0))
+    return CompResult(u=out, flags=flags.astype(np.int64), dp=D)
 
 
 def compensate(d: Design, u_q15: ArrayLike, p1: ArrayLike, ps: ArrayLike,

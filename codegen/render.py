@@ -34,12 +34,14 @@ def _g(x: float, digits: int = 6) -> str:
 def view(d: Design) -> dict[str, Any]:
     """Every value the templates print, formatted here."""
     seeds = list(d.seeds)
-    rows = [", ".join(str(s) for s in seeds[i:i + 8]) + "," for i in range(0, len(seeds), 8)]
+    rows = [", ".join(f"0x{s:08X}u" for s in seeds[i:i + 6]) + ","
+            for i in range(0, len(seeds), 6)]
     proof = []
     for r in d.intermediates:
         proof.append(f"{r.name:<7} {r.ctype:<8} {r.fmt:<8} {r.lo}..{r.hi} "
                      f"(limit {r.limit}, {r.headroom_bits:.2f} bits spare)")
     x_bits = max(1, math.ceil(math.log2(d.x_max_counts + 1)))
+    y_min = next(r.lo for r in d.intermediates if r.name == "Y")
     return dict(
         version=d.generator_version, sha=d.config_sha256, name=d.name,
         config_id=f"0x{d.config_sha256[:8]}",
@@ -55,7 +57,8 @@ def view(d: Design) -> dict[str, Any]:
         d_min=d.d_min, d_cap=d.d_cap, dn=_g(d.dn_counts), kp=_g(d.kp_counts),
         frac=d.frac, kp_q=d.kp_q, kp_shift=d.kp_shift,
         kp_q_real=_g(d.kp_counts * 2.0 ** (d.frac + d.kp_shift), 12),
-        k2_q=d.k2_q, k2_shift=d.k2_shift,
+        k2_q=d.k2_q, k2_shift=d.k2_shift, w_pair=d.w_pair,
+        k2_shift_name={"ad": "K3_SHIFT", "d": "K0_SHIFT", "": "K2_SHIFT"}[d.w_pair],
         k2_q_real=_g(d.kp_counts ** 2 * 2.0 ** (2 * d.frac + d.k2_shift), 12),
         k0_q=d.k0_q, k0_shift=d.k0_shift,
         k0_q_real=_g(d.kp_counts * 2.0 * d.mu * 32767.0 * 2.0 ** (2 * d.frac + d.k0_shift), 12),
@@ -63,12 +66,14 @@ def view(d: Design) -> dict[str, Any]:
         k3_q_real=_g(d.dn_counts / 2.0 * 2.0 ** (2 * d.frac + d.k3_shift), 12),
         kq=_g(d.kq), K_p=_g(d.K_p), kq_q=d.kq_q, kq_shift=d.kq_shift,
         kq_prod_bits=x_bits + 32, x_bits=x_bits,
-        seeds=seeds, seed_rows=rows, seed_min=min(seeds), seed_max=max(seeds),
+        seeds=seeds, seed_rows=rows,
         seed_err=_g(_seed_err(d), 3), isqrt_err=_g(d.isqrt_rel_error, 3),
         proof=proof, den_min=d.d_min << d.frac,
         error_bound=_g(d.error_bound_lsb, 4),
         comp_default=1 if d.compensator_default else 0,
         check_p_range=d.p_max_counts < 65535,
+        y_hi_nonzero=y_min >= (1 << 32), y_min=y_min,
+        y_domain="2^32 <= y < 2^62" if y_min >= (1 << 32) else "0 < y < 2^62",
     )
 
 
@@ -99,7 +104,8 @@ def manifest(d: Design, can: dict[str, Any] | None = None) -> dict[str, Any]:
             "isqrt_rel_error_bound": d.isqrt_rel_error,
             "constants": {"kp_q": d.kp_q, "kp_shift": d.kp_shift, "k2_q": d.k2_q,
                           "k2_shift": d.k2_shift, "k0_q": d.k0_q,
-                          "k0_shift": d.k0_shift, "k3_q": d.k3_q, "k3_shift": d.k3_shift},
+                          "k0_shift": d.k0_shift, "k3_q": d.k3_q, "k3_shift": d.k3_shift,
+                          "w_pair": d.w_pair},
         },
         "loop": {"kq_q15_per_count": d.kq, "kq_q": d.kq_q, "kq_shift": d.kq_shift,
                  "u_limit_q15": d.u_limit_q15, "p1_margin_counts": d.p1_margin_counts,

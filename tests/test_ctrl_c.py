@@ -189,7 +189,7 @@ def test_no_float_libm_or_heap(any_cfg: config.Config) -> None:
     assert len(re.findall(r"[^/*]/[^/*]", code)) == 1
     statics = [line for line in code.splitlines() if line.startswith("static ")
                and "(" not in line]
-    assert len(statics) == 1 and statics[0].startswith("static const uint16_t")
+    assert len(statics) == 1 and statics[0].startswith("static const uint32_t")
 
 
 def test_portable_clz_matches(bench_cfg: config.Config, tmp_path: Path) -> None:

@@ -23,7 +23,7 @@ def test_ranges_hold_inside_the_domain(any_design: design.Design) -> None:
     """Random points of the input space stay inside the proven [lo, hi] of each quantity."""
     d = any_design
     consts = {k: getattr(d, k) for k in ("frac", "kp_q", "kp_shift", "k2_q", "k2_shift",
-                                         "k0_q", "k0_shift", "k3_q", "k3_shift")}
+                                         "k0_q", "k0_shift", "k3_q", "k3_shift", "w_pair")}
     rng = np.random.default_rng(7)
     rows = {r.name: r for r in d.intermediates}
     names = {"P": "P", "AD": "A*D", "W": "W", "Y": "Y", "S": "S", "den": "den", "M": "M",
@@ -67,11 +67,13 @@ def test_isqrt_within_its_bound(any_design: design.Design) -> None:
     assert got.max() <= U32_MAX
 
 
-def test_seed_table_is_below_two_and_accurate() -> None:
+def test_seed_table_lines_are_accurate() -> None:
     t = design.seed_table()
-    assert len(t) == 48 and max(t) < 65536
-    assert design.seed_rel_error(t) < 2 ** -5.9
-    assert design.isqrt_rel_error_bound(t) < 1e-6
+    assert len(t) == design.SEED_COUNT == 48
+    assert max(e >> 16 for e in t) <= 1 << 15          # seeds at most 2.0 in UQ2.14
+    assert max(e & 0xFFFF for e in t) * 65535 < 1 << 26  # S f < 2^26
+    assert design.seed_rel_error(t) < 2 ** -12
+    assert design.isqrt_rel_error_bound(t) < 1e-7
 
 
 def test_error_bound_is_near_correct_rounding(any_design: design.Design) -> None:

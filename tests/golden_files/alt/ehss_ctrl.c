@@ -14,7 +14,7 @@
  * counts (the nominal drop), kP = Dn / lambda = 2.25452. P and S = sqrt(Y) carry F = 4
  * fraction bits per count, W and Y 2F. Every range below is proven over the whole input space
  * (manifest.json, "proof"); no product, sum or shift can overflow, and no value that is shifted
- * right is negative. The result is within 0.5075 LSB of the exact u'' (0.5 is correct
+ * right is negative. The result is within 0.5034 LSB of the exact u'' (0.5 is correct
  * rounding).
  */
 #include "ehss_ctrl.h"
@@ -31,12 +31,11 @@
 #define EHSS_D_CAP 4095
 /* F: fraction bits of P and S (UQ32.F, LSB 2^-F pressure count). */
 #define EHSS_F 4u
-/* P = (KP_Q A + 2^(KP_SHIFT-1)) >> KP_SHIFT; KP_Q = kP 2^(F+KP_SHIFT) = 2420774773.43. */
+/* P = (KP_Q A) >> KP_SHIFT (floored); KP_Q = kP 2^(F+KP_SHIFT) = 2420774773.43. */
 #define EHSS_KP_Q 2420774773u
 #define EHSS_KP_SHIFT 26u
-/* kP^2 A term: (K2_Q A) >> K2_SHIFT; K2_Q = kP^2 2^(2F+K2_SHIFT) = 2728845227.36. */
-#define EHSS_K2_Q 2728845227u
-#define EHSS_K2_SHIFT 21u
+/* kP^2 A term: K2_Q A, shifted by K3_SHIFT; K2_Q = kP^2 2^(2F+K3_SHIFT) = 10659551.6694. */
+#define EHSS_K2_Q 10659552u
 /* kP 2 mu N D term: (K0_Q D) >> K0_SHIFT; K0_Q = kP 2 mu N 2^(2F+K0_SHIFT) = 2269407091.17. */
 #define EHSS_K0_Q 2269407091u
 #define EHSS_K0_SHIFT 3u
@@ -51,81 +50,106 @@
 #define EHSS_U_LIMIT 26214u
 #define EHSS_P1_MARGIN 164
 
-/* 1/sqrt seeds, Q15 (UQ1.15, LSB 2^-15), at the middle of X in [(16+i)/64, (17+i)/64):
- * values 32897..64535, relative error <= 0.0153. */
-static const uint16_t ehss_rsqrt_seed[48] = {
-    64535, 62664, 60947, 59364, 57898, 56535, 55265, 54076,
-    52961, 51912, 50923, 49989, 49104, 48265, 47467, 46707,
-    45983, 45292, 44630, 43997, 43390, 42808, 42248, 41710,
-    41192, 40693, 40211, 39746, 39297, 38863, 38443, 38036,
-    37642, 37260, 36889, 36529, 36179, 35840, 35509, 35188,
-    34875, 34571, 34274, 33985, 33703, 33427, 33159, 32897,
+/* 1/sqrt seeds: one straight line per interval X in [(16+i)/64, (17+i)/64), packed as
+ * (T << 16) | S: T the line's start in UQ2.14, S its fall per step of f in UQ2.30, so the
+ * seed r0 = (T << 16) - S f is UQ2.30 with f = (x >> 10) & 0xFFFF. Relative error of the
+ * seeds <= 0.000183 (checked on every interval by the generator). */
+static const uint32_t ehss_rsqrt_seed[48] = {
+    0x7FFA03D2u, 0x7C290380u, 0x78AA0338u, 0x757202F9u, 0x727902C2u, 0x6FB70292u,
+    0x6D260266u, 0x6AC0023Fu, 0x6881021Du, 0x666501FDu, 0x646801E1u, 0x628701C7u,
+    0x60C101AFu, 0x5F120199u, 0x5D790185u, 0x5BF40173u, 0x5A820162u, 0x59200152u,
+    0x57CE0143u, 0x568A0136u, 0x55550129u, 0x542B011Du, 0x530E0112u, 0x51FC0108u,
+    0x50F400FEu, 0x4FF500F5u, 0x4F0000EDu, 0x4E1400E4u, 0x4D2F00DDu, 0x4C5300D6u,
+    0x4B7D00CFu, 0x4AAE00C8u, 0x49E600C2u, 0x492400BCu, 0x486800B7u, 0x47B100B1u,
+    0x470000ACu, 0x465400A7u, 0x45AC00A3u, 0x450A009Fu, 0x446B009Au, 0x43D10096u,
+    0x433A0092u, 0x42A8008Fu, 0x4219008Bu, 0x418E0088u, 0x41060085u, 0x40810082u,
 };
 
-/* Even shift k with (y << k) in [2^62, 2^64), for y != 0.
+/* Even shift k with (h << k) in [2^30, 2^32), for h != 0.
  * Scaling and overflow: none (shifts of an unsigned value by less than its width). */
-static uint32_t ehss_clz_even64(uint64_t y)
+static uint32_t ehss_clz_even32(uint32_t h)
 {
 #if defined(__GNUC__) && defined(__SIZEOF_INT__) && (__SIZEOF_INT__ == 4) && !defined(EHSS_PORTABLE_CLZ)
-    uint32_t hi = (uint32_t)(y >> 32);
-    uint32_t k = (hi != 0u) ? (uint32_t)__builtin_clz(hi)
-                            : 32u + (uint32_t)__builtin_clz((uint32_t)y);
-    return k & ~1u;
+    return (uint32_t)__builtin_clz(h) & ~1u;
 #else
     uint32_t k = 0u;
-    if (y <= 0x00000000FFFFFFFFu) { k += 32u; y <<= 32; }
-    if (y <= 0x0000FFFFFFFFFFFFu) { k += 16u; y <<= 16; }
-    if (y <= 0x00FFFFFFFFFFFFFFu) { k += 8u; y <<= 8; }
-    if (y <= 0x0FFFFFFFFFFFFFFFu) { k += 4u; y <<= 4; }
-    if (y <= 0x3FFFFFFFFFFFFFFFu) { k += 2u; }
+    if (h <= 0x0000FFFFu) { k += 16u; h <<= 16; }
+    if (h <= 0x00FFFFFFu) { k += 8u; h <<= 8; }
+    if (h <= 0x0FFFFFFFu) { k += 4u; h <<= 4; }
+    if (h <= 0x3FFFFFFFu) { k += 2u; }
     return k;
 #endif
 }
 
+/* x y as a 32x32->64 product (one UMULL on ARMv7-M). Scaling and overflow: none. */
+static uint64_t ehss_umul32(uint32_t x, uint32_t y)
+{
+    return (uint64_t)x * y;
+}
+
 /* One Newton step for r = 1/sqrt(X), X = x / 2^32 in [1/4, 1): r' = r (3 - X r^2) / 2.
- * Scaling and overflow: r is UQ2.30 (< 2^31 (1 + 2^-26): exact Newton from any start never
- * exceeds 1/sqrt(X) <= 2, the floors add at most a few LSB, and the seeds are below 2);
+ * Scaling and overflow: r is UQ2.30 (<= 2^31: the seeds are at most 2, and exact Newton from
+ * any start never exceeds 1/sqrt(X) <= 2; the floors add at most a few LSB);
  * r^2 >> 32 is UQ4.28 (< 2^30 (1 + 2^-25)); X r^2 is UQ4.28 (< 2^29); the factor
  * 3 - X r^2 is UQ4.28 in (2^29, 3 2^28]; r times it is < 2^61 and >> 29 (the /2 included) is
  * UQ2.30 again. All products are 32x32->64, truncated. */
 static uint32_t ehss_rsqrt_step(uint32_t x, uint32_t r)
 {
-    uint32_t r2 = (uint32_t)(((uint64_t)r * r) >> 32);
-    uint32_t xr2 = (uint32_t)(((uint64_t)x * r2) >> 32);
+    uint32_t r2 = (uint32_t)(ehss_umul32(r, r) >> 32);
+    uint32_t xr2 = (uint32_t)(ehss_umul32(x, r2) >> 32);
     uint32_t t = (3u << 28) - xr2;
-    return (uint32_t)(((uint64_t)r * t) >> 29);
+    return (uint32_t)(ehss_umul32(r, t) >> 29);
 }
 
-/* sqrt(y) for 0 < y < 2^62: normalise by an even shift, seed from a table, two Newton steps,
- * multiply back. Fixed cost: no loop, no division.
- * Scaling and overflow: x = (y << k) >> 32 is UQ0.32 of X in [1/4, 1); s = x r >> 32 is
- * UQ2.30 of sqrt(X), at most 2^30 (1 + 2e-07) since the floored products can
- * leave r a few LSB above 1/sqrt(X); y < 2^62 means k >= 2, so (s << 2) >> (k/2) < 2^32. The
- * result is sqrt(y) within a relative 2e-07 (and the final floor). */
+/* sqrt(y) for 2^32 <= y < 2^62: normalise by an even shift, seed from a table of lines, one
+ * Newton step, multiply back. Fixed cost: no loop, no division.
+ * Scaling and overflow: x, the top 32 bits of y << k, is UQ0.32 of X in [1/4, 1); s = x r >> 32
+ * is UQ2.30 of sqrt(X), at most 2^30 (1 + 6.48e-08) since the floored products can
+ * leave r a few LSB above 1/sqrt(X), so s << 1 < 2^32; y < 2^62 means k >= 2, so the final
+ * shift k/2 - 1 is not negative. The result is sqrt(y) within a relative 6.48e-08
+ * (and the final floor). */
 static uint32_t ehss_isqrt_u64(uint64_t y)
 {
-    uint32_t k = ehss_clz_even64(y);
-    uint32_t x = (uint32_t)((y << k) >> 32);
-    uint32_t r = (uint32_t)ehss_rsqrt_seed[(x >> 26) - 16u] << 15;
+    uint32_t hi = (uint32_t)(y >> 32);  /* != 0: y >= 28979210212 >= 2^32 (the proof) */
+    uint32_t k = ehss_clz_even32(hi);   /* 2..30 */
+    uint32_t x = (hi << k) | (((uint32_t)y >> 1) >> (31u - k));
+    uint32_t e = ehss_rsqrt_seed[(x >> 26) - 16u];
+    uint32_t slope = e & 0xFFFFu;
+    uint32_t r = (e - slope) - slope * ((x >> 10) & 0xFFFFu);  /* S f < 2^26 < T << 16 */
     uint32_t s;
     r = ehss_rsqrt_step(x, r);
-    r = ehss_rsqrt_step(x, r);
-    s = (uint32_t)(((uint64_t)x * r) >> 32);
-    return (uint32_t)(((uint64_t)s << 2) >> (k >> 1));
+    s = (uint32_t)(ehss_umul32(x, r) >> 32);
+    return (s << 1) >> ((k >> 1) - 1u);
 }
 
-/* The compensator with its flags (EHSS_FLAG_COMP_SAT, EHSS_FLAG_DP_CLAMPED) and the drop used.
- * Scaling and overflow, with the proven ranges (bench "alt-21mpa"):
+/* The drop across the active edge, pressure counts, not yet clamped: P->A (ps - p1) for
+ * u >= 0, A->T (p1 - pr) for u < 0. Within +-65535: no overflow in int32. */
+static int32_t ehss_active_drop(int32_t u, uint16_t p1, uint16_t ps, uint16_t pr)
+{
+    return (u < 0) ? (int32_t)p1 - (int32_t)pr : (int32_t)ps - (int32_t)p1;
+}
+
+/* The drop clamped to [EHSS_D_MIN, EHSS_D_CAP] (<= 65535, so it fits uint16_t). */
+static uint16_t ehss_clamp_drop(int32_t dp)
+{
+    if (dp < EHSS_D_MIN) {
+        return EHSS_D_MIN;
+    }
+    return (dp > EHSS_D_CAP) ? EHSS_D_CAP : (uint16_t)dp;
+}
+
+/* Scaling and overflow, with the proven ranges (bench "alt-21mpa"):
  *   A       uint32_t Q15      1..32767 (limit 4294967295, 17.00 bits spare)
  *   D       uint32_t integer  102..4095 (limit 4294967295, 20.00 bits spare)
  *   kp_q*A  uint64_t UQ34.30  2420774773..79321526986891 (limit 18446744073709551615, 17.83 bits spare)
- *   P       uint32_t UQ28.4   36..1181983 (limit 4294967295, 11.83 bits spare)
+ *   P       uint32_t UQ28.4   36..1181982 (limit 4294967295, 11.83 bits spare)
  *   A*D     uint32_t integer  102..134180865 (limit 4294967295, 5.00 bits spare)
- *   k2_q*A  uint64_t UQ35.29  2728845227..89416071553109 (limit 18446744073709551615, 17.65 bits spare)
+ *   k2_q*A  uint64_t UQ43.21  10659552..349281540384 (limit 18446744073709551615, 25.65 bits spare)
  *   k0_q*D  uint64_t UQ53.11  231479523282..9293222037645 (limit 18446744073709551615, 20.92 bits spare)
  *   k3_q*AD uint64_t UQ43.21  362647562112..477062387983621440 (limit 18446744073709551615, 5.27 bits spare)
- *   W       uint64_t UQ56.8   28979210212..59396850174766 (limit 18446744073709551615, 18.24 bits spare)
- *   Y       uint64_t UQ56.8   28979210212..1946256589676557522 (limit 4611686018427387903, 1.24 bits spare)
+ *   pair    uint64_t          362658221664..477062737265161824 (limit 18446744073709551615, 5.27 bits spare)
+ *   W       uint64_t UQ56.8   28979210212..59396850174768 (limit 18446744073709551615, 18.24 bits spare)
+ *   Y       uint64_t UQ56.8   28979210212..1946256589676623056 (limit 4611686018427387903, 1.24 bits spare)
  *   S       uint32_t UQ28.4   170232..1395083004 (limit 4294967295, 1.62 bits spare)
  *   den     uint32_t UQ28.4   1632..65520 (limit 4294967295, 16.00 bits spare)
  *   M       uint32_t UQ28.4   53475744..2146893840 (limit 4294967295, 1.00 bits spare)
@@ -133,54 +157,41 @@ static uint32_t ehss_isqrt_u64(uint64_t y)
  *   U       uint32_t Q15      0..32767 (limit 32767, 0.00 bits spare)
  * The only division has den >= 1632, never 0. The final U <= 32767 because
  * P + S < M = 32767 den on that path; otherwise the result saturates. */
-static int16_t ehss_comp_core(int16_t u_q15, uint16_t p1, uint16_t ps, uint16_t pr,
-                              uint8_t *flags, uint16_t *dp_used)
+int16_t ehss_compensate(int16_t u_q15, uint16_t p1, uint16_t ps, uint16_t pr)
 {
     int32_t u = u_q15;
-    int32_t dp = (u < 0) ? (int32_t)p1 - (int32_t)pr : (int32_t)ps - (int32_t)p1;
     uint32_t a = (u < 0) ? (uint32_t)(-u) : (uint32_t)u;  /* -(-32768) fits int32 */
-    uint32_t d, P, S, den, M, U;
+    uint32_t d = ehss_clamp_drop(ehss_active_drop(u, p1, ps, pr));
+    uint32_t P, S, den, M, U, w_lo, w_hi;
     uint64_t W, Y;
+    int32_t r;
 
-    if (a > 32767u) {
-        a = 32767u;
-    }
-    if (dp < EHSS_D_MIN) {
-        d = EHSS_D_MIN;
-        *flags = (uint8_t)(*flags | EHSS_FLAG_DP_CLAMPED);
-    } else if (dp > EHSS_D_CAP) {
-        d = EHSS_D_CAP;
-    } else {
-        d = (uint32_t)dp;
-    }
-    *dp_used = (uint16_t)d;  /* d <= EHSS_D_CAP <= 65535 */
+    a -= a >> 15;  /* 32768 (u = -32768) reads as 32767; below 32768 nothing changes */
     if (a == 0u) {
         return 0;
     }
-    P = (uint32_t)(((uint64_t)EHSS_KP_Q * a + ((uint64_t)1u << (EHSS_KP_SHIFT - 1u)))
-                   >> EHSS_KP_SHIFT);
-    W = (((uint64_t)EHSS_K2_Q * a) >> EHSS_K2_SHIFT)
-        + (((uint64_t)EHSS_K0_Q * d) >> EHSS_K0_SHIFT)
-        + (((uint64_t)EHSS_K3_Q * (a * d)) >> EHSS_K3_SHIFT);
-    Y = (uint64_t)a * W;
+    /* (KP_Q a) >> KP_SHIFT, formed as the high word of KP_Q (a << (32 - KP_SHIFT)):
+     * 15 <= KP_SHIFT <= 32, so a << (32 - KP_SHIFT) < 2^15 2^17 fits */
+    P = (uint32_t)(ehss_umul32(EHSS_KP_Q, a << (32u - EHSS_KP_SHIFT)) >> 32);
+    W = ((ehss_umul32(EHSS_K2_Q, a) + ehss_umul32(EHSS_K3_Q, a * d)) >> EHSS_K3_SHIFT)
+        + (ehss_umul32(EHSS_K0_Q, d) >> EHSS_K0_SHIFT);
+    /* Y = a W as 32x64: a (W >> 32) < 2^30 because Y < 2^62 */
+    w_lo = (uint32_t)W;
+    w_hi = (uint32_t)(W >> 32);
+    Y = ehss_umul32(a, w_lo) + ((uint64_t)(a * w_hi) << 32);
     S = ehss_isqrt_u64(Y);
     den = d << EHSS_F;
     M = 32767u * den;
     if (P >= M || S >= M - P) {
         U = 32767u;
-        *flags = (uint8_t)(*flags | EHSS_FLAG_COMP_SAT);
     } else {
         U = (P + S + (den >> 1)) / den;
     }
-    return (u < 0) ? (int16_t)(-(int32_t)U) : (int16_t)U;  /* U <= 32767 */
-}
-
-/* Scaling and overflow: see ehss_comp_core. */
-int16_t ehss_compensate(int16_t u_q15, uint16_t p1, uint16_t ps, uint16_t pr)
-{
-    uint8_t flags = 0u;
-    uint16_t dp = 0u;
-    return ehss_comp_core(u_q15, p1, ps, pr, &flags, &dp);
+    r = (int32_t)U;  /* U <= 32767 */
+    if (u < 0) {
+        r = -r;
+    }
+    return (int16_t)r;
 }
 
 void ehss_loop_init(ehss_loop_t *loop)
@@ -231,7 +242,15 @@ int16_t ehss_loop_step(ehss_loop_t *loop, int32_t ref_counts, int32_t pos_counts
         }
         u_dem = (e < 0) ? (int16_t)(-(int32_t)v) : (int16_t)v;  /* v <= EHSS_U_LIMIT */
         if (loop->compensator_on != 0u) {
-            u_cmd = ehss_comp_core(u_dem, p1, ps, pr, &flags, &dp);
+            int32_t raw = ehss_active_drop(u_dem, p1, ps, pr);
+            if (raw < EHSS_D_MIN) {
+                flags = (uint8_t)(flags | EHSS_FLAG_DP_CLAMPED);
+            }
+            dp = ehss_clamp_drop(raw);
+            u_cmd = ehss_compensate(u_dem, p1, ps, pr);
+            if (u_cmd == 32767 || u_cmd == -32767) {
+                flags = (uint8_t)(flags | EHSS_FLAG_COMP_SAT);
+            }
         } else {
             u_cmd = u_dem;
         }

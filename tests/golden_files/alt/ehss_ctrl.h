@@ -17,7 +17,7 @@
  *
  * Integer-only C99: stdint.h, no floating point, no libm, no heap, no static state; every
  * function is reentrant. The generator's manifest.json records the range of every
- * intermediate (the overflow proof) and the error bound (0.5075 LSB).
+ * intermediate (the overflow proof) and the error bound (0.5034 LSB).
  */
 #ifndef EHSS_CTRL_H
 #define EHSS_CTRL_H
@@ -47,7 +47,7 @@ extern "C" {
 /* cffi-begin */
 /* ehss_loop_t.flags: what limited the last step (several may be set). */
 #define EHSS_FLAG_P_SAT 1       /* P-loop output hit the limit (u_limit) */
-#define EHSS_FLAG_COMP_SAT 2    /* compensator output saturated at +-32767 */
+#define EHSS_FLAG_COMP_SAT 2    /* compensator output at its limit, +-32767 */
 #define EHSS_FLAG_DP_CLAMPED 4  /* valve drop below delta_min (or inverted): clamped */
 #define EHSS_FLAG_FAULT 8       /* a sensor fault: the command is forced to 0 */
 

@@ -170,6 +170,11 @@ class PlantNode:
             t0 = time.perf_counter() + 0.01
             for k in range(n):
                 target = t0 + k * self.T
+                if time.perf_counter() > t0 + duration_s:
+                    # the wall-clock run is over: the periods this plant could not serve in
+                    # time are deadline misses, and the run still ends on time
+                    self.deadline_misses += n - k
+                    break
                 delay = target - time.perf_counter()
                 if delay > 0:
                     time.sleep(delay)

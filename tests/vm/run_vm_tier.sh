@@ -20,7 +20,7 @@ PY=${PY:-python3}
 export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
 "$PY" -m tests.vm.prebuild
 set +e
-bash hil/vm/run.sh -- "$PY" -m pytest -q -p no:cacheprovider tests/vm "$@"
+bash hil/vm/run.sh -- "$PY" -m pytest -q --color=no -p no:cacheprovider tests/vm "$@"
 rc=$?
 set -e
 echo "vm tier: exit status $rc"

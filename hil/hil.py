@@ -197,7 +197,8 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
             fault_hook(host=host, plant=plant, node=ctrl)
         rows = host.run_lockstep(n_settle, n) if mode == "lockstep" else host.run_realtime(
             n_settle, n)
-        # a real-time plant runs for its whole duration whatever the host does
+        # a real-time plant runs its whole duration (plus at most half a peer timeout of
+        # catching up) whatever the host does
         plant_res = plant.finish(timeout=max(5.0, timeout)
                                  + (total * T if mode == "realtime" else 0.0))
         plant = None

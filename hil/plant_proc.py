@@ -168,11 +168,14 @@ class PlantNode:
         try:
             n = int(round(duration_s / self.T))
             t0 = time.perf_counter() + 0.01
+            # A plant that falls behind catches up (each late period is a miss); one that is
+            # still behind half a peer timeout after the run's end (an emulated VM) stops
+            # there, counting the periods it never served as misses, so the host's wait for
+            # its counters is bounded.
+            give_up = t0 + duration_s + 0.5 * self.peer_timeout_s
             for k in range(n):
                 target = t0 + k * self.T
-                if time.perf_counter() > t0 + duration_s:
-                    # the wall-clock run is over: the periods this plant could not serve in
-                    # time are deadline misses, and the run still ends on time
+                if time.perf_counter() > give_up:
                     self.deadline_misses += n - k
                     break
                 delay = target - time.perf_counter()

@@ -88,13 +88,12 @@ def demo(config: str = DEFAULT_CONFIG, out: str = "build/demo-hil", bus: str | N
     from . import hil
     from .can_bus import default_bus
     from .scenarios import load as load_scenario
-    from .sim import PAPER
+    from .sim import PAPER_MAX_ERROR_MM
 
     cfg = load_config(config)
     sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)
     bus = bus or default_bus()
     results = hil.run_many(cfg, sc, (False, True), bus=bus, node=node, out_dir=out)
-    paper = PAPER["sine-heavy-load"]
     lines = [f"HIL sine-heavy-load over {bus}, {node} node, lockstep: {sc.description}",
              f"{'compensator':<11} {'max err mm':>10} {'rms err mm':>10} {'dp MPa':>11} "
              f"{'frames sent':>11} {'rejected':>8} {'paper max err':>14}"]
@@ -103,7 +102,7 @@ def demo(config: str = DEFAULT_CONFIG, out: str = "build/demo-hil", bus: str | N
         lines.append(f"{'on' if s['compensator'] else 'off':<11} {s['max_abs_error_mm']:>10.3f} "
                      f"{s['rms_error_mm']:>10.3f} {s['dp_min_mpa']:>5.2f}-{s['dp_max_mpa']:<5.2f} "
                      f"{s['frames_sent']:>11} {s['frames_rejected']:>8} "
-                     f"{paper[s['compensator']]['max_abs_error_mm']:>11.1f} mm")
+                     f"{PAPER_MAX_ERROR_MM[s['compensator']]:>11.1f} mm")
     lines.append(f"logs, CSV, plots and summary.json in {out}")
     return "\n".join(lines)
 

@@ -7,7 +7,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from .build import CACHE, Flavor, build_for_config
+from .build import Flavor, build
 from .config import Config
 from .design import design
 from .generate import generate, write_files
@@ -24,9 +24,8 @@ def bench(cfg: Config, n_p1: int = 256) -> str:
     try:
         write_files(files, tmp)
         cache = Path(tempfile.mkdtemp(prefix="ehss-bench-cache-"))
-        from . import build as b
         t0 = time.perf_counter()
-        b.build([tmp / "ehss_ctrl.c"], [tmp / "ehss_ctrl.h"], Flavor(), cache=cache)
+        build([tmp / "ehss_ctrl.c"], [tmp / "ehss_ctrl.h"], Flavor(), cache=cache)
         t_build = time.perf_counter() - t0
         shutil.rmtree(cache, ignore_errors=True)
     finally:

@@ -30,6 +30,9 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from . import __version__
 from .config import Config, config_sha256
 from .errors import DesignError
@@ -52,15 +55,13 @@ Y_LIMIT = (1 << 62) - 1
 _SAMPLES = 513  # points per interval where the seed's error is evaluated
 
 
-def _seed_x(i: int, f: "np.ndarray | float") -> "np.ndarray | float":
+def _seed_x(i: int, f: Any) -> Any:
     """X = x / 2^32 at position f (0..65535) of interval i."""
     return (SEED_FIRST + i) / 64.0 + f * 2.0 ** -22
 
 
 def seed_table() -> tuple[int, ...]:
     """Packed (T << 16) | S lines fitted to 1/sqrt(X) on each interval (minimax offset)."""
-    import numpy as np
-
     table = []
     for i in range(SEED_COUNT):
         r0 = 1.0 / math.sqrt(_seed_x(i, 0.0))
@@ -74,15 +75,13 @@ def seed_table() -> tuple[int, ...]:
     return tuple(table)
 
 
-def seed_values(entry: int, f: "np.ndarray") -> "np.ndarray":
+def seed_values(entry: int, f: NDArray[np.int64]) -> NDArray[np.int64]:
     """r0 in UQ2.30 from a packed entry (as the C computes it)."""
     return (entry >> 16 << 16) - (entry & 0xFFFF) * f
 
 
 def seed_rel_error(table: tuple[int, ...]) -> float:
     """Largest |r0 sqrt(X) - 1| of the seeds, sampled densely on every interval."""
-    import numpy as np
-
     f = np.unique(np.concatenate([np.linspace(0, 65535, 4 * _SAMPLES).round(),
                                   [0.0, 65535.0]])).astype(np.int64)
     worst = 0.0

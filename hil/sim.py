@@ -33,7 +33,7 @@ from codegen.model import (CompensatorParams, compensate, compensate_pressures,
                            compensator_from_config, discharge_coefficient, expected_flow,
                            orifice_flow, orifice_from_config)
 
-from .plant import Plant, edge_openings
+from .plant import Plant
 from .scenarios import Scenario
 
 Array = NDArray[np.float64]

@@ -14,7 +14,6 @@ import pytest
 from codegen import can
 from codegen.build import STRICT_FLAGS, Flavor, build
 from codegen.config import Config, from_dict, to_dict
-from codegen.errors import ConfigError
 
 # AUTOSAR SWS CRC Library, Crc_CalculateCRC8 (SAE J1850) check values.
 AUTOSAR_CRC8_VECTORS = [

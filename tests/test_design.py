@@ -11,7 +11,7 @@ import pytest
 from codegen import config, design, golden, model
 from codegen.errors import DesignError
 from codegen.generate import generate
-from codegen.qformat import U32_MAX, U64_MAX
+from codegen.qformat import U32_MAX
 
 
 def test_every_intermediate_fits_its_type(any_design: design.Design) -> None:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+from typing import NoReturn
 
 import pytest
 
@@ -44,3 +46,11 @@ def host_for(cfg: config.Config, flavor: Flavor = Flavor()) -> HostController:
 @pytest.fixture(scope="session")
 def any_design(any_cfg: config.Config) -> design.Design:
     return design.design(any_cfg)
+
+
+def missing_tool(reason: str) -> NoReturn:
+    """Skip a test whose tool is missing on a contributor's machine; under CI, whose .ci/run
+    installs every tool, fail instead, so that a broken install cannot pass as a skip."""
+    if os.environ.get("CI"):
+        pytest.fail(f"{reason} (.ci/run installs it)")
+    pytest.skip(reason)

@@ -15,6 +15,8 @@ from codegen import can
 from codegen.build import STRICT_FLAGS, Flavor, build
 from codegen.config import Config, from_dict, to_dict
 
+from .conftest import missing_tool
+
 # AUTOSAR SWS CRC Library, Crc_CalculateCRC8 (SAE J1850) check values.
 AUTOSAR_CRC8_VECTORS = [
     ("00000000", 0x59), ("F20183", 0x37), ("0FAA0055", 0x79), ("00FF5511", 0xB8),
@@ -160,7 +162,7 @@ def test_manifest_entry(bench_cfg: Config) -> None:
                                       ("arm-none-eabi-gcc", ["-mcpu=cortex-m4", "-mthumb"])])
 def test_c_compiles_strict(gen: Path, tmp_path: Path, cc: str, extra: list[str]) -> None:
     if shutil.which(cc) is None:
-        pytest.skip(f"{cc} not installed")
+        missing_tool(f"{cc} not installed")
     r = subprocess.run([cc, *STRICT_FLAGS, "-O2", *extra, "-c", str(gen / "ehss_can.c"),
                         "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
     assert r.returncode == 0 and not r.stderr, r.stderr

@@ -22,6 +22,8 @@ from hil import hil, scenarios, sim
 from hil.can_bus import default_bus, parse_bus
 from hil.node import generated_dir
 
+from .conftest import missing_tool
+
 CAN_KEYS = ("scenario", "compensator", "controller", "bus", "node", "max_abs_error_mm",
             "rms_error_mm", "dp_min_mpa", "dp_max_mpa", "frames_sent", "frames_received",
             "frames_rejected", "deadline_misses", "latency_us_p50", "latency_us_p99", "faults")
@@ -210,7 +212,7 @@ def test_udp_multicast_plant_in_its_own_process(bench_cfg: Config, short: scenar
                         compensator=True, out_dir=tmp_path)
     except EhssError as e:
         if "cannot open" in str(e):
-            pytest.skip(f"no multicast here: {e}")
+            missing_tool(f"no multicast here: {e}")
         raise
     assert np.array_equal(r.record.columns["u_cmd"], sim_short.columns["u_cmd"])
     s = r.record.summary

@@ -18,7 +18,7 @@ from codegen import config, design, golden, verify
 from codegen import firmware as fw
 from codegen.build import Flavor, compile_objects
 
-from .conftest import host_for
+from .conftest import host_for, missing_tool
 
 
 def _can_build_m32(tmp: Path) -> bool:
@@ -33,7 +33,7 @@ def _can_build_m32(tmp: Path) -> bool:
 def vecrun32(bench_cfg: config.Config, tmp_path_factory: pytest.TempPathFactory) -> Path:
     tmp = tmp_path_factory.mktemp("m32")
     if not _can_build_m32(tmp):
-        pytest.skip("gcc -m32 cannot link (install Debian's gcc-multilib)")
+        missing_tool("gcc -m32 cannot link (install Debian's gcc-multilib)")
     gen = fw.generate_sources(bench_cfg, tmp / "gen")
     fl = Flavor(cc="gcc", m32=True)
     objs = compile_objects([gen / "ehss_ctrl.c", fw.BENCH / "vecrun.c"], [gen], tmp / "obj", fl)
@@ -66,7 +66,7 @@ def test_the_build_is_32_bit(vecrun32: Path) -> None:
 def test_generated_c_has_no_warning_at_32_bit(bench_cfg: config.Config, tmp_path: Path) -> None:
     """ehss_ctrl, the CAN pack/unpack and the control task: strict flags, -m32, no output."""
     if not _can_build_m32(tmp_path):
-        pytest.skip("gcc -m32 cannot link (install Debian's gcc-multilib)")
+        missing_tool("gcc -m32 cannot link (install Debian's gcc-multilib)")
     gen = fw.generate_sources(bench_cfg, tmp_path / "gen")
     srcs = [gen / "ehss_ctrl.c", gen / "ehss_can.c"]
     srcs += [p for p in (fw.CORE / "ehss_task.c",) if p.exists()]

@@ -85,7 +85,7 @@ def _narrow_view(d: Design) -> dict[str, Any]:
     clz8 = [8] + [8 - b.bit_length() for b in range(1, 256)]
     clz = {"hi": "(uint32_t)ehss_clz8[d >> 8]", "lo": "8u + (uint32_t)ehss_clz8[d]",
            "both": "((d >> 8) != 0u) ? (uint32_t)ehss_clz8[d >> 8]"
-                   " : 8u + (uint32_t)ehss_clz8[d]"}[n.clz_branch]
+                   " : (8u + (uint32_t)ehss_clz8[d])"}[n.clz_branch]
     steps = []
     for j, s in enumerate(n.div_steps):
         k = s.bit_length() - 1

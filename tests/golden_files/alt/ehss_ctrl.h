@@ -63,16 +63,16 @@ extern "C" {
 
 /* cffi-begin */
 /* ehss_loop_t.flags: what limited the last step (several may be set). */
-#define EHSS_FLAG_P_SAT 1       /* P-loop output hit the limit (u_limit) */
-#define EHSS_FLAG_COMP_SAT 2    /* compensator output at its limit, +-32767 */
-#define EHSS_FLAG_DP_CLAMPED 4  /* valve drop below delta_min (or inverted): clamped */
-#define EHSS_FLAG_FAULT 8       /* a sensor fault: the command is forced to 0 */
+#define EHSS_FLAG_P_SAT 1u       /* P-loop output hit the limit (u_limit) */
+#define EHSS_FLAG_COMP_SAT 2u    /* compensator output at its limit, +-32767 */
+#define EHSS_FLAG_DP_CLAMPED 4u  /* valve drop below delta_min (or inverted): clamped */
+#define EHSS_FLAG_FAULT 8u       /* a sensor fault: the command is forced to 0 */
 
 /* ehss_loop_t.fault: why the last step was refused (0: it was not). */
-#define EHSS_FAULT_NONE 0
-#define EHSS_FAULT_PRESSURE_RANGE 1   /* p1, ps or pr above EHSS_PRESSURE_MAX_COUNTS */
-#define EHSS_FAULT_POSITION_RANGE 2   /* ref or pos outside 0..EHSS_POSITION_MAX_COUNTS */
-#define EHSS_FAULT_P1_IMPLAUSIBLE 3   /* p1 > ps + 164 counts (1.00122e+06 Pa) */
+#define EHSS_FAULT_NONE 0u
+#define EHSS_FAULT_PRESSURE_RANGE 1u  /* p1, ps or pr above EHSS_PRESSURE_MAX_COUNTS */
+#define EHSS_FAULT_POSITION_RANGE 2u  /* ref or pos outside 0..EHSS_POSITION_MAX_COUNTS */
+#define EHSS_FAULT_P1_IMPLAUSIBLE 3u  /* p1 > ps + 164 counts (1.00122e+06 Pa) */
 
 /* State of one position loop. Initialise with ehss_loop_init(); the caller may flip
  * compensator_on between steps (the paper's with/without comparison on one build). The other

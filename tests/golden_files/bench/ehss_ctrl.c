@@ -74,10 +74,11 @@ static uint32_t ehss_clz_even32(uint32_t h)
     return (uint32_t)__builtin_clz(h) & ~1u;
 #else
     uint32_t k = 0u;
-    if (h <= 0x0000FFFFu) { k += 16u; h <<= 16; }
-    if (h <= 0x00FFFFFFu) { k += 8u; h <<= 8; }
-    if (h <= 0x0FFFFFFFu) { k += 4u; h <<= 4; }
-    if (h <= 0x3FFFFFFFu) { k += 2u; }
+    uint32_t x = h;
+    if (x <= 0x0000FFFFu) { k += 16u; x <<= 16; }
+    if (x <= 0x00FFFFFFu) { k += 8u; x <<= 8; }
+    if (x <= 0x0FFFFFFFu) { k += 4u; x <<= 4; }
+    if (x <= 0x3FFFFFFFu) { k += 2u; }
     return k;
 #endif
 }
@@ -98,7 +99,7 @@ static uint32_t ehss_rsqrt_step(uint32_t x, uint32_t r)
 {
     uint32_t r2 = (uint32_t)(ehss_umul32(r, r) >> 32);
     uint32_t xr2 = (uint32_t)(ehss_umul32(x, r2) >> 32);
-    uint32_t t = (3u << 28) - xr2;
+    uint32_t t = 0x30000000u - xr2;  /* 3 in UQ4.28 */
     return (uint32_t)(ehss_umul32(r, t) >> 29);
 }
 
@@ -116,7 +117,7 @@ static uint32_t ehss_isqrt_u64(uint64_t y)
     uint32_t x = (hi << k) | (((uint32_t)y >> 1) >> (31u - k));
     uint32_t e = ehss_rsqrt_seed[(x >> 26) - 16u];
     uint32_t slope = e & 0xFFFFu;
-    uint32_t r = (e - slope) - slope * ((x >> 10) & 0xFFFFu);  /* S f < 2^26 < T << 16 */
+    uint32_t r = (e - slope) - (slope * ((x >> 10) & 0xFFFFu));  /* S f < 2^26 < T << 16 */
     uint32_t s;
     r = ehss_rsqrt_step(x, r);
     s = (uint32_t)(ehss_umul32(x, r) >> 32);
@@ -134,10 +135,15 @@ static int32_t ehss_active_drop(int32_t u, uint16_t p1, uint16_t ps, uint16_t pr
 /* The drop clamped to [EHSS_D_MIN, EHSS_D_CAP] (<= 65535, so it fits uint16_t). */
 static uint16_t ehss_clamp_drop(int32_t dp)
 {
+    uint16_t d;
     if (dp < EHSS_D_MIN) {
-        return EHSS_D_MIN;
+        d = (uint16_t)EHSS_D_MIN;
+    } else if (dp > EHSS_D_CAP) {
+        d = (uint16_t)EHSS_D_CAP;
+    } else {
+        d = (uint16_t)dp;
     }
-    return (dp > EHSS_D_CAP) ? EHSS_D_CAP : (uint16_t)dp;
+    return d;
 }
 
 #if EHSS_NARROW_ARITH
@@ -208,11 +214,15 @@ static const uint32_t ehss_recip[128] = {
 /* Leading zeros of h != 0, from the byte table. Scaling and overflow: none. */
 static uint32_t ehss_clz32(uint32_t h)
 {
+    uint32_t n;
     if ((h >> 16) != 0u) {
-        return ((h >> 24) != 0u) ? (uint32_t)ehss_clz8[h >> 24]
-                                 : 8u + (uint32_t)ehss_clz8[h >> 16];
+        n = ((h >> 24) != 0u) ? (uint32_t)ehss_clz8[h >> 24]
+                              : (8u + (uint32_t)ehss_clz8[h >> 16]);
+    } else {
+        n = ((h >> 8) != 0u) ? (16u + (uint32_t)ehss_clz8[h >> 8])
+                             : (24u + (uint32_t)ehss_clz8[h]);
     }
-    return ((h >> 8) != 0u) ? 16u + (uint32_t)ehss_clz8[h >> 8] : 24u + (uint32_t)ehss_clz8[h];
+    return n;
 }
 
 /* floor(x y / 2^32) from four 16x16->32 products.
@@ -220,10 +230,13 @@ static uint32_t ehss_clz32(uint32_t h)
  * n = xl yh + (m & 0xFFFF); xh yh + (m >> 16) + (n >> 16) is floor(x y / 2^32) < 2^32. */
 static uint32_t ehss_mulhi16(uint32_t x, uint32_t y)
 {
-    uint32_t xl = x & 0xFFFFu, xh = x >> 16, yl = y & 0xFFFFu, yh = y >> 16;
-    uint32_t m = xh * yl + ((xl * yl) >> 16);
-    uint32_t n = xl * yh + (m & 0xFFFFu);
-    return xh * yh + (m >> 16) + (n >> 16);
+    uint32_t xl = x & 0xFFFFu;
+    uint32_t xh = x >> 16;
+    uint32_t yl = y & 0xFFFFu;
+    uint32_t yh = y >> 16;
+    uint32_t m = (xh * yl) + ((xl * yl) >> 16);
+    uint32_t n = (xl * yh) + (m & 0xFFFFu);
+    return (xh * yh) + (m >> 16) + (n >> 16);
 }
 
 /* sqrt(y), y = hi 2^32 + lo, 2^32 <= y < 2^62: the steps and values of the other path's
@@ -237,19 +250,30 @@ static uint32_t ehss_mulhi16(uint32_t x, uint32_t y)
  * wrapped). The even shift k is the other path's (leading zeros, rounded down to even). */
 static uint32_t ehss_isqrt16(uint32_t hi, uint32_t lo)
 {
-    uint32_t k, x, e, slope, r, rh, rl, r2, t, th, tl, s;
+    uint32_t k;
+    uint32_t x;
+    uint32_t e;
+    uint32_t slope;
+    uint32_t r;
+    uint32_t rh;
+    uint32_t rl;
+    uint32_t r2;
+    uint32_t t;
+    uint32_t th;
+    uint32_t tl;
+    uint32_t s;
     k = ehss_clz32(hi) & ~1u;  /* hi != 0: y >= 178620922856 >= 2^32 (the proof); k = 2..30 */
     x = (hi << k) | (lo >> (32u - k));
     e = ehss_rsqrt_seed[(x >> 26) - 16u];
     slope = e & 0xFFFFu;
-    r = (e - slope) - slope * ((x >> 10) & 0xFFFFu);  /* S f < 2^26 < T << 16 */
+    r = (e - slope) - (slope * ((x >> 10) & 0xFFFFu));  /* S f < 2^26 < T << 16 */
     rh = r >> 16;
     rl = r & 0xFFFFu;
-    r2 = rh * rh + ((rh * rl + ((rl * rl) >> 17)) >> 15);           /* r^2 >> 32 */
-    t = (3u << 28) - ehss_mulhi16(x, r2);
+    r2 = (rh * rh) + (((rh * rl) + ((rl * rl) >> 17)) >> 15);  /* r^2 >> 32 */
+    t = 0x30000000u - ehss_mulhi16(x, r2);  /* 3 in UQ4.28 */
     th = t >> 16;
     tl = t & 0xFFFFu;
-    r = ((rh * th) << 3) + ((rh * tl + rl * th + ((rl * tl) >> 16)) >> 13);  /* r t >> 29 */
+    r = ((rh * th) << 3) + (((rh * tl) + (rl * th) + ((rl * tl) >> 16)) >> 13);  /* r t >> 29 */
     s = ehss_mulhi16(x, r);
     return (s << 1) >> ((k >> 1) - 1u);
 }
@@ -305,16 +329,20 @@ EHSS_NOINLINE static uint32_t ehss_root16(uint32_t a, uint32_t d)
  * T - S dn; R dn <= 2^31 makes q <= floor(nn / dn), so rem = nn - q dn does not wrap;
  * q - floor(nn / dn) >= -3 (evaluated by the generator for every D of this config),
  * so rem < 4 dn < 2^18. */
-static uint32_t ehss_div16(uint32_t n, uint32_t d)
+static uint32_t ehss_div16(uint32_t num, uint32_t den)
 {
+    uint32_t d = den;
     uint32_t c = (uint32_t)ehss_clz8[d >> 8];
-    uint32_t e, R, q, rem;
+    uint32_t n = num << c;
+    uint32_t e;
+    uint32_t R;
+    uint32_t q;
+    uint32_t rem;
     d <<= c;
-    n <<= c;
     e = ehss_recip[(d >> 8) - 128u];
-    R = ((e - (e >> 24) * d) & 0xFFFFFFu) >> 7;  /* (T - S dn) >> 7 */
+    R = ((e - ((e >> 24) * d)) & 0xFFFFFFu) >> 7;  /* (T - S dn) >> 7 */
     q = ((n >> 15) * R) >> 16;
-    rem = n - q * d;
+    rem = n - (q * d);
     if (rem >= (d << 1)) { rem -= (d << 1); q += 2u; }
     if (rem >= d) { q += 1u; }
     return q;
@@ -330,7 +358,10 @@ int16_t ehss_compensate(int16_t u_q15, uint16_t p1, uint16_t ps, uint16_t pr)
     int32_t u = u_q15;
     uint32_t a = (u < 0) ? (uint32_t)(-u) : (uint32_t)u;  /* -(-32768) fits int32 */
     uint32_t d = ehss_clamp_drop(ehss_active_drop(u, p1, ps, pr));
-    uint32_t P, den, n, U;
+    uint32_t P;
+    uint32_t den;
+    uint32_t n;
+    uint32_t U;
     int32_t r;
 
     a -= a >> 15;  /* 32768 (u = -32768) reads as 32767; below 32768 nothing changes */
@@ -381,8 +412,16 @@ int16_t ehss_compensate(int16_t u_q15, uint16_t p1, uint16_t ps, uint16_t pr)
     int32_t u = u_q15;
     uint32_t a = (u < 0) ? (uint32_t)(-u) : (uint32_t)u;  /* -(-32768) fits int32 */
     uint32_t d = ehss_clamp_drop(ehss_active_drop(u, p1, ps, pr));
-    uint32_t P, S, den, M, U, w_lo, w_hi;
-    uint64_t W, Y;
+    uint32_t P;
+    uint32_t S;
+    uint32_t den;
+    uint32_t M;
+    uint32_t U;
+    uint32_t w_lo;
+    uint32_t w_hi;
+    uint32_t y_hi;
+    uint64_t W;
+    uint64_t Y;
     int32_t r;
 
     a -= a >> 15;  /* 32768 (u = -32768) reads as 32767; below 32768 nothing changes */
@@ -397,11 +436,12 @@ int16_t ehss_compensate(int16_t u_q15, uint16_t p1, uint16_t ps, uint16_t pr)
     /* Y = a W as 32x64: a (W >> 32) < 2^30 because Y < 2^62 */
     w_lo = (uint32_t)W;
     w_hi = (uint32_t)(W >> 32);
-    Y = ehss_umul32(a, w_lo) + ((uint64_t)(a * w_hi) << 32);
+    y_hi = a * w_hi;
+    Y = ehss_umul32(a, w_lo) + ((uint64_t)y_hi << 32);
     S = ehss_isqrt_u64(Y);
     den = d << EHSS_F;
     M = 32767u * den;
-    if (P >= M || S >= M - P) {
+    if ((P >= M) || (S >= (M - P))) {
         U = 32767u;
     } else {
         U = (P + S + (den >> 1)) / den;
@@ -438,15 +478,16 @@ int16_t ehss_loop_step(ehss_loop_t *loop, int32_t ref_counts, int32_t pos_counts
     int16_t u_dem = 0;
     int16_t u_cmd = 0;
 
-    if (p1 > EHSS_PRESSURE_MAX_COUNTS || ps > EHSS_PRESSURE_MAX_COUNTS ||
-        pr > EHSS_PRESSURE_MAX_COUNTS) {
+    if ((p1 > EHSS_PRESSURE_MAX_COUNTS) || (ps > EHSS_PRESSURE_MAX_COUNTS) ||
+        (pr > EHSS_PRESSURE_MAX_COUNTS)) {
         fault = EHSS_FAULT_PRESSURE_RANGE;
-    } else
-    if (ref_counts < 0 || ref_counts > EHSS_POSITION_MAX_COUNTS ||
-        pos_counts < 0 || pos_counts > EHSS_POSITION_MAX_COUNTS) {
+    } else if ((ref_counts < 0) || (ref_counts > EHSS_POSITION_MAX_COUNTS) ||
+        (pos_counts < 0) || (pos_counts > EHSS_POSITION_MAX_COUNTS)) {
         fault = EHSS_FAULT_POSITION_RANGE;
-    } else if ((int32_t)p1 > (int32_t)ps + EHSS_P1_MARGIN) {
+    } else if ((int32_t)p1 > ((int32_t)ps + EHSS_P1_MARGIN)) {
         fault = EHSS_FAULT_P1_IMPLAUSIBLE;
+    } else {
+        /* every input in range and plausible: no fault */
     }
 
     if (fault != EHSS_FAULT_NONE) {
@@ -454,13 +495,13 @@ int16_t ehss_loop_step(ehss_loop_t *loop, int32_t ref_counts, int32_t pos_counts
     } else {
         int32_t e = ref_counts - pos_counts;
         uint32_t mag = (e < 0) ? (uint32_t)(-e) : (uint32_t)e;
-        uint64_t v = ((uint64_t)mag * EHSS_KQ_Q + ((uint64_t)1u << (EHSS_KQ_SHIFT - 1u)))
+        uint64_t v = (((uint64_t)mag * EHSS_KQ_Q) + ((uint64_t)1u << (EHSS_KQ_SHIFT - 1u)))
                      >> EHSS_KQ_SHIFT;
         if (v > EHSS_U_LIMIT) {
             v = EHSS_U_LIMIT;
-            flags = (uint8_t)(flags | EHSS_FLAG_P_SAT);
+            flags = EHSS_FLAG_P_SAT;  /* the first flag of a step without fault */
         }
-        u_dem = (e < 0) ? (int16_t)(-(int32_t)v) : (int16_t)v;  /* v <= EHSS_U_LIMIT */
+        u_dem = (int16_t)((e < 0) ? -(int32_t)v : (int32_t)v);  /* v <= EHSS_U_LIMIT */
         if (loop->compensator_on != 0u) {
             int32_t raw = ehss_active_drop(u_dem, p1, ps, pr);
             if (raw < EHSS_D_MIN) {
@@ -468,7 +509,7 @@ int16_t ehss_loop_step(ehss_loop_t *loop, int32_t ref_counts, int32_t pos_counts
             }
             dp = ehss_clamp_drop(raw);
             u_cmd = ehss_compensate(u_dem, p1, ps, pr);
-            if (u_cmd == 32767 || u_cmd == -32767) {
+            if ((u_cmd == 32767) || (u_cmd == -32767)) {
                 flags = (uint8_t)(flags | EHSS_FLAG_COMP_SAT);
             }
         } else {

@@ -298,7 +298,8 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
     types = {"float": float, "int": int, "bool": bool, "str": str}
     for name, f in fields.items():
         key = f"{prefix}.{name}" if prefix else name
-        tp_name = hints[name] if isinstance(hints[name], str) else hints[name].__name__
+        hint = hints[name]
+        tp_name = hint if isinstance(hint, str) else hint.__name__
         tp = types.get(tp_name) or _SECTIONS[tp_name]
         if name not in data:
             if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING:

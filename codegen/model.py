@@ -11,7 +11,7 @@ C_d = C_dt sqrt(Re/(Re + R_c)) and Re = 2Q/(nu (w + x)) from Q = C_d w x sqrt(2 
 
 whose positive root is taken in the cancellation-free form
 
-    Q = 8 (C_dt w x)^2 |dp| / rho / ( b + sqrt(b^2 + 32 (C_dt w x)^2 |dp| / rho) ),   b = R_c (w+x) nu,
+    Q = 8 (C_dt w x)^2 |dp| / rho / (b + sqrt(b^2 + 32 (C_dt w x)^2 |dp| / rho)),  b = R_c (w+x) nu,
 
 signed with dp (flow reverses with the drop). The expected flow (Eq. 9) is Q_exp = K_e x with
 K_e = C_dt w sqrt((P_S - P_R)/rho). The compensator inverts Q(x', dp) = Q_exp(x) for x'; in the
@@ -122,8 +122,8 @@ def expected_flow(p: CompensatorParams, u: ArrayLike) -> Array:
 def active_drop(u: ArrayLike, p1: ArrayLike, ps: ArrayLike, pr: ArrayLike) -> Array:
     """Drop across the active edge (Pa): P_S - P_1 for u >= 0 (P->A), P_1 - P_R for u < 0."""
     u = np.asarray(u, dtype=np.float64)
-    return np.where(u >= 0, np.asarray(ps, dtype=np.float64) - p1,
-                    np.asarray(p1, dtype=np.float64) - pr)
+    return np.where(u >= 0, np.asarray(ps, dtype=np.float64) - np.asarray(p1, dtype=np.float64),
+                    np.asarray(p1, dtype=np.float64) - np.asarray(pr, dtype=np.float64))
 
 
 def compensate_unsat(p: CompensatorParams, a: ArrayLike, delta: ArrayLike) -> Array:

@@ -11,6 +11,7 @@ golden model.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,8 +39,9 @@ def pressure_grid(d: Design, n_p1: int = 64) -> Grid:
     p1 = np.unique(np.round(np.linspace(0, pmax, n_p1)).astype(np.int64))
     ps = np.unique(np.array([min(pmax, round(d.supply_pa / lsb)), pmax], dtype=np.int64))
     pr = np.unique(np.array([0, min(pmax, round(d.tank_pa / lsb))], dtype=np.int64))
-    text = (f"all 65536 u codes x p1 {len(p1)} values 0..{pmax} counts x ps {[int(v) for v in ps]} x "
-            f"pr {[int(v) for v in pr]} ({65536 * len(p1) * len(ps) * len(pr):,} vectors)")
+    text = (f"all 65536 u codes x p1 {len(p1)} values 0..{pmax} counts "
+            f"x ps {[int(v) for v in ps]} x pr {[int(v) for v in pr]} "
+            f"({65536 * len(p1) * len(ps) * len(pr):,} vectors)")
     return Grid(p1=p1, ps=ps, pr=pr, text=text)
 
 
@@ -120,11 +122,12 @@ def envelope(d: Design, compensate, grid: Grid | None = None) -> Report:
             psv = np.full_like(u, ps)
             prv = np.full_like(u, pr)
             r = compare(d, compensate(u, p1, psv, prv), u, p1, psv, prv)
-            if r["max"] >= tot["max"]:
+            r_max = cast(float, r["max"])
+            if r_max >= tot["max"]:
                 worst = r["worst"]  # type: ignore[assignment]
             for k in ("n", "inside", "sum", "sat", "sat_bad", "gold_bad"):
                 tot[k] += r[k]  # type: ignore[operator]
-            tot["max"] = max(tot["max"], r["max"])  # type: ignore[type-var]
+            tot["max"] = max(tot["max"], r_max)
     return Report(grid=grid.text, vectors=int(tot["n"]), inside=int(tot["inside"]),
                   max_err_lsb=float(tot["max"]),
                   mean_err_lsb=float(tot["sum"]) / max(1, int(tot["inside"])),

@@ -18,11 +18,16 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 import unicorn
 from elftools.elf.elffile import ELFFile
+from elftools.elf.sections import SymbolTableSection
 from unicorn import arm_const
 
 from .cycles import CycleModel
 from .targets import Target
 from .toolchain import FirmwareError
+
+# mypy types unicorn.Uc from unicorn's Python 2 module (the package picks it by
+# `sys.version_info.major`, which mypy does not evaluate), and that one lacks ctl_flush_tb:
+# hence the `type: ignore[attr-defined]` on those calls.
 
 
 def _i16(r: int) -> int:
@@ -68,6 +73,8 @@ class ArmRunner:
             segs = [(s["p_paddr"], s["p_vaddr"], s.data(), s["p_memsz"])
                     for s in ef.iter_segments() if s["p_type"] == "PT_LOAD"]
             symtab = ef.get_section_by_name(".symtab")
+            if not isinstance(symtab, SymbolTableSection):
+                raise FirmwareError(f"{elf}: no symbol table (.symtab)")
             self.symbols = {s.name: s["st_value"] for s in symtab.iter_symbols()
                             if s.name and s["st_info"]["type"] in ("STT_FUNC", "STT_OBJECT",
                                                                    "STT_NOTYPE")}
@@ -252,12 +259,13 @@ class ArmRunner:
             acc[name] = acc.get(name, 0) + n
 
         h = self.uc.hook_add(self._uc_mod.UC_HOOK_BLOCK, blk)
-        self.uc.ctl_flush_tb()  # blocks translated before the hook was added would skip it
+        # blocks translated before the hook was added would skip it
+        self.uc.ctl_flush_tb()  # type: ignore[attr-defined]  # see imports
         try:
             self.compensate(vec, fn)
         finally:
             self.uc.hook_del(h)
-            self.uc.ctl_flush_tb()
+            self.uc.ctl_flush_tb()  # type: ignore[attr-defined]  # see imports
         return {k: v / max(1, len(vec)) for k, v in sorted(acc.items(), key=lambda kv: -kv[1])}
 
     def count_by_instruction(self, fn: str, args: Sequence[int]) -> int:
@@ -276,13 +284,14 @@ class ArmRunner:
 
         h1 = self.uc.hook_add(self._uc_mod.UC_HOOK_CODE, one)
         h2 = self.uc.hook_add(self._uc_mod.UC_HOOK_BLOCK, blk)
-        self.uc.ctl_flush_tb()  # code already translated has no per-instruction hook
+        # code already translated has no per-instruction hook
+        self.uc.ctl_flush_tb()  # type: ignore[attr-defined]  # see imports
         try:
             self.call(self.addr(fn), args)
         finally:
             self.uc.hook_del(h1)
             self.uc.hook_del(h2)
-            self.uc.ctl_flush_tb()
+            self.uc.ctl_flush_tb()  # type: ignore[attr-defined]  # see imports
         seen = [a for a, s in events if s < 0]
         skipped = 0
         k = 0

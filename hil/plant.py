@@ -25,8 +25,9 @@ Spool, a second-order lag of the command (frequency f_v, damping zeta_v)::
 
 Four metering edges of a valve underlapped by U (fraction of L), each with the signed
 laminar-turbulent orifice flow Q(x, dp) of docs/math.md (``ehss.codegen.model.orifice_flow``,
-the plant's C_dt, R_c, nu). Sharp edges (``plant.underlap_edges = "sharp"``) would add U to the opening at
-every spool position; real edges are rounded and the clearance flow fades as the edge opens, so
+the plant's C_dt, R_c, nu). Sharp edges (``plant.underlap_edges = "sharp"``) would add U to
+the opening at every spool position; real edges are rounded and the clearance flow fades as
+the edge opens, so
 the default ``"rounded"`` edge is the hyperbola asymptotic to the critical-centre opening
 max(s, 0), open by U/2 at null (flow gain doubled there, the effect gone beyond |s| of a few U,
 as the paper's Fig. 6 shows)::

@@ -160,7 +160,8 @@ def main(argv: list[str] | None = None) -> int:
         spec = json.load(fh)
     cfg = from_dict(spec["config"])
     scd = spec["scenario"]
-    sc = Scenario(**{k: tuple(v) if isinstance(v, list) else v for k, v in scd.items()})
+    sc_kw: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in scd.items()}
+    sc = Scenario(**sc_kw)
     try:
         node = PlantNode(cfg, sc, parse_bus(spec["bus"]), peer_timeout_s=spec["peer_timeout_s"])
     except EhssError as e:

@@ -253,7 +253,8 @@ def tables(rows: list[dict[str, Any]]) -> str:
                    f"{r['core_ram']:>9} {r['image']['text']:>10} {r['image']['data']:>6} "
                    f"{r['image']['bss']:>6}  {', '.join(r['helpers']) or '-'}")
     out.append(f"aim: controller core under {AIM_CORE_FLASH} B of flash: "
-               + ", ".join(f"{r['target']} {'met' if r['core_flash'] < AIM_CORE_FLASH else 'NOT met'}"
+               + ", ".join(f"{r['target']} "
+                           f"{'met' if r['core_flash'] < AIM_CORE_FLASH else 'NOT met'}"
                            f"{'' if r['core_flash'] < AIM_CORE_FLASH else ' with helpers'}"
                            for r in rows))
     out.append("")

@@ -10,10 +10,11 @@ scenario with EHSS_Setpoint frames:
   :func:`ehss.hil.closed_loop.simulate` without CAN;
 * realtime: setpoints on the wall clock; the plant sends its sensors on the wall clock too.
 
-Every frame on the bus goes to ``can.log`` (candump format, python-can's Logger on its own Bus
-instance). The rows the host decoded make the record; :func:`run_many` writes ``run.csv``,
-``summary.json`` and the plots with :func:`ehss.hil.outputs.write_outputs`. A peer that stops
-answering ends the run with an EhssError within ``peer_timeout_s`` (the log so far is kept).
+Every frame on the bus goes to the CAN log (:mod:`ehss.hil.can_log`: can.log, .asc or .blf,
+on its own Bus instance). The rows the host decoded make the record; :func:`run_many` writes
+``run.csv``, ``summary.json`` and the plots with :func:`ehss.hil.outputs.write_outputs`. A peer
+that stops answering ends the run with an EhssError within ``peer_timeout_s`` (the log so far
+is kept).
 
 Frame accounting: every frame has one designated receiver (sensor, position, setpoint: the
 controller; command: the plant; status: the host), so ``frames_sent`` (host + plant + node)
@@ -41,7 +42,6 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-import can
 import numpy as np
 
 from ehss.codegen.cache import generated_dir
@@ -49,7 +49,8 @@ from ehss.codegen.config import Config
 from ehss.codegen.errors import EhssError
 from ehss.codegen.protocol import Codec
 
-from .can_bus import open_bus, parse_bus
+from .can_bus import open_bus, parse_bus, with_bitrate
+from .can_log import CanLog
 from .host import Host
 from .node import NODES, make_node
 from .outputs import run_dir_name, write_outputs
@@ -120,8 +121,9 @@ class HilResult:
 def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
             compensator: bool = True, mode: str = "lockstep", out_dir: str | Path,
             peer_timeout_s: float | None = None, fault_hook: Any = None,
-            plant: str = "python", plant_cpu: int | None = None) -> HilResult:
-    """One scenario, one compensator setting over CAN; writes can.log into out_dir and
+            plant: str = "python", plant_cpu: int | None = None,
+            log_format: str = "log") -> HilResult:
+    """One scenario, one compensator setting over CAN; writes the CAN log into out_dir and
     returns the record (its CSV/summary/plots are written by :func:`run_many`)."""
     if sc.kind != "sine":
         raise EhssError(f"hil: scenario {sc.name!r} is {sc.kind!r}; allowed: sine scenarios "
@@ -133,7 +135,7 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
         raise EhssError(f"--node: got {node!r}; allowed: {', '.join(NODES)}")
     if plant not in PLANTS:
         raise EhssError(f"--plant: got {plant!r}; allowed: {', '.join(PLANTS)}")
-    spec = parse_bus(bus)
+    spec = with_bitrate(parse_bus(bus), cfg.firmware.can_bitrate)
     timeout = default_peer_timeout() if peer_timeout_s is None else peer_timeout_s
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -142,15 +144,13 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
     T = cfg.controller.sample_period_s
     n_settle, n = int(round(sc.settle_s / T)), int(round(sc.duration_s / T))
     total = n_settle + n + 1
-    log_path = out / "can.log"
 
     switch = sys.getswitchinterval()
     if mode == "realtime":
         sys.setswitchinterval(5e-5)   # threads hand the GIL over within 50 us, not 5 ms
     log_bus = open_bus(spec)
     _deep_rcvbuf(log_bus)
-    logger = can.Logger(str(log_path))
-    notifier = can.Notifier(log_bus, [logger], timeout=0.05)
+    can_log = CanLog(log_bus, out, log_format, host_tx_ids={codec.id("setpoint")})
     host_bus = None
     ctrl = None
     peer = None
@@ -195,16 +195,14 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
         if host_bus is not None:
             host_bus.shutdown()
         time.sleep(0.05)
-        notifier.stop(timeout=2.0)
-        logger.stop()
-        log_bus.shutdown()
+        can_log.stop()
         for p in workdir.iterdir():
             p.unlink()
         workdir.rmdir()
 
     rec = _record(sc, compensator, str(spec), node, mode, total, rows, host, plant_res,
                   node_res, plant)
-    return HilResult(rec, log_path, plant_res, node_res)
+    return HilResult(rec, can_log.path, plant_res, node_res)
 
 
 # the plant's timing keys copied into the summary as they are (see the module docstring)
@@ -251,7 +249,7 @@ def _record(sc: Scenario, compensator: bool, bus: str, node: str, mode: str, tot
 def run_many(cfg: Config, sc: Scenario, compensators: Sequence[bool], *, bus: str,
              node: str = "python", mode: str = "lockstep", out_dir: str | Path,
              plots: bool = True, peer_timeout_s: float | None = None, plant: str = "python",
-             plant_cpu: int | None = None) -> list[HilResult]:
+             plant_cpu: int | None = None, log_format: str = "log") -> list[HilResult]:
     """Run each compensator setting (logs in comp-on/ and comp-off/ when several) and write
     run.csv, summary.json and the plots with the simulation's writer."""
     out = Path(out_dir)
@@ -260,6 +258,6 @@ def run_many(cfg: Config, sc: Scenario, compensators: Sequence[bool], *, bus: st
         d = out / run_dir_name(c) if len(compensators) > 1 else out
         results.append(run_hil(cfg, sc, bus=bus, node=node, compensator=c, mode=mode,
                                out_dir=d, peer_timeout_s=peer_timeout_s, plant=plant,
-                               plant_cpu=plant_cpu))
+                               plant_cpu=plant_cpu, log_format=log_format))
     write_outputs(out, [r.record for r in results], plots=plots)
     return results

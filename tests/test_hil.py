@@ -229,7 +229,7 @@ def test_bus_specs() -> None:
                            capture_output=True, text=True, check=True).stdout.strip()
     assert child.startswith("239.74.") and child != mine
     assert default_bus() in ("socketcan:vcan0", "virtual:ehss")
-    for bad in ("", "vcan0", "pcan:1", "virtual:", "socketcan:a b"):
+    for bad in ("", "vcan0", "pcan", "virtual:", "socketcan:a b"):
         with pytest.raises(EhssError, match="allowed"):
             parse_bus(bad)
 
@@ -237,7 +237,7 @@ def test_bus_specs() -> None:
 @pytest.mark.parametrize("args,msg", [
     (["--node", "java"], "--node: got 'java'; allowed: python, native"),
     (["--mode", "fast"], "--mode: got 'fast'; allowed: lockstep, realtime"),
-    (["--bus", "kvaser:0"], "unknown interface 'kvaser'"),
+    (["--bus", "kvasar:0"], "unknown interface 'kvasar'"),
     (["--compensator", "maybe"], "--compensator: invalid choice: 'maybe'"),
     (["--periods", "-1"], "--periods"),
     (["--periods", "inf"], "--periods: got inf; allowed: a number > 0 and <= 1000"),

@@ -2,10 +2,12 @@
 [--compensator ...] [--mode lockstep|realtime] [-o DIR]`: the closed loop over a CAN bus.
 
 The plant, the controller node and this host exchange the frames of the generated ``ehss.dbc``.
-Writes ``can.log`` (candump format), ``run.csv``, ``summary.json`` (with the CAN counters) and
-the plots into DIR (default ``build/hil/SCENARIO``); with ``--compensator both`` each run goes
-into ``comp-on/`` and ``comp-off/``. BUS defaults to ``socketcan:vcan0`` where that interface
-exists, else ``virtual:ehss`` (python-can's in-process bus). ``--plant native`` runs the plant
+Writes the CAN log (``--log-format``: ``can.log`` candump, ``can.asc``, ``can.blf``),
+``run.csv``, ``summary.json`` (with the CAN counters) and the plots into DIR (default
+``build/hil/SCENARIO``); with ``--compensator both`` each run goes into ``comp-on/`` and
+``comp-off/``. BUS is any python-can interface (docs/bench.md); it defaults to python-can's own
+configuration, else ``socketcan:vcan0`` where that interface exists, else ``virtual:ehss``
+(python-can's in-process bus). ``--plant native`` runs the plant
 as the native executable (SCHED_FIFO, locked memory, clock_nanosleep; docs/realtime.md);
 ``--plant-cpu N`` pins it to CPU N.
 """
@@ -18,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from ehss.codegen.errors import EhssError
+from ehss.hil.can_log import LOG_FORMATS
 
 from .options import (add_compensator_option, add_config_option, compensator_runs,
                       load_config, writable_out)
@@ -39,8 +42,10 @@ def add_parser(subparsers: Any) -> None:
                    help="a sine scenario of hil/scenarios (sine-heavy-load) or a .toml file")
     add_config_option(p)
     p.add_argument("--bus", default=None,
-                   help="socketcan:IFNAME, virtual:NAME or udp_multicast[:GROUP] (default "
-                        "socketcan:vcan0 if it exists, else virtual:ehss)")
+                   help="INTERFACE:CHANNEL[,key=value...], any python-can interface (e.g. "
+                        "socketcan:vcan0, virtual:NAME, udp_multicast[:GROUP], "
+                        "pcan:PCAN_USBBUS1,bitrate=500000; default: python-can's "
+                        "configuration, else socketcan:vcan0 if it exists, else virtual:ehss)")
     p.add_argument("--node", default="python", help="python (cffi shim, default) or native")
     p.add_argument("--plant", default="python",
                    help="python (default) or native (the plant as a C executable: real-time "
@@ -57,6 +62,8 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("-o", "--out", default=None, metavar="DIR",
                    help="output folder (default build/hil/SCENARIO)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--log-format", default="log", choices=LOG_FORMATS,
+                   help="CAN log: log (can.log, candump; default), asc or blf (Vector)")
     p.set_defaults(run=run)
 
 
@@ -94,10 +101,10 @@ def run(args: argparse.Namespace) -> int:
     results = hil.run_many(cfg, sc, compensator_runs(args), bus=bus, node=args.node,
                            mode=args.mode, out_dir=out, plots=not args.no_plots,
                            peer_timeout_s=args.peer_timeout, plant=args.plant,
-                           plant_cpu=args.plant_cpu)
+                           plant_cpu=args.plant_cpu, log_format=args.log_format)
     for r in results:
         s = r.record.summary
         print(json.dumps({k: s.get(k) for k in SUMMARY_KEYS}))
-    print(f"wrote {out}/summary.json, run.csv and can.log")
+    print(f"wrote {out}/summary.json, run.csv and {results[0].log_path.name}")
     return 0
 

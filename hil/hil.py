@@ -259,5 +259,5 @@ def run_many(cfg: Config, sc: Scenario, compensators: Sequence[bool], *, bus: st
         results.append(run_hil(cfg, sc, bus=bus, node=node, compensator=c, mode=mode,
                                out_dir=d, peer_timeout_s=peer_timeout_s, plant=plant,
                                plant_cpu=plant_cpu, log_format=log_format))
-    write_outputs(out, [r.record for r in results], plots=plots)
+    write_outputs(out, [r.record for r in results], cfg=cfg, plots=plots)
     return results

@@ -13,6 +13,8 @@ import json
 from pathlib import Path
 from typing import Any, Sequence
 
+from ehss.codegen.config import Config
+
 from .records import Array, Record
 
 
@@ -32,11 +34,12 @@ def run_dir_name(compensator: bool) -> str:
     return f"comp-{'on' if compensator else 'off'}"
 
 
-def write_outputs(out_dir: str | Path, records: Sequence[Record], *,
+def write_outputs(out_dir: str | Path, records: Sequence[Record], *, cfg: Config,
                   plots: bool = True) -> dict[str, Any]:
     """Write each run's ``run.csv`` and ``summary.json`` (into ``comp-on/``/``comp-off/`` when
     there are several runs, else into out_dir) and the overlaid plots into out_dir. The top-level
-    ``summary.json`` is the run's summary for one run, ``{"runs": [...]}`` for several.
+    ``summary.json`` is the run's summary for one run, ``{"runs": [...]}`` for several. The
+    plots name ``cfg``'s bench and config hash.
     Returns {"summaries": [...], "plots": [paths], "csv": [paths]}."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -53,5 +56,5 @@ def write_outputs(out_dir: str | Path, records: Sequence[Record], *,
     if plots:
         # matplotlib is imported only when plots are wanted (--no-plots skips its start-up)
         from .plots import plot_records
-        pngs = [str(p) for p in plot_records(out, records)]
+        pngs = [str(p) for p in plot_records(out, records, cfg)]
     return {"summaries": [r.summary for r in records], "plots": pngs, "csv": csvs}

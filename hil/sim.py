@@ -26,4 +26,4 @@ def run_many(cfg: Config, scenario: Scenario, compensators: Sequence[bool], *,
     returns the records and what :func:`~ehss.hil.outputs.write_outputs` returned."""
     ctrl = make_controller(cfg, controller)
     recs = [simulate(cfg, scenario, compensator=c, ctrl=ctrl) for c in compensators]
-    return recs, write_outputs(out_dir, recs, plots=plots)
+    return recs, write_outputs(out_dir, recs, cfg=cfg, plots=plots)

@@ -118,7 +118,7 @@ def test_flow_map_cd_falls_at_low_drop(bench_cfg: Config) -> None:
 def test_write_outputs_for_both_settings(bench_cfg: Config, tmp_path: Path,
                                          sine_runs: dict) -> None:
     recs = [sine_runs[(CONTROLLER, False)], sine_runs[(CONTROLLER, True)]]
-    info = write_outputs(tmp_path, recs)
+    info = write_outputs(tmp_path, recs, cfg=bench_cfg)
     top = json.loads((tmp_path / "summary.json").read_text())
     assert [r["compensator"] for r in top["runs"]] == [False, True]
     for sub in ("comp-off", "comp-on"):

@@ -1,24 +1,23 @@
 """The size report of a flash image: text/data/bss of every object (from the link map, adding
-up to ``arm-none-eabi-size``), and the controller core alone with the library helpers it needs;
-:func:`format_sizes` is ``size.txt``."""
+up to the ELF's sections as ``arm-none-eabi-size`` counts them,
+:func:`ehss.firmware.elf.berkeley_sizes`), and the controller core alone with the library
+helpers it needs; :func:`format_sizes` is ``size.txt``."""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
 
+from .elf import berkeley_sizes
 from .linker import Image
 from .mapfile import library_members_used_by, parse_map
 from .targets import Settings, Target
-from .toolchain import SIZE, run_tool
 
 
 def size_report(img: Image, ctrl_obj: Path) -> dict[str, Any]:
     """Sizes of ``img`` per object, in total, and of the controller object ``ctrl_obj``."""
     per = parse_map(img.map)
-    berkeley = run_tool([SIZE, "-B", str(img.elf)], "size", allow_output=True)
-    vals = berkeley.splitlines()[1].split()
-    total = {"text": int(vals[0]), "data": int(vals[1]), "bss": int(vals[2])}
+    total = berkeley_sizes(img.elf)
     ctrl = per.get(ctrl_obj.name, {"text": 0, "data": 0, "bss": 0})
     helpers = library_members_used_by(img.map, ctrl_obj.name)
     helper_sz = {k: sum(per.get(h, {}).get(k, 0) for h in helpers) for k in ("text", "data",

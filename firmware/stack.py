@@ -8,9 +8,10 @@ import re
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from .elf import code_symbols
 from .reglist import reglist_words
 from .targets import Settings, Target
-from .toolchain import NM, OBJDUMP, FirmwareError, run_tool
+from .toolchain import OBJDUMP, FirmwareError, run_tool
 
 # The functions whose worst-case stack the report gives: the controller, the control task, main
 # and the tick interrupt.
@@ -62,14 +63,11 @@ def disasm_frames(elfs: Sequence[Path]) -> tuple[dict[str, tuple[int, str]],
             if add or qual != frames[fn][1]:
                 frames[fn] = (frames[fn][0] + add, qual)
         # aliases (__aeabi_uidiv = __udivsi3): objdump labels an address with one name only
-        nm = run_tool([NM, str(elf)], "nm", allow_output=True)
-        for ln in nm.splitlines():
-            f = ln.split()
-            if len(f) == 3 and f[1] in "Tt" and f[2] not in frames:
-                base = at.get(int(f[0], 16) & ~1)
-                if base is not None:
-                    frames[f[2]] = frames[base]
-                    calls[f[2]] = {base}
+        for addr, name in code_symbols(elf):
+            base = at.get(addr & ~1)
+            if name not in frames and base is not None:
+                frames[name] = frames[base]
+                calls[name] = {base}
     return frames, calls
 
 

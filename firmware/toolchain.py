@@ -19,9 +19,7 @@ from .targets import Settings, Target
 
 CC = "arm-none-eabi-gcc"
 OBJCOPY = "arm-none-eabi-objcopy"
-SIZE = "arm-none-eabi-size"
 OBJDUMP = "arm-none-eabi-objdump"
-NM = "arm-none-eabi-nm"
 
 COMMON_CFLAGS: tuple[str, ...] = (
     "-ffunction-sections", "-fdata-sections", "-fstack-usage", "-fcallgraph-info=su", "-g",
@@ -35,7 +33,7 @@ class FirmwareError(EhssError):
 
 def check_toolchain() -> None:
     """Raise a clear error when the cross compiler is missing."""
-    for tool in (CC, OBJCOPY, SIZE):
+    for tool in (CC, OBJCOPY, OBJDUMP):
         if shutil.which(tool) is None:
             raise FirmwareError(f"{tool} not found on PATH; install Debian's gcc-arm-none-eabi, "
                                 "binutils-arm-none-eabi and libnewlib-arm-none-eabi")

@@ -12,12 +12,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from elftools.elf.elffile import ELFFile
+from intelhex import IntelHex
 
 from ehss.cli.main import main as cli_main
 from ehss.codegen import config, design, golden
 from ehss.codegen.qformat import Q15_ONE
 from ehss.firmware.armrun import ArmRunner, loop_layout
 from ehss.firmware.cycles import TABLES as CYCLE_TABLES
+from ehss.firmware.elf import berkeley_sizes, code_symbols
 from ehss.firmware.image import BuildResult, build
 from ehss.firmware.linker import link, linker_script
 from ehss.firmware.qemu import parse_qemu_output, run_qemu
@@ -75,8 +78,35 @@ def test_every_target_builds_all_artifacts(built: BuildResult) -> None:
     assert sp == st.ram_origin + 1024 * (st.ram_kb or tgt.ram_kb)
     assert reset == syms["Reset_Handler"] | 1
     assert syms["ehss_vectors"] == st.flash_origin
-    # the hex holds the same bytes as the bin
-    assert _hex_bytes(img.hex, st.flash_origin, len(img.bin.read_bytes())) == img.bin.read_bytes()
+    # the hex (read with intelhex) holds the ELF's load segments at their load addresses, the
+    # bin the same bytes from the flash origin on (the gaps zero), and the entry point
+    hx = IntelHex(str(img.hex))
+    hx.padding = 0
+    with img.elf.open("rb") as fh:
+        ef = ELFFile(fh)
+        segs = [(s["p_paddr"], s.data()) for s in ef.iter_segments()
+                if s["p_type"] == "PT_LOAD" and s["p_filesz"]]
+        entry = ef["e_entry"]
+    assert segs and all(hx.tobinstr(start=a, size=len(d)) == d for a, d in segs)
+    assert hx.minaddr() == st.flash_origin == min(a for a, _ in segs)
+    assert hx.maxaddr() + 1 == max(a + len(d) for a, d in segs)
+    assert hx.tobinstr(start=hx.minaddr(), end=hx.maxaddr()) == img.bin.read_bytes()
+    assert hx.start_addr == {"EIP": entry} and entry == syms["Reset_Handler"] | 1
+
+
+def test_elf_reading_matches_binutils(built: BuildResult) -> None:
+    """pyelftools reads the symbols nm prints as code (T/t) and the sizes size -B prints."""
+    for elf in (built.flash.elf, built.test.elf):
+        nm = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True,
+                            check=True).stdout
+        want = sorted((int(f[0], 16), f[2]) for f in map(str.split, nm.splitlines())
+                      if len(f) == 3 and f[1] in "Tt")
+        # nm prints a Thumb function's address without bit 0
+        assert sorted((a & ~1, n) for a, n in code_symbols(elf)) == want and want
+        size = subprocess.run(["arm-none-eabi-size", "-B", str(elf)], capture_output=True,
+                              text=True, check=True).stdout.splitlines()[1].split()
+        got = berkeley_sizes(elf)
+        assert [got["text"], got["data"], got["bss"]] == [int(v) for v in size[:3]]
 
 
 def test_image_uses_the_control_task_and_bxcan(built: BuildResult) -> None:
@@ -568,31 +598,10 @@ def _assert_equal(got: np.ndarray, want: np.ndarray, vec: np.ndarray, what: str)
 
 
 def _symbols(elf: Path) -> dict[str, int]:
-    out = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True,
-                         check=True).stdout
-    syms = {}
-    for ln in out.splitlines():
-        f = ln.split()
-        if len(f) == 3:
-            syms[f[2]] = int(f[0], 16)
-    return syms
-
-
-def _hex_bytes(path: Path, base: int, n: int) -> bytes:
-    mem = bytearray(n)
-    upper = 0
-    for ln in path.read_text().splitlines():
-        raw = bytes.fromhex(ln[1:])
-        cnt, addr, kind = raw[0], (raw[1] << 8) | raw[2], raw[3]
-        data = raw[4:4 + cnt]
-        assert (sum(raw) & 0xFF) == 0, "bad checksum"
-        if kind == 4:
-            upper = (data[0] << 8 | data[1]) << 16
-        elif kind == 0:
-            a = upper + addr - base
-            if 0 <= a < n:
-                mem[a:a + cnt] = data[:max(0, min(cnt, n - a))]
-    return bytes(mem)
+    """Every named symbol's value (pyelftools)."""
+    with elf.open("rb") as fh:
+        return {s.name: s["st_value"]
+                for s in ELFFile(fh).get_section_by_name(".symtab").iter_symbols() if s.name}
 
 
 def _with_firmware(cfg: config.Config, st: Settings) -> config.Config:

@@ -74,6 +74,10 @@ def test_lockstep_over_vcan_equals_simulation(cfg, short, reference, node, tmp_p
             for m in pycan.LogReader(str(r.log_path)) if m.arbitration_id == cfg.can.command.id]
     n = len(r.record.columns["u_cmd"])
     assert np.array_equal(np.asarray(cmds[-n:]) / Q15_ONE, r.record.columns["u_cmd"])
+    # SocketCAN calls every frame of this host sent; the log gives the host's directions
+    dirs = {(m.arbitration_id, m.is_rx) for m in pycan.LogReader(str(r.log_path))}
+    assert {rx for fid, rx in dirs if fid == cfg.can.setpoint.id} == {False}
+    assert {rx for fid, rx in dirs if fid != cfg.can.setpoint.id} == {True}
 
 
 def test_native_plant_lockstep_over_vcan_equals_simulation(cfg, short, reference, tmp_path):

@@ -115,13 +115,16 @@ def test_image_uses_the_control_task_and_bxcan(built: BuildResult) -> None:
                  "ehss_port_fault", "ehss_port_micros", "SysTick_Handler", "ehss_bxcan_init"):
         assert name in syms, name
     assert {"ehss_task_poll", "ehss_task_tick", "ehss_task_init"} <= set(syms)
-    # objects were built for the target's core
-    attrs = subprocess.run(["arm-none-eabi-readelf", "-A", str(built.flash.elf)],
-                           capture_output=True, text=True, check=True).stdout
-    want = {"cortex-m0plus": "v6S-M", "cortex-m3": "v7", "cortex-m4f": "v7E-M",
-            "cortex-m7": "v7E-M"}[built.target.name]
-    assert f"Tag_CPU_arch: {want}" in attrs
-    assert ("Tag_FP_arch" in attrs) == built.target.fpu
+    # objects were built for the target's core (the ARM build attributes, read with
+    # pyelftools; Tag_CPU_arch 12 is v6S-M, 10 v7, 13 v7E-M)
+    with built.flash.elf.open("rb") as fh:
+        sec = ELFFile(fh).get_section_by_name(".ARM.attributes")
+        attrs = {a.tag: a.value for sub in sec.iter_subsections()
+                 for ss in sub.iter_subsubsections() for a in ss.iter_attributes()}
+    want = {"cortex-m0plus": 12, "cortex-m3": 10, "cortex-m4f": 13,
+            "cortex-m7": 13}[built.target.name]
+    assert attrs["TAG_CPU_ARCH"] == want and attrs["TAG_CPU_ARCH_PROFILE"] == ord("M")
+    assert ("TAG_FP_ARCH" in attrs) == built.target.fpu
 
 
 def test_size_report_adds_up(built: BuildResult) -> None:

@@ -48,6 +48,9 @@ NO_BITRATE = ("socketcan", "virtual", "udp_multicast", "socketcand")
 RESERVED_KEYS = ("interface", "bustype", "channel", "receive_own_messages", "ignore_config",
                  "config_context", "timing")
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+# where python-can looks for its configuration, for messages
+CONFIG_SOURCES = ("python-can's configuration (CAN_INTERFACE, CAN_CHANNEL, CAN_BITRATE, "
+                  "CAN_CONFIG; " + ", ".join(can.util.CONFIG_FILES) + ")")
 
 # what a missing driver needs, for the common interfaces (python-can's own extras where it has
 # one); any other interface gets the library's message alone
@@ -180,24 +183,21 @@ def socketcan_available(ifname: str = "vcan0") -> bool:
     return True
 
 
-CONFIG_SOURCES = ("python-can's configuration (CAN_INTERFACE, CAN_CHANNEL, CAN_BITRATE, "
-                  "CAN_CONFIG; " + ", ".join(can.util.CONFIG_FILES) + ")")
-
-
 def configured_bus() -> BusSpec | None:
     """The bus python-can's configuration names (see the module docstring), or None when it
     names no interface."""
     try:
-        sources = (can.rc, can.util.load_environment_config(), can.util.load_file_config())
-        if not any(src.get("interface") or src.get("bustype") for src in sources):
+        # the interface each source names, in python-can's order (the first one wins)
+        named = [n for src in (can.rc, can.util.load_environment_config(),
+                               can.util.load_file_config())
+                 if (n := src.get("interface") or src.get("bustype"))]
+        if not named:
             return None
         conf = dict(can.util.load_config())
     except ValueError as e:      # CAN_CONFIG that is no JSON, a bad port, a bad state
         raise EhssError(f"{CONFIG_SOURCES}: {e}") from None
     except can.CanInterfaceNotImplementedError:
-        iface = next(src.get("interface") or src.get("bustype") for src in sources
-                     if src.get("interface") or src.get("bustype"))
-        raise EhssError(f"{CONFIG_SOURCES}: unknown interface {iface!r}; allowed: "
+        raise EhssError(f"{CONFIG_SOURCES}: unknown interface {named[0]!r}; allowed: "
                         f"{', '.join(interfaces())}") from None
     iface, chan = conf.pop("interface"), conf.pop("channel", None)
     if chan is None:

@@ -87,13 +87,13 @@ def test_bitrate_follows_the_config() -> None:
     ("gs_usb:0", "python-can[gs-usb]"),
 ])
 def test_missing_driver_is_one_line_naming_what_to_install(
-        spec: str, needs: str, capsys: pytest.CaptureFixture[str]) -> None:
+        spec: str, needs: str, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     with pytest.raises(EhssError, match=f"--bus {spec}: cannot open: .*needs .*") as e:
         open_bus(spec)
     assert needs in str(e.value) and "\n" not in str(e.value)
     assert capsys.readouterr().err == ""          # python-can's own warnings kept quiet
     assert main(["hil", "sine-heavy-load", "--bus", spec, "--periods", "0.2",
-                 "--no-plots"]) == 2
+                 "--no-plots", "-o", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert needs in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
@@ -196,3 +196,10 @@ def test_direction_is_the_hosts_whatever_the_bus_says(tmp_path: Path) -> None:
     assert [(m.arbitration_id, m.is_rx) for m in got] == [(0x201, False)] * 2 + [(0x101, True)] * 2
     with pytest.raises(EhssError, match="--log-format: got 'csv'; allowed: log, asc, blf"):
         CanLog(open_bus("virtual:test-log-bad"), tmp_path, "csv", {0x201})
+
+
+def test_cli_log_format_is_one_of_the_writers(capsys: pytest.CaptureFixture[str],
+                                              tmp_path: Path) -> None:
+    assert main(["hil", "sine-heavy-load", "--log-format", "csv", "-o", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "--log-format: invalid choice: 'csv'" in err and len(err.strip().splitlines()) == 1

@@ -29,6 +29,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from cycler import cycler  # noqa: E402
+from matplotlib.colors import TABLEAU_COLORS  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from ehss.codegen.config import Config, config_sha256  # noqa: E402
@@ -37,7 +38,7 @@ from .records import Record  # noqa: E402
 
 LPM = 6e4  # m^3/s -> L/min
 # (off, on) line styles by round of the colour cycle; a group's colour and round from its index
-STYLES = cycler(styles=[("-", "--"), ("-.", ":")]) * cycler(color=plt.get_cmap("tab10").colors)
+STYLES = cycler(styles=[("-", "--"), ("-.", ":")]) * cycler(color=list(TABLEAU_COLORS.values()))
 _STYLES = list(STYLES)
 
 

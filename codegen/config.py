@@ -119,6 +119,8 @@ class Controller:
     compensator: bool = _f("compensator on at start-up", "", default=True)
     p1_margin_pa: float = _f("P_1 above measured P_S by more than this is a sensor fault", "Pa",
                              ge=0.0, default=0.5e6)
+    supply_min_pa: float = _f("measured P_S below this is a supply-loss fault (0: half of "
+                              "supply.P_S)", "Pa", ge=0.0, default=0.0)
 
     @property
     def sample_period_us(self) -> int:
@@ -171,6 +173,11 @@ class Plant:
                        "ceil(period/step) equal steps", "s", gt=0.0, le=1e-2, default=1e-4)
     backend: str = _f("plant inner loop: compiled C or the numpy reference", "",
                       choices=("c", "numpy"), default="c")
+    command_timeout_periods: int = _f("periods without a valid command after which the valve "
+                                      "goes to its fail-safe opening", "", ge=1, le=1000,
+                                      default=10)
+    failsafe_opening: float = _f("fail-safe opening of the valve, signed fraction of full "
+                                 "opening", "", ge=-1.0, le=1.0, default=0.0)
 
 
 @dataclass(frozen=True)
@@ -195,6 +202,8 @@ class Can:
     status: CanMessage = _msg(0x301, 0.1, 0x0301)
     timeout_periods: int = _f("frames missing this many periods in a row is a fault", "",
                               ge=1, le=1000, default=20)
+    max_delta_counter: int = _f("largest alive-counter step accepted (AUTOSAR MaxDeltaCounter; "
+                                "1: no frame may be lost)", "", ge=1, le=14, default=3)
 
 
 @dataclass(frozen=True)

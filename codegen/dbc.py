@@ -19,7 +19,9 @@ period with the same alive counter: ``EHSS_Sensor`` (P_1, P_2, P_S) at ``can.sen
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import math
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,6 +54,7 @@ class SigSpec:
     unit: str = ""
     comment: str = ""
     start: int = -1         # -1: placed by the layout
+    choices: tuple[tuple[int, str], ...] = ()   # the DBC value table (VAL_)
 
 
 @dataclass(frozen=True)
@@ -105,8 +108,54 @@ def _place(key: str, signals: Iterable[SigSpec]) -> tuple[SigSpec, ...]:
 
 
 def _with_start(s: SigSpec, start: int) -> SigSpec:
-    return SigSpec(s.name, s.length, s.signed, s.scale, s.offset, s.raw_min, s.raw_max, s.unit,
-                   s.comment, start)
+    return dataclasses.replace(s, start=start)
+
+
+# Fault codes of EHSS_Status.FaultCode: the DBC's value table. 1..3 are the loop's EHSS_FAULT_*
+# (ehss_ctrl.h), 4.. the task's EHSS_TASK_FAULT_* (firmware/core/ehss_task.h); the tests check
+# that both headers define these numbers. Reactions: docs/faults.md.
+FAULT_CODES = ((0, "NONE"), (1, "PRESSURE_RANGE"), (2, "POSITION_RANGE"), (3, "P1_IMPLAUSIBLE"),
+               (4, "SENSOR_TIMEOUT"), (5, "SETPOINT_TIMEOUT"), (6, "SUPPLY_LOSS"))
+
+# EHSS_Command.LoopFlags bits (EHSS_FLAG_* of ehss_ctrl.h; checked by the tests likewise).
+LOOP_FLAGS = ((1, "P loop saturated"), (2, "compensator saturated"),
+              (4, "valve drop clamped to delta_min"), (8, "fault: command forced to 0"))
+
+_PRESSURE_UNITS = (("MPa", 1e6), ("kPa", 1e3), ("Pa", 1.0))
+_LENGTH_UNITS = (("mm", 1e-3), ("um", 1e-6), ("nm", 1e-9))
+
+
+def _unit_scale(lsb: float, units: tuple[tuple[str, float], ...]) -> tuple[str, float]:
+    """(unit, scale) for a signal of one sensor count = lsb (SI): the largest unit in which a
+    count is a whole number, so the scale is an integer and decoded values are exact integers
+    (cantools decodes float scales with binary noise: 0.0002 MPa x 15001 is
+    3.0002000000000004); without one, the last unit and a float scale."""
+    for unit, size in units:
+        n = lsb / size
+        if n >= 1.0 and abs(n - round(n)) <= 1e-9 * n:
+            return unit, int(round(n))
+    unit, size = units[-1]
+    return unit, _tidy(lsb / size)
+
+
+def supply_min_counts(cfg: Config) -> int:
+    """The supply-loss threshold in P_S sensor counts: measured P_S below it latches fault 6.
+
+    ``controller.supply_min_pa`` 0 means half way from the tank to the nominal supply pressure,
+    P_R + (P_S - P_R) / 2; a given value must lie strictly between P_R and P_S.
+    """
+    s, lsb = cfg.supply, cfg.sensors.pressure.lsb_pa
+    given = cfg.controller.supply_min_pa
+    if given and not s.P_R < given < s.P_S:
+        raise ConfigError("controller.supply_min_pa",
+                          f"got {given:g} Pa; allowed: 0 (half way from P_R to P_S) or between "
+                          f"supply.P_R = {s.P_R:g} Pa and supply.P_S = {s.P_S:g} Pa")
+    pa = given or s.P_R + 0.5 * (s.P_S - s.P_R)
+    return max(1, math.ceil(pa / lsb - 1e-9))
+
+
+_ON_OFF = ((0, "Off"), (1, "On"))
+_NO_YES = ((0, "No"), (1, "Yes"))
 
 
 def position_message(cfg: Config) -> tuple[int, float, int]:
@@ -120,20 +169,25 @@ def message_specs(cfg: Config) -> tuple[MsgSpec, ...]:
     c = cfg.can
     pr, px = cfg.sensors.pressure, cfg.sensors.position
     pbits, xbits = _bits(pr.max_counts), _bits(px.max_counts)
-    p_scale = _tidy(pr.lsb_pa * 1e-6)
-    x_scale = _tidy(px.lsb_m * 1e3)
-    u_scale = _tidy(100.0 / Q15_ONE)
+    p_unit, p_scale = _unit_scale(pr.lsb_pa, _PRESSURE_UNITS)
+    x_unit, x_scale = _unit_scale(px.lsb_m, _LENGTH_UNITS)
 
     def press(name: str, what: str) -> SigSpec:
-        return SigSpec(name, pbits, scale=p_scale, raw_max=pr.max_counts, unit="MPa",
-                       comment=f"{what}; raw = sensor counts ({pr.lsb_pa:g} Pa each)")
+        return SigSpec(name, pbits, scale=p_scale, raw_max=pr.max_counts, unit=p_unit,
+                       comment=f"{what}; raw = sensor counts of {pr.lsb_pa:g} Pa")
 
     def posn(name: str, what: str) -> SigSpec:
-        return SigSpec(name, xbits, scale=x_scale, raw_max=px.max_counts, unit="mm",
-                       comment=f"{what}; raw = sensor counts ({px.lsb_m:g} m each)")
+        return SigSpec(name, xbits, scale=x_scale, raw_max=px.max_counts, unit=x_unit,
+                       comment=f"{what}; raw = sensor counts of {px.lsb_m:g} m")
+
+    def opening(name: str, what: str) -> SigSpec:
+        return SigSpec(name, 16, signed=True, raw_min=-Q15_ONE, raw_max=Q15_ONE,
+                       unit=f"1/{Q15_ONE}",
+                       comment=f"{what}, signed fraction of full opening x {Q15_ONE} "
+                       f"({Q15_ONE}: fully open)")
 
     pos_id, pos_period, pos_data_id = position_message(cfg)  # distinct ids: codegen.config
-    u_range = dict(signed=True, scale=u_scale, raw_min=-Q15_ONE, raw_max=Q15_ONE, unit="%")
+    flags = ", ".join(f"{bit} {what}" for bit, what in LOOP_FLAGS)
     msgs = [
         MsgSpec("sensor", "EHSS_Sensor", c.sensor.id, c.sensor.period_s, c.sensor.data_id,
                 ECU_PLANT, (ECU_CTRL, ECU_HOST), "chamber and supply pressures, every period",
@@ -149,8 +203,9 @@ def message_specs(cfg: Config) -> tuple[MsgSpec, ...]:
         MsgSpec("setpoint", "EHSS_Setpoint", c.setpoint.id, c.setpoint.period_s,
                 c.setpoint.data_id, ECU_HOST, (ECU_CTRL,), "position reference and mode",
                 _place("setpoint", [
-                    SigSpec("Enable", 1, raw_max=1, comment="1: run the loop; 0: valve closed"),
-                    SigSpec("CompensatorOn", 1, raw_max=1,
+                    SigSpec("Enable", 1, raw_max=1, choices=_ON_OFF,
+                            comment="1: run the loop; 0: command 0, and re-arm a latched fault"),
+                    SigSpec("CompensatorOn", 1, raw_max=1, choices=_ON_OFF,
                             comment="1: laminar-flow compensator on"),
                     posn("PositionRef", "position reference")])),
         MsgSpec("command", "EHSS_Command", c.command.id, c.command.period_s, c.command.data_id,
@@ -158,30 +213,32 @@ def message_specs(cfg: Config) -> tuple[MsgSpec, ...]:
                 _place("command", [
                     SigSpec("SensorAlive", 4, raw_max=ALIVE_MAX,
                             comment="alive counter of the sensor frames this command answers"),
-                    SigSpec("UCmd", 16, comment="commanded opening (after the compensator), "
-                            "raw Q15", **u_range),  # type: ignore[arg-type]
-                    SigSpec("UDemand", 16, comment="uncompensated demand of the P loop, raw Q15",
-                            **u_range),  # type: ignore[arg-type]
-                    SigSpec("Saturated", 1, raw_max=1, comment="P loop or compensator saturated"),
-                    SigSpec("Fault", 1, raw_max=1, comment="controller in fault: valve closed"),
-                    SigSpec("LoopFlags", 8, raw_max=255, comment="EHSS_FLAG_* bits of the loop"),
+                    opening("UCmd", "commanded opening (after the compensator)"),
+                    opening("UDemand", "uncompensated demand of the P loop"),
+                    SigSpec("Saturated", 1, raw_max=1, choices=_NO_YES,
+                            comment="P loop or compensator saturated"),
+                    SigSpec("Fault", 1, raw_max=1, choices=_NO_YES,
+                            comment="a fault is latched: UCmd is 0 (EHSS_Status.FaultCode "
+                            "says which)"),
+                    SigSpec("LoopFlags", 8, raw_max=255,
+                            comment=f"bits of the loop (EHSS_FLAG_*): {flags}"),
                 ])),
         MsgSpec("status", "EHSS_Status", c.status.id, c.status.period_s, c.status.data_id,
                 ECU_CTRL, (ECU_HOST,), "controller status, slow",
                 _place("status", [
-                    SigSpec("Enabled", 1, raw_max=1, comment="loop enabled"),
-                    SigSpec("CompensatorOn", 1, raw_max=1, comment="compensator on"),
-                    SigSpec("Faulted", 1, raw_max=1, comment="fault latched"),
-                    SigSpec("FaultCode", 8, raw_max=255,
-                            comment="0 none, 1 pressure range, 2 position range, 3 P_1 "
-                            "implausible, 4 sensor timeout, 5 setpoint timeout"),
-                    SigSpec("DpInUse", pbits, scale=p_scale, raw_max=pr.max_counts, unit="MPa",
-                            comment="valve drop the compensator used, pressure counts"),
+                    SigSpec("Enabled", 1, raw_max=1, choices=_NO_YES, comment="loop enabled"),
+                    SigSpec("CompensatorOn", 1, raw_max=1, choices=_ON_OFF,
+                            comment="compensator on"),
+                    SigSpec("Faulted", 1, raw_max=1, choices=_NO_YES, comment="fault latched"),
+                    SigSpec("FaultCode", 8, raw_max=255, choices=FAULT_CODES,
+                            comment="the latched fault, 0: none (value table; reactions in "
+                            "docs/faults.md)"),
+                    press("DpInUse", "valve pressure drop the compensator used"),
                     SigSpec("LoopCounter", 16, raw_max=65535,
                             comment="control steps run, modulo 65536"),
                     SigSpec("RxRejected", 8, raw_max=255,
-                            comment="frames the controller rejected (E2E, length, range), "
-                            "saturating at 255"),
+                            comment="frames the controller rejected (E2E, length, range, "
+                            "counter jump), saturating at 255"),
                 ])),
     ]
     return tuple(msgs)
@@ -208,14 +265,21 @@ def build_database(cfg: Config) -> Any:
     defs["EHSS_TimeoutPeriods"] = DbcAttributeDefinition(
         "EHSS_TimeoutPeriods", default_value=0, kind="BU_", type_name="INT", minimum=0,
         maximum=1000)
+    defs["EHSS_SupplyMinCounts"] = DbcAttributeDefinition(
+        "EHSS_SupplyMinCounts", default_value=0, kind="BU_", type_name="INT", minimum=0,
+        maximum=65535)
+    defs["EHSS_MaxDeltaCounter"] = DbcAttributeDefinition(
+        "EHSS_MaxDeltaCounter", default_value=ALIVE_MAX, kind=None, type_name="INT",
+        minimum=1, maximum=ALIVE_MAX)
     messages = []
     for m in message_specs(cfg):
         sigs = []
         for s in m.signals:
             sigs.append(Signal(
                 s.name, s.start, s.length, byte_order="little_endian", is_signed=s.signed,
-                conversion=BaseConversion.factory(scale=s.scale, offset=s.offset,
-                                                  is_float=False),
+                conversion=BaseConversion.factory(
+                    scale=s.scale, offset=s.offset, is_float=False,
+                    choices=OrderedDict(s.choices) if s.choices else None),
                 minimum=_tidy(s.raw_min * s.scale + s.offset),
                 maximum=_tidy(s.raw_max * s.scale + s.offset),
                 unit=s.unit or None, comment=s.comment or None,
@@ -229,12 +293,18 @@ def build_database(cfg: Config) -> Any:
     ctrl_attrs: OrderedDict[str, Any] = OrderedDict()
     ctrl_attrs["EHSS_TimeoutPeriods"] = DbcAttribute(cfg.can.timeout_periods,
                                                      defs["EHSS_TimeoutPeriods"])
+    ctrl_attrs["EHSS_SupplyMinCounts"] = DbcAttribute(supply_min_counts(cfg),
+                                                      defs["EHSS_SupplyMinCounts"])
+    net_attrs: OrderedDict[str, Any] = OrderedDict()
+    net_attrs["EHSS_MaxDeltaCounter"] = DbcAttribute(cfg.can.max_delta_counter,
+                                                     defs["EHSS_MaxDeltaCounter"])
     nodes = [Node(ECU_HOST, comment="test host: setpoints, logging"),
              Node(ECU_PLANT, comment="simulated plant process"),
              Node(ECU_CTRL, comment="ehss controller node",
                   dbc_specifics=DbcSpecifics(attributes=ctrl_attrs))]
     return Database(messages=messages, nodes=nodes, version=" ".join(banner(cfg)),
-                    dbc_specifics=DbcSpecifics(attribute_definitions=defs))
+                    dbc_specifics=DbcSpecifics(attributes=net_attrs,
+                                               attribute_definitions=defs))
 
 
 def banner(cfg: Config) -> tuple[str, ...]:
@@ -362,11 +432,13 @@ def render_files(cfg: Config) -> dict[str, str]:
     dbc = render_dbc(cfg)
     db = load_dbc(dbc)
     msgs = c_view(db)
-    timeout = int(db.get_node_by_name(ECU_CTRL).dbc.attributes["EHSS_TimeoutPeriods"].value)
+    ctrl = db.get_node_by_name(ECU_CTRL).dbc.attributes
     ctx = dict(banner=banner(cfg), messages=msgs, frame_len=FRAME_LEN, alive_max=ALIVE_MAX,
                crc_table=[f"0x{v:02X}u" for v in CRC8_TABLE],
                e2e_codes=E2E_CODES,
-               timeout_periods=timeout,
+               timeout_periods=int(ctrl["EHSS_TimeoutPeriods"].value),
+               supply_min_counts=int(ctrl["EHSS_SupplyMinCounts"].value),
+               max_delta_counter=int(db.dbc.attributes["EHSS_MaxDeltaCounter"].value),
                dbc_sha256=hashlib.sha256(dbc.encode()).hexdigest(),
                status_every=max(1, int(round(cfg.can.status.period_s
                                               / cfg.controller.sample_period_s))),
@@ -389,6 +461,8 @@ def manifest_entry(cfg: Config) -> dict[str, Any]:
                        "lo, hi, bytes 1..7; in byte 0",
                 "alive_counter": "low nibble of byte 1, 0..14"},
         "timeout_periods": cfg.can.timeout_periods,
+        "max_delta_counter": cfg.can.max_delta_counter,
+        "supply_min_counts": supply_min_counts(cfg),
         "messages": [{"name": m.name, "id": m.frame_id, "period_s": m.period_s,
                       "data_id": m.data_id, "length": FRAME_LEN, "sender": m.sender,
                       "receivers": list(m.receivers)} for m in message_specs(cfg)],

@@ -24,13 +24,15 @@ E2E_BAD_CRC = 2
 E2E_BAD_COUNTER = 3     # 15, not a valid alive counter
 E2E_REPEATED = 4        # same counter as the previous accepted frame
 E2E_BAD_RANGE = 5       # a raw value outside the signal's declared range
+E2E_WRONG_SEQUENCE = 6  # counter more than can.max_delta_counter ahead (or behind) the last
 # (C name, value) in the order ehss_can.h defines them
 E2E_CODES = (("EHSS_E2E_OK", E2E_OK), ("EHSS_E2E_BAD_LENGTH", E2E_BAD_LENGTH),
              ("EHSS_E2E_BAD_CRC", E2E_BAD_CRC), ("EHSS_E2E_BAD_COUNTER", E2E_BAD_COUNTER),
-             ("EHSS_E2E_REPEATED", E2E_REPEATED), ("EHSS_E2E_BAD_RANGE", E2E_BAD_RANGE))
+             ("EHSS_E2E_REPEATED", E2E_REPEATED), ("EHSS_E2E_BAD_RANGE", E2E_BAD_RANGE),
+             ("EHSS_E2E_WRONG_SEQUENCE", E2E_WRONG_SEQUENCE))
 E2E_NAMES = {E2E_OK: "ok", E2E_BAD_LENGTH: "wrong length", E2E_BAD_CRC: "bad CRC",
              E2E_BAD_COUNTER: "invalid alive counter", E2E_REPEATED: "repeated alive counter",
-             E2E_BAD_RANGE: "value out of range"}
+             E2E_BAD_RANGE: "value out of range", E2E_WRONG_SEQUENCE: "alive counter jump"}
 
 
 def _crc8_table() -> tuple[int, ...]:
@@ -77,3 +79,37 @@ def e2e_protect(frame: bytearray, data_id: int, alive: int) -> bytearray:
 
 def next_alive(alive: int) -> int:
     return 0 if alive >= ALIVE_MAX else alive + 1
+
+
+def _step(ref: int, alive: int) -> int:
+    return (alive - ref) % (ALIVE_MAX + 1)
+
+
+def sequence(last: int | None, resync: int | None, alive: int, max_delta: int
+             ) -> tuple[int, int | None, int | None, int]:
+    """The alive-counter sequence check (AUTOSAR E2E profile 1's MaxDeltaCounter) exactly as
+    the generated ``ehss_e2e_sequence`` does it: (result, new last, new resync, frames lost).
+
+    ``last`` is the last accepted counter (None: none yet, any valid counter is accepted);
+    ``resync`` the counter of the latest frame rejected as a jump (None: none since the last
+    acceptance). The step ``(alive - last) mod 15`` decides: 0 is E2E_REPEATED; 1..max_delta is
+    E2E_OK with step - 1 frames lost. A larger step (a far jump, or an older frame: one behind
+    is 14 ahead) is E2E_WRONG_SEQUENCE unless the frame follows the remembered jump by
+    1..max_delta: then the sender really jumped (a loss burst, a restart) and the frame is
+    accepted as the new sequence (lost: its step from the jump - 1). A rejected jump is
+    remembered (``resync``); every other result leaves the state as it was. So a single stale
+    frame costs the real sequence nothing, and a sender that jumps is followed again from its
+    second frame after the jump.
+    """
+    if not 0 <= alive <= ALIVE_MAX:
+        return E2E_BAD_COUNTER, last, resync, 0
+    if last is None:
+        return E2E_OK, alive, None, 0
+    step = _step(last, alive)
+    if step == 0:
+        return E2E_REPEATED, last, resync, 0
+    if step > max_delta and resync is not None and 1 <= _step(resync, alive) <= max_delta:
+        step = _step(resync, alive)
+    elif step > max_delta:
+        return E2E_WRONG_SEQUENCE, last, alive, 0
+    return E2E_OK, alive, None, step - 1

@@ -13,22 +13,30 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
 from .config import Config
-from .dbc import load_dbc, message_specs, render_dbc
+from .dbc import FAULT_CODES, load_dbc, message_specs, render_dbc
 from .e2e import (ALIVE_MAX, E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH, E2E_BAD_RANGE,
-                  E2E_NAMES, E2E_OK, E2E_REPEATED, FRAME_LEN, e2e_crc, e2e_protect, next_alive)
+                  E2E_NAMES, E2E_OK, FRAME_LEN, e2e_crc, e2e_protect, next_alive, sequence)
 
 # Controller-task fault codes beyond the loop's (EHSS_FAULT_* 0..3 of ehss_ctrl.h).
-FAULT_SENSOR_TIMEOUT = 4
-FAULT_SETPOINT_TIMEOUT = 5
+_FAULT = {name: code for code, name in FAULT_CODES}
+FAULT_SENSOR_TIMEOUT = _FAULT["SENSOR_TIMEOUT"]
+FAULT_SETPOINT_TIMEOUT = _FAULT["SETPOINT_TIMEOUT"]
+FAULT_SUPPLY_LOSS = _FAULT["SUPPLY_LOSS"]
 
 
 @dataclass
 class E2EReceiver:
-    """Receive-side state of one message: the last accepted counter, and why frames failed."""
+    """Receive-side state of one message: the last accepted counter, and why frames failed.
+
+    ``max_delta`` is the largest counter step accepted (``can.max_delta_counter``; the default,
+    14, accepts any step but a repeat): :func:`ehss.codegen.e2e.sequence` has the rule.
+    """
 
     data_id: int
     length: int = FRAME_LEN
+    max_delta: int = ALIVE_MAX
     last: int | None = None
+    resync: int | None = None               # latest counter rejected as a jump
     accepted: int = 0
     rejected: int = 0
     lost: int = 0                           # counter gaps (frames missing between accepted ones)
@@ -36,10 +44,11 @@ class E2EReceiver:
 
     def check(self, data: bytes | bytearray,
               in_range: Callable[[bytes], bool] | None = None) -> int:
-        """E2E_OK or the E2E_* reason; a rejection is counted and leaves the state as it was.
+        """E2E_OK or the E2E_* reason; a rejection is counted.
 
         In the order of the C unpack: length, CRC, counter value, then (``in_range``, if given)
-        the signals' declared ranges, and only then the counter sequence.
+        the signals' declared ranges, and only then the counter sequence, with the state
+        changes of the C ``ehss_e2e_sequence`` (a rejected jump is remembered, nothing else).
         """
         if len(data) != self.length:
             return self._reject(E2E_BAD_LENGTH)
@@ -50,12 +59,11 @@ class E2EReceiver:
             return self._reject(E2E_BAD_COUNTER)
         if in_range is not None and not in_range(bytes(data)):
             return self._reject(E2E_BAD_RANGE)
-        if self.last is not None:
-            delta = (alive - self.last) % (ALIVE_MAX + 1)
-            if delta == 0:
-                return self._reject(E2E_REPEATED)
-            self.lost += delta - 1
-        self.last = alive
+        code, self.last, self.resync, lost = sequence(self.last, self.resync, alive,
+                                                      self.max_delta)
+        if code != E2E_OK:
+            return self._reject(code)
+        self.lost += lost
         self.accepted += 1
         return E2E_OK
 
@@ -89,7 +97,7 @@ class Codec:
         return self.specs[key].data_id
 
     def receiver(self, key: str) -> E2EReceiver:
-        return E2EReceiver(self.specs[key].data_id)
+        return E2EReceiver(self.specs[key].data_id, max_delta=self.cfg.can.max_delta_counter)
 
     def encode_raw(self, key: str, raw: Mapping[str, int], alive: int | None = None) -> bytes:
         """Raw signal values (saturated to their declared range) -> protected frame bytes.

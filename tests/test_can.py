@@ -4,6 +4,7 @@ and the control task's frame checks, against published vectors and cantools."""
 from __future__ import annotations
 
 import random
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -15,6 +16,7 @@ from ehss import __version__
 from ehss.codegen import dbc, e2e, protocol
 from ehss.codegen.build import STRICT_FLAGS, Flavor, build
 from ehss.codegen.config import Config, config_sha256, from_dict, to_dict
+from ehss.codegen.errors import ConfigError
 
 from .conftest import missing_tool
 
@@ -129,11 +131,88 @@ def test_dbc_messages_from_config(bench_cfg: Config) -> None:
         assert msg.length == 8
         assert {s.name for s in msg.signals} >= {"CRC", "AliveCounter"}
     sig = db.get_message_by_name("EHSS_Sensor").get_signal_by_name("P_1")
-    assert sig.scale == pytest.approx(bench_cfg.sensors.pressure.lsb_pa * 1e-6)
-    assert sig.unit == "MPa"
+    assert (sig.scale, sig.unit) == (200, "Pa")         # lsb_pa = 200: whole pascals
+    x = db.get_message_by_name("EHSS_Position").get_signal_by_name("Position")
+    assert (x.scale, x.unit) == (1, "um")               # lsb_m = 1e-6
     u = db.get_message_by_name("EHSS_Command").get_signal_by_name("UCmd")
-    assert u.is_signed and (u.minimum, u.maximum) == (-100.0, 100.0)
+    assert u.is_signed and (u.minimum, u.maximum) == (-32767, 32767) and u.unit == "1/32767"
     assert db.get_message_by_name("EHSS_Setpoint").get_signal_by_name("Enable").length == 1
+    dp = db.get_message_by_name("EHSS_Status").get_signal_by_name("DpInUse")
+    assert (dp.scale, dp.unit) == (sig.scale, sig.unit) and "Pa" in dp.comment
+    assert db.dbc.attributes["EHSS_MaxDeltaCounter"].value == c.max_delta_counter
+    ctrl = db.get_node_by_name("Controller").dbc.attributes
+    assert ctrl["EHSS_SupplyMinCounts"].value == 12500      # auto: P_S / 2 = 2.5 MPa
+
+
+@pytest.mark.parametrize("lsb_pa,lsb_m,want", [
+    (6105.0, 5e-6, ((6105, "Pa"), (5, "um"))),
+    (1000.0, 1e-3, ((1, "kPa"), (1, "mm"))),
+    (152.5, 2.5e-7, ((152.5, "Pa"), (250, "nm"))),       # no whole unit: a float scale
+])
+def test_dbc_units_whole_counts(bench_cfg: Config, lsb_pa: float, lsb_m: float,
+                                want: tuple[tuple[float, str], ...]) -> None:
+    d = to_dict(bench_cfg)
+    d["sensors"]["pressure"].update(lsb_pa=lsb_pa, max_counts=65535)
+    d["sensors"]["position"].update(lsb_m=lsb_m, max_counts=1 << 24)
+    d["cylinder"]["stroke"] = 1e-3
+    db = dbc.load_dbc(dbc.render_dbc(from_dict(d)))
+    p = db.get_message_by_name("EHSS_Sensor").get_signal_by_name("P_S")
+    x = db.get_message_by_name("EHSS_Setpoint").get_signal_by_name("PositionRef")
+    assert ((p.scale, p.unit), (x.scale, x.unit)) == want
+
+
+def test_dbc_value_tables_and_clean_decode(bench_cfg: Config, codec: protocol.Codec) -> None:
+    """Known frames decode (scaled, with value names) to values that read as they are."""
+    db = codec.db
+    status = db.get_message_by_name("EHSS_Status")
+    assert dict(status.get_signal_by_name("FaultCode").choices) == dict(dbc.FAULT_CODES)
+    assert dict(dbc.FAULT_CODES)[6] == "SUPPLY_LOSS"
+    for msg, sig in (("EHSS_Setpoint", "Enable"), ("EHSS_Setpoint", "CompensatorOn"),
+                     ("EHSS_Command", "Fault"), ("EHSS_Command", "Saturated"),
+                     ("EHSS_Status", "Enabled"), ("EHSS_Status", "Faulted"),
+                     ("EHSS_Status", "CompensatorOn")):
+        assert set(db.get_message_by_name(msg).get_signal_by_name(sig).choices) == {0, 1}
+    frame = codec.encode_raw("status", {"Faulted": 1, "FaultCode": 6, "DpInUse": 15001,
+                                        "Enabled": 1, "CompensatorOn": 1}, alive=0)
+    d = db.decode_message(codec.id("status"), frame, decode_choices=True)
+    assert str(d["FaultCode"]) == "SUPPLY_LOSS" and str(d["Faulted"]) == "Yes"
+    assert d["DpInUse"] == 3_000_200 and isinstance(d["DpInUse"], int)    # Pa
+    frame = codec.encode_raw("command", {"UCmd": -895, "UDemand": 32767, "Fault": 0}, alive=1)
+    d = db.decode_message(codec.id("command"), frame, decode_choices=False)
+    assert (d["UCmd"], d["UDemand"]) == (-895, 32767)
+    assert all(isinstance(d[k], int) for k in ("UCmd", "UDemand"))
+    frame = codec.encode_raw("position", {"Position": 100_001, "P_R": 1}, alive=2)
+    d = db.decode_message(codec.id("position"), frame)
+    assert (d["Position"], d["P_R"]) == (100_001, 200)                    # um, Pa
+    assert repr(d["Position"]) == "100001"
+
+
+def test_fault_codes_and_flags_agree_with_the_c_headers(gen: Path, bench_cfg: Config) -> None:
+    """The DBC's value table and LoopFlags comment say what ehss_ctrl.h and ehss_task.h define."""
+    from ehss.codegen.generate import generate
+    from ehss.firmware.sources import CORE
+    text = generate(bench_cfg)["ehss_ctrl.h"] + (CORE / "ehss_task.h").read_text()
+    defines = dict(re.findall(r"#define (EHSS_(?:TASK_)?FAULT_[A-Z0-9_]+) (\d+)", text))
+    want = {f"EHSS_FAULT_{n}" if code < 4 else f"EHSS_TASK_FAULT_{n}": str(code)
+            for code, n in dbc.FAULT_CODES}
+    assert defines == want
+    flags = {int(v) for v in re.findall(r"#define EHSS_FLAG_[A-Z_]+ (\d+)", text)}
+    assert flags == {bit for bit, _ in dbc.LOOP_FLAGS}
+    assert protocol.FAULT_SUPPLY_LOSS == 6 and protocol.FAULT_SENSOR_TIMEOUT == 4
+
+
+def test_supply_min_counts(bench_cfg: Config) -> None:
+    d = to_dict(bench_cfg)
+    d["supply"]["P_R"] = 1e6
+    assert dbc.supply_min_counts(from_dict(d)) == 15000            # half way 1..5 MPa: 3 MPa
+    d["controller"]["supply_min_pa"] = 4.1e6
+    cfg = from_dict(d)
+    assert dbc.supply_min_counts(cfg) == 20500
+    assert "EHSS_CAN_SUPPLY_MIN_COUNTS 20500u" in dbc.render_files(cfg)["ehss_can.h"]
+    for bad in (5e6, 1e6, 0.5e6):
+        d["controller"]["supply_min_pa"] = bad
+        with pytest.raises(ConfigError, match="controller.supply_min_pa.*between"):
+            dbc.supply_min_counts(from_dict(d))
 
 
 def test_dbc_follows_config_ids(bench_cfg: Config) -> None:
@@ -300,7 +379,8 @@ def test_python_receive_rejects_range_before_the_sequence(codec: protocol.Codec,
     assert code == e2e.E2E_OK and raw is not None and raw["P_1"] == 100 and rx.last == 3
 
 
-def test_c_sequence_check(clib: Any) -> None:
+def test_c_sequence_check(clib: Any, bench_cfg: Config) -> None:
+    assert bench_cfg.can.max_delta_counter == 3
     ffi, lib = clib.ffi, clib.lib
     rx = ffi.new("ehss_e2e_rx_t *")
     lost = ffi.new("uint8_t *")
@@ -309,6 +389,70 @@ def test_c_sequence_check(clib: Any) -> None:
     assert lib.ehss_e2e_sequence(rx, 0, lost) == e2e.E2E_OK and lost[0] == 0
     assert lib.ehss_e2e_sequence(rx, 3, lost) == e2e.E2E_OK and lost[0] == 2
     assert lib.ehss_e2e_sequence(rx, 15, lost) == e2e.E2E_BAD_COUNTER
+
+
+def _c_sequence(clib: Any, counters: list[int]) -> list[tuple[int, int]]:
+    ffi, lib = clib.ffi, clib.lib
+    rx = ffi.new("ehss_e2e_rx_t *")
+    lost = ffi.new("uint8_t *")
+    return [(int(lib.ehss_e2e_sequence(rx, a, lost)), int(lost[0])) for a in counters]
+
+
+OK, JUMP, REP = e2e.E2E_OK, e2e.E2E_WRONG_SEQUENCE, e2e.E2E_REPEATED
+
+
+@pytest.mark.parametrize("counters,want", [
+    # one period old (5 then 4): rejected, and the real next frame is in sequence again
+    ([3, 4, 5, 4, 6], [(OK, 0)] * 3 + [(JUMP, 0), (OK, 0)]),
+    # a stale frame and its replay: both rejected
+    ([4, 5, 4, 5, 6], [(OK, 0)] * 2 + [(JUMP, 0), (REP, 0), (OK, 0)]),
+    # steps up to MaxDeltaCounter = 3 are frames lost; 4 is a jump
+    ([0, 3, 7], [(OK, 0), (OK, 2), (JUMP, 0)]),
+    # a far jump (a loss burst, a restarted sender): that frame is lost, the next one follows
+    ([5, 6, 12, 13, 14, 0], [(OK, 0), (OK, 0), (JUMP, 0), (OK, 0), (OK, 0), (OK, 0)]),
+    ([9, 0, 2], [(OK, 0), (JUMP, 0), (OK, 1)]),
+    # jumps that do not follow each other stay rejected
+    ([1, 8, 13, 2], [(OK, 0), (JUMP, 0), (JUMP, 0), (OK, 0)]),
+])
+def test_sequence_max_delta_counter(clib: Any, counters: list[int],
+                                    want: list[tuple[int, int]]) -> None:
+    assert _c_sequence(clib, counters) == want
+    rx = protocol.E2EReceiver(0x0201, max_delta=3)
+    got = [rx.check(bytes(e2e.e2e_protect(bytearray(8), 0x0201, a))) for a in counters]
+    assert got == [code for code, _ in want]
+    assert rx.lost == sum(n for _, n in want)
+
+
+def test_sequence_c_equals_python_random(clib: Any) -> None:
+    rng = random.Random(3)
+    for _ in range(300):
+        counters = [rng.choice([rng.randrange(16), None]) for _ in range(30)]
+        last = 0
+        seq = []
+        for c in counters:       # mostly in order, with jumps, repeats and 15s mixed in
+            last = (last + rng.choice([1, 1, 1, 2, 0])) % 15 if c is None else c
+            seq.append(last)
+        state: tuple[int | None, int | None] = (None, None)
+        want = []
+        for a in seq:
+            code, new_last, new_resync, lost = e2e.sequence(*state, a, 3)
+            state = (new_last, new_resync)
+            want.append((code, lost))
+        assert _c_sequence(clib, seq) == want, seq
+
+
+def test_max_delta_counter_from_config(bench_cfg: Config) -> None:
+    d = to_dict(bench_cfg)
+    d["can"]["max_delta_counter"] = 1
+    cfg = from_dict(d)
+    assert "#define EHSS_CAN_MAX_DELTA_COUNTER 1u" in dbc.render_files(cfg)["ehss_can.h"]
+    rx = protocol.Codec(cfg).receiver("setpoint")
+    frames = [bytes(e2e.e2e_protect(bytearray(8), rx.data_id, a)) for a in (0, 1, 3, 4)]
+    assert [rx.check(f) for f in frames] == [OK, OK, JUMP, OK]
+    for bad in (0, 15):
+        d["can"]["max_delta_counter"] = bad
+        with pytest.raises(ConfigError, match="can.max_delta_counter"):
+            from_dict(d)
 
 
 def test_signals_too_wide_is_config_error(bench_cfg: Config) -> None:

@@ -182,3 +182,134 @@ def test_lockstep_pair_waits_for_its_setpoint(h: Harness) -> None:
     cmd = h.command(out)
     assert cmd["SensorAlive"] == 1 and cmd["UCmd"] > 0        # used setpoint 1, not 0
     assert h.task.steps == 2 and h.task.have_pending == 0
+
+
+def _status(h: Harness, frames: list[tuple[int, bytes]]) -> dict[str, Any]:
+    st = [d for i, d in frames if i == h.codec.id("status")]
+    assert len(st) == 1, frames
+    return h.codec.decode(h.codec.id("status"), st[0], scaling=False)
+
+
+def test_sensor_timeout_before_the_first_pair(h: Harness, bench_cfg: Config) -> None:
+    """No sensor pair at all after the first setpoint is a sensor timeout too."""
+    for _ in range(3):
+        h.lib.ehss_task_tick(h.task)              # nothing started: nothing goes stale
+    h.push("setpoint", h.setpoint(100_500))
+    for _ in range(bench_cfg.can.timeout_periods):
+        h.lib.ehss_task_tick(h.task)
+    assert h.task.fault == 0 and h.pop() == []
+    h.lib.ehss_task_tick(h.task)
+    out = h.pop()
+    assert h.task.fault == protocol.FAULT_SENSOR_TIMEOUT and h.task.steps == 0
+    assert h.command(out)["Fault"] == 1 and h.command(out)["UCmd"] == 0
+    assert _status(h, out)["FaultCode"] == protocol.FAULT_SENSOR_TIMEOUT
+
+
+def test_enable_0_does_not_rearm_while_sensors_are_missing(h: Harness,
+                                                           bench_cfg: Config) -> None:
+    n = bench_cfg.can.timeout_periods
+    h.push("setpoint", h.setpoint(100_500))
+    h.command(h.period(100_000))
+    for _ in range(n + 1):
+        h.lib.ehss_task_tick(h.task)
+    assert h.task.fault == protocol.FAULT_SENSOR_TIMEOUT
+    h.pop()
+    h.push("setpoint", h.setpoint(100_500, enable=0))            # sensors still missing
+    assert h.task.fault == protocol.FAULT_SENSOR_TIMEOUT
+    assert h.lib.ehss_shim_fault_output() == 1
+    h.push("setpoint", h.setpoint(100_500, enable=1))
+    cmd = h.command(h.period(100_000))                            # sensors back: still latched
+    assert cmd["Fault"] == 1 and cmd["UCmd"] == 0
+    h.push("setpoint", h.setpoint(100_500, enable=0))            # now it re-arms
+    assert h.task.fault == 0
+    h.push("setpoint", h.setpoint(100_500, enable=1))
+    assert h.command(h.period(100_000))["UCmd"] != 0
+    for _ in range(n + 1):                                       # and fires again
+        h.lib.ehss_task_tick(h.task)
+    assert h.task.fault == protocol.FAULT_SENSOR_TIMEOUT and h.command(h.pop())["Fault"] == 1
+
+
+def test_stale_sensor_pair_rejected_and_loop_not_run(h: Harness) -> None:
+    """Counter 5 then 4 (one period old) is a jump of 14: rejected, no step on it."""
+    h.push("setpoint", h.setpoint(100_500))
+    h.alive = 5
+    h.command(h.period(100_000))
+    h.alive = 4
+    assert h.period(100_000) == []
+    assert h.task.steps == 1 and h.task.rx_rejected == 2 and h.task.rx_lost == 0
+    h.alive = 6                                                   # the real next pair
+    assert h.command(h.period(100_000))["SensorAlive"] == 6
+    assert h.task.steps == 2 and h.task.rx_lost == 0
+
+
+def test_far_counter_jump_rejected(h: Harness, bench_cfg: Config) -> None:
+    h.push("setpoint", h.setpoint(100_500))
+    h.command(h.period(100_000))                                  # counter 0
+    h.alive = bench_cfg.can.max_delta_counter + 1                 # a step of max + 1
+    assert h.period(100_000) == [] and h.task.steps == 1 and h.task.rx_rejected == 2
+    assert h.command(h.period(100_000))["SensorAlive"] == h.alive - 1   # follows the jump
+    assert h.task.steps == 2 and h.task.rx_lost == 0
+    h.alive += bench_cfg.can.max_delta_counter - 1                # a step of max: frames lost
+    assert h.command(h.period(100_000))["SensorAlive"] == h.alive - 1
+    assert h.task.steps == 3 and h.task.rx_lost == 2 * (bench_cfg.can.max_delta_counter - 1)
+
+
+def test_supply_loss_latches_6_and_commands_0(h: Harness, bench_cfg: Config) -> None:
+    from ehss.codegen.dbc import supply_min_counts
+    low = supply_min_counts(bench_cfg) - 1
+    h.push("setpoint", h.setpoint(100_500, enable=0))
+    assert h.command(h.period(100_000, ps=low))["Fault"] == 0     # disabled: no fault
+    h.push("setpoint", h.setpoint(100_500))
+    assert h.command(h.period(100_000, ps=low + 1))["UCmd"] != 0  # at the minimum: runs
+    cmd = h.command(h.period(100_000, p1=0, ps=0))                # the pump stopped
+    assert cmd["Fault"] == 1 and cmd["UCmd"] == 0
+    assert h.task.fault == protocol.FAULT_SUPPLY_LOSS
+    every = round(bench_cfg.can.status.period_s / bench_cfg.controller.sample_period_s)
+    while True:
+        out = h.period(100_000)
+        if any(i == h.codec.id("status") for i, _ in out):
+            break
+        assert h.command(out)["Fault"] == 1 and h.task.steps <= every
+    assert _status(h, out)["FaultCode"] == protocol.FAULT_SUPPLY_LOSS
+    h.push("setpoint", h.setpoint(100_500, enable=0))             # re-arm with supply back
+    h.push("setpoint", h.setpoint(100_500))
+    assert h.command(h.period(100_000))["Fault"] == 0
+
+
+def _lockstep_setpoint(h: Harness, alive: int, ref: int = 100_500) -> list[tuple[int, bytes]]:
+    return h.push("setpoint", h.codec.encode_raw(
+        "setpoint", {"PositionRef": ref, "Enable": 1, "CompensatorOn": 1}, alive=alive))
+
+
+def test_lockstep_watchdog_fires_when_the_plant_stops(h: Harness, bench_cfg: Config) -> None:
+    """In lockstep the host's setpoints are the clock: a plant that stops is a timeout."""
+    n = bench_cfg.can.timeout_periods
+    h.task.lockstep = 1
+    for k in range(3 * n):                  # every peer alive: no fault, one command each
+        assert _lockstep_setpoint(h, k % 15) == []
+        h.lib.ehss_task_tick(h.task)        # does nothing in lockstep
+        assert h.command(h.period(100_000))["Fault"] == 0
+    assert h.task.fault == 0 and h.task.steps == 3 * n
+    for j in range(n):                      # the plant stops; the host goes on
+        assert _lockstep_setpoint(h, (3 * n + j) % 15) == []
+    out = _lockstep_setpoint(h, (4 * n) % 15)
+    assert h.task.fault == protocol.FAULT_SENSOR_TIMEOUT
+    assert h.command(out)["Fault"] == 1 and _status(h, out)["FaultCode"] == 4
+
+
+def test_lockstep_watchdog_fires_when_the_host_stops(h: Harness, bench_cfg: Config) -> None:
+    n = bench_cfg.can.timeout_periods
+    h.task.lockstep = 1
+    _lockstep_setpoint(h, 0)
+    assert h.command(h.period(100_000))["Fault"] == 0
+    waited = 0
+    while True:                             # pairs keep coming, setpoints do not
+        out = h.period(100_000)
+        if out:
+            break
+        waited += 1
+        assert waited <= n + 1
+    cmd = h.command(out)
+    assert cmd["Fault"] == 1 and cmd["UCmd"] == 0
+    assert h.task.fault == protocol.FAULT_SETPOINT_TIMEOUT
+    assert h.command(h.period(100_000))["Fault"] == 1          # answered at once from now on

@@ -123,8 +123,8 @@ def test_log_decodes_with_dbc_and_matches_csv(python_both: Any, bench_cfg: Confi
     lsb = bench_cfg.sensors.position.lsb_m
     for sp, cmd, row in zip(setpoints[-n:], commands[-n:], rows):
         want_ref = quantise(float(row["ref_m"]), lsb, bench_cfg.sensors.position.max_counts)
-        assert round(sp["PositionRef"] * 1e-3 / lsb) == want_ref          # mm in the DBC
-        assert sp["CompensatorOn"] == 1 and sp["Enable"] == 1
+        assert round(sp["PositionRef"] * 1e-6 / lsb) == want_ref          # um in the DBC
+        assert str(sp["CompensatorOn"]) == str(sp["Enable"]) == "On"      # value tables
         assert cmd["UCmd"] / Q15_ONE == pytest.approx(float(row["u_cmd"]), abs=1e-8)
     # every logged frame is a frame of the DBC with a valid E2E CRC
     rx = {m.frame_id: m.dbc.attributes["EHSS_E2EDataID"].value for m in db.messages}

@@ -76,6 +76,36 @@ static void send_command(ehss_task_t *t, int16_t u_cmd, uint8_t sensor_alive)
     send_frame(t, EHSS_CAN_COMMAND_ID, buf);
 }
 
+/* The setpoint watchdog: one control period without a new setpoint. Before the first setpoint
+ * the loop is simply not enabled, so nothing ages. */
+static void age_setpoint(ehss_task_t *t)
+{
+    if (t->have_setpoint && t->setpoint_age < 0xFFFFu) {
+        t->setpoint_age++;
+    }
+    if (t->setpoint_age > EHSS_CAN_TIMEOUT_PERIODS) {
+        latch(t, (uint8_t)EHSS_TASK_FAULT_SETPOINT_TIMEOUT);
+    }
+}
+
+/* The sensor watchdog: one control period without a new sensor pair (ehss_task_tick, or in
+ * lockstep an accepted setpoint). It runs once a setpoint or a sensor pair came, so no first
+ * pair within EHSS_CAN_TIMEOUT_PERIODS of the first setpoint is a timeout too. */
+static void age_sensors(ehss_task_t *t)
+{
+    if (!t->have_setpoint && t->steps == 0u) {
+        return;  /* not started: nothing goes stale before the host or the plant starts */
+    }
+    if (t->sensor_age < 0xFFFFu) {
+        t->sensor_age++;
+    }
+    if (t->sensor_age == EHSS_CAN_TIMEOUT_PERIODS + 1u) {
+        latch(t, (uint8_t)EHSS_TASK_FAULT_SENSOR_TIMEOUT);
+        send_command(t, 0, t->sensor_alive);
+        send_status(t);
+    }
+}
+
 /* One control step on a verified sensor pair. */
 static void control_step(ehss_task_t *t, const ehss_can_position_t *pos, uint8_t alive,
                          uint32_t t0)
@@ -83,20 +113,20 @@ static void control_step(ehss_task_t *t, const ehss_can_position_t *pos, uint8_t
     int16_t u = 0;
     uint32_t dt;
     t->sensor_age = 0u;
-    if (t->have_setpoint && t->setpoint_age < 0xFFFFu) {
-        t->setpoint_age++;  /* before the first setpoint the loop is simply not enabled */
-    }
-    if (t->setpoint_age > EHSS_CAN_TIMEOUT_PERIODS) {
-        latch(t, (uint8_t)EHSS_TASK_FAULT_SETPOINT_TIMEOUT);
-    }
+    t->setpoint_unused = 0u;
+    age_setpoint(t);
     if (t->fault == 0u && t->have_setpoint && t->setpoint.enable) {
-        t->loop.compensator_on = t->setpoint.compensator_on;
-        /* position_ref and position are range-checked by unpack (<= 2^25), so they fit. */
-        u = ehss_loop_step(&t->loop, (int32_t)t->setpoint.position_ref,
-                           (int32_t)pos->position, t->sensor.p_1, t->sensor.p_s, pos->p_r);
-        if (t->loop.fault != 0u) {
-            latch(t, t->loop.fault);
-            u = 0;
+        if (t->sensor.p_s < EHSS_CAN_SUPPLY_MIN_COUNTS) {
+            latch(t, (uint8_t)EHSS_TASK_FAULT_SUPPLY_LOSS);  /* the loop does not run on it */
+        } else {
+            t->loop.compensator_on = t->setpoint.compensator_on;
+            /* position_ref and position are range-checked by unpack (<= 2^25), so they fit. */
+            u = ehss_loop_step(&t->loop, (int32_t)t->setpoint.position_ref,
+                               (int32_t)pos->position, t->sensor.p_1, t->sensor.p_s, pos->p_r);
+            if (t->loop.fault != 0u) {
+                latch(t, t->loop.fault);
+                u = 0;
+            }
         }
     }
     t->steps++;
@@ -133,13 +163,19 @@ static int handle(ehss_task_t *t, const ehss_frame_t *f, uint32_t t0)
         ehss_can_setpoint_t sp;
         rc = ehss_can_setpoint_unpack(&sp, &alive, f->data, f->len);
         if (accept(t, &t->rx_setpoint, rc, alive)) {
-            if (!sp.enable && (t->fault != 0u || (t->have_setpoint && t->setpoint.enable))) {
-                t->fault = 0u;  /* re-arm */
+            if (t->lockstep) {
+                age_sensors(t);  /* in lockstep the host's setpoints are the control periods */
+            }
+            /* Enable = 0 re-arms only while sensor pairs flow: never with sensors missing */
+            if (!sp.enable && t->sensor_age <= EHSS_CAN_TIMEOUT_PERIODS &&
+                (t->fault != 0u || (t->have_setpoint && t->setpoint.enable))) {
+                t->fault = 0u;
                 ehss_port_fault(0u);
                 ehss_loop_init(&t->loop);
             }
             t->setpoint = sp;
             t->setpoint_alive = alive;
+            t->setpoint_unused = 1u;
             t->have_setpoint = 1u;
             t->setpoint_age = 0u;
             if (t->have_pending && t->pending_alive == alive) {
@@ -162,11 +198,18 @@ static int handle(ehss_task_t *t, const ehss_frame_t *f, uint32_t t0)
         if (accept(t, &t->rx_position, rc, alive)) {
             if (t->have_sensor && t->sensor_alive == alive) {
                 t->have_sensor = 0u;
-                if (t->lockstep && !(t->have_setpoint && t->setpoint_alive == alive)) {
-                    t->pending = p;         /* its setpoint is still on the way */
-                    t->pending_alive = alive;
-                    t->have_pending = 1u;
-                    return 0;
+                t->sensor_age = 0u;
+                if (t->lockstep && !(t->setpoint_unused && t->setpoint_alive == alive)) {
+                    if (t->have_pending) {
+                        age_setpoint(t);    /* lockstep: the parked pair's setpoint never came */
+                    }
+                    if (t->fault != EHSS_TASK_FAULT_SETPOINT_TIMEOUT) {
+                        t->pending = p;     /* its setpoint is still on the way */
+                        t->pending_alive = alive;
+                        t->have_pending = 1u;
+                        return 0;
+                    }
+                    t->have_pending = 0u;   /* the host is gone: answer at once, faulted */
                 }
                 control_step(t, &p, alive, t0);
                 return 1;
@@ -210,16 +253,8 @@ int ehss_task_poll(ehss_task_t *t)
 
 void ehss_task_tick(ehss_task_t *t)
 {
-    if (t->steps == 0u) {
-        return;  /* no sensor data yet: nothing goes stale before the plant starts */
-    }
-    if (t->sensor_age < 0xFFFFu) {
-        t->sensor_age++;
-    }
-    if (t->sensor_age == EHSS_CAN_TIMEOUT_PERIODS + 1u) {
-        latch(t, (uint8_t)EHSS_TASK_FAULT_SENSOR_TIMEOUT);
-        send_command(t, 0, t->sensor_alive);
-        send_status(t);
+    if (!t->lockstep) {
+        age_sensors(t);
     }
 }
 

@@ -5,18 +5,29 @@
  * (position, P_R) with the same alive counter; a complete, verified pair runs one
  * ehss_loop_step() with the latest verified EHSS_Setpoint and sends EHSS_Command (and every
  * EHSS_CAN_STATUS_EVERY steps EHSS_Status). Frames are checked by the generated unpack
- * (length, E2E CRC, counter value, raw ranges) and by the alive-counter sequence; a failed
- * frame is counted in rx_rejected and otherwise ignored.
+ * (length, E2E CRC, counter value, raw ranges) and by the alive-counter sequence (a repeat, or
+ * a step above EHSS_CAN_MAX_DELTA_COUNTER, is rejected: ehss_e2e_sequence); a failed frame is
+ * counted in rx_rejected and otherwise ignored.
  *
- * Faults latch (the command is 0 with its Fault bit set): a loop fault (EHSS_FAULT_* of
- * ehss_ctrl.h), no sensor pair for EHSS_CAN_TIMEOUT_PERIODS calls of ehss_task_tick(), or no
- * setpoint for EHSS_CAN_TIMEOUT_PERIODS control steps. A setpoint with Enable = 0 clears the
- * latch (and re-initialises the loop); Enable = 1 runs the loop again.
+ * Faults latch (the command is 0 with its Fault bit set; codes, DBC names and reactions in
+ * docs/faults.md): a loop fault (EHSS_FAULT_* of ehss_ctrl.h); no sensor pair for
+ * EHSS_CAN_TIMEOUT_PERIODS control periods once a setpoint or a pair came (so also none after
+ * the first setpoint); no setpoint for EHSS_CAN_TIMEOUT_PERIODS control steps; a measured P_S
+ * below EHSS_CAN_SUPPLY_MIN_COUNTS while enabled. A setpoint with Enable = 0 clears the latch
+ * (and re-initialises the loop) only while sensor pairs flow (the last one at most
+ * EHSS_CAN_TIMEOUT_PERIODS periods ago); Enable = 1 then runs the loop again.
  *
  * Lockstep (set t->lockstep = 1 after init; test benches only): the host numbers its setpoints
  * with the same alive counter as the plant's sensor pairs, and a pair runs its step only with
- * the setpoint of the same counter, whichever of them arrives first. So a lockstep run gives
- * the same commands however the frames of different senders interleave on the bus.
+ * the setpoint of the same counter, whichever of them arrives first, and each setpoint runs
+ * one step. So a lockstep run gives
+ * the same commands however the frames of different senders interleave on the bus. The host
+ * is the clock: ehss_task_tick() does nothing, and each accepted setpoint is one control period
+ * of the sensor watchdog (a plant that stops while the host goes on is a sensor timeout); a
+ * pair that arrives while an earlier one still waits for its setpoint is one period of the
+ * setpoint watchdog, and once that latches (the host is gone) pairs are answered at once.
+ * With every peer alive neither watchdog can fire, so the commands are those of a run without
+ * them.
  *
  * Not reentrant: one ehss_task_t per control task, all calls from that task.
  */
@@ -35,6 +46,7 @@
 /* Task fault codes beyond the loop's EHSS_FAULT_* (0..3). */
 #define EHSS_TASK_FAULT_SENSOR_TIMEOUT 4
 #define EHSS_TASK_FAULT_SETPOINT_TIMEOUT 5
+#define EHSS_TASK_FAULT_SUPPLY_LOSS 6
 
 typedef struct {
     ehss_loop_t loop;               /* the generated position loop */
@@ -49,7 +61,7 @@ typedef struct {
     uint8_t fault;                  /* latched fault code, 0: none */
     uint8_t tx_command_alive;       /* next alive counter to send */
     uint8_t tx_status_alive;
-    uint16_t sensor_age;            /* ehss_task_tick() calls since the last sensor pair */
+    uint16_t sensor_age;            /* control periods since the last sensor pair */
     uint16_t setpoint_age;          /* control steps since the last setpoint */
     uint32_t steps;                 /* control steps run (ehss_loop_step calls) */
     uint32_t rx_ok;                 /* frames of ours accepted */
@@ -66,6 +78,8 @@ typedef struct {
     uint8_t have_pending;           /* lockstep: a verified pair waits for its setpoint */
     ehss_can_position_t pending;    /* that pair's EHSS_Position (its EHSS_Sensor is in sensor) */
     uint8_t pending_alive;
+    uint8_t setpoint_unused;        /* lockstep: the latest setpoint has not run its step yet (so
+                                     * a pair 15 periods later cannot take it: the counter wraps) */
 } ehss_task_t;
 
 /* Start state; compensator_on is the mode before the first setpoint arrives. */
@@ -75,10 +89,10 @@ void ehss_task_init(ehss_task_t *t, uint8_t compensator_on);
  * steps run (commands sent). Never blocks. */
 int ehss_task_poll(ehss_task_t *t);
 
-/* Call once per control period from a timer (not in lockstep): ages the sensor data and
- * latches EHSS_TASK_FAULT_SENSOR_TIMEOUT (sending one faulted command and status) when no
- * sensor pair came for EHSS_CAN_TIMEOUT_PERIODS periods. Before the first control step it does
- * nothing, and the setpoint ages only once a first setpoint came. */
+/* Call once per control period from a timer (not in lockstep, where it does nothing): ages the
+ * sensor data and latches EHSS_TASK_FAULT_SENSOR_TIMEOUT (sending one faulted command and
+ * status) when no sensor pair came for EHSS_CAN_TIMEOUT_PERIODS periods. It starts counting at
+ * the first setpoint or sensor pair. */
 void ehss_task_tick(ehss_task_t *t);
 
 /* The fault code in force: the latched one, else 0. */

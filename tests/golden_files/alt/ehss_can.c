@@ -66,22 +66,39 @@ uint8_t ehss_e2e_crc(uint16_t data_id, const uint8_t *frame, uint8_t len)
     return crc;
 }
 
+/* (alive - ref) modulo the counter's 15 values (alive <= 14); unsigned, no overflow. */
+static uint8_t alive_step(uint8_t ref, uint8_t alive)
+{
+    uint32_t r = (uint32_t)ref % (EHSS_CAN_ALIVE_MAX + 1u);
+    return (uint8_t)(((uint32_t)alive + (EHSS_CAN_ALIVE_MAX + 1u) - r) % (EHSS_CAN_ALIVE_MAX + 1u));
+}
+
 int ehss_e2e_sequence(ehss_e2e_rx_t *rx, uint8_t alive, uint8_t *lost)
 {
-    uint8_t delta;
+    uint8_t step;
     *lost = 0u;
     if (alive > EHSS_CAN_ALIVE_MAX) {
         return EHSS_E2E_BAD_COUNTER;
     }
     if (rx->have_last) {
-        delta = (uint8_t)((alive + (EHSS_CAN_ALIVE_MAX + 1u) - rx->last) % (EHSS_CAN_ALIVE_MAX + 1u));
-        if (delta == 0u) {
+        step = alive_step(rx->last, alive);
+        if (step == 0u) {
             return EHSS_E2E_REPEATED;
         }
-        *lost = (uint8_t)(delta - 1u);
+        if (step > EHSS_CAN_MAX_DELTA_COUNTER) {
+            uint8_t from_jump = alive_step(rx->resync, alive);
+            if (!rx->have_resync || from_jump == 0u || from_jump > EHSS_CAN_MAX_DELTA_COUNTER) {
+                rx->resync = alive;
+                rx->have_resync = 1u;
+                return EHSS_E2E_WRONG_SEQUENCE;
+            }
+            step = from_jump;
+        }
+        *lost = (uint8_t)(step - 1u);
     }
     rx->last = alive;
     rx->have_last = 1u;
+    rx->have_resync = 0u;
     return EHSS_E2E_OK;
 }
 

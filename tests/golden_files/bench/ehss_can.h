@@ -4,7 +4,7 @@
  */
 /*
  * ehss_can.h - CAN frames of the ehss message set: pack, unpack, E2E.
- * Source of truth: ehss.dbc (sha256 4b484ce8031db1307571f2e76ba3ad44b5beddc8520262f3f47e017ac766f16c).
+ * Source of truth: ehss.dbc (sha256 608545d6594525189f15b6394ec34f5158147b34ed6f6065fb585e46bd91d79b).
  *
  * Every frame is 8 bytes, little-endian signals. Byte 0 is the E2E CRC and the low
  * nibble of byte 1 the alive counter (0..14), AUTOSAR E2E profile 1 (= 11) with data
@@ -26,6 +26,10 @@
 #define EHSS_CAN_TIMEOUT_PERIODS 20u
 /* A status frame every this many control steps. */
 #define EHSS_CAN_STATUS_EVERY 100u
+/* Largest alive-counter step ehss_e2e_sequence() accepts (AUTOSAR MaxDeltaCounter). */
+#define EHSS_CAN_MAX_DELTA_COUNTER 3u
+/* Measured supply pressure (raw EHSS_Sensor.P_S) below this many counts is a supply loss. */
+#define EHSS_CAN_SUPPLY_MIN_COUNTS 12500u
 
 /* Results of unpack and of ehss_e2e_sequence(). */
 #define EHSS_E2E_OK 0
@@ -34,6 +38,7 @@
 #define EHSS_E2E_BAD_COUNTER 3
 #define EHSS_E2E_REPEATED 4
 #define EHSS_E2E_BAD_RANGE 5
+#define EHSS_E2E_WRONG_SEQUENCE 6
 
 /* EHSS_Sensor: chamber and supply pressures, every period; sent by Plant. */
 #define EHSS_CAN_SENSOR_ID 0x101u
@@ -59,32 +64,32 @@
 /* cffi-begin */
 /* EHSS_Sensor (id 0x101), raw signal values. */
 typedef struct {
-    uint16_t p_1; /* P_1: raw 0..50000; physical = raw * 0.0002 MPa + 0 MPa; rodless-chamber pressure; raw = sensor counts (200 Pa each) */
-    uint16_t p_2; /* P_2: raw 0..50000; physical = raw * 0.0002 MPa + 0 MPa; rod-chamber pressure; raw = sensor counts (200 Pa each) */
-    uint16_t p_s; /* P_S: raw 0..50000; physical = raw * 0.0002 MPa + 0 MPa; supply pressure; raw = sensor counts (200 Pa each) */
+    uint16_t p_1; /* P_1: raw 0..50000; physical = raw * 200 Pa + 0 Pa; rodless-chamber pressure; raw = sensor counts of 200 Pa */
+    uint16_t p_2; /* P_2: raw 0..50000; physical = raw * 200 Pa + 0 Pa; rod-chamber pressure; raw = sensor counts of 200 Pa */
+    uint16_t p_s; /* P_S: raw 0..50000; physical = raw * 200 Pa + 0 Pa; supply pressure; raw = sensor counts of 200 Pa */
 } ehss_can_sensor_t;
 
 /* EHSS_Position (id 0x102), raw signal values. */
 typedef struct {
-    uint32_t position; /* Position: raw 0..200000; physical = raw * 0.001 mm + 0 mm; piston position; raw = sensor counts (1e-06 m each) */
-    uint16_t p_r; /* P_R: raw 0..50000; physical = raw * 0.0002 MPa + 0 MPa; tank (return) pressure; raw = sensor counts (200 Pa each) */
+    uint32_t position; /* Position: raw 0..200000; physical = raw * 1 um + 0 um; piston position; raw = sensor counts of 1e-06 m */
+    uint16_t p_r; /* P_R: raw 0..50000; physical = raw * 200 Pa + 0 Pa; tank (return) pressure; raw = sensor counts of 200 Pa */
 } ehss_can_position_t;
 
 /* EHSS_Command (id 0x111), raw signal values. */
 typedef struct {
     uint8_t sensor_alive; /* SensorAlive: raw 0..14; physical = raw * 1 + 0; alive counter of the sensor frames this command answers */
-    int16_t ucmd; /* UCmd: raw -32767..32767; physical = raw * 0.00305185 % + 0 %; commanded opening (after the compensator), raw Q15 */
-    int16_t udemand; /* UDemand: raw -32767..32767; physical = raw * 0.00305185 % + 0 %; uncompensated demand of the P loop, raw Q15 */
+    int16_t ucmd; /* UCmd: raw -32767..32767; physical = raw * 1 1/32767 + 0 1/32767; commanded opening (after the compensator), signed fraction of full opening x 32767 (32767: fully open) */
+    int16_t udemand; /* UDemand: raw -32767..32767; physical = raw * 1 1/32767 + 0 1/32767; uncompensated demand of the P loop, signed fraction of full opening x 32767 (32767: fully open) */
     uint8_t saturated; /* Saturated: raw 0..1; physical = raw * 1 + 0; P loop or compensator saturated */
-    uint8_t fault; /* Fault: raw 0..1; physical = raw * 1 + 0; controller in fault: valve closed */
-    uint8_t loop_flags; /* LoopFlags: raw 0..255; physical = raw * 1 + 0; EHSS_FLAG_* bits of the loop */
+    uint8_t fault; /* Fault: raw 0..1; physical = raw * 1 + 0; a fault is latched: UCmd is 0 (EHSS_Status.FaultCode says which) */
+    uint8_t loop_flags; /* LoopFlags: raw 0..255; physical = raw * 1 + 0; bits of the loop (EHSS_FLAG_*): 1 P loop saturated, 2 compensator saturated, 4 valve drop clamped to delta_min, 8 fault: command forced to 0 */
 } ehss_can_command_t;
 
 /* EHSS_Setpoint (id 0x201), raw signal values. */
 typedef struct {
-    uint8_t enable; /* Enable: raw 0..1; physical = raw * 1 + 0; 1: run the loop; 0: valve closed */
+    uint8_t enable; /* Enable: raw 0..1; physical = raw * 1 + 0; 1: run the loop; 0: command 0, and re-arm a latched fault */
     uint8_t compensator_on; /* CompensatorOn: raw 0..1; physical = raw * 1 + 0; 1: laminar-flow compensator on */
-    uint32_t position_ref; /* PositionRef: raw 0..200000; physical = raw * 0.001 mm + 0 mm; position reference; raw = sensor counts (1e-06 m each) */
+    uint32_t position_ref; /* PositionRef: raw 0..200000; physical = raw * 1 um + 0 um; position reference; raw = sensor counts of 1e-06 m */
 } ehss_can_setpoint_t;
 
 /* EHSS_Status (id 0x301), raw signal values. */
@@ -92,16 +97,18 @@ typedef struct {
     uint8_t enabled; /* Enabled: raw 0..1; physical = raw * 1 + 0; loop enabled */
     uint8_t compensator_on; /* CompensatorOn: raw 0..1; physical = raw * 1 + 0; compensator on */
     uint8_t faulted; /* Faulted: raw 0..1; physical = raw * 1 + 0; fault latched */
-    uint8_t fault_code; /* FaultCode: raw 0..255; physical = raw * 1 + 0; 0 none, 1 pressure range, 2 position range, 3 P_1 implausible, 4 sensor timeout, 5 setpoint timeout */
-    uint16_t dp_in_use; /* DpInUse: raw 0..50000; physical = raw * 0.0002 MPa + 0 MPa; valve drop the compensator used, pressure counts */
+    uint8_t fault_code; /* FaultCode: raw 0..255; physical = raw * 1 + 0; the latched fault, 0: none (value table; reactions in docs/faults.md) */
+    uint16_t dp_in_use; /* DpInUse: raw 0..50000; physical = raw * 200 Pa + 0 Pa; valve pressure drop the compensator used; raw = sensor counts of 200 Pa */
     uint16_t loop_counter; /* LoopCounter: raw 0..65535; physical = raw * 1 + 0; control steps run, modulo 65536 */
-    uint8_t rx_rejected; /* RxRejected: raw 0..255; physical = raw * 1 + 0; frames the controller rejected (E2E, length, range), saturating at 255 */
+    uint8_t rx_rejected; /* RxRejected: raw 0..255; physical = raw * 1 + 0; frames the controller rejected (E2E, length, range, counter jump), saturating at 255 */
 } ehss_can_status_t;
 
-/* Receive-side E2E state of one message: the last accepted alive counter. */
+/* Receive-side E2E state of one message (all zero: nothing received yet). */
 typedef struct {
-    uint8_t last;  /* last accepted counter, valid if have_last */
+    uint8_t last;         /* last accepted counter, valid if have_last */
     uint8_t have_last;
+    uint8_t resync;       /* counter of the latest frame rejected as a jump, valid if have_resync */
+    uint8_t have_resync;  /* cleared by every accepted frame */
 } ehss_e2e_rx_t;
 
 /* AUTOSAR Crc_CalculateCRC8 (SAE J1850: poly 0x1D, start 0xFF, final XOR 0xFF; check value
@@ -111,9 +118,15 @@ uint8_t ehss_crc8_sae_j1850(const uint8_t *data, uint32_t len, uint8_t start, ui
 /* The E2E CRC of an ehss frame of len bytes (byte 0 is skipped: it holds the CRC). */
 uint8_t ehss_e2e_crc(uint16_t data_id, const uint8_t *frame, uint8_t len);
 
-/* Sequence check of an accepted frame's alive counter: EHSS_E2E_OK (and the counter is taken
- * as the new last) or EHSS_E2E_REPEATED / EHSS_E2E_BAD_COUNTER (state unchanged). The first
- * frame after init is always OK. *lost gets the number of counter values skipped. */
+/* Sequence check of an accepted frame's alive counter (AUTOSAR E2E profile 1 with
+ * MaxDeltaCounter = EHSS_CAN_MAX_DELTA_COUNTER). The first frame after init is OK. Then the
+ * step (alive - last) mod 15 decides: 0 is EHSS_E2E_REPEATED; 1..MaxDeltaCounter is
+ * EHSS_E2E_OK with *lost = step - 1 frames missing; a larger step (a far jump, or an older
+ * frame: one behind is 14 ahead) is EHSS_E2E_WRONG_SEQUENCE, unless the frame follows the
+ * latest rejected jump by 1..MaxDeltaCounter: then the sender really jumped (loss burst,
+ * restart) and it is EHSS_E2E_OK, *lost counted from the jump. OK takes the counter as the new
+ * last; WRONG_SEQUENCE only remembers it as the jump; other results leave the state as it was.
+ * On every result but OK *lost is 0. */
 int ehss_e2e_sequence(ehss_e2e_rx_t *rx, uint8_t alive, uint8_t *lost);
 
 /* Pack EHSS_Sensor into dst (8 bytes) with alive counter `alive` (saturated to

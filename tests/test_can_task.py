@@ -1,8 +1,14 @@
 """The portable control task (firmware/core/ehss_task.c) through the in-memory port: frame
-checks, counting, pairing, timeouts and the fault latch."""
+checks, counting, pairing, timeouts, the fault latch and its re-arm, lockstep; the watchdogs
+in the native node too."""
 
 from __future__ import annotations
 
+import json
+import os
+import select
+import subprocess
+import time
 from typing import Any
 
 import pytest
@@ -10,7 +16,7 @@ import pytest
 from ehss.codegen import e2e, protocol
 from ehss.codegen.config import Config
 from ehss.codegen.cache import generated_dir
-from ehss.hil.node import build_python_node
+from ehss.hil.node import REC, build_native_node, build_python_node
 
 
 class Harness:
@@ -313,3 +319,60 @@ def test_lockstep_watchdog_fires_when_the_host_stops(h: Harness, bench_cfg: Conf
     assert cmd["Fault"] == 1 and cmd["UCmd"] == 0
     assert h.task.fault == protocol.FAULT_SETPOINT_TIMEOUT
     assert h.command(h.period(100_000))["Fault"] == 1          # answered at once from now on
+
+
+# -- the same watchdogs in the native node (firmware/linux/main.c, --stdio records) -----------
+
+def _native(bench_cfg: Config, *args: str) -> subprocess.Popen[bytes]:
+    exe = build_native_node(generated_dir(bench_cfg))
+    return subprocess.Popen([str(exe), "--stdio", "--no-rt", *args], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def _records(codec: protocol.Codec, key: str, frames: list[bytes]) -> bytes:
+    return b"".join(REC.pack(codec.id(key), len(f), f) for f in frames)
+
+
+def _frames(raw: bytes) -> list[tuple[int, bytes]]:
+    out = []
+    for i in range(0, len(raw) - len(raw) % REC.size, REC.size):
+        fid, n, data = REC.unpack(raw[i:i + REC.size])
+        out.append((fid, data[:n]))
+    return out
+
+
+def test_native_node_lockstep_watchdog_fires_when_the_plant_stops(h: Harness,
+                                                                   bench_cfg: Config) -> None:
+    n = bench_cfg.can.timeout_periods
+    # the first setpoint starts the watchdog, each further one is a period
+    sps = [h.codec.encode_raw("setpoint", {"PositionRef": 100_500, "Enable": 1}, alive=k % 15)
+           for k in range(n + 2)]
+    p = _native(bench_cfg, "--lockstep")
+    out, err = p.communicate(_records(h.codec, "setpoint", sps[:-1]), timeout=30)
+    assert p.returncode == 0 and _frames(out) == [], err        # n periods: no fault yet
+    p = _native(bench_cfg, "--lockstep")
+    out, err = p.communicate(_records(h.codec, "setpoint", sps), timeout=30)
+    frames = _frames(out)
+    assert h.command(frames)["Fault"] == 1 and _status(h, frames)["FaultCode"] == 4
+    assert json.loads(err.decode().splitlines()[-1])["fault"] == 4
+
+
+def test_native_node_sensor_timeout_before_the_first_pair(h: Harness,
+                                                          bench_cfg: Config) -> None:
+    """Free-running: a setpoint and then no sensor pair; the node's timer latches fault 4."""
+    p = _native(bench_cfg)
+    try:
+        assert p.stdin is not None and p.stdout is not None
+        p.stdin.write(_records(h.codec, "setpoint", [h.setpoint(100_500)]))
+        p.stdin.flush()
+        raw = b""
+        deadline = time.monotonic() + 20.0
+        while len(_frames(raw)) < 2 and time.monotonic() < deadline:
+            ready, _, _ = select.select([p.stdout], [], [], 0.5)
+            if ready:
+                raw += os.read(p.stdout.fileno(), 4096)
+        frames = _frames(raw)
+        assert h.command(frames)["Fault"] == 1 and _status(h, frames)["FaultCode"] == 4
+    finally:
+        _, err = p.communicate(b"", timeout=30)
+    assert json.loads(err.decode().splitlines()[-1])["fault"] == 4

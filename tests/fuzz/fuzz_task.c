@@ -22,7 +22,8 @@
  *     LoopFlags; when the task reports a latched fault (ehss_task_fault != 0) after an
  *     operation, the last command sent during it has Fault = 1 (a latch is always followed by a
  *     command); the port's fault output follows the latch;
- *   - a status frame's Faulted agrees with its FaultCode;
+ *   - a status frame's Faulted agrees with its FaultCode, a code of the DBC's value table
+ *     (0..EHSS_TASK_FAULT_SUPPLY_LOSS);
  *   - poll never reports more steps than commands sent;
  *   - no crash and no undefined behaviour (ASan + UBSan, no recovery).
  */
@@ -117,6 +118,7 @@ static uint32_t drain(const ehss_task_t *t, checker_t *c)
             FUZZ_CHECK(ehss_e2e_sequence(&c->rx_status, alive, &lost) == EHSS_E2E_OK);
             FUZZ_CHECK(lost == 0u);
             FUZZ_CHECK(st.faulted == (st.fault_code != 0u ? 1u : 0u));
+            FUZZ_CHECK(st.fault_code <= EHSS_TASK_FAULT_SUPPLY_LOSS);
         } else {
             fprintf(stderr, "task sent a frame with id 0x%x\n", (unsigned)id);
             abort();

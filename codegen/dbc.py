@@ -113,7 +113,7 @@ def _with_start(s: SigSpec, start: int) -> SigSpec:
 
 # Fault codes of EHSS_Status.FaultCode: the DBC's value table. 1..3 are the loop's EHSS_FAULT_*
 # (ehss_ctrl.h), 4.. the task's EHSS_TASK_FAULT_* (firmware/core/ehss_task.h); the tests check
-# that both headers define these numbers. Reactions: docs/faults.md.
+# that both headers define these numbers. Reactions: firmware/README.md, "Faults".
 FAULT_CODES = ((0, "NONE"), (1, "PRESSURE_RANGE"), (2, "POSITION_RANGE"), (3, "P1_IMPLAUSIBLE"),
                (4, "SENSOR_TIMEOUT"), (5, "SETPOINT_TIMEOUT"), (6, "SUPPLY_LOSS"))
 
@@ -232,7 +232,7 @@ def message_specs(cfg: Config) -> tuple[MsgSpec, ...]:
                     SigSpec("Faulted", 1, raw_max=1, choices=_NO_YES, comment="fault latched"),
                     SigSpec("FaultCode", 8, raw_max=255, choices=FAULT_CODES,
                             comment="the latched fault, 0: none (value table; reactions in "
-                            "docs/faults.md)"),
+                            "firmware/README.md)"),
                     press("DpInUse", "valve pressure drop the compensator used"),
                     SigSpec("LoopCounter", 16, raw_max=65535,
                             comment="control steps run, modulo 65536"),

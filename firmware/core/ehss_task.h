@@ -10,7 +10,7 @@
  * counted in rx_rejected and otherwise ignored.
  *
  * Faults latch (the command is 0 with its Fault bit set; codes, DBC names and reactions in
- * docs/faults.md): a loop fault (EHSS_FAULT_* of ehss_ctrl.h); no sensor pair for
+ * firmware/README.md, "Faults"): a loop fault (EHSS_FAULT_* of ehss_ctrl.h); no sensor pair for
  * EHSS_CAN_TIMEOUT_PERIODS control periods once a setpoint or a pair came (so also none after
  * the first setpoint); no setpoint for EHSS_CAN_TIMEOUT_PERIODS control steps; a measured P_S
  * below EHSS_CAN_SUPPLY_MIN_COUNTS while enabled. A setpoint with Enable = 0 clears the latch

@@ -4,7 +4,7 @@
  */
 /*
  * ehss_can.h - CAN frames of the ehss message set: pack, unpack, E2E.
- * Source of truth: ehss.dbc (sha256 6d9f28bfa1c6b4b74b97593b8c51308e9f14715c88f502a6740dccd567c26d68).
+ * Source of truth: ehss.dbc (sha256 14e9e4c16e6829b61f6aea6deb3e7edb64903ef0e6c18dccf181cd7307538c11).
  *
  * Every frame is 8 bytes, little-endian signals. Byte 0 is the E2E CRC and the low
  * nibble of byte 1 the alive counter (0..14), AUTOSAR E2E profile 1 (= 11) with data
@@ -97,7 +97,7 @@ typedef struct {
     uint8_t enabled; /* Enabled: raw 0..1; physical = raw * 1 + 0; loop enabled */
     uint8_t compensator_on; /* CompensatorOn: raw 0..1; physical = raw * 1 + 0; compensator on */
     uint8_t faulted; /* Faulted: raw 0..1; physical = raw * 1 + 0; fault latched */
-    uint8_t fault_code; /* FaultCode: raw 0..255; physical = raw * 1 + 0; the latched fault, 0: none (value table; reactions in docs/faults.md) */
+    uint8_t fault_code; /* FaultCode: raw 0..255; physical = raw * 1 + 0; the latched fault, 0: none (value table; reactions in firmware/README.md) */
     uint16_t dp_in_use; /* DpInUse: raw 0..4095; physical = raw * 6105 Pa + 0 Pa; valve pressure drop the compensator used; raw = sensor counts of 6105 Pa */
     uint16_t loop_counter; /* LoopCounter: raw 0..65535; physical = raw * 1 + 0; control steps run, modulo 65536 */
     uint8_t rx_rejected; /* RxRejected: raw 0..255; physical = raw * 1 + 0; frames the controller rejected (E2E, length, range, counter jump), saturating at 255 */

@@ -4,7 +4,7 @@
  */
 /*
  * ehss_can.h - CAN frames of the ehss message set: pack, unpack, E2E.
- * Source of truth: ehss.dbc (sha256 608545d6594525189f15b6394ec34f5158147b34ed6f6065fb585e46bd91d79b).
+ * Source of truth: ehss.dbc (sha256 4a193b7b618203c241f6319db73e0ad1a60fe1ca51ab7a5bad08e95cca919682).
  *
  * Every frame is 8 bytes, little-endian signals. Byte 0 is the E2E CRC and the low
  * nibble of byte 1 the alive counter (0..14), AUTOSAR E2E profile 1 (= 11) with data
@@ -97,7 +97,7 @@ typedef struct {
     uint8_t enabled; /* Enabled: raw 0..1; physical = raw * 1 + 0; loop enabled */
     uint8_t compensator_on; /* CompensatorOn: raw 0..1; physical = raw * 1 + 0; compensator on */
     uint8_t faulted; /* Faulted: raw 0..1; physical = raw * 1 + 0; fault latched */
-    uint8_t fault_code; /* FaultCode: raw 0..255; physical = raw * 1 + 0; the latched fault, 0: none (value table; reactions in docs/faults.md) */
+    uint8_t fault_code; /* FaultCode: raw 0..255; physical = raw * 1 + 0; the latched fault, 0: none (value table; reactions in firmware/README.md) */
     uint16_t dp_in_use; /* DpInUse: raw 0..50000; physical = raw * 200 Pa + 0 Pa; valve pressure drop the compensator used; raw = sensor counts of 200 Pa */
     uint16_t loop_counter; /* LoopCounter: raw 0..65535; physical = raw * 1 + 0; control steps run, modulo 65536 */
     uint8_t rx_rejected; /* RxRejected: raw 0..255; physical = raw * 1 + 0; frames the controller rejected (E2E, length, range, counter jump), saturating at 255 */

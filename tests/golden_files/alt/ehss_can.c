@@ -66,11 +66,12 @@ uint8_t ehss_e2e_crc(uint16_t data_id, const uint8_t *frame, uint8_t len)
     return crc;
 }
 
-/* (alive - ref) modulo the counter's 15 values (alive <= 14); unsigned, no overflow. */
+/* (alive - ref) modulo the counter's 15 values, for alive <= 14 and a ref that
+ * was an accepted counter (any other ref gives some value 0..14); no division, no overflow. */
 static uint8_t alive_step(uint8_t ref, uint8_t alive)
 {
-    uint32_t r = (uint32_t)ref % (EHSS_CAN_ALIVE_MAX + 1u);
-    return (uint8_t)(((uint32_t)alive + (EHSS_CAN_ALIVE_MAX + 1u) - r) % (EHSS_CAN_ALIVE_MAX + 1u));
+    uint8_t d = (uint8_t)(alive + (EHSS_CAN_ALIVE_MAX + 1u) - (ref & 0x0Fu));  /* 0..29 */
+    return (uint8_t)(d > EHSS_CAN_ALIVE_MAX ? d - (EHSS_CAN_ALIVE_MAX + 1u) : d);
 }
 
 int ehss_e2e_sequence(ehss_e2e_rx_t *rx, uint8_t alive, uint8_t *lost)

@@ -121,7 +121,7 @@ class PythonNode(Node):
                         self.task.rx_errors += 1
                     lib.ehss_task_poll(self.task)
                     self._flush()
-                if not self.lockstep:
+                if not self.lockstep:  # in lockstep the task counts the host's setpoints
                     while now >= next_tick:
                         lib.ehss_task_tick(self.task)
                         next_tick += T

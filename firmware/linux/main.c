@@ -10,7 +10,8 @@
  *                  free-running; memory is locked too (ehss_linux_rt.c, as the plant does)
  *   --no-rt        free-running without SCHED_FIFO and mlockall
  * With --lockstep the node keeps the scheduling it was started with (as the plant in
- * lockstep), pinned if --cpu says so.
+ * lockstep), pinned if --cpu says so, and runs no timer: the task's watchdogs count the host's
+ * setpoints as control periods (ehss_task.h).
  *
  * Runs until SIGINT/SIGTERM, the end of stdin (--stdio), or no frame for N ms (exit 3: the
  * peer is lost). On stderr: at most one line about real-time privileges, the ready line, and

@@ -73,8 +73,9 @@ class Report:
         return (self.max_err_lsb <= min(self.bound_lsb, TOL_BACK_TO_BACK_LSB)
                 and self.sat_mismatches == 0 and self.golden_mismatches == 0)
 
-    def table(self) -> str:
-        rows = [
+    def rows(self) -> list[tuple[str, str]]:
+        """The result as (what, value) rows: the lines of :meth:`table`."""
+        return [
             ("grid", self.grid),
             ("vectors", f"{self.vectors:,}"),
             ("unsaturated (double inside (-1, 1))", f"{self.inside:,}"),
@@ -88,6 +89,9 @@ class Report:
             ("worst vector (u, p1, ps, pr)", str(self.worst)),
             ("result", "PASS" if self.ok else "FAIL"),
         ]
+
+    def table(self) -> str:
+        rows = self.rows()
         w = max(len(k) for k, _ in rows)
         return "\n".join(f"{k:<{w}}  {v}" for k, v in rows)
 

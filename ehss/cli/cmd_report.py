@@ -1,0 +1,74 @@
+"""`ehss report CONFIG|RUN_DIR [-o FILE]`: one self-contained HTML page of a config or a run.
+
+For a CONFIG (TOML) everything is run now: the generated files with their sizes and hashes, the
+Q format and proven range of every quantity, ``verify``, the paper's sine-heavy-load in closed
+loop with the compensator off and on (plots embedded), the CAN message set, and the firmware
+size, stack and cost tables (``--firmware-target``, default cortex-m3; ``--no-firmware`` skips
+them). For a RUN_DIR (an output folder of ``ehss demo``, ``generate``, ``sim``, ``hil`` or
+``firmware``) the page shows what the folder holds; what it lacks says "not run".
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from ehss.codegen.errors import EhssError
+
+DEFAULT_OUT = "build/report.html"
+DEFAULT_TARGET = "cortex-m3"
+
+
+def add_parser(sub: Any) -> None:
+    from ehss.firmware.targets import TARGETS
+
+    p = sub.add_parser("report", help="one self-contained HTML page of a config or a run folder",
+                       description=__doc__.splitlines()[0] if __doc__ else None)
+    p.add_argument("source", metavar="CONFIG|RUN_DIR",
+                   help="a bench config (TOML): run everything; or an output folder of ehss "
+                        "demo/generate/sim/hil/firmware: show what it holds")
+    p.add_argument("-o", "--out", metavar="FILE", default=DEFAULT_OUT,
+                   help=f"the HTML file to write (default {DEFAULT_OUT})")
+    p.add_argument("--firmware-target", default=DEFAULT_TARGET, choices=[*TARGETS, "all"],
+                   help=f"firmware target to build and measure for a CONFIG (default "
+                        f"{DEFAULT_TARGET}; all: every target)")
+    p.add_argument("--no-firmware", action="store_true",
+                   help="leave out the firmware build and its tables")
+    p.set_defaults(run=run)
+
+
+def _command(args: argparse.Namespace) -> str:
+    words = ["ehss", "report", args.source, "-o", args.out]
+    if args.no_firmware:
+        words.append("--no-firmware")
+    elif args.firmware_target != DEFAULT_TARGET:
+        words += ["--firmware-target", args.firmware_target]
+    return shlex.join(words)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ehss.codegen.config import load
+    from ehss.firmware.targets import TARGETS
+    from ehss.report.from_config import report_for_config
+    from ehss.report.from_run_dir import report_for_run_dir
+    from ehss.report.page import check_writable, render_page, write_page
+
+    source = Path(args.source)
+    if not (source.is_dir() or source.is_file()):
+        raise EhssError(f"{args.source}: neither a config file nor a run folder")
+    out = check_writable(Path(args.out))
+    date = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S")
+    if source.is_dir():
+        report = report_for_run_dir(source, command=_command(args), date=date)
+    else:
+        cfg = load(source)
+        targets = ([] if args.no_firmware else
+                   list(TARGETS) if args.firmware_target == "all" else [args.firmware_target])
+        report = report_for_config(str(source), cfg, command=_command(args), date=date,
+                                   firmware_targets=targets)
+    write_page(render_page(report), out)
+    print(out)
+    return 0

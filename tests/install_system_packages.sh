@@ -12,9 +12,10 @@ set -euo pipefail
 # host C: gcc, clang and its sanitizer runtime, 32-bit multilib for the -m32 tier;
 # Cortex-M: arm-none-eabi gcc/binutils/newlib, qemu-system-arm (the mps2 boards);
 # the real-SocketCAN tier (hil/vm): qemu-system-x86, busybox-static, can-utils, iproute2, cpio,
-# xz and zstd (hil/vm/setup.sh downloads the Debian kernel package itself).
+# xz and zstd (hil/vm/setup.sh downloads the Debian kernel package itself); chromium renders
+# the HTML report headless (tests/test_report.py).
 PACKAGES=(
-    make gcc clang libclang-rt-14-dev gcc-multilib
+    make gcc clang libclang-rt-14-dev gcc-multilib chromium
     gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
     qemu-system-x86 busybox-static can-utils iproute2 cpio xz-utils zstd
 )

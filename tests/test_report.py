@@ -230,6 +230,29 @@ def test_run_dir_report_shows_what_is_there_and_escapes_it(tmp_path: Path) -> No
     assert hashlib.sha256(manifest).hexdigest() in page.text["files"]
 
 
+def test_runs_of_a_config_replace_its_own_simulation(tmp_path: Path) -> None:
+    summary = {"scenario": "sine-heavy-load", "compensator": True, "bus": "virtual:ehss",
+               "frames_rejected": 12345}
+    run = _run_dir(tmp_path, summary)
+    out = tmp_path / "r.html"
+    argv = ["report", str(CONFIGS["bench"]), "--runs", str(run), "--no-firmware", "-o", str(out)]
+    assert main(argv) == 0
+    page = Page(out.read_text())
+    assert "12,345" in page.text["closed-loop"] and "virtual:ehss" in page.text["closed-loop"]
+    assert "verdict-PASS" in page.classes["verify"]
+    assert "not-run" in page.classes["firmware"] and "--no-firmware" in page.text["firmware"]
+
+
+def test_runs_from_another_config_are_refused(tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    run = _run_dir(tmp_path, {"scenario": "x", "compensator": True})
+    write_files(generate(load(CONFIGS["alt"])), run / "gen")
+    out = tmp_path / "r.html"
+    assert main(["report", str(CONFIGS["bench"]), "--runs", str(run), "-o", str(out)]) == 2
+    assert "is from another config" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_empty_run_dir_says_not_run_for_every_section(tmp_path: Path) -> None:
     (tmp_path / "empty").mkdir()
     out = tmp_path / "r.html"
@@ -270,6 +293,7 @@ def test_bad_arguments_are_one_line_and_exit_2(tmp_path: Path,
         ([str(bad_run), "-o", str(a_file / "r.html")], "cannot write there"),
         ([str(bad_run), "-o", str(kept)], "summary.json: not readable JSON"),
         ([str(bad_run), "--firmware-target", "cortex-a9"], "invalid choice"),
+        ([str(bad_run), "--runs", str(bad_run), "-o", str(kept)], "a CONFIG to report"),
     ]
     for argv, words in cases:
         assert main(["report", *argv]) == 2, argv

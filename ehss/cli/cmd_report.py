@@ -4,8 +4,10 @@ For a CONFIG (TOML) everything is run now: the generated files with their sizes 
 Q format and proven range of every quantity, ``verify``, the paper's sine-heavy-load in closed
 loop with the compensator off and on (plots embedded), the CAN message set, and the firmware
 size, stack and cost tables (``--firmware-target``, default cortex-m3; ``--no-firmware`` skips
-them). For a RUN_DIR (an output folder of ``ehss demo``, ``generate``, ``sim``, ``hil`` or
-``firmware``) the page shows what the folder holds; what it lacks says "not run".
+them). ``--runs DIR`` shows the closed-loop runs already in DIR (e.g. ``ehss demo``'s, over CAN
+too) instead of a simulation run now. For a RUN_DIR (an output folder of ``ehss demo``,
+``generate``, ``sim``, ``hil`` or ``firmware``) the page shows what the folder holds; what it
+lacks says "not run".
 """
 
 from __future__ import annotations
@@ -37,11 +39,16 @@ def add_parser(sub: Any) -> None:
                         f"{DEFAULT_TARGET}; all: every target)")
     p.add_argument("--no-firmware", action="store_true",
                    help="leave out the firmware build and its tables")
+    p.add_argument("--runs", metavar="RUN_DIR", default=None,
+                   help="with a CONFIG: show the closed-loop runs of this folder (e.g. ehss "
+                        "demo's, over CAN too) instead of running the simulation now")
     p.set_defaults(run=run)
 
 
 def _command(args: argparse.Namespace) -> str:
     words = ["ehss", "report", args.source, "-o", args.out]
+    if args.runs is not None:
+        words += ["--runs", args.runs]
     if args.no_firmware:
         words.append("--no-firmware")
     elif args.firmware_target != DEFAULT_TARGET:
@@ -59,6 +66,10 @@ def run(args: argparse.Namespace) -> int:
     source = Path(args.source)
     if not (source.is_dir() or source.is_file()):
         raise EhssError(f"{args.source}: neither a config file nor a run folder")
+    runs = None if args.runs is None else Path(args.runs)
+    if runs is not None and not (runs.is_dir() and source.is_file()):
+        raise EhssError(f"--runs {args.runs}: give a run folder, and a CONFIG to report "
+                        "(a RUN_DIR is shown as it is)")
     out = check_writable(Path(args.out))
     date = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S")
     if source.is_dir():
@@ -68,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         targets = ([] if args.no_firmware else
                    list(TARGETS) if args.firmware_target == "all" else [args.firmware_target])
         report = report_for_config(str(source), cfg, command=_command(args), date=date,
-                                   firmware_targets=targets)
+                                   firmware_targets=targets, runs=runs)
     write_page(render_page(report), out)
     print(out)
     return 0

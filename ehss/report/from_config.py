@@ -3,7 +3,8 @@ files (:func:`ehss.codegen.generate.generate`), ``verify`` over the whole envelo
 sine-heavy-load in closed loop without CAN with the compensator off and on
 (:func:`ehss.hil.sim.run_many`, its plots embedded), the CAN set from the generated DBC, and for
 each firmware target the size and stack reports and the cost tables of the firmware benchmark
-(:func:`ehss.bench.firmware.measure`)."""
+(:func:`ehss.bench.firmware.measure`). With a folder of runs already made (``--runs``, e.g.
+``ehss demo``'s output with its runs over CAN) the closed-loop section shows those instead."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from ehss.bench.firmware import measure
 from ehss.codegen.cache import cache_dir
 from ehss.codegen.config import Config, config_sha256
 from ehss.codegen.dbc import load_dbc
+from ehss.codegen.errors import EhssError
 from ehss.codegen.design import design
 from ehss.codegen.generate import generate
 from ehss.codegen.host import HostController
@@ -27,6 +29,7 @@ from ehss.hil.sim import run_many
 from .content import (SECTIONS, Report, Section, Table, assemble, can_section,
                       closed_loop_section, files_section, firmware_size_tables, overview,
                       quantities_section, read_json, verify_section)
+from .from_run_dir import found_files, run_groups
 
 SCENARIO = "sine-heavy-load"     # the paper's closed-loop comparison
 FIRMWARE_VECTORS = 5000          # compensator vectors (edge table + random) per target
@@ -77,9 +80,37 @@ def firmware_section(cfg: Config, targets: Sequence[str]) -> Section:
     return Section("firmware", SECTIONS["firmware"], tables=[*tables, *cost_tables(rows)])
 
 
+def closed_loop_of_runs(cfg: Config, runs: Path) -> Section:
+    """The closed-loop runs already in ``runs`` (e.g. ``ehss demo``'s sim/ and hil/), once the
+    generated C there, if any, is seen to be from ``cfg``."""
+    sha = config_sha256(cfg)
+    for m in found_files(runs, "manifest.json"):
+        data = read_json(m)
+        made_from = data.get("config_sha256") if isinstance(data, dict) else None
+        if made_from != sha:
+            raise EhssError(f"--runs {runs}: {m} is from another config (sha256 {made_from}), "
+                            f"not this one ({sha})")
+    groups = run_groups(runs)
+    if not groups:
+        raise EhssError(f"--runs {runs}: no summary.json of ehss sim or hil there")
+    return closed_loop_section(groups)
+
+
+def own_sim(cfg: Config) -> Section:
+    """The paper's closed-loop comparison run now, its plots embedded."""
+    sc = load_scenario(SCENARIO, cfg.cylinder.stroke)
+    with tempfile.TemporaryDirectory(prefix="ehss-report-") as tmp:
+        _recs, info = run_many(cfg, sc, (False, True), controller="fixed", out_dir=tmp)
+        return closed_loop_section([(
+            f"ehss sim {SCENARIO}: {sc.description}, controller fixed (the generated C), "
+            "no CAN", info["summaries"], [Path(p) for p in info["plots"]])])
+
+
 def report_for_config(path: str, cfg: Config, *, command: str, date: str,
-                      firmware_targets: Sequence[str]) -> Report:
-    """Run what the page needs for ``cfg`` (loaded from ``path``) and return the page."""
+                      firmware_targets: Sequence[str], runs: Path | None = None) -> Report:
+    """Run what the page needs for ``cfg`` (loaded from ``path``) and return the page; with
+    ``runs``, the closed-loop results are those in that folder instead of a run made now."""
+    closed_loop = None if runs is None else closed_loop_of_runs(cfg, runs)  # checked first
     files = generate(cfg)
     manifest = json.loads(files["manifest.json"])
     found = {
@@ -95,12 +126,7 @@ def report_for_config(path: str, cfg: Config, *, command: str, date: str,
     found["verify"] = verify_section(result.rows(), result.ok,
                                      "the generated C (gcc -O2, strict warnings) against the "
                                      "double model and the golden integer model")
-    sc = load_scenario(SCENARIO, cfg.cylinder.stroke)
-    with tempfile.TemporaryDirectory(prefix="ehss-report-") as tmp:
-        _recs, info = run_many(cfg, sc, (False, True), controller="fixed", out_dir=tmp)
-        found["closed-loop"] = closed_loop_section([(
-            f"ehss sim {SCENARIO}: {sc.description}, controller fixed (the generated C), "
-            "no CAN", info["summaries"], [Path(p) for p in info["plots"]])])
+    found["closed-loop"] = own_sim(cfg) if closed_loop is None else closed_loop
     found["can"] = can_section(load_dbc(files["ehss.dbc"]), manifest.get("can", {}),
                                "the generated ehss.dbc")
     missing = {}

@@ -29,7 +29,7 @@ NOT_RUN_VERIFY = ("not run: a run folder holds no verify result (`ehss report CO
                   "as does `ehss verify CONFIG`)")
 
 
-def _found(folder: Path, name: str) -> Iterator[Path]:
+def found_files(folder: Path, name: str) -> Iterator[Path]:
     """Files called ``name`` under ``folder``, shallowest first, hidden folders left out."""
     hits = (p for p in folder.rglob(name)
             if p.is_file() and not any(part.startswith(".")
@@ -42,9 +42,10 @@ def _where(folder: Path, p: Path) -> str:
     return rel if rel != "." else folder.name
 
 
-def _run_groups(folder: Path) -> list[tuple[str, list[dict[str, Any]], list[Path]]]:
+def run_groups(folder: Path) -> list[tuple[str, list[dict[str, Any]], list[Path]]]:
+    """(where, summaries, PNG plots) of every summary.json under ``folder``."""
     groups = []
-    for path in _found(folder, "summary.json"):
+    for path in found_files(folder, "summary.json"):
         if path.parent.name in PER_RUN_FOLDERS and (path.parent.parent / "summary.json").is_file():
             continue
         data = read_json(path)
@@ -58,7 +59,7 @@ def _run_groups(folder: Path) -> list[tuple[str, list[dict[str, Any]], list[Path
 
 def _firmware(folder: Path) -> Section | None:
     tables = []
-    for path in _found(folder, "size.json"):
+    for path in found_files(folder, "size.json"):
         size = read_json(path)
         if not (isinstance(size, dict) and isinstance(size.get("objects"), dict)):
             raise EhssError(f"{path}: not a size report of ehss firmware (no \"objects\")")
@@ -74,7 +75,7 @@ def report_for_run_dir(folder: Path, *, command: str, date: str) -> Report:
     """The page for what ``folder`` holds."""
     found: dict[str, Section] = {}
     missing = {"verify": NOT_RUN_VERIFY}
-    manifests = list(_found(folder, "manifest.json"))
+    manifests = list(found_files(folder, "manifest.json"))
     manifest: dict[str, Any] = {}
     if manifests:
         gen = manifests[0].parent
@@ -107,7 +108,7 @@ def report_for_run_dir(folder: Path, *, command: str, date: str) -> Report:
     if others:
         rows.append(("other manifests (not shown)", others))
     found["overview"] = overview("The run folder and this report", rows)
-    groups = _run_groups(folder)
+    groups = run_groups(folder)
     if groups:
         found["closed-loop"] = closed_loop_section(groups)
     else:

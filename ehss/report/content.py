@@ -164,9 +164,8 @@ def _run_label(s: Mapping[str, Any]) -> str:
 
 def run_group_table(title: str, summaries: Sequence[Mapping[str, Any]]) -> Table:
     """One group of runs (a summary.json): one column per run, one row per summary key."""
-    keys = [k for k in SUMMARY_KEYS if any(k in s for s in summaries)]
-    keys += [k for s in summaries for k in s if k not in keys]
-    keys = list(dict.fromkeys(keys))
+    keys = list(dict.fromkeys([*(k for k in SUMMARY_KEYS if any(k in s for s in summaries)),
+                               *(k for s in summaries for k in s)]))
     rows = [(k, *(cell(s.get(k)) for s in summaries)) for k in keys]
     note = ""
     if any(s.get("scenario") == "sine-heavy-load" for s in summaries):
@@ -193,8 +192,9 @@ def closed_loop_section(groups: Sequence[tuple[str, Sequence[Mapping[str, Any]],
 
 def can_section(db: Any, manifest_can: Mapping[str, Any], where: str) -> Section:
     """The CAN message set from the loaded DBC (cantools), with the data IDs of manifest.json."""
-    data_ids = {m.get("name"): m.get("data_id") for m in manifest_can.get("messages", [])
-                if isinstance(m, dict)}
+    listed = manifest_can.get("messages")
+    data_ids = {m.get("name"): m.get("data_id") for m in (listed if isinstance(listed, list)
+                                                          else []) if isinstance(m, dict)}
     msgs = Table(f"Messages ({where}; timeout {cell(manifest_can.get('timeout_periods'))} "
                  "periods)", ("id", "name", "bytes", "period ms", "sender", "receivers",
                               "E2E data ID", "what it carries"),
@@ -213,13 +213,19 @@ def can_section(db: Any, manifest_can: Mapping[str, Any], where: str) -> Section
     return Section("can", SECTIONS["can"], tables=tables)
 
 
+def _mapping(v: Any) -> Mapping[str, Any]:
+    """``v`` if it is a JSON object, else an empty one (a run folder's files are input)."""
+    return v if isinstance(v, dict) else {}
+
+
 def firmware_size_tables(size: Mapping[str, Any]) -> list[Table]:
     """The size.json of one firmware build (``ehss firmware``) as tables: flash and RAM per
     object, the controller core alone, the worst-case stack per root."""
     target = cell(size.get("target"))
-    total, core = size.get("total", {}), size.get("controller_core", {})
+    total, core = _mapping(size.get("total")), _mapping(size.get("controller_core"))
+    per_object = {k: _mapping(v) for k, v in _mapping(size.get("objects")).items()}
     objs = [(name, cell(d.get("text")), cell(d.get("data")), cell(d.get("bss")))
-            for name, d in sorted(size.get("objects", {}).items(),
+            for name, d in sorted(per_object.items(),
                                   key=lambda kv: -sum(v for v in kv[1].values()
                                                       if isinstance(v, int)))]
     objs.append(("total (arm-none-eabi-size)", cell(total.get("text")),
@@ -228,9 +234,9 @@ def firmware_size_tables(size: Mapping[str, Any]) -> list[Table]:
     core_note = (f"controller core {cell(core.get('object'))}: flash {cell(core.get('flash'))} "
                  f"B, RAM {cell(core.get('ram'))} B with its library helpers "
                  f"({', '.join(map(str, helpers)) or 'none'})")
-    stack = size.get("stack", {})
-    stack_rows = [(root, cell(w.get("bytes")), " -> ".join(map(str, w.get("path", []))))
-                  for root, w in stack.items() if root != "functions" and isinstance(w, dict)]
+    stack_rows = [(root, cell(w.get("bytes")), " -> ".join(map(str, w.get("path") or [])))
+                  for root, w in _mapping(size.get("stack")).items()
+                  if root != "functions" and isinstance(w, dict)]
     return [Table(f"{target}: flash image {cell(size.get('image'))}, bytes per object",
                   ("object", "text", "data", "bss"), objs, core_note),
             Table(f"{target}: worst-case stack (static, from -fstack-usage and the machine code)",

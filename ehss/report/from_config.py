@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ehss import __version__
-from ehss.bench.firmware import measure
+from ehss.bench.firmware import goals, measure
 from ehss.codegen.cache import cache_dir
 from ehss.codegen.config import Config, config_sha256
 from ehss.codegen.dbc import load_dbc
@@ -59,7 +59,8 @@ def cost_tables(rows: Sequence[dict[str, Any]]) -> list[Table]:
         Table(f"Instructions per call (Unicorn, the target's machine code; {n:,} compensator "
               f"vectors, {rows[0]['n_steps']:,} loop steps; min / mean / max)", cols,
               [(r["target"], _mmm(r["comp"]), _mmm(r["comp_f32"]), _mmm(r["step"]),
-                _mmm(r["step_f32"])) for r in rows]),
+                _mmm(r["step_f32"])) for r in rows],
+              "float anchor: the same formula in single-precision float, the same flags"),
         Table("Cycles per call, estimated from the executed instruction mix with the core's "
               "published timings (zero-wait-state memory; min / mean / max)", cols,
               [(r["target"], _cycles(r["cycles"]["comp"]), _cycles(r["cycles"]["comp_f32"]),
@@ -69,6 +70,8 @@ def cost_tables(rows: Sequence[dict[str, Any]]) -> list[Table]:
         Table("Full control period through the control task (ehss_task_poll: unpack, E2E, loop "
               "step, command packed; instructions min / mean / max)", ("target", "period"),
               [(r["target"], _mmm(r["task_step"])) for r in rows]),
+        Table("The firmware aims of the issues (ehss bench's verdicts)", ("aim",),
+              [(line,) for line in goals(list(rows))]),
     ]
 
 

@@ -253,10 +253,14 @@ def test_runs_from_another_config_are_refused(tmp_path: Path,
     assert not out.exists()
 
 
-def test_empty_run_dir_says_not_run_for_every_section(tmp_path: Path) -> None:
+def test_empty_run_dir_says_not_run_for_every_section(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     (tmp_path / "empty").mkdir()
     out = tmp_path / "r.html"
     assert main(["report", str(tmp_path / "empty"), "-o", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert said.startswith(f"wrote {out} (not run: ")
+    assert all(title in said for sid, title in SECTIONS.items() if sid != "overview")
     page = Page(out.read_text())
     assert list(page.text) == list(SECTIONS)
     for sid in SECTIONS:

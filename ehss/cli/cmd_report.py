@@ -81,5 +81,6 @@ def run(args: argparse.Namespace) -> int:
         report = report_for_config(str(source), cfg, command=_command(args), date=date,
                                    firmware_targets=targets, runs=runs)
     write_page(render_page(report), out)
-    print(out)
+    not_run = [s.title for s in report.sections if s.not_run]
+    print(f"wrote {out}" + (f" (not run: {'; '.join(not_run)})" if not_run else ""))
     return 0

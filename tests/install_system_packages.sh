@@ -14,9 +14,9 @@ set -euo pipefail
 # the real-SocketCAN tier (hil/vm): qemu-system-x86, busybox-static, can-utils, iproute2, cpio,
 # xz and zstd (hil/vm/setup.sh downloads the Debian kernel package itself);
 # static analysis of the C (tests/test_static_analysis.py): cppcheck (with its MISRA addon),
-# clang-tidy.
+# clang-tidy; chromium renders the HTML report headless (tests/test_report.py).
 PACKAGES=(
-    make gcc clang libclang-rt-14-dev gcc-multilib cppcheck clang-tidy
+    make gcc clang libclang-rt-14-dev gcc-multilib cppcheck clang-tidy chromium
     gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
     qemu-system-x86 busybox-static can-utils iproute2 cpio xz-utils zstd
 )

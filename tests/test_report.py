@@ -11,7 +11,6 @@ import base64
 import hashlib
 import json
 import shutil
-import struct
 import subprocess
 from html.parser import HTMLParser
 from pathlib import Path

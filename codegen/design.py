@@ -27,6 +27,7 @@ rejected.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -35,11 +36,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ehss import __version__
-from .config import Config, config_sha256
+from .config import Config, config_sha256, key
 from .errors import DesignError
 from .model import CompensatorParams, compensator_from_config
 from .narrow import NarrowPlan, narrow_plan
-from .qformat import Q15_ONE, U32_MAX, U64_MAX, frac_bits_for, round_half_away
+from .qformat import (Q15_ONE, TOL_BACK_TO_BACK_LSB, U32_MAX, U64_MAX, frac_bits_for,
+                      round_half_away)
 
 N = Q15_ONE
 
@@ -62,6 +64,7 @@ def _seed_x(i: int, f: Any) -> Any:
     return (SEED_FIRST + i) / 64.0 + f * 2.0 ** -22
 
 
+@functools.lru_cache(maxsize=None)
 def seed_table() -> tuple[int, ...]:
     """Packed (T << 16) | S lines fitted to 1/sqrt(X) on each interval (minimax offset)."""
     table = []
@@ -95,6 +98,7 @@ def seed_rel_error(table: tuple[int, ...]) -> float:
     return worst
 
 
+@functools.lru_cache(maxsize=None)
 def isqrt_rel_error_bound(table: tuple[int, ...]) -> float:
     """Bound on |s / sqrt(Y) - 1| of the square-root routine (s before the final floor)."""
     e = seed_rel_error(table) + 2.0 ** -20  # margin for the gaps between the samples
@@ -216,14 +220,14 @@ def _loop_constants(cfg: Config) -> dict[str, Any]:
     c, pos = cfg.controller, cfg.sensors.position
     kq = c.K_p * pos.lsb_m * N  # Q15 codes per count of position error
     if kq * pos.max_counts < 1.0:
-        raise DesignError("controller.K_p",
+        raise DesignError(key("controller.K_p"),
                           f"got {c.K_p:g} 1/m, which is {kq:.3g} Q15 LSB per position count: "
                           f"a full-range error gives less than 1 LSB; allowed: K_p >= "
                           f"{1.0 / (pos.lsb_m * N * pos.max_counts):.3g} 1/m")
     shift = min(frac_bits_for(kq), 56)
     if shift < 16:
         kmax = 65536.0 / (pos.lsb_m * N)
-        raise DesignError("controller.K_p",
+        raise DesignError(key("controller.K_p"),
                           f"got {c.K_p:g} 1/m, which is {kq:.6g} Q15 LSB per position count; its "
                           f"fixed-point form (uint32 with 16 or more fraction bits) would "
                           f"overflow; allowed: K_p < {kmax:.6g} 1/m")
@@ -236,25 +240,38 @@ def _loop_constants(cfg: Config) -> dict[str, Any]:
                 sample_period_us=c.sample_period_us)
 
 
-def _const(value: float, what: str) -> tuple[int, int]:
-    """(q, shift) with q = round(value 2^shift) in [2^31, 2^32): full 32-bit precision."""
-    shift = frac_bits_for(value)
-    if shift < 0:
-        raise DesignError("valve", f"{what} = {value:.6g} does not fit a 32-bit constant")
+# The config key each compensator constant answers to: kP = Dn / lambda (lambda from the
+# oil and the valve; nu the widest-ranging of them), kP 2 mu N (mu = w / x_max), Dn / 2 (the
+# pressure sensor's counts).
+K_KEYS = {"kp": "oil.nu", "k2": "oil.nu", "k0": "valve.L", "k3": "sensors.pressure.lsb_pa"}
+SHIFT_MAX_U64 = 63        # a uint64_t shifted right by at most 63
+
+
+def _const(value: float, what: str, name: str, shift_max: int = SHIFT_MAX_U64
+           ) -> tuple[int, int]:
+    """(q, shift) with q = round(value 2^shift) in [2^31, 2^32): full 32-bit precision, the
+    shift a count its C type allows (0..shift_max)."""
+    shift = frac_bits_for(value) if value > 0 and math.isfinite(value) else -1
+    if not 0 <= shift <= shift_max:
+        raise DesignError(key(K_KEYS[name]),
+                          f"{what} = {value:.6g} needs a shift of {shift} to be a 32-bit "
+                          f"constant; allowed: a shift of 0 to {shift_max} (the C shifts a "
+                          f"{'uint64_t' if shift_max > 31 else 'uint32_t'})")
     return round_half_away(value * 2.0 ** shift), shift
 
 
 def _comp_constants(F: int, kP: float, w2: float, dn: float) -> dict[str, Any]:
-    kp_q, sp = _const(kP * 2.0 ** F, "kP 2^F")
+    kp_q, sp = _const(kP * 2.0 ** F, "kP 2^F", "kp", shift_max=1 << 16)
     if sp > 32:  # the C forms P as the high word of KP_Q (a << (32 - KP_SHIFT))
         sp = 32
         kp_q = round_half_away(kP * 2.0 ** (F + sp))
     if sp < 15:
-        raise DesignError("valve", f"kP = Dn/lambda = {kP:.6g} counts is too large; allowed: "
-                          "lambda > Dn / 2^15")
-    k2_q, s2 = _const(kP * kP * 2.0 ** (2 * F), "kP^2 2^2F")
-    k0_q, s0 = _const(w2 * 2.0 ** (2 * F), "kP 2 mu N 2^2F")
-    k3_q, s3 = _const(dn / 2.0 * 2.0 ** (2 * F), "Dn/2 2^2F")
+        raise DesignError(key(K_KEYS["kp"]), f"kP = Dn/lambda = {kP:.6g} counts is too large; "
+                          "allowed: lambda = 8 c_dt w sqrt((P_S - P_R)/rho) / (r_c nu) > Dn / "
+                          "2^15 (a thinner oil, a larger valve, or coarser pressure counts)")
+    k2_q, s2 = _const(kP * kP * 2.0 ** (2 * F), "kP^2 2^2F", "k2")
+    k0_q, s0 = _const(w2 * 2.0 ** (2 * F), "kP 2 mu N 2^2F", "k0")
+    k3_q, s3 = _const(dn / 2.0 * 2.0 ** (2 * F), "Dn/2 2^2F", "k3")
     # The small kP^2 A term shares the shift of a partner whose own shift is not larger, so
     # the two are summed before one 64-bit shift (the partner keeps its full precision; the
     # error bound weighs kP^2 A's coarser constant by its small share of W).
@@ -345,11 +362,12 @@ def design(cfg: Config) -> Design:
         f_div += 1
     chosen = None
     failure = "no fraction bits tried"
+    failure_key = _dominant_key(kP, w2, dn, d_cap)
     for F in range(f_div, -1, -1):
         try:
             d = _comp_constants(F, kP, w2, dn)
         except DesignError as e:
-            failure = str(e)
+            failure, failure_key = e.detail, e.key
             continue
         rows = _intermediates(d, d_min, d_cap)
         worst = max(rows, key=lambda r: r.hi / r.limit)
@@ -358,7 +376,7 @@ def design(cfg: Config) -> Design:
             break
         failure = f"{worst.name} reaches {worst.hi} > {worst.limit}"
     if chosen is None:
-        raise DesignError("valve", f"no overflow-free fixed-point design even with F = 0 "
+        raise DesignError(failure_key, f"no overflow-free fixed-point design even with F = 0 "
                           f"({failure}; lambda = {lam:.4g}, mu = {mu:.4g}, Dn = {dn:.4g} "
                           "counts); allowed: configs whose radicand A W fits 64 bits")
     d, rows = chosen
@@ -371,10 +389,19 @@ def design(cfg: Config) -> Design:
     kp_exact = kP * 2.0 ** (F + d["kp_shift"])
     bound = (0.5 + N * (eta + eta_w + abs(d["kp_q"] - kp_exact) / kp_exact)
              + 2.0 / (d_min * 2.0 ** F))
+    if bound > TOL_BACK_TO_BACK_LSB:
+        raise DesignError(key("controller.delta_min"),
+                          f"the design's error bound is {bound:.3g} LSB of Q15 (F = {F}, "
+                          f"D_min = {d_min} counts); allowed: at most "
+                          f"{TOL_BACK_TO_BACK_LSB:g} LSB: a larger delta_min or finer pressure "
+                          "counts")
     rows_by = {r.name: r for r in rows}
-    narrow = narrow_plan(d, d_min, d_cap, d["kp_shift"], rows_by["Y"].lo, rows_by["P"].hi,
-                          rows_by["S"].hi)
-    return Design(
+    try:
+        narrow = narrow_plan(d, d_min, d_cap, d["kp_shift"], rows_by["Y"].lo, rows_by["P"].hi,
+                             rows_by["S"].hi)
+    except DesignError as e:   # narrow's proof speaks of the arithmetic, not of the config
+        raise DesignError(_dominant_key(kP, w2, dn, d_cap), e.detail) from None
+    out = Design(
         generator_version=__version__, config_sha256=sha, name=cfg.name, lam=lam, mu=mu,
         dp_nominal_pa=p.dp_nominal, supply_pa=cfg.supply.P_S, tank_pa=cfg.supply.P_R,
         pressure_lsb_pa=lsb,
@@ -384,3 +411,50 @@ def design(cfg: Config) -> Design:
         params=CompensatorParams(orifice=p.orifice, dp_nominal=p.dp_nominal,
                                  delta_min=d_min / dn),
         error_bound_lsb=bound, narrow=narrow)
+    check_literals(out)
+    return out
+
+
+def _dominant_key(kP: float, w2: float, dn: float, d_cap: int) -> str:
+    """The config key of the largest term of W at the top of the domain (A = N, D = D_cap):
+    the one to change when W or its products do not fit."""
+    terms = {"k2": kP * kP * N, "k0": w2 * d_cap, "k3": dn / 2.0 * N * d_cap}
+    return key(K_KEYS[max(terms, key=terms.__getitem__)])
+
+
+def check_literals(d: Design) -> None:
+    """Every integer the templates print, against the C type it is used in (ehss_ctrl.[ch]):
+    refused with the config key it comes from when it does not fit."""
+    x_bits = max(1, math.ceil(math.log2(d.x_max_counts + 1)))
+    rows = (
+        # (value, lo, hi, key, what and where)
+        (d.frac, 0, 31, "sensors.pressure.max_counts", "EHSS_F, a uint32_t shift"),
+        (d.kp_shift, 15, 32, K_KEYS["kp"], "EHSS_KP_SHIFT (32 - it shifts a)"),
+        (d.k2_shift, 0, SHIFT_MAX_U64, K_KEYS["k2"], "EHSS_K2_SHIFT, a uint64_t shift"),
+        (d.k0_shift, 0, SHIFT_MAX_U64, K_KEYS["k0"], "EHSS_K0_SHIFT, a uint64_t shift"),
+        (d.k3_shift, 0, SHIFT_MAX_U64, K_KEYS["k3"], "EHSS_K3_SHIFT, a uint64_t shift"),
+        (d.kp_q, 1, U32_MAX, K_KEYS["kp"], "EHSS_KP_Q, a uint32_t"),
+        (d.k2_q, 0, U32_MAX, K_KEYS["k2"], "EHSS_K2_Q, a uint32_t"),
+        (d.k0_q, 0, U32_MAX, K_KEYS["k0"], "EHSS_K0_Q, a uint32_t"),
+        (d.k3_q, 0, U32_MAX, K_KEYS["k3"], "EHSS_K3_Q, a uint32_t"),
+        (d.kq_q, 1, U32_MAX, "controller.K_p", "EHSS_KQ_Q, a uint32_t"),
+        (d.kq_shift, 1, SHIFT_MAX_U64, "controller.K_p", "EHSS_KQ_SHIFT, a uint64_t shift"),
+        (x_bits + 32, 33, SHIFT_MAX_U64, "sensors.position.max_counts",
+         "bits of |e| KQ_Q, a uint64_t with 2^(KQ_SHIFT-1) added"),
+        (d.u_limit_q15, 1, Q15_ONE, "controller.u_limit", "EHSS_U_LIMIT, Q15"),
+        (d.p1_margin_counts, 0, 65535, "controller.p1_margin_pa",
+         "EHSS_P1_MARGIN, pressure counts added to a uint16_t in int32_t"),
+        (d.d_min, 1, d.d_cap, "controller.delta_min", "EHSS_D_MIN, counts up to D_CAP"),
+        (d.d_cap, 1, 65535, "sensors.pressure.max_counts", "EHSS_D_CAP, a uint16_t"),
+        (d.sample_period_us, 1, U32_MAX, "controller.sample_period_s",
+         "EHSS_CTRL_PERIOD_US, a uint32_t"),
+        (round(d.pressure_lsb_pa * 1000.0), 1, U32_MAX, "sensors.pressure.lsb_pa",
+         "EHSS_PRESSURE_LSB_MPA, a uint32_t"),
+        (round(d.position_lsb_m * 1e9), 1, U32_MAX, "sensors.position.lsb_m",
+         "EHSS_POSITION_LSB_NM, a uint32_t"),
+        (d.x_max_counts, 1, (1 << 31) - 1, "sensors.position.max_counts",
+         "EHSS_POSITION_MAX_COUNTS, an int32_t"),
+    )
+    for value, lo, hi, path, what in rows:
+        if not lo <= value <= hi:
+            raise DesignError(key(path), f"gives {what} = {value}; allowed: {lo} to {hi}")

@@ -17,7 +17,15 @@ class ConfigError(EhssError):
     def __init__(self, key: str, message: str) -> None:
         super().__init__(f"{key}: {message}")
         self.key = key
+        self.detail = message
 
 
 class DesignError(ConfigError):
     """The config is valid on its own but admits no overflow-free fixed-point design."""
+
+
+class DeprecatedKeyWarning(FutureWarning):
+    """A config key under its old name: still read, to be written under its new one.
+
+    A FutureWarning (shown by default, once per message), since it is meant for the user who
+    wrote the config, not for a developer; the CLI prints it as one ``ehss: warning:`` line."""

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import subprocess
 import sys
 import tomllib
+import warnings
 from pathlib import Path
 from typing import Any, Callable
 
@@ -14,7 +16,7 @@ import pytest
 from tomli_w import dumps
 
 from ehss.codegen import config
-from ehss.codegen.errors import ConfigError
+from ehss.codegen.errors import ConfigError, DeprecatedKeyWarning
 
 from .conftest import CONFIGS, ROOT
 
@@ -43,42 +45,92 @@ def _del(path: str) -> Callable[[dict[str, Any]], None]:
 # (label, mutation, the key the message must name, a fragment of what is allowed)
 BAD = [
     ("unknown top-level key", _set("colour", "red"), "colour", "allowed here"),
-    ("unknown key in a section", _set("valve.Cdt", 0.6), "valve.Cdt", "C_dt"),
-    ("missing key", _del("oil.nu"), "oil.nu", "missing"),
-    ("missing section", _del("valve"), "valve", "missing"),
-    ("string for a number", _set("valve.w", "wide"), "valve.w", "number"),
-    ("bool for a number", _set("supply.P_S", True), "supply.P_S", "number"),
+    ("unknown key in a section", _set("valve.Cdt", 0.6), "valve.Cdt", "c_dt"),
+    ("unknown key with a newline", _set("valve.a\nb", 1), 'valve."a\\nb"', "allowed here"),
+    ("missing key", _del("oil.nu_m2_s"), "oil.nu_m2_s", "missing"),
+    ("missing section", _del("valve"), "valve",
+     "missing; expected a table with keys c_dt, r_c, w_m, x_max_m"),
+    ("missing sensor table", _del("sensors.pressure"), "sensors.pressure",
+     "expected a table with keys lsb_pa, max_counts"),
+    ("a number for a table", _set("sensors.pressure", 3), "sensors.pressure",
+     "got 3; expected a table with keys lsb_pa, max_counts"),
+    ("string for a number", _set("valve.w_m", "wide"), "valve.w_m", "number"),
+    ("bool for a number", _set("supply.p_s_pa", True), "supply.p_s_pa", "number"),
+    ("an integer beyond a float", _set("supply.p_s_pa", 10 ** 400), "supply.p_s_pa", "finite"),
     ("float for an integer", _set("sensors.pressure.max_counts", 500.5),
      "sensors.pressure.max_counts", "integer"),
-    ("NaN", _set("oil.rho", math.nan), "oil.rho", "finite"),
-    ("infinity", _set("valve.L", math.inf), "valve.L", "finite"),
-    ("nu = 0", _set("oil.nu", 0.0), "oil.nu", "> 0"),
-    ("negative nu", _set("oil.nu", -1e-5), "oil.nu", "> 0"),
-    ("C_dt > 1", _set("valve.C_dt", 1.5), "valve.C_dt", "<= 1"),
-    ("P_S <= P_R", _set("supply.P_R", 6e6), "supply.P_S", "P_S > P_R"),
+    ("NaN", _set("oil.rho_kg_m3", math.nan), "oil.rho_kg_m3", "finite"),
+    ("infinity", _set("valve.x_max_m", math.inf), "valve.x_max_m", "finite"),
+    ("nu = 0", _set("oil.nu_m2_s", 0.0), "oil.nu_m2_s", ">= 1e-07 and <= 0.01 m^2/s"),
+    ("negative nu", _set("oil.nu_m2_s", -1e-5), "oil.nu_m2_s", ">= 1e-07"),
+    ("density of air", _set("oil.rho_kg_m3", 1.2), "oil.rho_kg_m3", ">= 500 and <= 2000"),
+    ("bulk modulus 5e-324", _set("oil.bulk_modulus_pa", 5e-324), "oil.bulk_modulus_pa",
+     ">= 1e+08"),
+    ("C_dt > 1", _set("valve.c_dt", 1.5), "valve.c_dt", "<= 1"),
+    ("a 1e300 m spool", _set("valve.x_max_m", 1e300), "valve.x_max_m", "<= 0.01 m"),
+    ("a bore of 1.7e308 m", _set("cylinder.bore_m", 1.7e308), "cylinder.bore_m", "<= 1 m"),
+    ("P_S <= P_R", _set("supply.p_r_pa", 6e6), "supply.p_s_pa", "supply above tank"),
+    ("supply beyond 70 MPa", _set("supply.p_s_pa", 80e6), "supply.p_s_pa", "<= 7e+07 Pa"),
     ("sensor range below P_S", _set("sensors.pressure.max_counts", 20000),
-     "sensors.pressure.max_counts", "full scale >= supply.P_S"),
+     "sensors.pressure.max_counts", "full scale >= supply.p_s_pa"),
     ("pressure counts beyond 16 bits", _set("sensors.pressure.max_counts", 70000),
      "sensors.pressure.max_counts", "<= 65535"),
     ("position range below the stroke", _set("sensors.position.max_counts", 1000),
-     "sensors.position.max_counts", "cylinder.stroke"),
-    ("rod as wide as the bore", _set("cylinder.rod", 0.05), "cylinder.rod", "rod < bore"),
+     "sensors.position.max_counts", "cylinder.stroke_m"),
+    ("rod as wide as the bore", _set("cylinder.rod_m", 0.05), "cylinder.rod_m", "rod < bore"),
+    ("load rod as wide as its bore", _set("plant.load_rod_m", 0.06), "plant.load_rod_m",
+     "rod < bore"),
     ("bad bore reading", _set("cylinder.bore_means", "radiuses"), "cylinder.bore_means",
      "'diameter', 'radius'"),
-    ("delta_min = 0", _set("controller.delta_min", 0.0), "controller.delta_min", "> 0"),
-    ("delta_min below a count", _set("controller.delta_min", 1e-6), "controller.delta_min",
-     "at least one count"),
-    ("K_p <= 0", _set("controller.K_p", -3.0), "controller.K_p", "> 0"),
-    ("K_p overflowing its Q form", _set("controller.K_p", 1e7), "controller.K_p",
-     "would overflow"),
-    ("K_p below one LSB", _set("controller.K_p", 1e-9), "controller.K_p", "less than 1 LSB"),
+    ("delta_min = 0", _set("controller.delta_min", 0.0), "controller.delta_min", ">= 0.0001"),
+    ("delta_min below a count", lambda d: (_set("sensors.pressure.lsb_pa", 1000.0)(d),
+                                           _set("sensors.pressure.max_counts", 10000)(d),
+                                           _set("controller.delta_min", 1e-4)(d)),
+     "controller.delta_min", "at least one count"),
+    ("K_p <= 0", _set("controller.k_p_per_m", -3.0), "controller.k_p_per_m", ">= 0.01"),
+    ("K_p overflowing its Q form", lambda d: (_set("controller.k_p_per_m", 1e5)(d),
+                                              _set("sensors.position.lsb_m", 1e-4)(d),
+                                              _set("sensors.position.max_counts", 4000)(d)),
+     "controller.k_p_per_m", "would overflow"),
+    ("K_p below one LSB", lambda d: (_set("controller.k_p_per_m", 0.01)(d),
+                                     _set("sensors.position.lsb_m", 1e-6)(d),
+                                     _set("sensors.position.max_counts", 1000)(d),
+                                     _set("cylinder.stroke_m", 1e-3)(d)),
+     "controller.k_p_per_m", "less than 1 LSB"),
     ("u_limit > 1", _set("controller.u_limit", 1.2), "controller.u_limit", "<= 1"),
     ("compensator not a bool", _set("controller.compensator", "yes"),
      "controller.compensator", "true or false"),
+    ("a sample period of 1e-300 s", _set("controller.sample_period_s", 1e-300),
+     "controller.sample_period_s", ">= 2e-05"),
+    ("a period of a fraction of a microsecond", _set("controller.sample_period_s", 333.3e-6),
+     "controller.sample_period_s", "whole number of microseconds"),
+    ("a sensor frame slower than the loop", _set("can.sensor.period_s", 2e-3),
+     "can.sensor.period_s", "the control period"),
+    ("a status period of 2.5 periods", _set("can.status.period_s", 2.5e-3),
+     "can.status.period_s", "whole multiple of the control period"),
+    ("p1 margin of 4.3e11 Pa", _set("controller.p1_margin_pa", 4.294966e11),
+     "controller.p1_margin_pa", "<= 7e+07 Pa"),
+    ("p1 margin beyond 16-bit counts", lambda d: (_set("sensors.pressure.lsb_pa", 1000.0)(d),
+                                                  _set("sensors.pressure.max_counts", 10000)(d),
+                                                  _set("controller.p1_margin_pa", 69e6)(d)),
+     "controller.p1_margin_pa", "EHSS_P1_MARGIN"),
     ("CAN id reused", _set("can.status.id", 0x101), "can.status.id", "distinct"),
     ("CAN data ID reused", _set("can.position.data_id", 0x0201), "can.setpoint.data_id",
      "distinct E2E data IDs"),
-    ("CAN id beyond 11 bits", _set("can.sensor.id", 0x800), "can.sensor.id", "<= 2047"),
+    ("CAN id beyond 11 bits", _set("can.sensor.id", 0x800), "can.sensor.id", "<= 0x7ff"),
+    ("a 1 Hz core clock", _set("firmware.core_hz", 1), "firmware.core_hz", ">= 1000000 and"),
+    ("a SysTick reload beyond 24 bits", lambda d: (_set("firmware.core_hz", 1_000_000_000)(d),
+                                                   _set("controller.sample_period_s", 0.1)(d),
+                                                   _set("plant.step_s", 1e-5)(d)),
+     "firmware.core_hz", "24-bit SysTick"),
+    ("a bit rate the clock cannot divide", _set("firmware.can_bitrate", 333_333),
+     "firmware.can_bitrate", "prescaler"),
+    ("a plant step of 1e-300 s", _set("plant.step_s", 1e-300), "plant.step_s", ">= 1e-07"),
+    ("too many plant steps per period", lambda d: (_set("plant.step_s", 1e-7)(d),
+                                                   _set("controller.sample_period_s", 2e-3)(d)),
+     "plant.step_s", "at most 10000 steps"),
+    ("an unstable plant step", _set("plant.spool_freq_hz", 2000.0), "plant.step_s",
+     "fastest mode"),
     # config text that would reach the generated C: refused, never escaped into it
     *[(f"name {label}", _set("name", name), "name", "A-Z a-z 0-9 space _ . + -")
       for label, name in (("closing a comment", "x */ #undef EHSS_P1_MARGIN /*"),
@@ -159,7 +211,7 @@ def test_bench_values_and_defaults(bench_cfg: config.Config) -> None:
 def test_hash_ignores_layout_but_not_values() -> None:
     a = config.from_dict(BENCH)
     b = config.load(CONFIGS["bench"])
-    c = config.from_dict(_mutated(_set("oil.nu", 6.1e-5)))
+    c = config.from_dict(_mutated(_set("oil.nu_m2_s", 6.1e-5)))
     assert config.config_sha256(a) == config.config_sha256(b)
     assert config.config_sha256(a) != config.config_sha256(c)
 
@@ -169,3 +221,94 @@ def test_partial_can_section_keeps_defaults() -> None:
     assert cfg.can.sensor.id == 0x120
     assert cfg.can.sensor.period_s == config.Can().sensor.period_s
     assert cfg.can.status == config.Can().status
+
+
+def _old_names(d: dict[str, Any], cls: type = config.Config) -> dict[str, Any]:
+    """``d`` with every renamed key under its deprecated name (how configs were written)."""
+    out: dict[str, Any] = {}
+    fields = {config.toml_name(f): f for f in dataclasses.fields(cls)}
+    for k, v in d.items():
+        f = fields[k]
+        tp = config.field_type(f)
+        out[config.old_name(f) or k] = _old_names(v, tp) if isinstance(v, dict) else v
+    return out
+
+
+def test_old_key_names_load_to_equal_values_with_one_warning_per_key() -> None:
+    old = _old_names(BENCH)
+    assert "rho" in old["oil"] and "P_S" in old["supply"] and "L" in old["valve"]
+    with pytest.warns(DeprecatedKeyWarning) as rec:
+        cfg = config.from_dict(old)
+    assert cfg == config.from_dict(BENCH)
+    assert config.config_sha256(cfg) == config.config_sha256(config.from_dict(BENCH))
+    msgs = [str(w.message) for w in rec]
+    assert len(msgs) == len(set(msgs)) == 13
+    assert "supply.P_S: deprecated key name, write supply.p_s_pa" in " ".join(msgs)
+    assert all(m.count("\n") == 0 for m in msgs)
+
+
+def test_old_key_names_are_one_warning_line_each_on_the_cli(tmp_path: Path) -> None:
+    cfg = tmp_path / "old.toml"
+    cfg.write_text(dumps(_old_names(BENCH)))
+    r = _cli("config", "--check", str(cfg))
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 13 and all(ln.startswith("ehss: warning: ") for ln in lines)
+    assert "ehss: warning: valve.L: deprecated key name, write valve.x_max_m" in lines[6]
+    # what --check prints is the config under the new names, which loads without a warning
+    new = tmp_path / "new.toml"
+    new.write_text(r.stdout)
+    r2 = _cli("config", "--check", str(new))
+    assert r2.returncode == 0 and r2.stderr == "" and r2.stdout == r.stdout
+
+
+def test_a_key_under_both_names_is_an_error() -> None:
+    d = _mutated(_set("valve.w", 9e-3))
+    with pytest.raises(ConfigError) as e:
+        config.from_dict(d)
+    assert e.value.key == "valve.w_m" and "given twice" in str(e.value)
+
+
+def test_to_dict_round_trips_without_warnings(any_cfg: config.Config) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert config.from_dict(config.to_dict(any_cfg)) == any_cfg
+
+
+def test_periodic_can_frames_follow_the_control_period(alt_cfg: config.Config,
+                                                       bench_cfg: config.Config) -> None:
+    T = alt_cfg.controller.sample_period_s
+    assert T != bench_cfg.controller.sample_period_s
+    for n in config.PERIODIC_MESSAGES:
+        assert getattr(alt_cfg.can, n).period_s == T
+        assert getattr(bench_cfg.can, n).period_s == bench_cfg.controller.sample_period_s
+    assert alt_cfg.can.status.period_s == config.Can().status.period_s
+
+
+def test_key_maps_attributes_to_toml_names() -> None:
+    assert config.key("supply.P_S") == "supply.p_s_pa"
+    assert config.key("sensors.pressure.lsb_pa") == "sensors.pressure.lsb_pa"
+    assert config.key("plant.R_c") == "plant.r_c"
+
+
+@pytest.mark.parametrize("text,fragment", [
+    ("a = " + "[" * 5000 + "]" * 5000, "not valid TOML"),
+    ("a = " + "{b = " * 3000 + "1" + "}" * 3000, "not valid TOML"),
+    ("name = " + "9" * 5000, "not valid TOML"),
+    ("[oil\nrho = 850\n", "not valid TOML"),
+])
+def test_toml_the_parser_chokes_on_is_a_config_error(tmp_path: Path, text: str,
+                                                     fragment: str) -> None:
+    p = tmp_path / "c.toml"
+    p.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        config.load(p)
+    assert e.value.key == str(p) and fragment in str(e.value)
+    assert "\n" not in str(e.value) and len(str(e.value)) < 400
+
+
+def test_not_utf8_is_a_config_error(tmp_path: Path) -> None:
+    p = tmp_path / "c.toml"
+    p.write_bytes(b'name = "\xff"\n')
+    with pytest.raises(ConfigError, match="not UTF-8"):
+        config.load(p)

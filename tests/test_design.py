@@ -154,7 +154,7 @@ def test_narrow_statements_for_every_pairing(bench_cfg: config.Config, w_pair: s
     kP = d0.kp_counts
     consts = design._comp_constants(d0.frac, kP, kP * 2.0 * d0.mu * design.N, d0.dn_counts)
     if w_pair != consts["w_pair"]:
-        k2_q, s2 = design._const(kP * kP * 2.0 ** (2 * d0.frac), "kP^2")
+        k2_q, s2 = design._const(kP * kP * 2.0 ** (2 * d0.frac), "kP^2", "k2")
         consts.update(w_pair=w_pair, k2_q=k2_q, k2_shift=s2)
         if w_pair == "d":
             consts.update(k2_q=design.round_half_away(

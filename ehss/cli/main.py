@@ -10,21 +10,28 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from typing import Sequence
 
 from ehss import __version__
 from ehss.codegen.errors import EhssError
 
-from . import (cmd_bench, cmd_firmware, cmd_generate, cmd_hil, cmd_init, cmd_sim, cmd_verify,
-               demo)
+from . import (cmd_bench, cmd_config, cmd_firmware, cmd_generate, cmd_hil, cmd_init, cmd_sim,
+               cmd_verify, demo)
 
 # the subcommands in the order --help lists them
-SUBCOMMANDS = (cmd_init, cmd_generate, cmd_verify, cmd_sim, cmd_hil, cmd_firmware, cmd_bench,
-               demo)
+SUBCOMMANDS = (cmd_init, cmd_config, cmd_generate, cmd_verify, cmd_sim, cmd_hil, cmd_firmware,
+               cmd_bench, demo)
 
 
 DESCRIPTION = ("Generate, prove, run in the loop and ship the laminar-flow compensator and P "
                "loop of an electro-hydraulic servo axis as fixed-point C.")
+
+
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: object = None, line: str | None = None) -> None:
+    """A warning (a deprecated config key, ...) as one line for the user."""
+    print(f"ehss: warning: {message}", file=sys.stderr)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -47,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
+    if not debug:
+        warnings.showwarning = _show_warning
     try:
         parser = build_parser()
         args = parser.parse_args(argv)

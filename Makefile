@@ -46,10 +46,15 @@ bench: venv
 	$(EHSS) bench --config $(CONFIG)
 
 # The libFuzzer harnesses of tests/fuzz, FUZZ_SECONDS each (60 by default: about 6 minutes);
-# make test runs them for a few seconds each (tests/test_fuzz.py).
+# make test runs them for a few seconds each (tests/test_fuzz.py). Then the config property
+# test with FUZZ_CONFIGS mutated configs and FUZZ_BUILT of them built, verified and simulated
+# (make test: 10000 and 50).
 FUZZ_SECONDS ?= 60
+FUZZ_CONFIGS ?= 200000
+FUZZ_BUILT ?= 200
 fuzz: system venv
 	$(VPY) -m tests.fuzz.run --seconds $(FUZZ_SECONDS)
+	EHSS_CONFIG_FUZZ_N=$(FUZZ_CONFIGS) EHSS_CONFIG_FUZZ_BUILT=$(FUZZ_BUILT) $(VPY) -m pytest -q tests/test_config_property.py
 
 golden: venv
 	$(VPY) -m tests.refresh_golden

@@ -339,8 +339,8 @@ def prove(d: dict[str, Any]) -> str | None:
         with tempfile.TemporaryDirectory() as tmp:
             narrow = Path(tmp) / "ehss_ctrl_narrow.c"
             narrow.write_text('#define EHSS_NARROW_ARITH 1\n#include "ehss_ctrl.c"\n')
-            compile_objects([gen / "ehss_ctrl.c", gen / "ehss_can.c", narrow], [gen],
-                            Path(tmp), Flavor())
+            # ehss_ctrl.c itself is compiled with the same flags by the host build below
+            compile_objects([gen / "ehss_can.c", narrow], [gen], Path(tmp), Flavor())
         host = HostController(cfg)
         rep = envelope(dz, host.compensate, pressure_grid(dz, n_p1=4))
         if not rep.ok:

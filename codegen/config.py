@@ -338,6 +338,8 @@ _SHOW.maxdict = _SHOW.maxlist = 4
 
 def show(value: Any) -> str:
     """A value as an error message quotes it: one short line, whatever it is."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 128:
+        return f"an integer of {value.bit_length()} bits"
     return _SHOW.repr(value)
 
 

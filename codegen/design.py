@@ -251,7 +251,9 @@ def _const(value: float, what: str, name: str, shift_max: int = SHIFT_MAX_U64
            ) -> tuple[int, int]:
     """(q, shift) with q = round(value 2^shift) in [2^31, 2^32): full 32-bit precision, the
     shift a count its C type allows (0..shift_max)."""
-    shift = frac_bits_for(value) if value > 0 and math.isfinite(value) else -1
+    # the shift frac_bits_for would find, roughly, first: 2^shift itself must stay a float
+    rough = 31 - math.floor(math.log2(value)) if value > 0 and math.isfinite(value) else -1
+    shift = frac_bits_for(value) if 0 <= rough <= shift_max + 1 else rough
     if not 0 <= shift <= shift_max:
         raise DesignError(key(K_KEYS[name]),
                           f"{what} = {value:.6g} needs a shift of {shift} to be a 32-bit "
@@ -457,4 +459,5 @@ def check_literals(d: Design) -> None:
     )
     for value, lo, hi, path, what in rows:
         if not lo <= value <= hi:
-            raise DesignError(key(path), f"gives {what} = {value}; allowed: {lo} to {hi}")
+            raise DesignError(key(path), f"the generated {what} would be {value}; allowed: "
+                              f"{lo} to {hi}")

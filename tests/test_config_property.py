@@ -188,7 +188,7 @@ def mutate(rng: random.Random, d: dict[str, Any]) -> None:
     elif kind == "nested":
         _set_key(d, k.key, _nested(rng))
     elif kind == "huge":
-        _set_key(d, k.key, rng.choice((1, -1)) * 10 ** rng.randint(20, 4000))
+        _set_key(d, k.key, rng.choice((1, -1)) * 10 ** rng.randint(20, 6000))
     elif kind == "section":
         sec = rng.choice(SECTIONS)
         parent, _, leaf = sec.rpartition(".")

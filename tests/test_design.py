@@ -103,6 +103,7 @@ def test_a_radicand_beyond_64_bits_is_refused(bench_cfg: config.Config) -> None:
     with pytest.raises(DesignError) as e:
         design.design(bench_cfg.replace(oil=oil))
     assert "64 bits" in str(e.value) or "does not fit" in str(e.value)
+    assert e.value.key == "oil.nu_m2_s"   # the key to change: lambda is ~1/nu
 
 
 # --------------------------------------------------------------------------------------------
@@ -257,3 +258,33 @@ def test_recip_table_needs_two_steps_for_any_config() -> None:
         assert int(short.min()) >= 0 and int(short.max()) <= narrow.RECIP_MAX_DEFICIENCY
         assert np.all(short <= narrow._deficiency_bound(nn, dn, R))
     assert int(np.max(narrow._deficiency_bound(nmax, dn, R))) == narrow.RECIP_MAX_DEFICIENCY
+
+
+# --------------------------------------------------------------------------------------------
+# The C literals: every shift count and constant against its C type, named by its config key
+
+
+@pytest.mark.parametrize("field,value,key", [
+    ("k0_shift", 64, "valve.x_max_m"), ("k3_shift", -1, "sensors.pressure.lsb_pa"),
+    ("kp_shift", 33, "oil.nu_m2_s"), ("kp_q", 1 << 32, "oil.nu_m2_s"),
+    ("kq_q", 0, "controller.k_p_per_m"), ("p1_margin_counts", 2147483000,
+                                          "controller.p1_margin_pa"),
+    ("u_limit_q15", 32768, "controller.u_limit"), ("frac", 32, "sensors.pressure.max_counts"),
+    ("d_min", 0, "controller.delta_min"),
+])
+def test_a_literal_beyond_its_c_type_names_its_key(bench_cfg: config.Config, field: str,
+                                                   value: int, key: str) -> None:
+    import dataclasses
+    d = design.design(bench_cfg)
+    design.check_literals(d)
+    with pytest.raises(DesignError) as e:
+        design.check_literals(dataclasses.replace(d, **{field: value}))
+    assert e.value.key == key and str(value) in str(e.value)
+
+
+@pytest.mark.parametrize("value", [1e-300, 5e-324, 1e300, 0.0, math.inf])
+def test_a_constant_needing_an_impossible_shift_is_refused(value: float) -> None:
+    with pytest.raises(DesignError) as e:
+        design._const(value, "kP 2 mu N 2^2F", "k0")
+    assert e.value.key == "valve.x_max_m" and "allowed: a shift of 0 to 63" in str(e.value)
+

@@ -263,7 +263,7 @@ def _const(value: float, what: str, name: str, shift_max: int = SHIFT_MAX_U64
 
 
 def _comp_constants(F: int, kP: float, w2: float, dn: float) -> dict[str, Any]:
-    kp_q, sp = _const(kP * 2.0 ** F, "kP 2^F", "kp", shift_max=1 << 16)
+    kp_q, sp = _const(kP * 2.0 ** F, "kP 2^F", "kp")
     if sp > 32:  # the C forms P as the high word of KP_Q (a << (32 - KP_SHIFT))
         sp = 32
         kp_q = round_half_away(kP * 2.0 ** (F + sp))

@@ -154,7 +154,7 @@ def test_dbc_units_whole_counts(bench_cfg: Config, lsb_pa: float, lsb_m: float,
     d = to_dict(bench_cfg)
     d["sensors"]["pressure"].update(lsb_pa=lsb_pa, max_counts=65535)
     d["sensors"]["position"].update(lsb_m=lsb_m, max_counts=1 << 24)
-    d["cylinder"]["stroke"] = 1e-3
+    d["cylinder"]["stroke_m"] = 1e-3
     db = dbc.load_dbc(dbc.render_dbc(from_dict(d)))
     p = db.get_message_by_name("EHSS_Sensor").get_signal_by_name("P_S")
     x = db.get_message_by_name("EHSS_Setpoint").get_signal_by_name("PositionRef")
@@ -203,7 +203,7 @@ def test_fault_codes_and_flags_agree_with_the_c_headers(gen: Path, bench_cfg: Co
 
 def test_supply_min_counts(bench_cfg: Config) -> None:
     d = to_dict(bench_cfg)
-    d["supply"]["P_R"] = 1e6
+    d["supply"]["p_r_pa"] = 1e6
     assert dbc.supply_min_counts(from_dict(d)) == 15000            # half way 1..5 MPa: 3 MPa
     d["controller"]["supply_min_pa"] = 4.1e6
     cfg = from_dict(d)

@@ -32,14 +32,17 @@ memory locked, CPU). The native plant's come from 1 us histograms.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
+import shutil
+import signal
 import socket
 import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import can
 import numpy as np
@@ -50,9 +53,12 @@ from ehss.codegen.errors import EhssError
 from ehss.codegen.protocol import Codec
 
 from .can_bus import open_bus, parse_bus
-from .host import Host
+from .host import FAULT_NAMES, Host
+from .inject import HostInjector, check_injections, kill_node, plant_share
 from .node import NODES, make_node
 from .outputs import run_dir_name, write_outputs
+from .plant_faults import Injection
+from .plant_node import PeerLost
 from .plant_proc import PLANTS, PlantPeer
 from .records import SINE_COLUMNS, Record, sine_summary
 from .scenarios import Scenario
@@ -117,12 +123,65 @@ class HilResult:
     node: dict[str, Any]
 
 
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM ended the run (raised in the main thread by
+    :func:`signals_end_the_run`'s handler); ``result`` is the run so far, once recorded."""
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        self.name = signal.Signals(signum).name
+        self.result: HilResult | None = None
+        super().__init__(f"interrupted by {self.name}")
+
+
+@contextlib.contextmanager
+def signals_end_the_run() -> Iterator[None]:
+    """While inside: SIGINT and SIGTERM raise :class:`Interrupted` in the main thread (once;
+    a second signal during the clean-up is ignored), so the run ends its peers at once,
+    flushes its log and writes what it recorded, marked incomplete."""
+    def handler(signum: int, frame: Any) -> None:
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, signal.SIG_IGN)
+        raise Interrupted(signum)
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _end_peers(peer: PlantPeer | None, ctrl: Any, at_once: bool) -> tuple[dict[str, Any],
+                                                                          dict[str, Any]]:
+    """Stop the plant and the node after a failed or interrupted run; their counters where
+    they could still give them ({} or an error where not). ``at_once``: kill the node too."""
+    plant_res: dict[str, Any] = {}
+    node_res: dict[str, Any] = {}
+    if peer is not None:
+        peer.kill()
+        plant_res = peer.finish(timeout=5.0)
+    if ctrl is not None:
+        if at_once:
+            kill_node(ctrl)
+        try:
+            node_res = ctrl.stop()
+        except EhssError as e:
+            node_res = {"error": str(e)}
+    return plant_res, node_res
+
+
 def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
             compensator: bool = True, mode: str = "lockstep", out_dir: str | Path,
             peer_timeout_s: float | None = None, fault_hook: Any = None,
-            plant: str = "python", plant_cpu: int | None = None) -> HilResult:
+            plant: str = "python", plant_cpu: int | None = None,
+            inject: Sequence[Injection] = ()) -> HilResult:
     """One scenario, one compensator setting over CAN; writes can.log into out_dir and
-    returns the record (its CSV/summary/plots are written by :func:`run_many`)."""
+    returns the record (its CSV/summary/plots are written by :func:`run_many`).
+
+    A peer lost (:class:`PeerLost`) or a signal (:class:`Interrupted`) ends the run: the
+    peers are stopped, the log is flushed and the exception carries the run so far in its
+    ``result`` (summary ``complete`` false), then propagates."""
     if sc.kind != "sine":
         raise EhssError(f"hil: scenario {sc.name!r} is {sc.kind!r}; allowed: sine scenarios "
                         "(sine-heavy-load); steady flow maps have no position loop to run "
@@ -135,14 +194,16 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
         raise EhssError(f"--plant: got {plant!r}; allowed: {', '.join(PLANTS)}")
     spec = parse_bus(bus)
     timeout = default_peer_timeout() if peer_timeout_s is None else peer_timeout_s
+    T = cfg.controller.sample_period_s
+    n_settle, n = int(round(sc.settle_s / T)), int(round(sc.duration_s / T))
+    total = n_settle + n + 1
+    check_injections(inject, total, mode)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     gen = generated_dir(cfg)
     codec = Codec(cfg)
-    T = cfg.controller.sample_period_s
-    n_settle, n = int(round(sc.settle_s / T)), int(round(sc.duration_s / T))
-    total = n_settle + n + 1
     log_path = out / "can.log"
+    share = plant_share(inject)
 
     switch = sys.getswitchinterval()
     if mode == "realtime":
@@ -154,6 +215,8 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
     host_bus = None
     ctrl = None
     peer = None
+    host = None
+    plant_res: dict[str, Any] = {}
     workdir = Path(tempfile.mkdtemp(prefix="ehss-hil-", dir=str(out)))
     try:
         host_bus = open_bus(spec)
@@ -163,8 +226,10 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
         ctrl.start()
         hb = _HostBus(host_bus)
         peer = PlantPeer(cfg, sc, spec, mode, total, total * T, timeout, workdir, plant=plant,
-                         cpu=plant_cpu, host_idle=lambda: hb.idle)
-        host = Host(cfg, sc, codec, hb, compensator, timeout, peer, ctrl)
+                         cpu=plant_cpu, host_idle=lambda: hb.idle,
+                         **({"inject": share} if share else {}))
+        host = Host(cfg, sc, codec, hb, compensator, timeout, peer, ctrl,
+                    HostInjector(inject, codec))
         if fault_hook is not None:
             fault_hook(host=host, plant=peer, node=ctrl)
         rows = host.run_lockstep(n_settle, n) if mode == "lockstep" else host.run_realtime(
@@ -175,20 +240,23 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
                                 + (total * T if mode == "realtime" else 0.0))
         peer = None
         if plant_res.get("error"):
-            raise EhssError(plant_res["error"])
+            raise PeerLost(plant_res["error"])
         host.drain(0.1 if not os.environ.get("EHSS_IN_VM") else 0.5)
         node_res = ctrl.stop()
         ctrl = None
         host.drain(0.05)
+    except (PeerLost, Interrupted) as e:
+        ended_plant, node_res = _end_peers(peer, ctrl, at_once=isinstance(e, Interrupted))
+        if peer is not None:        # else the plant had ended, with an error, in plant_res
+            plant_res = ended_plant
+        if host is not None:
+            e.result = HilResult(
+                _record(sc, compensator, str(spec), node, mode, total, host.rows, host,
+                        plant_res, node_res, plant, inject, ended=e),
+                log_path, plant_res, node_res)
+        raise
     except BaseException:
-        if peer is not None:
-            peer.kill()
-            peer.finish(timeout=5.0)
-        if ctrl is not None:
-            try:
-                ctrl.stop()
-            except EhssError:
-                pass
+        _end_peers(peer, ctrl, at_once=True)
         raise
     finally:
         sys.setswitchinterval(switch)
@@ -198,12 +266,10 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
         notifier.stop(timeout=2.0)
         logger.stop()
         log_bus.shutdown()
-        for p in workdir.iterdir():
-            p.unlink()
-        workdir.rmdir()
+        shutil.rmtree(workdir, ignore_errors=True)
 
     rec = _record(sc, compensator, str(spec), node, mode, total, rows, host, plant_res,
-                  node_res, plant)
+                  node_res, plant, inject)
     return HilResult(rec, log_path, plant_res, node_res)
 
 
@@ -214,52 +280,111 @@ _TIMING_KEYS = ("latency_us_p99_9", "latency_us_max",
                 *(f"deadline_miss_late_us_{q}" for q in ("p50", "p99", "p99_9", "max")))
 
 
+def _faults(host: Host, plant_res: dict[str, Any], node_res: dict[str, Any],
+            ended: BaseException | None) -> list[dict[str, Any]]:
+    """Every fault of every node while the scenario ran, each {"node", "code", "name",
+    "period"} (period: the run's control period it was first seen in, None if unknown)."""
+    out: list[dict[str, Any]] = []
+    safe = None if host.safe is None else host.period_of(host.safe)
+    codes = {c: host.period_of(m) for c, m in host.codes.items()}
+    if safe is not None and not codes:
+        # faulted commands but no status frame heard yet: the node's latched code, if any
+        code = int(node_res.get("fault") or 0)
+        if code:
+            codes = {code: safe}
+        else:
+            out.append({"node": "controller", "code": None, "name": "fault (code not heard)",
+                        "period": safe})
+    for code, period in sorted(codes.items()):
+        out.append({"node": "controller", "code": code, "name": FAULT_NAMES.get(code, "?"),
+                    "period": safe if safe is not None else period})
+    if plant_res.get("failsafe_period") is not None:
+        out.append({"node": "plant", "code": None, "name": "command timeout: fail-safe",
+                    "period": int(plant_res["failsafe_period"])})
+    for who, mark in host.injector.deaths.items():
+        out.append({"node": who, "code": None, "name": f"died (injected {who}-death)",
+                    "period": host.period_of(mark)})
+    if isinstance(ended, PeerLost) and not host.injector.deaths:
+        out.append({"node": "host", "code": None, "name": str(ended),
+                    "period": host.period_of(host.mark())})
+    return out
+
+
 def _record(sc: Scenario, compensator: bool, bus: str, node: str, mode: str, total: int,
             rows: list[tuple[float, ...]], host: Host, plant_res: dict[str, Any],
-            node_res: dict[str, Any], plant: str = "python") -> Record:
+            node_res: dict[str, Any], plant: str = "python",
+            inject: Sequence[Injection] = (), ended: BaseException | None = None) -> Record:
     """The run's record: the host's rows as columns, the sine summary plus the CAN counters
-    of host, plant and node."""
+    of host, plant and node, its completeness and its faults."""
     cols = {k: np.asarray([r[i] for r in rows], dtype=float)
             for i, k in enumerate(SINE_COLUMNS)}
-    sent = host.sent + int(plant_res["frames_sent"]) + int(node_res["tx_ok"])
-    received = (int(node_res["rx_ok"]) + int(plant_res["commands_accepted"])
-                + host.status_rx.accepted)
-    rejected = (int(node_res["rx_rejected"]) + int(plant_res["commands_rejected"])
-                + host.status_rx.rejected)
-    # faults seen while the scenario ran (after it, a real-time node times the silent plant
-    # out: that is the end of the run, not a fault of it)
-    faults = sorted({int(f) for f in host.faults if f > 0}
-                    | ({int(node_res["fault"])} if node_res.get("fault") and mode == "lockstep"
-                       else set()))
+    inj = host.injector
+    sent = (host.sent + inj.bad_sent + int(plant_res.get("frames_sent", 0))
+            + int(node_res.get("tx_ok", 0)))
+    received = (int(node_res.get("rx_ok", 0)) + int(plant_res.get("commands_accepted", 0))
+                + host.rx["status"].accepted)
+    rejected = (int(node_res.get("rx_rejected", 0))
+                + int(plant_res.get("commands_rejected", 0)) + host.rx["status"].rejected)
+    faults = _faults(host, plant_res, node_res, ended)
+    expected = total - int(round(sc.settle_s / host.T))
     lat50, lat99 = plant_res.get("latency_us_p50"), plant_res.get("latency_us_p99")
     summ = sine_summary(
         sc, compensator, "fixed", cols, bus=bus, node=node,
         frames_sent=sent, frames_received=received, frames_rejected=rejected,
         frames_lost=sent - received - rejected,
-        deadline_misses=int(plant_res.get("deadline_misses", 0)),
+        deadline_misses=int(plant_res.get("deadline_misses") or 0),
         latency_us_p50=lat50, latency_us_p99=lat99, faults=faults, mode=mode,
-        steps=total if mode == "lockstep" else int(plant_res.get("steps", 0)),
+        steps=total if mode == "lockstep" and ended is None
+        else int(plant_res.get("steps") or 0),
         jitter_us_p99=plant_res.get("jitter_us_p99"),
         node_exec_us_max=node_res.get("exec_us_max"),
         plant=plant, **{k: plant_res.get(k) for k in _TIMING_KEYS},
         plant_compute_us_p99=plant_res.get("compute_us_p99"),
         plant_compute_us_max=plant_res.get("compute_us_max"),
-        plant_rt=plant_res.get("rt"))
+        plant_rt=plant_res.get("rt"),
+        periods_expected=expected, periods_recorded=len(rows),
+        complete=ended is None and len(rows) == expected,
+        interrupted=ended.name if isinstance(ended, Interrupted) else None,
+        peer_lost=str(ended) if isinstance(ended, PeerLost) else None,
+        fault_codes=sorted({f["code"] for f in faults
+                            if f["node"] == "controller" and f["code"] is not None}),
+        host_rejected=dict(host.rejected), host_stale=host.stale,
+        plant_rejected=plant_res.get("reject_reasons"),
+        controller_rejected=node_res.get("rx_rejected"),
+        frames_sent_by={"host": host.sent, "plant": plant_res.get("frames_sent"),
+                        "controller": node_res.get("tx_ok")},
+        frames_unknown_sent=inj.unknown_sent, frames_bad_sent=inj.bad_sent,
+        injections=[{"kind": i.kind, "period": i.period} for i in inject],
+        injected_at={k: host.period_of(m) for k, m in inj.fired.items()},
+        last_sensor_period=None if host.last_sensor is None
+        else host.period_of(host.last_sensor))
     return Record(sc, compensator, "fixed", cols, summ, bus=bus, node=node)
 
 
 def run_many(cfg: Config, sc: Scenario, compensators: Sequence[bool], *, bus: str,
              node: str = "python", mode: str = "lockstep", out_dir: str | Path,
              plots: bool = True, peer_timeout_s: float | None = None, plant: str = "python",
-             plant_cpu: int | None = None) -> list[HilResult]:
+             plant_cpu: int | None = None, inject: Sequence[Injection] = ()
+             ) -> list[HilResult]:
     """Run each compensator setting (logs in comp-on/ and comp-off/ when several) and write
-    run.csv, summary.json and the plots with the simulation's writer."""
+    run.csv, summary.json and the plots with the simulation's writer. A run ended by a lost
+    peer or a signal stops the series: the runs so far and its partial record are written
+    (no plots after a signal), then its exception propagates."""
     out = Path(out_dir)
-    results = []
+    results: list[HilResult] = []
     for c in compensators:
         d = out / run_dir_name(c) if len(compensators) > 1 else out
-        results.append(run_hil(cfg, sc, bus=bus, node=node, compensator=c, mode=mode,
-                               out_dir=d, peer_timeout_s=peer_timeout_s, plant=plant,
-                               plant_cpu=plant_cpu))
+        try:
+            results.append(run_hil(cfg, sc, bus=bus, node=node, compensator=c, mode=mode,
+                                   out_dir=d, peer_timeout_s=peer_timeout_s, plant=plant,
+                                   plant_cpu=plant_cpu, inject=inject))
+        except (PeerLost, Interrupted) as e:
+            partial = getattr(e, "result", None)
+            done = results + ([partial] if partial is not None else [])
+            if done:
+                write_outputs(out, [r.record for r in done], plots=plots and isinstance(
+                    e, PeerLost) and all(len(r.record.columns["t_s"]) for r in done),
+                    many=len(compensators) > 1)
+            raise
     write_outputs(out, [r.record for r in results], plots=plots)
     return results

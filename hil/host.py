@@ -5,17 +5,31 @@ into the rows of the run (the columns of :data:`ehss.hil.records.SINE_COLUMNS`; 
 which no frame carries, is NaN):
 
 * lockstep (:meth:`Host.run_lockstep`): setpoint of period k out; EHSS_Sensor/EHSS_Position and
-  the EHSS_Command answering them in, matched by alive counter whatever order they arrive in;
-  then period k+1;
+  the EHSS_Command answering them in, paired by alive counter whatever order they arrive in
+  (frames of other counters are kept for their period, at most one a counter; frames already
+  there with this period's counter when its setpoint goes out are stale and dropped);
 * realtime (:meth:`Host.run_realtime`): setpoints on the wall clock from a thread; a row per
-  command heard.
+  command heard whose sensor pair was heard too.
 
-EHSS_Status frames are checked (E2E) and their fault codes collected. A peer that stops
-answering raises :class:`~ehss.hil.plant_node.PeerLost` within the peer timeout.
+The host trusts no frame: each goes through :meth:`ehss.codegen.protocol.Codec.receive`
+(length, E2E CRC, alive counter, declared ranges, sequence) with a receive state per message;
+a rejected frame is counted in :attr:`Host.rejected` by reason (:data:`REJECT_REASONS`) and
+never reaches a row. EHSS_Status fault codes and EHSS_Command fault bits are collected with
+the moment they were first seen (:attr:`Host.codes`, :attr:`Host.safe`), as marks that
+:meth:`Host.period_of` turns into the run's period: in lockstep the period being run, in real
+time the plant's period at the frame's bus timestamp (counted in EHSS_Sensor frames, one a
+period, and extrapolated on the clock after the last one), so that a host that reads behind
+the bus still dates every event in the plant's periods.
+
+A peer that stops answering raises :class:`~ehss.hil.plant_node.PeerLost` within the peer
+timeout; one killed by an injection (:mod:`ehss.hil.inject`) is listened past for
+:meth:`Host.grace_s` first, so that the other peer's reaction (its timeout, its fail-safe) is on
+record.
 """
 
 from __future__ import annotations
 
+import bisect
 import threading
 import time
 from typing import Any
@@ -23,104 +37,180 @@ from typing import Any
 import can
 
 from ehss.codegen.config import Config
-from ehss.codegen.e2e import E2E_OK
-from ehss.codegen.protocol import Codec, E2EReceiver
+from ehss.codegen.e2e import (ALIVE_MAX, E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH,
+                              E2E_BAD_RANGE, E2E_REPEATED)
+from ehss.codegen.golden import FAULT_P1_IMPLAUSIBLE, FAULT_POSITION_RANGE, FAULT_PRESSURE_RANGE
+from ehss.codegen.protocol import (FAULT_SENSOR_TIMEOUT, FAULT_SETPOINT_TIMEOUT, Codec,
+                                   E2EReceiver)
 from ehss.codegen.qformat import Q15_ONE
 
+from .inject import HostInjector
 from .node import Node
 from .plant_node import PeerLost
 from .plant_proc import PlantPeer
 from .scenarios import Scenario
 from .sensors import quantise
 
+# why the host rejected a frame (the plant counts its rejections under the same names)
+REJECT_REASONS = ("length", "crc", "sequence", "range", "unknown_id")
+_REASON_OF = {E2E_BAD_LENGTH: "length", E2E_BAD_CRC: "crc", E2E_BAD_COUNTER: "sequence",
+              E2E_REPEATED: "sequence", E2E_BAD_RANGE: "range"}
+COUNTERS = ALIVE_MAX + 1
+# the controller's fault codes (status FaultCode); 6: P_S below controller.supply_min_pa
+FAULT_SUPPLY_LOSS = 6
+FAULT_NAMES = {FAULT_PRESSURE_RANGE: "pressure range", FAULT_POSITION_RANGE: "position range",
+               FAULT_P1_IMPLAUSIBLE: "P_1 implausible", FAULT_SENSOR_TIMEOUT: "sensor timeout",
+               FAULT_SETPOINT_TIMEOUT: "setpoint timeout", FAULT_SUPPLY_LOSS: "supply loss"}
+RX_KEYS = ("sensor", "position", "command", "status")
+Mark = tuple[int, float]        # (lockstep period, bus time): see Host.period_of
+
 
 class Host:
     """The host's side: setpoints out; sensors, commands and status in."""
 
     def __init__(self, cfg: Config, sc: Scenario, codec: Codec, bus: Any, comp: bool,
-                 timeout: float, plant: PlantPeer, ctrl: Node) -> None:
+                 timeout: float, plant: PlantPeer, ctrl: Node,
+                 injector: HostInjector | None = None) -> None:
         self.cfg, self.sc, self.codec, self.bus = cfg, sc, codec, bus
         self.comp, self.timeout, self.plant, self.ctrl = comp, timeout, plant, ctrl
+        self.injector = injector if injector is not None else HostInjector((), codec)
         self.T = cfg.controller.sample_period_s
+        self.n_settle = 0
         self.sent = 0
-        self.status_rx: E2EReceiver = codec.receiver("status")
-        self.faults: set[int] = set()
-        self.ids = {k: codec.id(k) for k in ("sensor", "position", "command", "status",
-                                             "setpoint")}
+        self.rx: dict[str, E2EReceiver] = {k: codec.receiver(k) for k in RX_KEYS}
+        self.key_of = {codec.id(k): k for k in RX_KEYS}
+        self.rejected = dict.fromkeys(REJECT_REASONS, 0)
+        self.stale = 0                      # accepted frames no period used (old counters)
+        self.rows: list[tuple[float, ...]] = []
+        self.codes: dict[int, Mark] = {}    # controller fault code -> when first reported
+        self.safe: Mark | None = None       # first command with its Fault bit and u = 0
+        self.last_sensor: Mark | None = None    # the last EHSS_Sensor accepted before that
+        self.scenario_over = False          # after it, fault reports are not the run's
+        self.period = 0                     # lockstep: the period being run
+        self.realtime = False
+        self.sensor_ts: list[float] = []    # real time: the plant's period clock
+        self.setpoint_id = codec.id("setpoint")
         self.enable = 1
         self.plsb = cfg.sensors.pressure.lsb_pa
         self.xlsb = cfg.sensors.position.lsb_m
 
+    # -- frames ---------------------------------------------------------------------------
     def send_setpoint(self, ref_m: float, alive: int | None = None) -> None:
         """EHSS_Setpoint for reference ref_m (m); ``alive`` None: the codec's own counter."""
         x = self.cfg.sensors.position
         raw = {"PositionRef": quantise(ref_m, x.lsb_m, x.max_counts), "Enable": self.enable,
                "CompensatorOn": 1 if self.comp else 0}
-        data = self.codec.encode_raw("setpoint", raw, alive=alive)
-        self.bus.send(can.Message(arbitration_id=self.ids["setpoint"], data=data,
-                                  is_extended_id=False))
+        self.send_frame(self.setpoint_id, self.codec.encode_raw("setpoint", raw, alive=alive))
         self.sent += 1
 
-    def _status(self, msg: Any) -> None:
-        if self.status_rx.check(bytes(msg.data)) == E2E_OK:
-            raw = self.codec.decode(msg.arbitration_id, bytes(msg.data), scaling=False)
-            if raw.get("FaultCode"):
-                self.faults.add(int(raw["FaultCode"]))
+    def send_frame(self, frame_id: int, data: bytes) -> None:
+        self.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+
+    def mark(self, ts: float | None = None) -> Mark:
+        """Now (or bus time ``ts``, time.time() based) as a mark for :meth:`period_of`."""
+        return (self.period, time.time() if ts is None else ts)
+
+    def period_of(self, mark: Mark) -> int:
+        """The run's period of a mark (see the module docstring)."""
+        period, ts = mark
+        if not self.realtime or not self.sensor_ts:
+            return period
+        i = max(0, bisect.bisect_right(self.sensor_ts, ts) - 1)
+        return i + max(0, int((ts - self.sensor_ts[i]) / self.T))
+
+    def take(self, msg: Any) -> tuple[str, dict[str, Any], int] | None:
+        """(message key, raw signals, alive counter) of an accepted frame, else None (the
+        rejection counted by reason). Fault reports of accepted status and command frames
+        are noted with the period they came in."""
+        key = self.key_of.get(msg.arbitration_id)
+        if key is None or msg.is_error_frame or msg.is_remote_frame:
+            self.rejected["unknown_id"] += 1
+            return None
+        if key == "sensor":
+            self.sensor_ts.append(msg.timestamp)
+        data = bytes(msg.data)
+        code, raw = self.codec.receive(key, self.rx[key], data)
+        if raw is None:
+            self.rejected[_REASON_OF.get(code, "sequence")] += 1
+            return None
+        if key == "sensor" and self.safe is None:
+            self.last_sensor = self.mark(msg.timestamp)
+        if not self.scenario_over:
+            if key == "status" and raw["FaultCode"]:
+                self.codes.setdefault(int(raw["FaultCode"]), self.mark(msg.timestamp))
+            elif key == "command" and raw["Fault"] and raw["UCmd"] == 0 and self.safe is None:
+                self.safe = self.mark(msg.timestamp)
+        return key, raw, data[1] & 0x0F
+
+    # -- peers ----------------------------------------------------------------------------
+    def grace_s(self) -> float:
+        """How long the host listens on after an injected death: the longest detection time
+        of the survivor (three times the CAN timeout) plus a fifth of a second."""
+        return 3 * self.cfg.can.timeout_periods * self.T + 0.2
+
+    def _death(self) -> str | None:
+        why = self.plant.alive() or self.ctrl.alive()
+        if why is None and "plant" in self.injector.deaths:
+            why = "plant killed"
+        return why
 
     def _recv(self, deadline: float, what: str, k: int, end_ok: bool = False) -> Any:
         """The next frame; None only when end_ok and the plant has finished its run."""
+        deaths = self.injector.deaths
         while True:
-            if end_ok and self.plant.done_ok():
-                return None
+            if end_ok and not deaths and self.plant.done_ok():
+                return self.bus.recv(0.0)       # what is still queued, then the end
+            if deaths:
+                who = ", ".join(f"{w} killed at period {self.period_of(m)}"
+                                for w, m in deaths.items())
+                if time.time() - min(t for _, t in deaths.values()) > self.grace_s():
+                    raise PeerLost(f"hil: peer lost: {who} (injected); the CAN log so far is "
+                                   "kept")
             left = deadline - time.monotonic()
             if left <= 0:
-                why = self.plant.alive() or self.ctrl.alive()
+                why = self._death()
                 raise PeerLost(f"hil: peer lost: no {what} for period {k} within "
                                f"{self.timeout:g} s"
                                + (f" ({why})" if why else " (controller node or plant silent)")
                                + "; the CAN log so far is kept")
-            msg = self.bus.recv(min(left, 0.1))
+            msg = self.bus.recv(min(left, 0.1 if not deaths else self.T))
             if msg is not None:
                 return msg
-            if end_ok and self.plant.done_ok():
-                return None
-            why = self.plant.alive() or self.ctrl.alive()
-            if why:
+            if end_ok and not deaths and self.plant.done_ok():
+                return None                     # (the native plant: done once we are idle)
+            why = self._death()
+            if why and not deaths:
                 raise PeerLost(f"hil: peer lost: {why} (period {k}); the CAN log so far is kept")
 
+    # -- lockstep -------------------------------------------------------------------------
     def run_lockstep(self, n_settle: int, n: int) -> list[tuple[float, ...]]:
         """Period k: setpoint k out (alive counter k mod 15, as the plant's sensor pair k);
         then wait for sensor, position and command of counter k, in whatever order the bus
         delivers frames of different senders."""
-        rows = []
-        dec = self.codec.decode
-        sens: dict[int, Any] = {}
-        pos: dict[int, Any] = {}
-        cmds: dict[int, Any] = {}
+        self.n_settle = n_settle
+        rows = self.rows
+        got: dict[str, dict[int, dict[str, Any]]] = {"sensor": {}, "position": {},
+                                                     "command": {}}
         for k in range(-n_settle, n + 1):
+            self.period = j = k + n_settle
             t = k * self.T
             ref = self.sc.reference(t)
-            a = (k + n_settle) % 15
+            a = j % COUNTERS
+            for d in got.values():
+                if d.pop(a, None) is not None:
+                    self.stale += 1
+            self.injector.fire(j, self)
             self.send_setpoint(ref, alive=a)
             deadline = time.monotonic() + self.timeout
-            while not (a in sens and a in pos and a in cmds):
+            while not all(a in d for d in got.values()):
                 msg = self._recv(deadline, "EHSS_Sensor/EHSS_Position/EHSS_Command", k)
-                fid = msg.arbitration_id
-                data = bytes(msg.data)
-                alive = data[1] & 0x0F if len(data) > 1 else -1
-                if fid == self.ids["sensor"]:
-                    sens[alive] = data
-                elif fid == self.ids["position"]:
-                    pos[alive] = data
-                elif fid == self.ids["status"]:
-                    self._status(msg)
-                elif fid == self.ids["command"] and len(data) == 8:
-                    cmds[data[1] >> 4] = data      # keyed by the SensorAlive it answers
-            s_raw = dec(self.ids["sensor"], sens.pop(a), scaling=False)
-            p_raw = dec(self.ids["position"], pos.pop(a), scaling=False)
-            cmd = dec(self.ids["command"], cmds.pop(a), scaling=False)
-            if cmd.get("Fault"):
-                self.faults.add(-1)
+                frame = self.take(msg)
+                if frame is None or frame[0] == "status":
+                    continue
+                key, raw, alive = frame
+                # a command is filed under the counter of the sensor pair it answers
+                got[key][int(raw["SensorAlive"]) if key == "command" else alive] = raw
+            s_raw, p_raw, cmd = (got[key].pop(a) for key in ("sensor", "position", "command"))
             if k >= 0:
                 rows.append(self._row(t, ref, s_raw, p_raw, cmd))
         return rows
@@ -134,10 +224,15 @@ class Host:
         return (t, ref, x, ref - x, cmd["UDemand"] / Q15_ONE, u_cmd, p1, p2, ps, pr,
                 (ps - p1) if u_cmd >= 0 else (p1 - pr), float("nan"))
 
+    # -- real time ------------------------------------------------------------------------
     def run_realtime(self, n_settle: int, n: int) -> list[tuple[float, ...]]:
-        """Setpoints on the wall clock from a thread; frames recorded here."""
+        """Setpoints on the wall clock from a thread (host injections fired there on the
+        plant's period clock); a row per command heard whose sensor pair was heard."""
+        self.n_settle = n_settle
+        self.realtime = True
         stop = threading.Event()
         refs: dict[int, float] = {}
+        inj = self.injector
 
         def sender() -> None:
             t0 = time.perf_counter()
@@ -148,38 +243,41 @@ class Host:
                 d = target - time.perf_counter()
                 if d > 0:
                     time.sleep(d)
+                if self.sensor_ts:
+                    inj.fire(self.period_of(self.mark()), self)
                 ref = self.sc.reference(k * self.T)
                 refs[k] = ref
-                self.send_setpoint(ref)
+                if inj.setpoints_on:
+                    self.send_setpoint(ref)
 
         th = threading.Thread(target=sender, name="ehss-host-setpoints", daemon=True)
         th.start()
-        rows = []
-        dec = self.codec.decode
-        sens = pos = None
+        rows = self.rows
+        sens: dict[int, dict[str, Any]] = {}
+        pos: dict[int, dict[str, Any]] = {}
         k = -n_settle
         deadline = time.monotonic() + self.timeout
         try:
             while k <= n:
-                if self.plant.done_ok():
-                    break                       # the plant ran its periods: the run is over
                 msg = self._recv(deadline, "frame", k, end_ok=True)
                 if msg is None:
-                    break
-                fid = msg.arbitration_id
-                if fid == self.ids["sensor"]:
-                    sens = dec(fid, bytes(msg.data), scaling=False)
-                elif fid == self.ids["position"]:
-                    pos = dec(fid, bytes(msg.data), scaling=False)
-                elif fid == self.ids["status"]:
-                    self._status(msg)
-                elif fid == self.ids["command"]:
+                    break                       # the plant ran its periods: the run is over
+                frame = self.take(msg)
+                if frame is None:
+                    continue
+                key, raw, alive = frame
+                if key == "sensor":
+                    sens[alive] = raw
+                elif key == "position":
+                    pos[alive] = raw
+                elif key == "command":
                     deadline = time.monotonic() + self.timeout
-                    cmd = dec(fid, bytes(msg.data), scaling=False)
-                    if k >= 0 and sens is not None and pos is not None:
+                    a = int(raw["SensorAlive"])
+                    s_raw, p_raw = sens.pop(a, None), pos.pop(a, None)
+                    if k >= 0 and s_raw is not None and p_raw is not None:
                         t = k * self.T
-                        rows.append(self._row(t, refs.get(k, self.sc.reference(t)), sens, pos,
-                                              cmd))
+                        rows.append(self._row(t, refs.get(k, self.sc.reference(t)), s_raw,
+                                              p_raw, raw))
                     k += 1
         finally:
             stop.set()
@@ -187,13 +285,11 @@ class Host:
         return rows
 
     def drain(self, quiet_s: float) -> None:
-        """Take frames until the bus has been quiet for quiet_s (status frames counted, their
-        fault codes not: the scenario is over)."""
-        keep = set(self.faults)
+        """Take frames until the bus has been quiet for quiet_s (checked and counted; the
+        fault reports among them are not the run's: the scenario is over)."""
+        self.scenario_over = True
         while True:
             msg = self.bus.recv(quiet_s)
             if msg is None:
                 break
-            if msg.arbitration_id == self.ids["status"]:
-                self._status(msg)
-        self.faults = keep
+            self.take(msg)

@@ -10,21 +10,30 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 from pathlib import Path
 from typing import Any, Sequence
 
 from .records import Array, Record
 
 
+def _write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
 def write_csv(path: Path, cols: dict[str, Array]) -> None:
     """The columns as CSV, a header row of their names then 9 significant digits a value."""
     path.parent.mkdir(parents=True, exist_ok=True)
     names = list(cols)
-    with path.open("w", newline="") as fh:
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(names)
         for row in zip(*(cols[n] for n in names)):
             w.writerow([f"{v:.9g}" for v in row])
+    os.replace(tmp, path)
 
 
 def run_dir_name(compensator: bool) -> str:
@@ -33,22 +42,26 @@ def run_dir_name(compensator: bool) -> str:
 
 
 def write_outputs(out_dir: str | Path, records: Sequence[Record], *,
-                  plots: bool = True) -> dict[str, Any]:
+                  plots: bool = True, many: bool | None = None) -> dict[str, Any]:
     """Write each run's ``run.csv`` and ``summary.json`` (into ``comp-on/``/``comp-off/`` when
     there are several runs, else into out_dir) and the overlaid plots into out_dir. The top-level
     ``summary.json`` is the run's summary for one run, ``{"runs": [...]}`` for several.
+    ``many`` (default: more than one record) says the records are of a series of several runs,
+    as when one of them ended the series early. Each file is written to a temporary name and
+    renamed, so none is ever half-written.
     Returns {"summaries": [...], "plots": [paths], "csv": [paths]}."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    many = len(records) > 1 if many is None else many
     csvs = []
     for rec in records:
-        d = out / run_dir_name(rec.compensator) if len(records) > 1 else out
+        d = out / run_dir_name(rec.compensator) if many else out
         write_csv(d / "run.csv", rec.columns)
-        (d / "summary.json").write_text(json.dumps(rec.summary, indent=2) + "\n")
+        _write_text(d / "summary.json", json.dumps(rec.summary, indent=2) + "\n")
         csvs.append(str(d / "run.csv"))
-    if len(records) > 1:
-        (out / "summary.json").write_text(
-            json.dumps({"runs": [r.summary for r in records]}, indent=2) + "\n")
+    if many:
+        _write_text(out / "summary.json",
+                    json.dumps({"runs": [r.summary for r in records]}, indent=2) + "\n")
     pngs: list[str] = []
     if plots:
         # matplotlib is imported only when plots are wanted (--no-plots skips its start-up)

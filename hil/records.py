@@ -40,15 +40,21 @@ class Record:
     node: str | None = None
 
 
+def _mpa(f: Any, a: Array) -> float | None:
+    """f(a) in MPa; None for a run that recorded no row."""
+    return float(f(a) / 1e6) if len(a) else None
+
+
 def _summary(sc: Scenario, comp: bool, controller: str, *, err: Array | None, dp: Array,
              bus: str | None, node: str | None, **extra: Any) -> dict[str, Any]:
     """The keys every summary has, then ``extra`` in its order."""
+    none = err is None or not len(err)
     s: dict[str, Any] = {
         "scenario": sc.name, "compensator": comp, "controller": controller,
         "bus": bus, "node": node,
-        "max_abs_error_mm": None if err is None else float(np.max(np.abs(err)) * 1e3),
-        "rms_error_mm": None if err is None else float(np.sqrt(np.mean(err ** 2)) * 1e3),
-        "dp_min_mpa": float(np.min(dp) / 1e6), "dp_max_mpa": float(np.max(dp) / 1e6),
+        "max_abs_error_mm": None if none else float(np.max(np.abs(err)) * 1e3),
+        "rms_error_mm": None if none else float(np.sqrt(np.mean(err ** 2)) * 1e3),
+        "dp_min_mpa": _mpa(np.min, dp), "dp_max_mpa": _mpa(np.max, dp),
     }
     s.update(extra)
     return s
@@ -59,13 +65,14 @@ def sine_summary(sc: Scenario, comp: bool, controller: str, cols: dict[str, Arra
                  **extra: Any) -> dict[str, Any]:
     """The summary of a sine run from its columns (also used by the CAN runner).
 
+    A run that recorded no row (ended before its first period) has None for these values.
     ``dp_*_mpa`` is the P->A drop P_S - P_1, as the paper quotes it ("valve drop 0.8 to 3 MPa");
     ``dp_active_*_mpa`` the drop across the edge the compensator uses at each instant."""
     return _summary(sc, comp, controller, err=cols["err_m"], dp=cols["ps_pa"] - cols["p1_pa"],
-                    bus=bus, node=node, p1_min_mpa=float(np.min(cols["p1_pa"]) / 1e6),
-                    p1_max_mpa=float(np.max(cols["p1_pa"]) / 1e6),
-                    dp_active_min_mpa=float(np.min(cols["dp_pa"]) / 1e6),
-                    dp_active_max_mpa=float(np.max(cols["dp_pa"]) / 1e6), **extra)
+                    bus=bus, node=node, p1_min_mpa=_mpa(np.min, cols["p1_pa"]),
+                    p1_max_mpa=_mpa(np.max, cols["p1_pa"]),
+                    dp_active_min_mpa=_mpa(np.min, cols["dp_pa"]),
+                    dp_active_max_mpa=_mpa(np.max, cols["dp_pa"]), **extra)
 
 
 def steady_summary(sc: Scenario, comp: bool, controller: str,

@@ -1,5 +1,6 @@
 """`ehss hil SCENARIO [--config CONFIG] [--bus BUS] [--node python|native] [--plant python|native]
-[--compensator ...] [--mode lockstep|realtime] [-o DIR]`: the closed loop over a CAN bus.
+[--compensator ...] [--mode lockstep|realtime] [--inject KIND@PERIOD,...] [-o DIR]`: the closed
+loop over a CAN bus.
 
 The plant, the controller node and this host exchange the frames of the generated ``ehss.dbc``.
 Writes ``can.log`` (candump format), ``run.csv``, ``summary.json`` (with the CAN counters) and
@@ -7,17 +8,26 @@ the plots into DIR (default ``build/hil/SCENARIO``); with ``--compensator both``
 into ``comp-on/`` and ``comp-off/``. BUS defaults to ``socketcan:vcan0`` where that interface
 exists, else ``virtual:ehss`` (python-can's in-process bus). ``--plant native`` runs the plant
 as the native executable (SCHED_FIFO, locked memory, clock_nanosleep; docs/realtime.md);
-``--plant-cpu N`` pins it to CPU N.
+``--plant-cpu N`` pins it to CPU N. ``--inject`` injects faults (:mod:`ehss.hil.inject`;
+docs/bench.md).
+
+Exit status: 0 for a complete run without a fault; 1 for a run that ended in a fault of a node
+(``faults`` in the summary not empty) or whose peer died, or that is incomplete (its summary
+says why: ``complete`` false, ``peer_lost``); 2 for bad input; 130/143 (128 + the signal) when
+SIGINT/SIGTERM ended it: the plant and node are ended at once, the log flushed and the runs so
+far written with ``"complete": false, "interrupted": "SIGTERM"``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
 from ehss.codegen.errors import EhssError
+from ehss.hil.inject import FAULT_KINDS, parse_injections
 
 from .options import (add_compensator_option, add_config_option, compensator_runs,
                       load_config, writable_out)
@@ -29,7 +39,8 @@ MAX_PEER_TIMEOUT_S = 600
 SUMMARY_KEYS = ("compensator", "bus", "node", "max_abs_error_mm", "rms_error_mm", "dp_min_mpa",
                 "dp_max_mpa", "frames_sent", "frames_received", "frames_rejected",
                 "deadline_misses", "latency_us_p50", "latency_us_p99", "faults", "plant",
-                "latency_us_p99_9", "latency_us_max", "wakeup_late_us_p99", "overruns")
+                "latency_us_p99_9", "latency_us_max", "wakeup_late_us_p99", "overruns",
+                "periods_expected", "periods_recorded", "complete", "host_rejected")
 
 
 def add_parser(subparsers: Any) -> None:
@@ -54,6 +65,9 @@ def add_parser(subparsers: Any) -> None:
                    help="recorded sine periods (default: the scenario's)")
     p.add_argument("--peer-timeout", type=float, default=None, metavar="S",
                    help="seconds without an answer that end the run (default 5, 30 in the VM)")
+    p.add_argument("--inject", type=parse_injections, default=(), metavar="KIND@PERIOD,...",
+                   help="inject faults at control periods of the run (from its first, settling "
+                        f"included); KIND: {', '.join(FAULT_KINDS)}")
     p.add_argument("-o", "--out", default=None, metavar="DIR",
                    help="output folder (default build/hil/SCENARIO)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -64,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
     from ehss.hil import hil
     from ehss.hil.can_bus import default_bus, parse_bus
     from ehss.hil.node import NODES
+    from ehss.hil.plant_node import PeerLost
     from ehss.hil.plant_proc import PLANTS
     from ehss.hil.scenarios import load as load_scenario
 
@@ -91,13 +106,23 @@ def run(args: argparse.Namespace) -> int:
     if args.periods is not None:
         sc = sc.with_(periods=args.periods)
     out = writable_out(Path(args.out) if args.out else Path("build") / "hil" / sc.name)
-    results = hil.run_many(cfg, sc, compensator_runs(args), bus=bus, node=args.node,
-                           mode=args.mode, out_dir=out, plots=not args.no_plots,
-                           peer_timeout_s=args.peer_timeout, plant=args.plant,
-                           plant_cpu=args.plant_cpu)
+    try:
+        with hil.signals_end_the_run():
+            results = hil.run_many(cfg, sc, compensator_runs(args), bus=bus, node=args.node,
+                                   mode=args.mode, out_dir=out, plots=not args.no_plots,
+                                   peer_timeout_s=args.peer_timeout, plant=args.plant,
+                                   plant_cpu=args.plant_cpu, inject=args.inject)
+    except hil.Interrupted as e:
+        print(f"ehss: {e}: the run stopped; what it recorded is in {out} (incomplete)",
+              file=sys.stderr)
+        return 128 + e.signum
+    except PeerLost as e:
+        print(f"ehss: {e}; what the run recorded is in {out} (incomplete)", file=sys.stderr)
+        return 1
+    bad = 0
     for r in results:
         s = r.record.summary
         print(json.dumps({k: s.get(k) for k in SUMMARY_KEYS}))
+        bad |= bool(s["faults"]) or not s["complete"]
     print(f"wrote {out}/summary.json, run.csv and can.log")
-    return 0
-
+    return 1 if bad else 0

@@ -15,12 +15,12 @@ from typing import Sequence
 from ehss import __version__
 from ehss.codegen.errors import EhssError
 
-from . import (cmd_bench, cmd_firmware, cmd_generate, cmd_hil, cmd_init, cmd_sim, cmd_verify,
-               demo)
+from . import (cmd_bench, cmd_faults, cmd_firmware, cmd_generate, cmd_hil, cmd_init, cmd_sim,
+               cmd_verify, demo)
 
 # the subcommands in the order --help lists them
-SUBCOMMANDS = (cmd_init, cmd_generate, cmd_verify, cmd_sim, cmd_hil, cmd_firmware, cmd_bench,
-               demo)
+SUBCOMMANDS = (cmd_init, cmd_generate, cmd_verify, cmd_sim, cmd_hil, cmd_faults, cmd_firmware,
+               cmd_bench, demo)
 
 
 DESCRIPTION = ("Generate, prove, run in the loop and ship the laminar-flow compensator and P "

@@ -1,0 +1,105 @@
+"""`ehss faults [--config CONFIG] [--bus BUS] [--node python|native|both] [--plant python|native]
+[--kind KIND,...] [-o DIR]`: the fault campaign, every injection kind on every node.
+
+Each kind of ``ehss hil --inject`` runs as a short HIL run of sine-heavy-load (lockstep or real
+time, :data:`ehss.hil.campaign.PLANS`) with the fault injected 150 periods after settling. The
+table shows per kind and node: the fault seen and the one expected, the periods from the
+injection to the safe state and after how many periods detection was possible (the goal: safe
+at most 2 periods after that), whether ``can.log`` has every frame the run sent, whether
+nothing was lost where the run should go on, the frames rejected. Each run's files go into
+DIR/KIND/NODE, the table into DIR/campaign.json and campaign.csv (default build/faults).
+BUS defaults to a virtual bus of the run's own. Exit status 1 when a kind misses its goal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from ehss.codegen.errors import EhssError
+from ehss.hil.inject import FAULT_KINDS
+
+from .options import add_config_option, load_config, writable_out
+
+NODE_CHOICES = {"python": ("python",), "native": ("native",), "both": ("python", "native")}
+
+
+def _kinds(text: str) -> tuple[str, ...]:
+    kinds = tuple(k.strip() for k in text.split(","))
+    bad = [k for k in kinds if k not in FAULT_KINDS]
+    if bad:
+        raise argparse.ArgumentTypeError(f"got {bad[0]!r}; allowed: {', '.join(FAULT_KINDS)}")
+    return kinds
+
+
+def add_parser(subparsers: Any) -> None:
+    p = subparsers.add_parser("faults", help="fault campaign: every injection kind, each node",
+                              description=__doc__.splitlines()[0] if __doc__ else None)
+    add_config_option(p)
+    p.add_argument("--bus", default=None,
+                   help="socketcan:IFNAME, virtual:NAME or udp_multicast[:GROUP] (default: a "
+                        "virtual bus of each run's own)")
+    p.add_argument("--node", default="both", choices=list(NODE_CHOICES),
+                   help="controller node(s) to run the campaign on (default both)")
+    p.add_argument("--plant", default="python", choices=["python", "native"],
+                   help="the plant (default python)")
+    p.add_argument("--kind", type=_kinds, default=FAULT_KINDS, metavar="KIND,...",
+                   help=f"only these kinds (default all: {', '.join(FAULT_KINDS)})")
+    p.add_argument("-o", "--out", default="build/faults", metavar="DIR",
+                   help="output folder (default build/faults)")
+    p.set_defaults(run=run)
+
+
+def table(outcomes: list[Any]) -> Any:
+    """The campaign as a rich Table."""
+    from rich.table import Table
+
+    t = Table(title="ehss fault campaign")
+    for col in ("kind", "node", "mode", "fault seen", "expected", "periods to safe",
+                "detectable after", "log complete", "nothing lost", "rejected", "ok"):
+        t.add_column(col)
+
+    def yn(v: bool | None) -> str:
+        return "n/a" if v is None else ("yes" if v else "NO")
+
+    for o in outcomes:
+        t.add_row(o.kind, o.node, o.mode, o.fault_seen, o.expected,
+                  "-" if o.periods_to_safe is None else str(o.periods_to_safe),
+                  "-" if o.detectable_after is None else str(o.detectable_after),
+                  yn(o.log_complete), yn(o.nothing_lost), str(o.rejected),
+                  "ok" if o.ok else f"MISSED: {o.why}")
+    return t
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from ehss.hil import campaign, hil
+    from ehss.hil.scenarios import load as load_scenario
+
+    if args.bus is not None:
+        from ehss.hil.can_bus import parse_bus
+        parse_bus(args.bus)
+    cfg = load_config(args)
+    sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)
+    out = writable_out(Path(args.out))
+    console = Console(width=None if sys.stdout.isatty() else 200)
+    try:
+        with hil.signals_end_the_run():
+            outcomes = campaign.run_campaign(
+                cfg, sc, bus=args.bus, nodes=NODE_CHOICES[args.node], out_dir=out,
+                kinds=args.kind, plant=args.plant,
+                progress=lambda k, n: print(f"faults: {k} on the {n} node", file=sys.stderr))
+    except hil.Interrupted as e:
+        print(f"ehss: {e}: the campaign stopped; the runs so far are in {out}",
+              file=sys.stderr)
+        return 128 + e.signum
+    except EhssError:
+        raise
+    console.print(table(outcomes))
+    missed = [o for o in outcomes if not o.ok]
+    print(f"wrote {out}/campaign.json and campaign.csv; {len(outcomes) - len(missed)} of "
+          f"{len(outcomes)} met their goal")
+    return 1 if missed else 0

@@ -78,3 +78,12 @@ def run_until_a_peer_dies(cfg: config.Config, sc: Any, out: Path, kill: Callable
     th.join(timeout=120.0)
     assert not th.is_alive(), "a lost peer must end the run, not hang it"
     return result["e"]
+
+
+@pytest.fixture(scope="session")
+def rt_cfg(bench_cfg: config.Config) -> config.Config:
+    """The bench with a 100-period CAN timeout, for real-time HIL runs on a shared, loaded
+    machine: a Python peer starved for 20 ms (the bench's timeout) would time out before the
+    fault a test injects."""
+    import dataclasses
+    return bench_cfg.replace(can=dataclasses.replace(bench_cfg.can, timeout_periods=100))

@@ -31,7 +31,10 @@ from .conftest import missing_tool, run_until_a_peer_dies
 
 CAN_KEYS = ("scenario", "compensator", "controller", "bus", "node", "max_abs_error_mm",
             "rms_error_mm", "dp_min_mpa", "dp_max_mpa", "frames_sent", "frames_received",
-            "frames_rejected", "deadline_misses", "latency_us_p50", "latency_us_p99", "faults")
+            "frames_rejected", "deadline_misses", "latency_us_p50", "latency_us_p99", "faults",
+            "periods_expected", "periods_recorded", "complete", "interrupted", "peer_lost",
+            "fault_codes", "host_rejected", "plant_rejected", "controller_rejected",
+            "frames_sent_by", "injections")
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +74,11 @@ def _same_as_sim(r: hil.HilResult, ref: Record) -> None:
     assert np.array_equal(r.record.columns["u_cmd"], ref.columns["u_cmd"])
     assert s["frames_rejected"] == 0
     assert s["frames_sent"] == s["frames_received"] + s["frames_rejected"]
-    assert s["faults"] == []
+    assert s["faults"] == [] and s["fault_codes"] == []
+    assert s["complete"] and s["periods_recorded"] == s["periods_expected"] == len(
+        ref.columns["u_cmd"])
+    assert s["host_rejected"] == dict.fromkeys(("length", "crc", "sequence", "range",
+                                                "unknown_id"), 0)
 
 
 def test_python_node_lockstep_equals_simulation(python_both: Any,
@@ -188,6 +195,11 @@ def test_lost_peer_ends_run_with_clear_error_and_keeps_log(
     log = tmp_path / "can.log"
     assert log.exists() and log.stat().st_size > 0
     assert len(list(pycan.LogReader(str(log)))) > 100
+    # the run so far, marked incomplete, its end among the faults
+    s = e.result.record.summary           # type: ignore[union-attr]
+    assert not s["complete"] and s["peer_lost"] == str(e) and s["interrupted"] is None
+    assert s["periods_recorded"] < s["periods_expected"]
+    assert {"node": "host", "code": None, "name": str(e)}.items() <= s["faults"][-1].items()
 
 
 def test_udp_multicast_plant_in_its_own_process(bench_cfg: Config, short: scenarios.Scenario,
@@ -256,3 +268,56 @@ def test_cli_bad_arguments(capsys: pytest.CaptureFixture[str], args: list[str],
 def test_cli_steady_scenario_refused(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["hil", "flow-map", "--bus", "virtual:cli"]) == 2
     assert "allowed: sine scenarios" in capsys.readouterr().err
+
+
+def _children(pid: int) -> set[int]:
+    kids: set[int] = set()
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        kids |= {int(c) for c in (task / "children").read_text().split()}
+    return kids
+
+
+def _running(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state not in ("Z", "X")
+
+
+@pytest.mark.parametrize("sig,rc", [("SIGTERM", 143), ("SIGINT", 130)])
+def test_signal_ends_children_at_once_and_marks_outputs_incomplete(tmp_path: Path, sig: str,
+                                                                   rc: int) -> None:
+    """`ehss hil` with the native node and the native plant (two child processes), sent a
+    signal mid-run: both children are gone when it exits 128 + signal, the log is flushed, the
+    summary written with complete false, and no temporary folder is left."""
+    import signal as sg
+    import time
+
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "ehss", "hil", "sine-heavy-load", "--bus",
+                             f"virtual:sig-{sig}", "--node", "native", "--plant", "native",
+                             "--compensator", "on", "--periods", "5", "--no-plots", "-o",
+                             str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        kids: set[int] = set()
+        deadline = time.monotonic() + 60.0
+        while len(kids) < 2 or not (out / "can.log").exists() or \
+                (out / "can.log").stat().st_size < 300_000:   # past the 1 s of settling
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.1)
+            kids = _children(proc.pid)
+        proc.send_signal(getattr(sg, sig))
+        _, err = proc.communicate(timeout=20.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == rc, err
+    assert f"interrupted by {sig}" in err and "Traceback" not in err
+    assert not [k for k in kids if _running(k)], "a child outlived the run"
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] is False and s["interrupted"] == sig
+    assert 0 < s["periods_recorded"] < s["periods_expected"]
+    assert len(list(pycan.LogReader(str(out / "can.log")))) > 100
+    assert not list(out.glob("ehss-hil-*"))

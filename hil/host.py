@@ -23,8 +23,8 @@ the bus still dates every event in the plant's periods.
 
 A peer that stops answering raises :class:`~ehss.hil.plant_node.PeerLost` within the peer
 timeout; one killed by an injection (:mod:`ehss.hil.inject`) is listened past for
-:meth:`Host.grace_s` first, so that the other peer's reaction (its timeout, its fail-safe) is on
-record.
+:meth:`Host.grace_s` of bus time first, so that the other peer's reaction (its timeout, its
+fail-safe) is on record.
 """
 
 from __future__ import annotations
@@ -89,6 +89,7 @@ class Host:
         self.period = 0                     # lockstep: the period being run
         self.realtime = False
         self.sensor_ts: list[float] = []    # real time: the plant's period clock
+        self.last_rx = (0.0, 0.0)           # the last frame read: its bus time, when read
         self.setpoint_id = codec.id("setpoint")
         self.enable = 1
         self.plsb = cfg.sensors.pressure.lsb_pa
@@ -148,6 +149,15 @@ class Host:
         of the survivor (three times the CAN timeout) plus a fifth of a second."""
         return 3 * self.cfg.can.timeout_periods * self.T + 0.2
 
+    def _grace_over(self) -> bool:
+        """After an injected death: the host has read past :meth:`grace_s` of bus time after
+        it, or the bus has been silent that long (a host reading behind the bus, as in the
+        emulated VM, still reads the survivor's reaction first)."""
+        died = min(t for _, t in self.injector.deaths.values())
+        bus_ts, read_at = self.last_rx
+        return (bus_ts > died + self.grace_s()
+                or time.time() - max(read_at, died) > self.grace_s())
+
     def _death(self) -> str | None:
         why = self.plant.alive() or self.ctrl.alive()
         if why is None and "plant" in self.injector.deaths:
@@ -160,12 +170,10 @@ class Host:
         while True:
             if end_ok and not deaths and self.plant.done_ok():
                 return self.bus.recv(0.0)       # what is still queued, then the end
-            if deaths:
+            if deaths and self._grace_over():
                 who = ", ".join(f"{w} killed at period {self.period_of(m)}"
                                 for w, m in deaths.items())
-                if time.time() - min(t for _, t in deaths.values()) > self.grace_s():
-                    raise PeerLost(f"hil: peer lost: {who} (injected); the CAN log so far is "
-                                   "kept")
+                raise PeerLost(f"hil: peer lost: {who} (injected); the CAN log so far is kept")
             left = deadline - time.monotonic()
             if left <= 0:
                 why = self._death()
@@ -175,6 +183,7 @@ class Host:
                                + "; the CAN log so far is kept")
             msg = self.bus.recv(min(left, 0.1 if not deaths else self.T))
             if msg is not None:
+                self.last_rx = (msg.timestamp, time.time())
                 return msg
             if end_ok and not deaths and self.plant.done_ok():
                 return None                     # (the native plant: done once we are idle)
@@ -200,7 +209,9 @@ class Host:
                 if d.pop(a, None) is not None:
                     self.stale += 1
             self.injector.fire(j, self)
-            self.send_setpoint(ref, alive=a)
+            if "plant" not in self.injector.deaths:
+                # (to a killed plant thread neither: it ends only at its next check)
+                self.send_setpoint(ref, alive=a)
             deadline = time.monotonic() + self.timeout
             while not all(a in d for d in got.values()):
                 msg = self._recv(deadline, "EHSS_Sensor/EHSS_Position/EHSS_Command", k)

@@ -158,3 +158,36 @@ def test_can_utils_talk_to_native_node(cfg, tmp_path):
     assert protocol.E2EReceiver(cfg.can.command.data_id).check(data) == e2e.E2E_OK
     assert dec["SensorAlive"] == 7 and dec["Fault"] == 0
     assert dec["UCmd"] > 0 and dec["UDemand"] > 0      # reference ahead of position: extend
+
+
+def test_a_frame_fault_and_a_dead_peer_over_vcan(cfg, short, reference, tmp_path):
+    """The fault campaign's subset for the VM, in lockstep over vcan0 with the native node: a
+    flood of bad sensor frames (bad CRC, one byte short) changes no command and each is
+    rejected; the node killed mid-run ends the run with its partial record, the simulation's
+    so far, and the death among the faults. Both logs hold every frame the run sent."""
+    from ehss.hil.campaign import log_counts
+    from ehss.hil.inject import FLOOD_FRAMES
+    from ehss.hil.plant_faults import Injection
+    from ehss.hil.plant_node import PeerLost
+
+    ids = {k: getattr(cfg.can, k).id for k in ("sensor", "position", "setpoint", "command",
+                                               "status")}
+    r = hil.run_hil(cfg, short, bus=BUS, node="native", compensator=True,
+                    out_dir=tmp_path / "flood", inject=(Injection("flood-bad", 300),))
+    s = r.record.summary
+    assert np.array_equal(r.record.columns["u_cmd"], reference.columns["u_cmd"])
+    assert s["complete"] and s["faults"] == []
+    assert s["frames_bad_sent"] == FLOOD_FRAMES == s["controller_rejected"]
+    assert log_counts(r, ids) == (True, "")
+
+    with pytest.raises(PeerLost, match="controller killed at period 400") as ei:
+        hil.run_hil(cfg, short, bus=BUS, node="native", compensator=True,
+                    out_dir=tmp_path / "death", inject=(Injection("controller-death", 400),))
+    r = ei.value.result
+    s = r.record.summary
+    n_settle = round(short.settle_s / cfg.controller.sample_period_s)
+    assert not s["complete"] and s["periods_recorded"] == 400 - n_settle
+    assert np.array_equal(r.record.columns["u_cmd"],
+                          reference.columns["u_cmd"][:400 - n_settle])
+    assert any(f["node"] == "controller" and f["name"].startswith("died") for f in s["faults"])
+    assert log_counts(r, ids) == (True, "")

@@ -10,6 +10,8 @@ runs), :mod:`~ehss.hil.records` (columns and summaries), :mod:`~ehss.hil.outputs
 Over CAN (``ehss hil``): :mod:`~ehss.hil.can_bus` (bus specs), :mod:`~ehss.hil.plant_node` (the
 plant behind frames), :mod:`~ehss.hil.plant_proc` (the plant as thread or process),
 :mod:`~ehss.hil.node` (the controller nodes), :mod:`~ehss.hil.host` (the host's frames) and
-:mod:`~ehss.hil.hil` (one run: start, drive, account, write); :mod:`~ehss.hil.prebuild` builds
-everything ahead of a VM run.
+:mod:`~ehss.hil.hil` (one run: start, drive, account, write); faults: :mod:`~ehss.hil.plant_faults`
+(the plant's kinds), :mod:`~ehss.hil.inject` (``--inject`` and the host's kinds),
+:mod:`~ehss.hil.campaign` (``ehss faults``); :mod:`~ehss.hil.prebuild` builds everything ahead of
+a VM run.
 """

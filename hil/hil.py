@@ -281,12 +281,16 @@ _TIMING_KEYS = ("latency_us_p99_9", "latency_us_max",
 
 
 def _faults(host: Host, plant_res: dict[str, Any], node_res: dict[str, Any],
-            ended: BaseException | None) -> list[dict[str, Any]]:
-    """Every fault of every node while the scenario ran, each {"node", "code", "name",
-    "period"} (period: the run's control period it was first seen in, None if unknown)."""
+            ended: BaseException | None, total: int) -> list[dict[str, Any]]:
+    """Every fault of every node while the scenario ran (its ``total`` periods: after them, a
+    real-time node times the silent plant out, which is the end of the run, not a fault of
+    it), each {"node", "code", "name", "period"} (the run's control period it was first seen
+    in)."""
     out: list[dict[str, Any]] = []
     safe = None if host.safe is None else host.period_of(host.safe)
-    codes = {c: host.period_of(m) for c, m in host.codes.items()}
+    safe = safe if safe is not None and safe < total else None
+    codes = {c: p for c, p in ((c, host.period_of(m)) for c, m in host.codes.items())
+             if p < total}
     if safe is not None and not codes:
         # faulted commands but no status frame heard yet: the node's latched code, if any
         code = int(node_res.get("fault") or 0)
@@ -325,7 +329,7 @@ def _record(sc: Scenario, compensator: bool, bus: str, node: str, mode: str, tot
                 + host.rx["status"].accepted)
     rejected = (int(node_res.get("rx_rejected", 0))
                 + int(plant_res.get("commands_rejected", 0)) + host.rx["status"].rejected)
-    faults = _faults(host, plant_res, node_res, ended)
+    faults = _faults(host, plant_res, node_res, ended, total)
     expected = total - int(round(sc.settle_s / host.T))
     lat50, lat99 = plant_res.get("latency_us_p50"), plant_res.get("latency_us_p99")
     summ = sine_summary(

@@ -123,6 +123,8 @@ class Host:
         """(message key, raw signals, alive counter) of an accepted frame, else None (the
         rejection counted by reason). Fault reports of accepted status and command frames
         are noted with the period they came in."""
+        if msg.arbitration_id == self.setpoint_id:
+            return None         # ours, echoed back by udp_multicast; the controller checks it
         key = self.key_of.get(msg.arbitration_id)
         if key is None or msg.is_error_frame or msg.is_remote_frame:
             self.rejected["unknown_id"] += 1

@@ -8,12 +8,16 @@ the fault injected :data:`INJECT_AFTER` periods after the settling. Each run giv
 * the fault seen: the controller's fault codes, the plant's fail-safe, the peer deaths;
 * periods from the injection to the safe state (the first EHSS_Command with its Fault bit and
   u = 0, or the plant's fail-safe), against the first period the fault could be detected
-  (the timeout elapsed; for a supply loss, the first recorded P_S below the controller's
-  minimum): the goal is at most :data:`GOAL_PERIODS` periods after that;
+  (the timeout elapsed since the last sensor pair accepted or the last setpoint; for a supply
+  loss, the first recorded P_S below the controller's minimum): the goal is at most :data:`GOAL_PERIODS` periods after that;
 * whether the log is complete: ``can.log`` holds, per sender, as many frames as it counted
   sending (a sender killed by the injection has no counters, and is not compared);
 * whether nothing was lost, for the kinds after which the run should go on (frame faults):
   every period expected recorded, no frame lost in flight.
+
+A real-time run in which the controller faulted before the injection (its Python peers
+starved on a loaded machine) says nothing of the injection: it is run again, at most
+:data:`ATTEMPTS` times, and the outcome says so.
 
 :func:`run_campaign` runs them and writes ``campaign.json`` and ``campaign.csv``.
 """
@@ -45,6 +49,7 @@ GOAL_PERIODS = 2          # safe state at most this many periods after detection
 SETTLE_S = 0.1            # each run: this much settling ...
 RUN_S = 0.4               # ... then this much sine
 INJECT_AFTER = 150        # periods after the settling
+ATTEMPTS = 3              # runs of a kind at most, while the rig faults before the injection
 
 
 @dataclass(frozen=True)
@@ -92,6 +97,8 @@ class Outcome:
     rejected: int
     ok: bool
     why: str
+    attempts: int             # runs it took (a run the rig faulted before the injection in
+    rig_fault: bool           # says nothing of the injection, and is repeated)
 
 
 def _supply_min_pa(cfg: Config) -> float:
@@ -159,7 +166,7 @@ def _fault_text(summary: dict[str, Any]) -> str:
 
 
 def judge(kind: str, node: str, cfg: Config, r: HilResult, at: int, n_settle: int,
-          ids: dict[str, int]) -> Outcome:
+          ids: dict[str, int], attempt: int = 1) -> Outcome:
     """The outcome of one run against its plan."""
     plan = PLANS[kind]
     s = r.record.summary
@@ -205,7 +212,8 @@ def judge(kind: str, node: str, cfg: Config, r: HilResult, at: int, n_settle: in
                    + {"plant": " + plant fail-safe", "controller": "", None: ""}[plan.safe],
                    None if safe is None else safe - at,
                    None if detect is None else detect - at, complete_log,
-                   None if lost is None else not lost, rejected, not why, "; ".join(why))
+                   None if lost is None else not lost, rejected, not why, "; ".join(why),
+                   attempt, bool(early))
 
 
 def run_campaign(cfg: Config, sc: Scenario, *, bus: str | None, nodes: Sequence[str],
@@ -230,16 +238,20 @@ def run_campaign(cfg: Config, sc: Scenario, *, bus: str | None, nodes: Sequence[
             run_bus = bus or f"virtual:ehss-faults-{os.getpid()}-{kind}-{node}"
             parse_bus(run_bus)
             d = out_dir / kind / node
-            try:
-                r = run_hil(cfg, short, bus=run_bus, node=node, compensator=True,
-                            mode=PLANS[kind].mode, out_dir=d, plant=plant,
-                            peer_timeout_s=peer_timeout_s, inject=(Injection(kind, at),))
-            except PeerLost as e:
-                if getattr(e, "result", None) is None:
-                    raise             # the run never started: nothing to judge
-                r = e.result
+            for attempt in range(1, ATTEMPTS + 1):
+                try:
+                    r = run_hil(cfg, short, bus=run_bus, node=node, compensator=True,
+                                mode=PLANS[kind].mode, out_dir=d, plant=plant,
+                                peer_timeout_s=peer_timeout_s, inject=(Injection(kind, at),))
+                except PeerLost as e:
+                    if getattr(e, "result", None) is None:
+                        raise             # the run never started: nothing to judge
+                    r = e.result
+                outcome = judge(kind, node, cfg, r, at, n_settle, ids, attempt)
+                if not outcome.rig_fault:
+                    break
             write_outputs(d, [r.record], plots=False)
-            outcomes.append(judge(kind, node, cfg, r, at, n_settle, ids))
+            outcomes.append(outcome)
     rows = [asdict(o) for o in outcomes]
     (out_dir / "campaign.json").write_text(json.dumps(rows, indent=2) + "\n")
     with (out_dir / "campaign.csv").open("w", newline="") as fh:

@@ -18,7 +18,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ehss.codegen.errors import EhssError
 from ehss.hil.inject import FAULT_KINDS
 
 from .options import add_config_option, load_config, writable_out
@@ -58,7 +57,7 @@ def table(outcomes: list[Any]) -> Any:
 
     t = Table(title="ehss fault campaign")
     for col in ("kind", "node", "mode", "fault seen", "expected", "periods to safe",
-                "detectable after", "log complete", "nothing lost", "rejected", "ok"):
+                "detectable after", "log complete", "nothing lost", "rejected", "runs", "ok"):
         t.add_column(col)
 
     def yn(v: bool | None) -> str:
@@ -68,7 +67,7 @@ def table(outcomes: list[Any]) -> Any:
         t.add_row(o.kind, o.node, o.mode, o.fault_seen, o.expected,
                   "-" if o.periods_to_safe is None else str(o.periods_to_safe),
                   "-" if o.detectable_after is None else str(o.detectable_after),
-                  yn(o.log_complete), yn(o.nothing_lost), str(o.rejected),
+                  yn(o.log_complete), yn(o.nothing_lost), str(o.rejected), str(o.attempts),
                   "ok" if o.ok else f"MISSED: {o.why}")
     return t
 
@@ -96,8 +95,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"ehss: {e}: the campaign stopped; the runs so far are in {out}",
               file=sys.stderr)
         return 128 + e.signum
-    except EhssError:
-        raise
     console.print(table(outcomes))
     missed = [o for o in outcomes if not o.ok]
     print(f"wrote {out}/campaign.json and campaign.csv; {len(outcomes) - len(missed)} of "

@@ -160,7 +160,7 @@ def test_can_utils_talk_to_native_node(cfg, tmp_path):
     assert dec["UCmd"] > 0 and dec["UDemand"] > 0      # reference ahead of position: extend
 
 
-def test_a_frame_fault_and_a_dead_peer_over_vcan(cfg, short, reference, tmp_path):
+def test_a_frame_fault_and_a_dead_peer_over_vcan(cfg, short, tmp_path):
     """The fault campaign's subset for the VM, in lockstep over vcan0 with the native node: a
     flood of bad sensor frames (bad CRC, one byte short) changes no command and each is
     rejected; the node killed mid-run ends the run with its partial record, the simulation's
@@ -172,22 +172,24 @@ def test_a_frame_fault_and_a_dead_peer_over_vcan(cfg, short, reference, tmp_path
 
     ids = {k: getattr(cfg.can, k).id for k in ("sensor", "position", "setpoint", "command",
                                                "status")}
+    short = short.with_(periods=0.05)      # 301 periods in all: Python in the VM is slow
+    reference = simulate(cfg, short, controller="fixed", compensator=True)
     r = hil.run_hil(cfg, short, bus=BUS, node="native", compensator=True,
-                    out_dir=tmp_path / "flood", inject=(Injection("flood-bad", 300),))
+                    out_dir=tmp_path / "flood", inject=(Injection("flood-bad", 250),))
     s = r.record.summary
     assert np.array_equal(r.record.columns["u_cmd"], reference.columns["u_cmd"])
     assert s["complete"] and s["faults"] == []
     assert s["frames_bad_sent"] == FLOOD_FRAMES == s["controller_rejected"]
     assert log_counts(r, ids) == (True, "")
 
-    with pytest.raises(PeerLost, match="controller killed at period 400") as ei:
+    with pytest.raises(PeerLost, match="controller killed at period 260") as ei:
         hil.run_hil(cfg, short, bus=BUS, node="native", compensator=True,
-                    out_dir=tmp_path / "death", inject=(Injection("controller-death", 400),))
+                    out_dir=tmp_path / "death", inject=(Injection("controller-death", 260),))
     r = ei.value.result
     s = r.record.summary
     n_settle = round(short.settle_s / cfg.controller.sample_period_s)
-    assert not s["complete"] and s["periods_recorded"] == 400 - n_settle
+    assert not s["complete"] and s["periods_recorded"] == 260 - n_settle
     assert np.array_equal(r.record.columns["u_cmd"],
-                          reference.columns["u_cmd"][:400 - n_settle])
+                          reference.columns["u_cmd"][:260 - n_settle])
     assert any(f["node"] == "controller" and f["name"].startswith("died") for f in s["faults"])
     assert log_counts(r, ids) == (True, "")

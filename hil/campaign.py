@@ -119,11 +119,14 @@ def _detectable(kind: str, code: int | None, cfg: Config, r: HilResult, at: int,
                if i + n_settle >= at and ps < _supply_min_pa(cfg)]
         return low[0] + n_settle if low else None
     timeout = cfg.can.timeout_periods
-    last = r.record.summary["last_sensor_period"]
-    if code == FAULT_SENSOR_TIMEOUT and last is not None:
-        return last + timeout + 1       # the node's timeout counts its ticks from the last pair
-    if code == FAULT_SETPOINT_TIMEOUT:
-        return at + timeout             # the last setpoint came in period at - 1
+    s = r.record.summary
+    if code == FAULT_SENSOR_TIMEOUT and s["last_sensor_period"] is not None:
+        # the node counts its ticks from the last pair it accepted
+        return s["last_sensor_period"] + timeout + 1
+    if code == FAULT_SETPOINT_TIMEOUT and s["last_setpoint_period"] is not None:
+        # and its control steps from the last setpoint (sent late by a starved host, it can
+        # come before the injection's period)
+        return s["last_setpoint_period"] + timeout
     return None
 
 
@@ -170,6 +173,7 @@ def judge(kind: str, node: str, cfg: Config, r: HilResult, at: int, n_settle: in
     """The outcome of one run against its plan."""
     plan = PLANS[kind]
     s = r.record.summary
+    at = s["injected_at"].get(kind, at)     # the host's kinds: the period they fired in
     why: list[str] = []
     early = [f for f in s["faults"] if f["node"] == "controller" and f["period"] is not None
              and f["period"] < at]

@@ -361,7 +361,9 @@ def _record(sc: Scenario, compensator: bool, bus: str, node: str, mode: str, tot
         injections=[{"kind": i.kind, "period": i.period} for i in inject],
         injected_at={k: host.period_of(m) for k, m in inj.fired.items()},
         last_sensor_period=None if host.last_sensor is None
-        else host.period_of(host.last_sensor))
+        else host.period_of(host.last_sensor),
+        last_setpoint_period=None if host.last_setpoint is None
+        else host.period_of(host.last_setpoint))
     return Record(sc, compensator, "fixed", cols, summ, bus=bus, node=node)
 
 

@@ -85,6 +85,7 @@ class Host:
         self.codes: dict[int, Mark] = {}    # controller fault code -> when first reported
         self.safe: Mark | None = None       # first command with its Fault bit and u = 0
         self.last_sensor: Mark | None = None    # the last EHSS_Sensor accepted before that
+        self.last_setpoint: Mark | None = None  # the last EHSS_Setpoint sent
         self.scenario_over = False          # after it, fault reports are not the run's
         self.period = 0                     # lockstep: the period being run
         self.realtime = False
@@ -103,6 +104,7 @@ class Host:
                "CompensatorOn": 1 if self.comp else 0}
         self.send_frame(self.setpoint_id, self.codec.encode_raw("setpoint", raw, alive=alive))
         self.sent += 1
+        self.last_setpoint = self.mark()
 
     def send_frame(self, frame_id: int, data: bytes) -> None:
         self.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))

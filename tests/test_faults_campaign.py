@@ -64,7 +64,9 @@ def test_timeouts_and_deaths_are_seen(host_kinds: dict[tuple[str, str], campaign
                                       rt_cfg: Config, node: str) -> None:
     sp = host_kinds[("setpoint-loss", node)]
     assert sp.fault_seen == "5 setpoint timeout", sp
-    assert sp.detectable_after == rt_cfg.can.timeout_periods
+    # counted from the last setpoint sent, at or before the injection
+    assert sp.detectable_after is not None
+    assert 0 < sp.detectable_after <= rt_cfg.can.timeout_periods, sp
     assert sp.periods_to_safe is not None and sp.periods_to_safe > 0, sp
     pd = host_kinds[("plant-death", node)]
     assert pd.fault_seen.startswith("4 sensor timeout") and "plant: died" in pd.fault_seen, pd

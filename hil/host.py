@@ -75,7 +75,6 @@ class Host:
         self.comp, self.timeout, self.plant, self.ctrl = comp, timeout, plant, ctrl
         self.injector = injector if injector is not None else HostInjector((), codec)
         self.T = cfg.controller.sample_period_s
-        self.n_settle = 0
         self.sent = 0
         self.rx: dict[str, E2EReceiver] = {k: codec.receiver(k) for k in RX_KEYS}
         self.key_of = {codec.id(k): k for k in RX_KEYS}
@@ -200,7 +199,6 @@ class Host:
         """Period k: setpoint k out (alive counter k mod 15, as the plant's sensor pair k);
         then wait for sensor, position and command of counter k, in whatever order the bus
         delivers frames of different senders."""
-        self.n_settle = n_settle
         rows = self.rows
         got: dict[str, dict[int, dict[str, Any]]] = {"sensor": {}, "position": {},
                                                      "command": {}}
@@ -243,7 +241,6 @@ class Host:
     def run_realtime(self, n_settle: int, n: int) -> list[tuple[float, ...]]:
         """Setpoints on the wall clock from a thread (host injections fired there on the
         plant's period clock); a row per command heard whose sensor pair was heard."""
-        self.n_settle = n_settle
         self.realtime = True
         stop = threading.Event()
         refs: dict[int, float] = {}

@@ -152,15 +152,18 @@ def signals_end_the_run() -> Iterator[None]:
             signal.signal(s, h)
 
 
-def _end_peers(peer: PlantPeer | None, ctrl: Any, at_once: bool) -> tuple[dict[str, Any],
-                                                                          dict[str, Any]]:
+def _end_peers(peer: PlantPeer | None, ctrl: Any, at_once: bool,
+               plant_left_s: float | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
     """Stop the plant and the node after a failed or interrupted run; their counters where
-    they could still give them ({} or an error where not). ``at_once``: kill the node too."""
+    they could still give them ({} or an error where not). ``at_once``: kill the node too.
+    ``plant_left_s``: let the plant run (at most that long) to its own end first, so that its
+    counters tell how it met a dead controller."""
     plant_res: dict[str, Any] = {}
     node_res: dict[str, Any] = {}
     if peer is not None:
-        peer.kill()
-        plant_res = peer.finish(timeout=5.0)
+        if plant_left_s is None:
+            peer.kill()
+        plant_res = peer.finish(timeout=5.0 if plant_left_s is None else plant_left_s)
     if ctrl is not None:
         if at_once:
             kill_node(ctrl)
@@ -246,7 +249,11 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
         ctrl = None
         host.drain(0.05)
     except (PeerLost, Interrupted) as e:
-        ended_plant, node_res = _end_peers(peer, ctrl, at_once=isinstance(e, Interrupted))
+        # a controller killed by an injection: the plant's reaction is what the run measures
+        left = (min(total * T, timeout) + 1.0 if host is not None and isinstance(e, PeerLost)
+                and "controller" in host.injector.deaths else None)
+        ended_plant, node_res = _end_peers(peer, ctrl, at_once=isinstance(e, Interrupted),
+                                           plant_left_s=left)
         if peer is not None:        # else the plant had ended, with an error, in plant_res
             plant_res = ended_plant
         if host is not None:

@@ -7,6 +7,7 @@ only for lockstep runs, where periods are exact."""
 
 from __future__ import annotations
 
+import csv
 import json
 from pathlib import Path
 
@@ -45,9 +46,13 @@ def test_every_kind_has_a_plan() -> None:
 
 
 @pytest.fixture(scope="module")
-def host_kinds(rt_cfg: Config, tmp_path_factory: pytest.TempPathFactory
-               ) -> dict[tuple[str, str], campaign.Outcome]:
-    return _run(rt_cfg, HOST_FAULT_KINDS, tmp_path_factory.mktemp("campaign-host"))
+def host_out(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("campaign-host")
+
+
+@pytest.fixture(scope="module")
+def host_kinds(rt_cfg: Config, host_out: Path) -> dict[tuple[str, str], campaign.Outcome]:
+    return _run(rt_cfg, HOST_FAULT_KINDS, host_out)
 
 
 @pytest.mark.parametrize("node", NODES)
@@ -61,9 +66,13 @@ def test_floods_change_nothing(host_kinds: dict[tuple[str, str], campaign.Outcom
 
 @pytest.mark.parametrize("node", NODES)
 def test_timeouts_and_deaths_are_seen(host_kinds: dict[tuple[str, str], campaign.Outcome],
-                                      rt_cfg: Config, node: str) -> None:
+                                      host_out: Path, rt_cfg: Config, node: str) -> None:
     sp = host_kinds[("setpoint-loss", node)]
     assert sp.fault_seen == "5 setpoint timeout", sp
+    # from the fault on every command is 0: the last 50 periods recorded are well after it
+    with (host_out / "setpoint-loss" / node / "run.csv").open() as fh:
+        u = [float(row["u_cmd"]) for row in csv.DictReader(fh)]
+    assert len(u) > 50 and u[-50:] == [0.0] * 50
     # counted from the last setpoint sent, at or before the injection
     assert sp.detectable_after is not None
     assert 0 < sp.detectable_after <= rt_cfg.can.timeout_periods, sp

@@ -175,19 +175,6 @@ def test_cli_plant_death_exits_1_and_writes_the_outputs_marked_incomplete(
     assert not list(tmp_path.glob("ehss-hil-*"))                      # no temporary folder
 
 
-def test_setpoint_loss_in_realtime_times_the_setpoint_out(
-        rt_cfg: Config, short: scenarios.Scenario, tmp_path: Path) -> None:
-    r = hil.run_hil(rt_cfg, short, bus="virtual:inject-sp-loss", node="native",
-                    compensator=True, out_dir=tmp_path, mode="realtime",
-                    inject=(Injection("setpoint-loss", 300),))
-    s = r.record.summary
-    assert 5 in s["fault_codes"]
-    (sp,) = [f for f in s["faults"] if f["code"] == 5]
-    assert sp["period"] > s["injected_at"]["setpoint-loss"]
-    # from the fault on every command is 0 (the last 50 recorded periods are well after it)
-    assert np.all(r.record.columns["u_cmd"][-50:] == 0.0)
-
-
 def test_run_hil_refuses_an_injection_past_the_run(bench_cfg: Config,
                                                    short: scenarios.Scenario,
                                                    tmp_path: Path) -> None:

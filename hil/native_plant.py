@@ -32,6 +32,7 @@ import subprocess
 import tempfile
 import threading
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 from ehss.codegen.build import STRICT_FLAGS, build_executable
@@ -46,20 +47,23 @@ from ehss.firmware.sources import linux_sources
 from .can_bus import BusSpec, open_bus
 from .node import StdioBridge
 from .plant import PARAMS, STATE, Plant
+from .plant_faults import REJECT_REASONS, Injection, check_for, cli_arg
 from .scenarios import Scenario
 
 PLANT_DIR = package_dir("ehss.hil")
-# hil/: main, parameter file, clock and signals, histograms, receiving, protocol, loops, result
+# hil/: main, parameter file, clock and signals, histograms, receiving, protocol, injected
+# faults, loops, result
 SOURCES = ("plant_native.c", "plant_params.c", "plant_time.c", "plant_hist.c", "plant_rx.c",
-           "plant_protocol.c", "plant_loops.c", "plant_result.c", "_plant.c")
+           "plant_protocol.c", "plant_faults.c", "plant_loops.c", "plant_result.c", "_plant.c")
 HEADERS = ("plant_native.h", "plant_time.h", "plant_hist.h", "plant_rx.h", "plant_protocol.h",
-           "plant_loops.h", "plant_result.h", "_plant.h")
+           "plant_faults.h", "plant_loops.h", "plant_result.h", "_plant.h")
 FLAGS = (*STRICT_FLAGS, "-O2", "-ffp-contract=off", "-pthread")
 
-MAGIC, VERSION = "ehss-plant-params", 1
+MAGIC, VERSION = "ehss-plant-params", 2
 # the fields of the parameter file in order (hil/plant_native.h: EHSS_PF_*)
 TAIL_FIELDS = ("P_LSB_PA", "P_MAX_COUNTS", "X_LSB_M", "X_MAX_COUNTS", "PERIOD_S", "SUBSTEPS",
-               "STEP_H_S", "MODE", "PERIODS", "PEER_TIMEOUT_S", "START_DELAY_S", "END_GRACE_S")
+               "STEP_H_S", "MODE", "PERIODS", "PEER_TIMEOUT_S", "START_DELAY_S", "END_GRACE_S",
+               "COMMAND_TIMEOUT_PERIODS", "FAILSAFE_OPENING", "PS_START_BIT", "PS_BITS")
 FILE_FIELDS = (*(f"param {p}" for p in PARAMS), *(f"state {s}" for s in STATE), *TAIL_FIELDS)
 HISTS = ("latency", "wakeup_late", "send_late", "deadline_miss_late", "compute")
 
@@ -77,7 +81,9 @@ def params_text(cfg: Config, sc: Scenario | None, *, mode: str, periods: int,
                 start_delay_s: float = 0.01, end_grace_s: float | None = None) -> str:
     """The parameter file of the run: the plant exactly as :class:`ehss.hil.plant.Plant` sets it
     up for ``sc`` (PARAMS with the scenario's load, the initial state), the sensor scaling, the
-    period split into RK4 steps as ``Plant.step`` splits it, mode, periods and timeouts."""
+    period split into RK4 steps as ``Plant.step`` splits it, mode, periods and timeouts, the
+    valve's command timeout and fail-safe opening, and where P_S lies in EHSS_Sensor (for the
+    out-of-range fault)."""
     if mode not in ("lockstep", "realtime"):
         raise EhssError(f"native plant mode: got {mode!r}; allowed: lockstep, realtime")
     plant = Plant(cfg, sc, backend="numpy")       # set-up only: PARAMS and the initial state
@@ -85,9 +91,11 @@ def params_text(cfg: Config, sc: Scenario | None, *, mode: str, periods: int,
     n = plant.substeps(T)
     pz, xz = cfg.sensors.pressure, cfg.sensors.position
     grace = min(0.05, 20 * T) if end_grace_s is None else end_grace_s
+    ps = next(s for s in Codec(cfg).specs["sensor"].signals if s.name == "P_S")
     values = [*plant.params.vector(), *plant.state.tolist(), pz.lsb_pa, pz.max_counts, xz.lsb_m,
               xz.max_counts, T, n, T / n, 0 if mode == "lockstep" else 1, periods,
-              peer_timeout_s, start_delay_s, grace]
+              peer_timeout_s, start_delay_s, grace, cfg.plant.command_timeout_periods,
+              cfg.plant.failsafe_opening, ps.start, ps.length]
     assert len(values) == len(FILE_FIELDS)
     lines = [f"{MAGIC} {VERSION} {len(values)}"]
     for name, v in zip(FILE_FIELDS, values):
@@ -142,6 +150,15 @@ def result_dict(raw: dict[str, Any]) -> dict[str, Any]:
         "deadline_misses": raw.get("deadline_misses", 0), "overruns": raw.get("overruns"),
         "rx_dropped": raw.get("rx_dropped", 0), "rt": raw.get("rt"), "state": raw.get("state"),
         "error": raw.get("error"), "exit_status": raw.get("exit_status"), "hist": hist,
+        "rejected_by_reason": {r: int(n) for r, n in
+                               zip(REJECT_REASONS, raw.get("rejected_by_reason") or
+                                   [0] * len(REJECT_REASONS))},
+        **{k: raw.get(k, 0) for k in ("setpoints_accepted", "pending_dropped",
+                                      "periods_without_command", "command_timeouts",
+                                      "failsafe_periods", "silence_periods")},
+        "failsafe_since_period": raw.get("failsafe_since_period"),
+        "injections_applied": list(raw.get("injections_applied") or []),
+        "terminated": raw.get("exit_status") == 5,
     }
     if res["rt"] is not None and res["rt"].get("cpu", -1) < 0:
         res["rt"]["cpu"] = None
@@ -164,8 +181,10 @@ class NativePlant:
 
     def __init__(self, cfg: Config, sc: Scenario, bus: BusSpec, mode: str, steps: int,
                  duration_s: float, peer_timeout_s: float, workdir: Path, *,
-                 cpu: int | None = None, rt: bool = True) -> None:
+                 cpu: int | None = None, rt: bool = True,
+                 inject: Sequence[Injection] = ()) -> None:
         T = cfg.controller.sample_period_s
+        check_for(cfg, inject)
         periods = steps if mode == "lockstep" else int(round(duration_s / T))
         self.exe = build_native_plant(generated_dir(cfg))
         params = workdir / "plant-params.txt"
@@ -180,6 +199,8 @@ class NativePlant:
             cmd += ["--cpu", str(cpu)]
         if not rt:
             cmd.append("--no-rt")
+        if inject:
+            cmd += ["--inject", cli_arg(inject)]
         self.cmd = cmd
         self.bus = None if socketcan else open_bus(bus)
         codec = Codec(cfg)

@@ -9,8 +9,10 @@
 
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "ehss_can.h"
+#include "plant_faults.h"
 #include "plant_hist.h"
 #include "plant_native.h"
 #include "plant_protocol.h"
@@ -21,19 +23,19 @@
 
 char plant_error[200];
 
-/* Lockstep: setpoints and commands that came while the plant waited for the other kind, taken
- * first by the next wait, so a frame that arrives early is never dropped (beyond PENDING_MAX
- * waiting frames the oldest goes). */
+/* Lockstep: the counters of accepted setpoints that came while the plant waited for a command,
+ * taken first by the next wait for their counter, so a setpoint that arrives early is never
+ * dropped; only accepted frames get here, so a flood of bad or foreign ones cannot fill it
+ * (beyond PENDING_MAX the oldest goes, counted). */
 #define PENDING_MAX 16u
-static frame_t pending[PENDING_MAX];
+static uint8_t pending[PENDING_MAX];
 static unsigned pending_n;
 
-static int take_pending(uint32_t id, frame_t *f)
+static int take_pending(uint8_t alive)
 {
     unsigned i;
     for (i = 0u; i < pending_n; i++) {
-        if (pending[i].id == id) {
-            *f = pending[i];
+        if (pending[i] == alive) {
             for (; i + 1u < pending_n; i++) {
                 pending[i] = pending[i + 1u];
             }
@@ -44,7 +46,7 @@ static int take_pending(uint32_t id, frame_t *f)
     return 0;
 }
 
-static void keep_pending(const frame_t *f)
+static void keep_pending(uint8_t alive)
 {
     unsigned i;
     if (pending_n == PENDING_MAX) {
@@ -52,20 +54,27 @@ static void keep_pending(const frame_t *f)
             pending[i] = pending[i + 1u];
         }
         pending_n--;
+        plant_count.pending_dropped++;
     }
-    pending[pending_n++] = *f;
+    pending[pending_n++] = alive;
 }
 
-/* Wait for a frame with identifier id, at most the peer timeout: 0 got it, -1 error set. */
-static int wait_for(uint32_t id, frame_t *f, const char *what)
+/* Wait, at most the peer timeout, for the accepted setpoint (want_command 0) or command
+ * (want_command 1, with its u and arrival time) whose counter (a command's SensorAlive) is
+ * alive. A command answering another pair is stale (counted, dropped); a setpoint is kept for
+ * a later wait. 0 got it, -1 peer lost (error set), -2 end of input, -3 stopped. */
+static int wait_for(int want_command, uint8_t alive, double *u, int64_t *t_ns, const char *what)
 {
     int64_t timeout = (int64_t)(ehss_pf[EHSS_PF_PEER_TIMEOUT_S] * 1e9);
     int64_t deadline = plant_now_ns() + timeout;
-    if (take_pending(id, f)) {
+    frame_t f;
+    if (!want_command && take_pending(alive)) {
         return 0;
     }
     while (!plant_stop) {
         int64_t left = deadline - plant_now_ns();
+        uint8_t a = 0u;
+        double cu = 0.0;
         int rc;
         if (timeout > 0 && left <= 0) {
             snprintf(plant_error, sizeof plant_error, "plant: no %s within %g s at step %lu: "
@@ -73,20 +82,63 @@ static int wait_for(uint32_t id, frame_t *f, const char *what)
                      (unsigned long)plant_count.steps);
             return -1;
         }
-        rc = plant_recv(f, timeout > 0 ? (int)(left < 100000000 ? left / 1000000 + 1 : 100) : 100);
+        rc = plant_recv(&f, timeout > 0 ? (int)(left < 100000000 ? left / 1000000 + 1 : 100) : 100);
         if (rc < 0) {
             snprintf(plant_error, sizeof plant_error, "plant: end of input or receive error "
                      "while waiting for %s at step %lu", what, (unsigned long)plant_count.steps);
             return -2;
         }
-        if (rc > 0 && f->id == id) {
-            return 0;
+        if (rc == 0) {
+            continue;
         }
-        if (rc > 0 && (f->id == EHSS_CAN_SETPOINT_ID || f->id == EHSS_CAN_COMMAND_ID)) {
-            keep_pending(f);
+        if (f.id == EHSS_CAN_COMMAND_ID) {
+            if (plant_take_command(&f, &a, &cu)) {
+                if (want_command && a == alive) {
+                    *u = cu;
+                    *t_ns = f.t_ns;
+                    return 0;
+                }
+                plant_count.cmd_mismatched++;
+            }
+        } else if (f.id == EHSS_CAN_SETPOINT_ID) {
+            if (plant_take_setpoint(&f, &a)) {
+                if (!want_command && a == alive) {
+                    return 0;
+                }
+                keep_pending(a);
+            }
+        } else {
+            plant_take_other(&f);
         }
     }
     return -3;
+}
+
+/* The peer was lost in period k: the valve ends at its fail-safe opening, and the error says
+ * so (PlantNode._peer_lost). */
+static void peer_lost(uint32_t k)
+{
+    size_t len;
+    plant_failsafe_now(k);
+    len = strlen(plant_error);
+    snprintf(plant_error + len, sizeof plant_error - len, "; the plant's valve went to its "
+             "fail-safe opening %g at period %lld", ehss_pf[EHSS_PF_FAILSAFE_OPENING],
+             (long long)plant_count.failsafe_since);
+}
+
+/* Lockstep, the peer lost in period k: its silence of the peer timeout is that many periods
+ * without a command (at most the rest of the run), simulated now (PlantNode._silence). */
+static void silence(uint32_t k, uint32_t n)
+{
+    uint32_t s = (uint32_t)(ehss_pf[EHSS_PF_PEER_TIMEOUT_S] / ehss_pf[EHSS_PF_PERIOD_S]);
+    uint32_t j;
+    if (s > n - k) {
+        s = n - k;
+    }
+    for (j = 0u; j < s; j++) {
+        plant_advance(plant_valve(0, 0.0, k + j), 1u);
+        plant_count.silence_periods++;
+    }
 }
 
 int plant_run_lockstep(void)
@@ -94,35 +146,35 @@ int plant_run_lockstep(void)
     uint32_t n = (uint32_t)ehss_pf[EHSS_PF_PERIODS];
     int64_t period_ns = (int64_t)llround(ehss_pf[EHSS_PF_PERIOD_S] * 1e9);
     uint32_t k;
-    frame_t f;
     for (k = 0u; k < n; k++) {
-        int64_t ts;
+        int64_t ts, t_cmd = 0;
         double u = 0.0;
-        int rc = wait_for(EHSS_CAN_SETPOINT_ID, &f, "EHSS_Setpoint");
+        int has_u = 0;
+        int rc;
+        plant_faults_begin_period(k);
+        rc = wait_for(0, plant_alive, NULL, NULL, "EHSS_Setpoint");
+        if (rc == 0) {
+            ts = plant_now_ns();
+            if (plant_send_pair(k)) {
+                rc = wait_for(1, plant_alive, &u, &t_cmd, "EHSS_Command");
+                if (rc == 0) {
+                    hist_add(&hists[H_LATENCY], t_cmd - ts);
+                    if (t_cmd - ts > period_ns) {
+                        plant_count.deadline_misses++;  /* would have missed it in real time */
+                    }
+                    has_u = 1;
+                }
+            }
+        }
+        if (rc == -1) {
+            silence(k, n);
+            peer_lost(k);
+            return 3;
+        }
         if (rc != 0) {
-            return rc == -1 ? 3 : (rc == -2 ? 4 : 5);
+            return rc == -2 ? 4 : 5;
         }
-        ts = plant_now_ns();
-        plant_send_pair();
-        for (;;) {
-            uint8_t answers = 0u;
-            rc = wait_for(EHSS_CAN_COMMAND_ID, &f, "EHSS_Command");
-            if (rc != 0) {
-                return rc == -1 ? 3 : (rc == -2 ? 4 : 5);
-            }
-            if (!plant_take_command(&f, &answers, &u)) {
-                continue;     /* rejected (counted); the good one may still come */
-            }
-            if (answers != plant_alive) {
-                plant_count.cmd_mismatched++;
-                continue;
-            }
-            hist_add(&hists[H_LATENCY], f.t_ns - ts);
-            if (f.t_ns - ts > period_ns) {
-                plant_count.deadline_misses++;    /* would have missed the period in real time */
-            }
-            break;
-        }
+        u = plant_valve(has_u, u, k);
         plant_next_alive();
         plant_count.steps++;
         if (k + 1u < n) {
@@ -142,6 +194,7 @@ typedef struct {
 
 static slot_t slots[SLOTS];
 static double u_latest;
+static int got_cmd;           /* a valid command came since the last served period */
 static int64_t last_cmd_ns;
 
 /* One queued command (plant_ring_drain): the latest valid one becomes u; the pair it answers
@@ -153,6 +206,7 @@ static void take_queued(const frame_t *f)
     if (plant_take_command(f, &answers, &u)) {
         slot_t *s = &slots[answers < SLOTS ? answers : 0u];
         u_latest = u;
+        got_cmd = 1;
         last_cmd_ns = f->t_ns;
         if (answers < SLOTS && s->sent && !s->answered) {
             s->answered = 1u;
@@ -185,6 +239,7 @@ int plant_run_realtime(void)
     last_cmd_ns = next;
     while (k < n && !plant_stop) {
         int64_t wake, t_send, now;
+        int expect;
         plant_sleep_until(next);
         if (plant_stop) {
             break;
@@ -201,6 +256,7 @@ int plant_run_realtime(void)
         if (peer_ns > 0 && wake - last_cmd_ns > peer_ns) {
             snprintf(plant_error, sizeof plant_error, "plant: no EHSS_Command for %g s at "
                      "period %lu: peer lost", ehss_pf[EHSS_PF_PEER_TIMEOUT_S], (unsigned long)k);
+            peer_lost(k);
             status = 3;
             break;
         }
@@ -209,17 +265,22 @@ int plant_run_realtime(void)
             slots[prev].deadline = wake;
         }
         if (k > 0u) {
-            plant_advance(u_latest, k - last_served);
+            plant_advance(plant_valve(got_cmd, u_latest, last_served), k - last_served);
+            got_cmd = 0;
         }
-        plant_send_pair();
+        plant_faults_begin_period(k);
+        expect = plant_send_pair(k);
         t_send = plant_now_ns();
         hist_add(&hists[H_SEND], t_send - next);
         hist_add(&hists[H_COMPUTE], t_send - wake);
-        slots[plant_alive].t_sent = t_send;
-        slots[plant_alive].deadline = 0;
-        slots[plant_alive].sent = 1u;
-        slots[plant_alive].answered = 0u;
-        prev = plant_alive;
+        prev = -1;
+        if (expect) {
+            slots[plant_alive].t_sent = t_send;
+            slots[plant_alive].deadline = 0;
+            slots[plant_alive].sent = 1u;
+            slots[plant_alive].answered = 0u;
+            prev = plant_alive;
+        }
         plant_next_alive();
         plant_count.steps++;
         last_served = k;
@@ -257,7 +318,7 @@ void plant_run_compute_bench(void)
     for (k = 0u; k < n && !plant_stop; k++) {
         int64_t t0 = plant_now_ns();
         plant_advance(0.02 * sin(0.01 * (double)k), 1u);
-        plant_send_pair();
+        (void)plant_send_pair(k);
         hist_add(&hists[H_COMPUTE], plant_now_ns() - t0);
         plant_next_alive();
         plant_count.steps++;

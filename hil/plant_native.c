@@ -5,6 +5,7 @@
  *
  * Usage: ehss-plant --params FILE --result FILE (--can IFNAME | --stdio | --no-bus)
  *                   [--cpu N] [--priority P] [--no-rt] [--compute-bench]
+ *                   [--inject KIND@PERIOD[,...]]
  *
  *   --can IFNAME   a raw SocketCAN socket on IFNAME (vcan0, can0, ...)
  *   --stdio        16-byte struct can_frame records on stdin/stdout (the host bridges them to
@@ -15,6 +16,8 @@
  *   --no-rt        real time without SCHED_FIFO and mlockall
  *   --compute-bench  run the period's work (advance, measure, pack) PERIODS times back to back
  *                  and record its duration; no waiting, no bus
+ *   --inject LIST  faults to inject (plant_faults.h; the kinds of ehss.hil.plant_faults), e.g.
+ *                  bad-crc@100,sensor-stall@400
  *
  * The parameters (plant, initial state, sensor scaling, mode, periods, timeouts) come from
  * FILE, see plant_native.h. On stderr: at most one line about real-time privileges, then
@@ -24,12 +27,14 @@
  * The other files, one job each: plant_params.c (the parameter file), plant_time.c (clock,
  * sleeps, signals), plant_hist.c (histograms), plant_rx.c (receiving: the receive thread and
  * its ring), plant_protocol.c (the plant's side of the CAN protocol and its model),
- * plant_loops.c (lockstep, real time, compute benchmark: how they run is described in
- * plant_loops.h), plant_result.c (the result file); shared with the native controller node:
+ * plant_faults.c (the injected faults), plant_loops.c (lockstep, real time, compute
+ * benchmark: how they run is described in plant_loops.h), plant_result.c (the result file);
+ * shared with the native controller node:
  * firmware/linux/ehss_linux_can.c (the transport) and ehss_linux_rt.c (real-time set-up).
  *
  * Exit: 0 done, 2 bad argument or parameter file, 3 peer lost, 4 transport error, 5 stopped
- * by a signal.
+ * by a signal (SIGINT or SIGTERM end the run at once; the result file is written all the same,
+ * "terminated" to the host).
  */
 #define _DEFAULT_SOURCE 1
 
@@ -41,6 +46,7 @@
 #include "ehss_can.h"
 #include "ehss_linux_can.h"
 #include "ehss_linux_rt.h"
+#include "plant_faults.h"
 #include "plant_loops.h"
 #include "plant_native.h"
 #include "plant_protocol.h"
@@ -54,7 +60,7 @@ static int usage(const char *msg)
 {
     fprintf(stderr, EHSS_PLANT_PROG ": %s; usage: " EHSS_PLANT_PROG " --params FILE --result "
             "FILE (--can IFNAME | --stdio | --no-bus) [--cpu N] [--priority 1..99] [--no-rt] "
-            "[--compute-bench]\n", msg);
+            "[--compute-bench] [--inject KIND@PERIOD[,...]]\n", msg);
     return 2;
 }
 
@@ -86,6 +92,10 @@ int main(int argc, char **argv)
             use_rt = 0;
         } else if (strcmp(a, "--compute-bench") == 0) {
             compute_bench = 1;
+        } else if (strcmp(a, "--inject") == 0 && has) {
+            if (plant_faults_parse(argv[++i]) != 0) {
+                return 2;
+            }
         } else if (strcmp(a, "--cpu") == 0 && has) {
             if (ehss_linux_rt_number(argv[++i], 0, EHSS_LINUX_RT_CPU_MAX, &cpu) != 0) {
                 return usage("--cpu: allowed: a CPU number 0..1023");

@@ -22,7 +22,7 @@
 #include "_plant.h"
 
 #define EHSS_PF_MAGIC "ehss-plant-params"
-#define EHSS_PF_VERSION 1
+#define EHSS_PF_VERSION 2
 
 enum {
     EHSS_PF_PARAMS = 0,                                    /* PARAMS, 31 numbers */
@@ -39,6 +39,10 @@ enum {
     EHSS_PF_PEER_TIMEOUT_S,     /* silence that means a lost peer, s (0: never, --no-bus) */
     EHSS_PF_START_DELAY_S,      /* real time: first period this long after "ready", s */
     EHSS_PF_END_GRACE_S,        /* real time: wait this long for the last command, s */
+    EHSS_PF_COMMAND_TIMEOUT_PERIODS,  /* periods without a valid command before fail-safe */
+    EHSS_PF_FAILSAFE_OPENING,   /* the valve's fail-safe opening, fraction of L, -1..1 */
+    EHSS_PF_PS_START_BIT,       /* EHSS_Sensor's P_S field: first bit (out-of-range fault) */
+    EHSS_PF_PS_BITS,            /* and its width */
     EHSS_PF_COUNT
 };
 

@@ -160,6 +160,13 @@ static int check_params(const char *path)
          EHSS_PF_START_DELAY_S, "0 .. 60 s");
     NEED(pf[EHSS_PF_END_GRACE_S] >= 0.0 && pf[EHSS_PF_END_GRACE_S] <= 60.0,
          EHSS_PF_END_GRACE_S, "0 .. 60 s");
+    NEED(whole(pf[EHSS_PF_COMMAND_TIMEOUT_PERIODS], 1.0, 1000.0),
+         EHSS_PF_COMMAND_TIMEOUT_PERIODS, "a whole number 1..1000");
+    NEED(pf[EHSS_PF_FAILSAFE_OPENING] >= -1.0 && pf[EHSS_PF_FAILSAFE_OPENING] <= 1.0,
+         EHSS_PF_FAILSAFE_OPENING, "-1 .. 1");
+    NEED(whole(pf[EHSS_PF_PS_BITS], 1.0, 16.0), EHSS_PF_PS_BITS, "a whole number 1..16");
+    NEED(whole(pf[EHSS_PF_PS_START_BIT], 16.0, 64.0 - pf[EHSS_PF_PS_BITS]),
+         EHSS_PF_PS_START_BIT, "a whole number 16..64 - PS_BITS");
 #undef NEED
     for (i = 0; i < EHSS_PLANT_NSTATE; i++) {
         if (i == ST_M1 || i == ST_M2 ? !(pf[EHSS_PF_STATE + i] >= 0.0) : 0) {

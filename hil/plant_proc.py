@@ -9,7 +9,9 @@ thread; on the other buses it starts this module as a process::
 
 The host writes SPEC (:func:`spec_dict`: config, scenario, bus, mode, steps); the process
 prints ``ready`` on stdout once its bus is open and writes its counters to RESULT (also after
-a lost peer: exit status 3).
+a lost peer: exit status 3; and on SIGTERM or SIGINT, which end the run at once: exit status
+5, ``"terminated": true``). The spec's ``inject`` list (:class:`~ehss.hil.plant_faults.
+Injection` as ``{"kind", "period"}``) names the faults the plant injects.
 
 The native plant (``plant="native"``, :class:`ehss.hil.native_plant.NativePlant`): the C
 executable, on every bus (bridged through stdin/stdout where the bus is not SocketCAN).
@@ -23,10 +25,12 @@ import argparse
 import dataclasses
 import json
 import os
+import signal
 import subprocess
 import sys
 import threading
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any, Callable
 
 from ehss.codegen.config import Config, from_dict, to_dict
@@ -34,6 +38,7 @@ from ehss.codegen.errors import EhssError
 
 from .can_bus import BusSpec, parse_bus
 from .native_plant import NativePlant
+from .plant_faults import Injection, check_for, from_spec, to_spec
 from .plant_node import PlantNode
 from .scenarios import Scenario
 
@@ -41,11 +46,12 @@ PLANTS = ("python", "native")
 
 
 def spec_dict(cfg: Config, sc: Scenario, bus: BusSpec, mode: str, steps: int,
-              duration_s: float, peer_timeout_s: float) -> dict[str, Any]:
+              duration_s: float, peer_timeout_s: float,
+              inject: Sequence[Injection] = ()) -> dict[str, Any]:
     """The run spec the host hands the plant process (JSON-ready)."""
     return {"config": to_dict(cfg), "scenario": dataclasses.asdict(sc), "bus": str(bus),
             "mode": mode, "steps": steps, "duration_s": duration_s,
-            "peer_timeout_s": peer_timeout_s}
+            "peer_timeout_s": peer_timeout_s, "inject": to_spec(inject)}
 
 
 class PlantPeer:
@@ -55,24 +61,27 @@ class PlantPeer:
     def __init__(self, cfg: Config, sc: Scenario, bus: BusSpec, mode: str, steps: int,
                  duration_s: float, peer_timeout_s: float, workdir: Path, *,
                  plant: str = "python", cpu: int | None = None,
-                 host_idle: Callable[[], bool] | None = None) -> None:
+                 host_idle: Callable[[], bool] | None = None,
+                 inject: Sequence[Injection] = ()) -> None:
         if plant not in PLANTS:
             raise EhssError(f"--plant: got {plant!r}; allowed: {', '.join(PLANTS)}")
         if cpu is not None and plant != "native":
             raise EhssError(f"--plant-cpu: got {cpu!r} with --plant {plant}; allowed: only "
                             "with --plant native")
         self.kind = plant
+        inject = tuple(inject)
+        check_for(cfg, inject)
         self.host_idle = host_idle
         self.native: NativePlant | None = None
         self.process = not bus.in_process
         self.proc: subprocess.Popen[str] | None = None
         if plant == "native":
             self.native = NativePlant(cfg, sc, bus, mode, steps, duration_s, peer_timeout_s,
-                                      workdir, cpu=cpu)
+                                      workdir, cpu=cpu, inject=inject)
         elif self.process:
             spec = workdir / "plant-spec.json"
             spec.write_text(json.dumps(spec_dict(cfg, sc, bus, mode, steps, duration_s,
-                                                 peer_timeout_s)))
+                                                 peer_timeout_s, inject)))
             self.result_path = workdir / "plant-result.json"
             self.result_path.unlink(missing_ok=True)
             self.proc = subprocess.Popen(
@@ -86,7 +95,7 @@ class PlantPeer:
                 self.proc.wait()
                 raise EhssError(f"plant process did not start: {err.strip() or line}")
         else:
-            self.node = PlantNode(cfg, sc, bus, peer_timeout_s=peer_timeout_s)
+            self.node = PlantNode(cfg, sc, bus, peer_timeout_s=peer_timeout_s, inject=inject)
             self.thread = threading.Thread(
                 target=self.node.run, args=(mode, steps, duration_s), name="ehss-plant",
                 daemon=True)
@@ -148,7 +157,7 @@ class PlantPeer:
         elif self.process and self.proc is not None and self.proc.poll() is None:
             self.proc.kill()
         elif not self.process:
-            self.node.stop_event.set()
+            self.node.terminate("killed by the host")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -162,10 +171,14 @@ def main(argv: list[str] | None = None) -> int:
     scd = spec["scenario"]
     sc = Scenario(**{k: tuple(v) if isinstance(v, list) else v for k, v in scd.items()})
     try:
-        node = PlantNode(cfg, sc, parse_bus(spec["bus"]), peer_timeout_s=spec["peer_timeout_s"])
+        node = PlantNode(cfg, sc, parse_bus(spec["bus"]), peer_timeout_s=spec["peer_timeout_s"],
+                         inject=from_spec(spec.get("inject", ())))
     except EhssError as e:
         print(f"plant: {e}", file=sys.stderr)
         return 2
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda signum, frame: node.terminate(
+            f"by {signal.Signals(signum).name}"))
     print("ready", flush=True)
     try:
         node.run(spec["mode"], int(spec["steps"]), float(spec["duration_s"]))
@@ -177,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
         os.replace(a.result + ".tmp", a.result)
     if node.error:
         print(node.error, file=sys.stderr)
-        return 3
+        return 5 if node.terminated else 3
     return 0
 
 

@@ -7,15 +7,25 @@
 #include <math.h>
 
 #include "ehss_can.h"
+#include "plant_faults.h"
 #include "plant_native.h"
 
 enum { ST_Y = 2, ST_M1 = 4, ST_M2 = 5 };
 enum { K_PS = 8, K_PR = 9, K_A1 = 12, K_A2 = 13, K_STROKE = 14, K_VH = 15, K_BETA = 16 };
 
-plant_counts_t plant_count;
+const char *const plant_reject_names[RJ_COUNT] = {"length", "crc", "counter", "sequence",
+                                                  "range", "unknown_id"};
+plant_counts_t plant_count = {.failsafe_since = -1};
 double plant_state[EHSS_PLANT_NSTATE];
 uint8_t plant_alive;
-static ehss_e2e_rx_t cmd_rx;
+static ehss_e2e_rx_t cmd_rx, sp_rx;
+static uint8_t last_pair[2][8];   /* the pair last sent, as sent (stale-frame) */
+static uint8_t last_sensor_len;
+static int have_last_pair;
+static uint8_t last_alive;        /* its alive counter (repeated-counter) */
+static double u_held;
+static uint32_t missing;          /* periods in a row without a valid command */
+static int failsafe;
 
 /* counts = clamp(round(value / lsb), 0, max) with Python's round (half to even, the default
  * rounding mode of nearbyint): ehss.hil.sensors.quantise. */
@@ -34,36 +44,90 @@ static double chamber(double m, double vol, double beta)
     return m > vol ? beta * log(m / vol) : 0.0;
 }
 
-static void send8(uint32_t id, const uint8_t *buf)
+static void send_frame(uint32_t id, const uint8_t *buf, uint8_t len)
 {
-    if (ehss_linux_can_send(&plant_bus, id, 8u, buf) == 0) {
+    if (ehss_linux_can_send(&plant_bus, id, len, buf) == 0) {
         plant_count.frames_sent++;
     } else {
         plant_count.tx_failed++;
     }
 }
 
-void plant_send_pair(void)
+/* P_S one above its declared maximum (the raw field of the parameter file's PS_START_BIT and
+ * PS_BITS), CRC valid again: ehss.hil.plant_faults.out_of_range_sensor. */
+static void out_of_range(uint8_t *buf)
+{
+    uint64_t w = 0u, mask;
+    unsigned start = (unsigned)ehss_pf[EHSS_PF_PS_START_BIT];
+    unsigned bits = (unsigned)ehss_pf[EHSS_PF_PS_BITS];
+    uint64_t raw = (uint64_t)ehss_pf[EHSS_PF_P_MAX_COUNTS] + 1u;
+    int i;
+    for (i = 7; i >= 0; i--) {
+        w = (w << 8) | buf[i];
+    }
+    mask = ((((uint64_t)1u) << bits) - 1u) << start;
+    w = (w & ~mask) | ((raw << start) & mask);
+    for (i = 0; i < 8; i++) {
+        buf[i] = (uint8_t)(w >> (8 * i));
+    }
+    buf[0] = ehss_e2e_crc(EHSS_CAN_SENSOR_DATA_ID, buf, 8u);
+}
+
+int plant_send_pair(uint32_t k)
 {
     const double *pf = ehss_pf;
-    const double *k = pf + EHSS_PF_PARAMS;
+    const double *k_ = pf + EHSS_PF_PARAMS;
     const double *state = plant_state;
-    double y = state[ST_Y];
-    double v1 = k[K_VH] + k[K_A1] * y;
-    double v2 = k[K_VH] + k[K_A2] * (k[K_STROKE] - y);
-    double plsb = pf[EHSS_PF_P_LSB_PA], pmax = pf[EHSS_PF_P_MAX_COUNTS];
-    ehss_can_sensor_t s;
-    ehss_can_position_t p;
-    uint8_t buf[8];
-    s.p_1 = (uint16_t)quantise(chamber(state[ST_M1], v1, k[K_BETA]), plsb, pmax);
-    s.p_2 = (uint16_t)quantise(chamber(state[ST_M2], v2, k[K_BETA]), plsb, pmax);
-    s.p_s = (uint16_t)quantise(k[K_PS], plsb, pmax);
-    p.position = (uint32_t)quantise(y, pf[EHSS_PF_X_LSB_M], pf[EHSS_PF_X_MAX_COUNTS]);
-    p.p_r = (uint16_t)quantise(k[K_PR], plsb, pmax);
-    ehss_can_sensor_pack(buf, &s, plant_alive);
-    send8(EHSS_CAN_SENSOR_ID, buf);
-    ehss_can_position_pack(buf, &p, plant_alive);
-    send8(EHSS_CAN_POSITION_ID, buf);
+    int64_t stall = plant_faults_since(PF_SENSOR_STALL);
+    unsigned kinds = plant_faults_at(k);
+    int kind;
+    if (stall >= 0 && (int64_t)k >= stall) {
+        if ((int64_t)k == stall) {
+            plant_faults_applied(PF_SENSOR_STALL, k);
+        }
+        return 0;
+    }
+    if (!((kinds & (1u << PF_STALE_FRAME)) && have_last_pair)) {
+        double y = state[ST_Y];
+        double v1 = k_[K_VH] + k_[K_A1] * y;
+        double v2 = k_[K_VH] + k_[K_A2] * (k_[K_STROKE] - y);
+        double plsb = pf[EHSS_PF_P_LSB_PA], pmax = pf[EHSS_PF_P_MAX_COUNTS];
+        uint8_t a = (kinds & (1u << PF_REPEATED_COUNTER)) ? last_alive : plant_alive;
+        ehss_can_sensor_t s;
+        ehss_can_position_t p;
+        s.p_1 = (uint16_t)quantise(chamber(state[ST_M1], v1, k_[K_BETA]), plsb, pmax);
+        s.p_2 = (uint16_t)quantise(chamber(state[ST_M2], v2, k_[K_BETA]), plsb, pmax);
+        s.p_s = (uint16_t)quantise(k_[K_PS], plsb, pmax);
+        p.position = (uint32_t)quantise(y, pf[EHSS_PF_X_LSB_M], pf[EHSS_PF_X_MAX_COUNTS]);
+        p.p_r = (uint16_t)quantise(k_[K_PR], plsb, pmax);
+        ehss_can_sensor_pack(last_pair[0], &s, a);
+        ehss_can_position_pack(last_pair[1], &p, a);
+        last_sensor_len = 8u;
+        if (kinds & (1u << PF_OUT_OF_RANGE)) {
+            out_of_range(last_pair[0]);
+        }
+        if (kinds & (1u << PF_BAD_CRC)) {
+            last_pair[0][0] ^= 0xFFu;
+        }
+        if (kinds & (1u << PF_SHORT_FRAME)) {
+            last_sensor_len = 7u;
+        }
+        have_last_pair = 1;
+        last_alive = a;
+    }
+    for (kind = 0; kind < PF_KINDS; kind++) {
+        if (kinds & (1u << kind)) {
+            plant_faults_applied(kind, k);
+        }
+    }
+    send_frame(EHSS_CAN_SENSOR_ID, last_pair[0], last_sensor_len);
+    send_frame(EHSS_CAN_POSITION_ID, last_pair[1], 8u);
+    return plant_faults_expect_command(k);
+}
+
+static void reject(int rc)
+{
+    plant_count.rejected[rc >= 1 && rc <= 5 ? rc - 1 : RJ_UNKNOWN_ID]++;
 }
 
 int plant_take_command(const frame_t *f, uint8_t *answers, double *u)
@@ -77,6 +141,7 @@ int plant_take_command(const frame_t *f, uint8_t *answers, double *u)
     if (rc != EHSS_E2E_OK) {
         plant_count.cmd_rejected++;
         plant_count.reject_codes[rc > 0 && rc < 6 ? rc : 0]++;
+        reject(rc);
         return 0;
     }
     plant_count.cmd_lost += lost;
@@ -84,6 +149,72 @@ int plant_take_command(const frame_t *f, uint8_t *answers, double *u)
     *answers = c.sensor_alive;
     *u = (double)c.ucmd / 32767.0;
     return 1;
+}
+
+int plant_take_setpoint(const frame_t *f, uint8_t *alive)
+{
+    ehss_can_setpoint_t sp;
+    uint8_t lost = 0u;
+    int rc = ehss_can_setpoint_unpack(&sp, alive, f->data, f->len);
+    if (rc == EHSS_E2E_OK) {
+        rc = ehss_e2e_sequence(&sp_rx, *alive, &lost);
+    }
+    if (rc != EHSS_E2E_OK) {
+        reject(rc);
+        return 0;
+    }
+    plant_count.setpoints_accepted++;
+    return 1;
+}
+
+void plant_take_other(const frame_t *f)
+{
+    if (f->id != EHSS_CAN_SENSOR_ID && f->id != EHSS_CAN_POSITION_ID
+        && f->id != EHSS_CAN_STATUS_ID && f->id != EHSS_CAN_COMMAND_ID
+        && f->id != EHSS_CAN_SETPOINT_ID) {
+        plant_count.rejected[RJ_UNKNOWN_ID]++;
+    }
+}
+
+static void engage_failsafe(uint32_t k)
+{
+    failsafe = 1;
+    plant_count.command_timeouts++;
+    if (plant_count.failsafe_since < 0) {
+        plant_count.failsafe_since = (int64_t)k;
+    }
+}
+
+double plant_valve(int has_u, double u, uint32_t k)
+{
+    if (has_u) {
+        u_held = u;
+        missing = 0u;
+        failsafe = 0;
+        return u;
+    }
+    missing++;
+    plant_count.periods_without_command++;
+    if ((double)missing >= ehss_pf[EHSS_PF_COMMAND_TIMEOUT_PERIODS] && !failsafe) {
+        engage_failsafe(k);
+    }
+    if (failsafe) {
+        plant_count.failsafe_periods++;
+        return ehss_pf[EHSS_PF_FAILSAFE_OPENING];
+    }
+    return u_held;
+}
+
+void plant_failsafe_now(uint32_t k)
+{
+    if (!failsafe) {
+        engage_failsafe(k);
+    }
+}
+
+void plant_supply_loss(void)
+{
+    ehss_pf[EHSS_PF_PARAMS + K_PS] = ehss_pf[EHSS_PF_PARAMS + K_PR];
 }
 
 void plant_advance(double u, uint32_t periods)

@@ -12,13 +12,23 @@
 #include "_plant.h"
 #include "plant_rx.h"
 
+/* Why a frame was refused: the keys of the result's rejected_by_reason, in this order
+ * (ehss.hil.plant_faults.REJECT_REASONS); the first five are the E2E codes 1..5. */
+enum { RJ_LENGTH, RJ_CRC, RJ_COUNTER, RJ_SEQUENCE, RJ_RANGE, RJ_UNKNOWN_ID, RJ_COUNT };
+extern const char *const plant_reject_names[RJ_COUNT];
+
 /* What the result file reports. */
 typedef struct {
     uint32_t steps;            /* periods served */
     uint32_t frames_sent, tx_failed;
     uint32_t cmd_accepted, cmd_rejected, cmd_lost, cmd_mismatched, cmd_unmatched;
-    uint32_t reject_codes[6];  /* by E2E status code */
+    uint32_t reject_codes[6];  /* commands, by E2E status code */
+    uint32_t rejected[RJ_COUNT];   /* every frame decoded (commands, setpoints), by reason */
+    uint32_t setpoints_accepted, pending_dropped;
     uint32_t deadline_misses, overruns;
+    /* the valve's command timeout */
+    uint32_t periods_without_command, command_timeouts, failsafe_periods, silence_periods;
+    int64_t failsafe_since;    /* first period at the fail-safe opening, -1 never */
 } plant_counts_t;
 
 extern plant_counts_t plant_count;
@@ -30,15 +40,33 @@ extern double plant_state[EHSS_PLANT_NSTATE];
 extern uint8_t plant_alive;
 
 /* Measure (Plant.measure + sensors.sense), pack and send EHSS_Sensor then EHSS_Position with
- * alive counter plant_alive; each frame counted as sent or failed. */
-void plant_send_pair(void);
+ * alive counter plant_alive and the faults injected at period k (plant_faults.h); each frame
+ * counted as sent or failed. Returns whether the controller can answer the pair. */
+int plant_send_pair(uint32_t k);
 
 /* E2E-check a command frame with the generated unpack and the sequence check: 1 with its
  * SensorAlive and u (fraction of L), or 0 (rejected and counted, as E2EReceiver does). */
 int plant_take_command(const frame_t *f, uint8_t *answers, double *u);
 
+/* The same for an EHSS_Setpoint (lockstep): 1 with its alive counter, or 0. */
+int plant_take_setpoint(const frame_t *f, uint8_t *alive);
+
+/* Count a frame with an identifier that is none of the message set's. */
+void plant_take_other(const frame_t *f);
+
+/* The valve command held over the next period given the command of period k (has_u 0: no
+ * valid one): after the parameter file's COMMAND_TIMEOUT_PERIODS periods without one, the
+ * fail-safe opening (PlantNode._valve). */
+double plant_valve(int has_u, double u, uint32_t k);
+
+/* The peer is lost in period k: the valve goes to its fail-safe opening if it is not there. */
+void plant_failsafe_now(uint32_t k);
+
 /* Advance `periods` control periods with u held, one Plant.step(u, T) each. */
 void plant_advance(double u, uint32_t periods);
+
+/* The supply pressure falls to the tank pressure from now on (supply-loss). */
+void plant_supply_loss(void);
 
 /* Step plant_alive to the next pair's counter (wrapping after EHSS_CAN_ALIVE_MAX). */
 void plant_next_alive(void);

@@ -11,6 +11,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "plant_faults.h"
 #include "plant_hist.h"
 #include "plant_loops.h"
 #include "plant_native.h"
@@ -63,7 +64,7 @@ int plant_write_result(const char *path, const char *why, int status,
             "\"commands_mismatched\": %lu, \"commands_unmatched\": %lu, "
             "\"deadline_misses\": %lu, \"overruns\": %lu, \"rx_dropped\": %lu, "
             "\"rt\": {\"sched\": \"%s\", \"priority\": %d, \"mlock\": %s, \"cpu\": %d}, "
-            "\"hist_bin_us\": 1, \"hist_bins\": %d, \"state\": [",
+            "\"hist_bin_us\": 1, \"hist_bins\": %d, ",
             ehss_pf[EHSS_PF_MODE] == 0.0 ? "lockstep" : "realtime",
             (unsigned long)ehss_pf[EHSS_PF_PERIODS], (unsigned long)c->steps,
             (unsigned long)c->frames_sent, (unsigned long)c->tx_failed,
@@ -76,6 +77,25 @@ int plant_write_result(const char *path, const char *why, int status,
             (unsigned long)c->overruns, (unsigned long)ring_dropped,
             rt->fifo ? "fifo" : "other", rt->priority, rt->mlocked ? "true" : "false", rt->cpu,
             EHSS_HIST_BINS);
+    fprintf(fh, "\"rejected_by_reason\": [");
+    for (i = 0; i < RJ_COUNT; i++) {
+        fprintf(fh, "%s%lu", i ? ", " : "", (unsigned long)c->rejected[i]);
+    }
+    fprintf(fh, "], \"setpoints_accepted\": %lu, \"pending_dropped\": %lu, "
+            "\"periods_without_command\": %lu, \"command_timeouts\": %lu, "
+            "\"failsafe_periods\": %lu, \"silence_periods\": %lu, "
+            "\"failsafe_since_period\": ",
+            (unsigned long)c->setpoints_accepted, (unsigned long)c->pending_dropped,
+            (unsigned long)c->periods_without_command, (unsigned long)c->command_timeouts,
+            (unsigned long)c->failsafe_periods, (unsigned long)c->silence_periods);
+    if (c->failsafe_since >= 0) {
+        fprintf(fh, "%lld", (long long)c->failsafe_since);
+    } else {
+        fprintf(fh, "null");
+    }
+    fprintf(fh, ", \"injections_applied\": ");
+    plant_faults_write_applied(fh);
+    fprintf(fh, ", \"state\": [");
     for (i = 0; i < EHSS_PLANT_NSTATE; i++) {
         if (isfinite(plant_state[i])) {
             fprintf(fh, "%s%.17g", i ? ", " : "", plant_state[i]);

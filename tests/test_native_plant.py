@@ -177,6 +177,8 @@ def _bad_files(cfg: Config) -> dict[str, str]:
     period = 1 + 41 + native_plant.TAIL_FIELDS.index("PERIOD_S")
     sub = 1 + 41 + native_plant.TAIL_FIELDS.index("SUBSTEPS")
     mode = 1 + 41 + native_plant.TAIL_FIELDS.index("MODE")
+    v = native_plant.VERSION
+    tail = {f: 1 + 41 + i for i, f in enumerate(native_plant.TAIL_FIELDS)}
 
     def edit(i: int, text: str) -> str:
         lines = list(good)
@@ -186,8 +188,8 @@ def _bad_files(cfg: Config) -> dict[str, str]:
     return {
         "empty": "",
         "bad magic": "\n".join(["ehss-params 1 %d" % n, *good[1:]]) + "\n",
-        "wrong version": "\n".join([f"ehss-plant-params 2 {n}", *good[1:]]) + "\n",
-        "wrong count": "\n".join([f"ehss-plant-params 1 {n - 1}", *good[1:-1]]) + "\n",
+        "wrong version": "\n".join([f"ehss-plant-params {v + 1} {n}", *good[1:]]) + "\n",
+        "wrong count": "\n".join([f"ehss-plant-params {v} {n - 1}", *good[1:-1]]) + "\n",
         "one number short": "\n".join(good[:-1]) + "\n",
         "one number too many": "\n".join([*good, "1.0"]) + "\n",
         "nan": edit(5, "nan"),
@@ -202,6 +204,11 @@ def _bad_files(cfg: Config) -> dict[str, str]:
         "negative period": edit(period, "-0.001"),
         "fractional substeps": edit(sub, "2.5"),
         "mode 7": edit(mode, "7.0"),
+        "no command timeout": edit(tail["COMMAND_TIMEOUT_PERIODS"], "0"),
+        "fractional command timeout": edit(tail["COMMAND_TIMEOUT_PERIODS"], "2.5"),
+        "fail-safe beyond full opening": edit(tail["FAILSAFE_OPENING"], "1.5"),
+        "P_S field too wide": edit(tail["PS_BITS"], "17"),
+        "P_S field past the frame": edit(tail["PS_START_BIT"], "60"),
         "binary": "\x00\x01\x02" * 50,
         "embedded NUL": edit(3, "0.5\x00junk"),
         "NUL line": edit(3, "\x00"),

@@ -1,0 +1,45 @@
+/*
+ * plant_faults.h - the faults the native plant injects on purpose (option --inject
+ * KIND@PERIOD[,...]): the kinds and their meaning are those of ehss.hil.plant_faults, applied
+ * in the same places as the Python plant applies them, so a lockstep run with faults is bit
+ * for bit the Python plant's too.
+ */
+#ifndef EHSS_PLANT_FAULTS_H
+#define EHSS_PLANT_FAULTS_H
+
+#include <stdint.h>
+#include <stdio.h>
+
+/* The kinds, in the order of ehss.hil.plant_faults.PLANT_FAULT_KINDS. */
+enum {
+    PF_BAD_CRC, PF_REPEATED_COUNTER, PF_COUNTER_JUMP, PF_SHORT_FRAME, PF_OUT_OF_RANGE,
+    PF_STALE_FRAME, PF_SENSOR_STALL, PF_SUPPLY_LOSS, PF_KINDS
+};
+
+#define PF_MAX 64u           /* injections one run takes */
+#define PF_COUNTER_JUMP_BY 5u
+
+/* Parse the --inject value into the run's list: 0, or -1 with one line on stderr naming what
+ * was wrong and what is allowed. */
+int plant_faults_parse(const char *arg);
+
+/* Bit (1 << kind) set for each one-period kind injected at period k. */
+unsigned plant_faults_at(uint32_t k);
+
+/* First period of kind, or -1 if it is not injected. */
+int64_t plant_faults_since(int kind);
+
+/* Whether the controller can answer the pair of period k (ehss.hil.plant_faults.
+ * expects_command): no one-period fault there and no sensor stall yet. */
+int plant_faults_expect_command(uint32_t k);
+
+/* At the start of period k: the counter jumps and the supply loss that begin there. */
+void plant_faults_begin_period(uint32_t k);
+
+/* Record that kind took effect at period k (the result's injections_applied). */
+void plant_faults_applied(int kind, uint32_t k);
+
+/* The injections that took effect, as the JSON list of the result file. */
+void plant_faults_write_applied(FILE *fh);
+
+#endif /* EHSS_PLANT_FAULTS_H */

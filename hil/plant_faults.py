@@ -1,0 +1,131 @@
+"""Faults the simulated plant injects on purpose, and the names of the reasons it rejects frames.
+
+An :class:`Injection` is one fault of kind ``kind`` at control period ``period`` (the plant's
+step count, 0 = its first sensor pair). The kinds (:data:`PLANT_FAULT_KINDS`):
+
+* ``bad-crc``: the EHSS_Sensor frame of the period carries a wrong CRC (byte 0 inverted);
+* ``repeated-counter``: the sensor pair of the period carries the alive counter of the previous
+  pair;
+* ``counter-jump``: from the period on, the pair's counter runs 5 ahead of where it would be
+  (the receiver sees the counter step by 6: 5 pairs lost), and goes on from there;
+* ``short-frame``: the EHSS_Sensor frame of the period is 7 bytes (its last byte cut);
+* ``out-of-range``: the EHSS_Sensor frame of the period carries a P_S raw value one above its
+  declared range (CRC and counter valid);
+* ``stale-frame``: at the period the plant re-sends the previous period's pair as it was (old
+  counter, old values) instead of the new one;
+* ``sensor-stall``: from the period on the plant sends no sensor pair at all;
+* ``supply-loss``: from the period on the plant's supply pressure is the tank pressure (the
+  valve's P port sees P_R, and the P_S it measures drops with it).
+
+The frame-level kinds (:data:`ONCE`) hit one period; the others (:data:`FROM_ON`) last. The
+Python plant (:class:`ehss.hil.plant_node.PlantNode`) and the native plant (``hil/plant_faults.c``,
+option ``--inject``) apply them the same way, frame bytes and all. Which period expects no
+command (:func:`expects_command`) is what lets a lockstep plant go on rather than wait for an
+answer that cannot come.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from ehss.codegen.config import Config
+from ehss.codegen.e2e import (E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH, E2E_BAD_RANGE,
+                              E2E_REPEATED, e2e_protect)
+from ehss.codegen.errors import EhssError
+from ehss.codegen.protocol import Codec
+
+PLANT_FAULT_KINDS = ("bad-crc", "repeated-counter", "counter-jump", "short-frame",
+                     "out-of-range", "stale-frame", "sensor-stall", "supply-loss")
+ONCE = ("bad-crc", "repeated-counter", "short-frame", "out-of-range", "stale-frame")
+FROM_ON = ("counter-jump", "sensor-stall", "supply-loss")
+NEED_PREVIOUS = ("repeated-counter", "stale-frame")   # there is no pair before period 0
+COUNTER_JUMP = 5
+
+# Why a frame the plant decoded was refused: the keys of its ``rejected_by_reason`` counter.
+REJECT_REASONS = ("length", "crc", "counter", "sequence", "range", "unknown_id")
+REASON_OF_E2E = {E2E_BAD_LENGTH: "length", E2E_BAD_CRC: "crc", E2E_BAD_COUNTER: "counter",
+                 E2E_REPEATED: "sequence", E2E_BAD_RANGE: "range"}
+
+
+@dataclasses.dataclass(frozen=True)
+class Injection:
+    """One plant-side fault: ``kind`` (one of :data:`PLANT_FAULT_KINDS`) at control period
+    ``period``."""
+
+    kind: str
+    period: int
+
+    def __post_init__(self) -> None:
+        if self.kind not in PLANT_FAULT_KINDS:
+            raise EhssError(f"plant fault: got {self.kind!r}; allowed: "
+                            f"{', '.join(PLANT_FAULT_KINDS)}")
+        if isinstance(self.period, bool) or not isinstance(self.period, int):
+            raise EhssError(f"plant fault {self.kind}: period {self.period!r}; allowed: a "
+                            "whole number of control periods")
+        low = 1 if self.kind in NEED_PREVIOUS else 0
+        if not low <= self.period <= 1_000_000_000:
+            raise EhssError(f"plant fault {self.kind}@{self.period}: allowed: period "
+                            f"{low}..1000000000"
+                            + (" (there is no pair before period 0)" if low else ""))
+
+
+def from_spec(items: Iterable[Mapping[str, Any]]) -> tuple[Injection, ...]:
+    """The ``inject`` list of a run spec (``[{"kind": ..., "period": ...}, ...]``)."""
+    out = []
+    for it in items:
+        if not isinstance(it, Mapping) or set(it) != {"kind", "period"}:
+            raise EhssError(f"plant fault: got {it!r}; allowed: {{'kind': KIND, 'period': N}}")
+        out.append(Injection(str(it["kind"]), it["period"]))
+    return tuple(out)
+
+
+def to_spec(injections: Sequence[Injection]) -> list[dict[str, Any]]:
+    return [dataclasses.asdict(i) for i in injections]
+
+
+def cli_arg(injections: Sequence[Injection]) -> str:
+    """The native plant's ``--inject`` value: ``kind@period,...``."""
+    return ",".join(f"{i.kind}@{i.period}" for i in injections)
+
+
+def check_for(cfg: Config, injections: Sequence[Injection]) -> None:
+    """Refuse an injection this config cannot carry (one line)."""
+    if any(i.kind == "out-of-range" for i in injections):
+        s = next(s for s in Codec(cfg).specs["sensor"].signals if s.name == "P_S")
+        if s.raw_max >= (1 << s.length) - 1:
+            raise EhssError(f"plant fault out-of-range: P_S's declared range 0..{s.raw_max} "
+                            f"fills its {s.length} bits, so no raw value lies outside it; "
+                            "allowed: a config whose sensors.pressure.max_counts is below "
+                            f"{(1 << s.length) - 1}")
+
+
+def at(injections: Sequence[Injection], period: int) -> set[str]:
+    """The one-period kinds that hit ``period``."""
+    return {i.kind for i in injections if i.kind in ONCE and i.period == period}
+
+
+def since(injections: Sequence[Injection], kind: str) -> int | None:
+    """The first period of a lasting kind, None if it is not injected."""
+    ps = [i.period for i in injections if i.kind == kind]
+    return min(ps) if ps else None
+
+
+def expects_command(injections: Sequence[Injection], period: int) -> bool:
+    """Whether the controller can answer the pair of ``period``: not if the plant sent none
+    (sensor-stall) or one it must refuse (a bad frame, or a counter it already had)."""
+    stall = since(injections, "sensor-stall")
+    return not at(injections, period) and (stall is None or period < stall)
+
+
+def out_of_range_sensor(codec: Codec, frame: bytes) -> bytes:
+    """``frame`` (a protected EHSS_Sensor) with P_S one above its declared maximum, CRC and
+    counter made valid again."""
+    spec = codec.specs["sensor"]
+    s = next(s for s in spec.signals if s.name == "P_S")
+    word = int.from_bytes(frame, "little")
+    mask = ((1 << s.length) - 1) << s.start
+    word = (word & ~mask) | ((s.raw_max + 1) << s.start)
+    data = bytearray(word.to_bytes(len(frame), "little"))
+    return bytes(e2e_protect(data, spec.data_id, data[1] & 0x0F))

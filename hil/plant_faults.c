@@ -4,6 +4,7 @@
 #include "plant_faults.h"
 
 #include <errno.h>
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -29,7 +30,7 @@ static unsigned applied_n;
 
 static int refuse(const char *item, const char *why)
 {
-    fprintf(stderr, EHSS_PLANT_PROG ": --inject: %.*s: %s; allowed: KIND@PERIOD[,...] with "
+    fprintf(stderr, EHSS_PLANT_PROG ": --inject: '%.*s': %s; allowed: KIND@PERIOD[,...] with "
             "KIND one of bad-crc, repeated-counter, counter-jump, short-frame, out-of-range, "
             "stale-frame, sensor-stall, supply-loss and PERIOD 0..1000000000 (1.. for "
             "repeated-counter and stale-frame), at most %u\n",
@@ -78,6 +79,19 @@ int plant_faults_parse(const char *arg)
         }
         s = end + 1;
     }
+}
+
+int plant_faults_check(void)
+{
+    double room = ldexp(1.0, (int)ehss_pf[EHSS_PF_PS_BITS]) - 1.0;
+    if (plant_faults_since(PF_OUT_OF_RANGE) >= 0 && ehss_pf[EHSS_PF_P_MAX_COUNTS] >= room) {
+        fprintf(stderr, EHSS_PLANT_PROG ": --inject: out-of-range: P_S's declared range "
+                "0..%.0f fills its %.0f bits, so no raw value lies outside it; allowed: a "
+                "pressure sensor whose max_counts is below %.0f\n",
+                ehss_pf[EHSS_PF_P_MAX_COUNTS], ehss_pf[EHSS_PF_PS_BITS], room);
+        return -1;
+    }
+    return 0;
 }
 
 unsigned plant_faults_at(uint32_t k)

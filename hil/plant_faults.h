@@ -23,6 +23,10 @@ enum {
  * was wrong and what is allowed. */
 int plant_faults_parse(const char *arg);
 
+/* After the parameter file is read: -1 (one line on stderr) if out-of-range is injected but
+ * P_S's declared range fills its field, so no raw value lies outside it; else 0. */
+int plant_faults_check(void);
+
 /* Bit (1 << kind) set for each one-period kind injected at period k. */
 unsigned plant_faults_at(uint32_t k);
 

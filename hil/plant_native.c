@@ -115,7 +115,7 @@ int main(int argc, char **argv)
     if (transports != 1 && !(compute_bench && transports == 0)) {
         return usage("give exactly one of --can IFNAME, --stdio and --no-bus");
     }
-    if (ehss_pf_load(params) != 0) {
+    if (ehss_pf_load(params) != 0 || plant_faults_check() != 0) {
         return 2;
     }
     memcpy(plant_state, ehss_pf + EHSS_PF_STATE, sizeof plant_state);

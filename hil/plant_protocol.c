@@ -98,7 +98,12 @@ int plant_send_pair(uint32_t k)
         s.p_1 = (uint16_t)quantise(chamber(state[ST_M1], v1, k_[K_BETA]), plsb, pmax);
         s.p_2 = (uint16_t)quantise(chamber(state[ST_M2], v2, k_[K_BETA]), plsb, pmax);
         s.p_s = (uint16_t)quantise(k_[K_PS], plsb, pmax);
+        /* the member is 16 or 32 bits as the config's position range needs; quantise keeps
+         * the value within that range, so the narrowing never changes it */
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wconversion"
         p.position = (uint32_t)quantise(y, pf[EHSS_PF_X_LSB_M], pf[EHSS_PF_X_MAX_COUNTS]);
+#pragma GCC diagnostic pop
         p.p_r = (uint16_t)quantise(k_[K_PR], plsb, pmax);
         ehss_can_sensor_pack(last_pair[0], &s, a);
         ehss_can_position_pack(last_pair[1], &p, a);

@@ -376,10 +376,29 @@ def test_injections_are_checked() -> None:
         "bad-crc@3,supply-loss@40")
 
 
-def test_out_of_range_needs_room_in_the_p_s_field(bench_cfg: Config, alt_cfg: Config) -> None:
+def test_out_of_range_needs_room_in_the_p_s_field(bench_cfg: Config, alt_cfg: Config,
+                                                  tmp_path: Path) -> None:
+    """alt-21mpa's 12-bit pressure field holds 0..4095, all of it the declared range: the
+    fault cannot be made, and both the Python side and the executable say so."""
     check_for(bench_cfg, (Injection("out-of-range", 3),))
     with pytest.raises(EhssError, match="fills its 12 bits"):
         check_for(alt_cfg, (Injection("out-of-range", 3),))
+    r = run_exe(alt_cfg, ["--inject", "out-of-range@3"], tmp_path)
+    assert r.returncode == 2 and "fills its 12 bits" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert run_exe(bench_cfg, ["--inject", "out-of-range@3"], tmp_path).returncode == 0
+
+
+def run_exe(cfg: Config, args: list[str], tmp_path: Path) -> subprocess.CompletedProcess[str]:
+    """The native plant on no bus for 5 real-time periods with ``args``."""
+    exe = native_plant.build_native_plant(generated_dir(cfg))
+    params = tmp_path / "p.txt"
+    params.write_text(native_plant.params_text(cfg, None, mode="realtime", periods=5,
+                                               peer_timeout_s=0.0))
+    (tmp_path / "r").unlink(missing_ok=True)
+    return subprocess.run([str(exe), "--params", str(params), "--result", str(tmp_path / "r"),
+                           "--no-bus", "--no-rt", *args], capture_output=True, text=True,
+                          timeout=30)
 
 
 def test_native_kinds_are_the_python_kinds() -> None:
@@ -393,13 +412,7 @@ def test_native_kinds_are_the_python_kinds() -> None:
                                    ",".join(["bad-crc@1"] * 65)])
 def test_native_plant_refuses_a_bad_inject_with_one_line(bench_cfg: Config, value: str,
                                                          tmp_path: Path) -> None:
-    exe = native_plant.build_native_plant(generated_dir(bench_cfg))
-    params = tmp_path / "p.txt"
-    params.write_text(native_plant.params_text(bench_cfg, None, mode="realtime", periods=5,
-                                               peer_timeout_s=0.0))
-    r = subprocess.run([str(exe), "--params", str(params), "--result", str(tmp_path / "r"),
-                        "--no-bus", "--inject", value], capture_output=True, text=True,
-                       timeout=30)
+    r = run_exe(bench_cfg, ["--inject", value], tmp_path)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "--inject" in lines[0] and "allowed" in lines[0], r.stderr

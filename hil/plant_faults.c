@@ -94,11 +94,11 @@ int plant_faults_check(void)
     return 0;
 }
 
-unsigned plant_faults_at(uint32_t k)
+unsigned plant_faults_at(uint32_t lo, uint32_t k)
 {
     unsigned bits = 0u, i;
     for (i = 0u; i < inject_n; i++) {
-        if (inject[i].period == k) {
+        if (inject[i].period >= lo && inject[i].period <= k) {
             bits |= (1u << inject[i].kind) & once_kinds;
         }
     }
@@ -117,10 +117,10 @@ int64_t plant_faults_since(int kind)
     return first;
 }
 
-int plant_faults_expect_command(uint32_t k)
+int plant_faults_expect_command(uint32_t lo, uint32_t k)
 {
     int64_t stall = plant_faults_since(PF_SENSOR_STALL);
-    return plant_faults_at(k) == 0u && (stall < 0 || (int64_t)k < stall);
+    return plant_faults_at(lo, k) == 0u && (stall < 0 || (int64_t)k < stall);
 }
 
 void plant_faults_applied(int kind, uint32_t k)
@@ -132,11 +132,11 @@ void plant_faults_applied(int kind, uint32_t k)
     }
 }
 
-void plant_faults_begin_period(uint32_t k)
+void plant_faults_begin_period(uint32_t lo, uint32_t k)
 {
     unsigned i;
     for (i = 0u; i < inject_n; i++) {
-        if (inject[i].period != k) {
+        if (inject[i].period < lo || inject[i].period > k) {
             continue;
         }
         if (inject[i].kind == PF_COUNTER_JUMP) {

@@ -27,18 +27,21 @@ int plant_faults_parse(const char *arg);
  * P_S's declared range fills its field, so no raw value lies outside it; else 0. */
 int plant_faults_check(void);
 
-/* Bit (1 << kind) set for each one-period kind injected at period k. */
-unsigned plant_faults_at(uint32_t k);
+/* Bit (1 << kind) set for each one-period kind injected at a period lo..k: the periods since
+ * the last one served (real time skips a late period; its faults go to the next one served),
+ * in lockstep just k. */
+unsigned plant_faults_at(uint32_t lo, uint32_t k);
 
 /* First period of kind, or -1 if it is not injected. */
 int64_t plant_faults_since(int kind);
 
-/* Whether the controller can answer the pair of period k (ehss.hil.plant_faults.
- * expects_command): no one-period fault there and no sensor stall yet. */
-int plant_faults_expect_command(uint32_t k);
+/* Whether the controller can answer the pair of period k, served after lo..k-1 were skipped
+ * (ehss.hil.plant_faults.expects_command): no one-period fault there and no sensor stall yet. */
+int plant_faults_expect_command(uint32_t lo, uint32_t k);
 
-/* At the start of period k: the counter jumps and the supply loss that begin there. */
-void plant_faults_begin_period(uint32_t k);
+/* At the start of period k (after lo..k-1 were skipped): the counter jumps and the supply
+ * loss that begin there. */
+void plant_faults_begin_period(uint32_t lo, uint32_t k);
 
 /* Record that kind took effect at period k (the result's injections_applied). */
 void plant_faults_applied(int kind, uint32_t k);

@@ -151,11 +151,11 @@ int plant_run_lockstep(void)
         double u = 0.0;
         int has_u = 0;
         int rc;
-        plant_faults_begin_period(k);
+        plant_faults_begin_period(k, k);
         rc = wait_for(0, plant_alive, NULL, NULL, "EHSS_Setpoint");
         if (rc == 0) {
             ts = plant_now_ns();
-            if (plant_send_pair(k)) {
+            if (plant_send_pair(k, k)) {
                 rc = wait_for(1, plant_alive, &u, &t_cmd, "EHSS_Command");
                 if (rc == 0) {
                     hist_add(&hists[H_LATENCY], t_cmd - ts);
@@ -234,6 +234,7 @@ int plant_run_realtime(void)
     int64_t next = plant_now_ns() + (int64_t)(ehss_pf[EHSS_PF_START_DELAY_S] * 1e9);
     uint32_t k = 0u;
     uint32_t last_served = 0u;
+    uint32_t first = 0u;      /* the first period not served yet (skipped ones before k) */
     int prev = -1;            /* alive counter of the last pair sent, -1 none */
     int status = 0;
     last_cmd_ns = next;
@@ -268,11 +269,12 @@ int plant_run_realtime(void)
             plant_advance(plant_valve(got_cmd, u_latest, last_served), k - last_served);
             got_cmd = 0;
         }
-        plant_faults_begin_period(k);
-        expect = plant_send_pair(k);
+        plant_faults_begin_period(first, k);
+        expect = plant_send_pair(first, k);
         t_send = plant_now_ns();
         hist_add(&hists[H_SEND], t_send - next);
         hist_add(&hists[H_COMPUTE], t_send - wake);
+        first = k + 1u;
         prev = -1;
         if (expect) {
             slots[plant_alive].t_sent = t_send;
@@ -318,7 +320,7 @@ void plant_run_compute_bench(void)
     for (k = 0u; k < n && !plant_stop; k++) {
         int64_t t0 = plant_now_ns();
         plant_advance(0.02 * sin(0.01 * (double)k), 1u);
-        (void)plant_send_pair(k);
+        (void)plant_send_pair(k, k);
         hist_add(&hists[H_COMPUTE], plant_now_ns() - t0);
         plant_next_alive();
         plant_count.steps++;

@@ -73,13 +73,13 @@ static void out_of_range(uint8_t *buf)
     buf[0] = ehss_e2e_crc(EHSS_CAN_SENSOR_DATA_ID, buf, 8u);
 }
 
-int plant_send_pair(uint32_t k)
+int plant_send_pair(uint32_t lo, uint32_t k)
 {
     const double *pf = ehss_pf;
     const double *k_ = pf + EHSS_PF_PARAMS;
     const double *state = plant_state;
     int64_t stall = plant_faults_since(PF_SENSOR_STALL);
-    unsigned kinds = plant_faults_at(k);
+    unsigned kinds = plant_faults_at(lo, k);
     int kind;
     if (stall >= 0 && (int64_t)k >= stall) {
         if ((int64_t)k == stall) {
@@ -127,7 +127,7 @@ int plant_send_pair(uint32_t k)
     }
     send_frame(EHSS_CAN_SENSOR_ID, last_pair[0], last_sensor_len);
     send_frame(EHSS_CAN_POSITION_ID, last_pair[1], 8u);
-    return plant_faults_expect_command(k);
+    return plant_faults_expect_command(lo, k);
 }
 
 static void reject(int rc)

@@ -40,9 +40,10 @@ extern double plant_state[EHSS_PLANT_NSTATE];
 extern uint8_t plant_alive;
 
 /* Measure (Plant.measure + sensors.sense), pack and send EHSS_Sensor then EHSS_Position with
- * alive counter plant_alive and the faults injected at period k (plant_faults.h); each frame
- * counted as sent or failed. Returns whether the controller can answer the pair. */
-int plant_send_pair(uint32_t k);
+ * alive counter plant_alive and the faults injected at periods lo..k (plant_faults.h: k, and
+ * in real time the periods skipped before it); each frame counted as sent or failed. Returns
+ * whether the controller can answer the pair. */
+int plant_send_pair(uint32_t lo, uint32_t k);
 
 /* E2E-check a command frame with the generated unpack and the sequence check: 1 with its
  * SensorAlive and u (fraction of L), or 0 (rejected and counted, as E2EReceiver does). */

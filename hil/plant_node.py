@@ -6,8 +6,8 @@ paired by counter, so one that comes early is kept for its wait), sends EHSS_Sen
 EHSS_Position (quantised exactly as :func:`ehss.hil.sensors.sense`), waits for the EHSS_Command
 answering them (its SensorAlive), and advances one period with that command held. A pair the
 controller cannot answer (a fault the plant injected) is not waited for. A silent peer ends the
-run after ``peer_timeout_s`` with :class:`PeerLost`, never a hang; that silence is simulated
-first as as many periods without a command, so the valve's command timeout shows.
+run after ``peer_timeout_s`` with :class:`PeerLost`, never a hang; the plant first simulates
+that silence as that many periods without a command, so the valve's command timeout shows.
 
 Real time: a sensor pair goes out every period on the wall clock whatever happens; the plant
 advances with the latest accepted command. It measures the latency (sensor pair out to the

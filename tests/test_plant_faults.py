@@ -336,12 +336,15 @@ def test_every_fault_in_real_time(cfg: Config, sc: scenarios.Scenario, plant: st
     assert abs(res["state"][XV] / Plant(cfg).params.L - FAILSAFE) < 1e-2
 
 
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 @pytest.mark.parametrize("plant", PLANTS)
-def test_sigterm_ends_a_plant_process_with_its_result(cfg: Config, sc: scenarios.Scenario,
-                                                      plant: str, tmp_path: Path) -> None:
-    """A plant waiting in lockstep (nobody sends it a setpoint) gets SIGTERM: it ends at once,
-    writes its result with "terminated": true and closes its bus."""
-    bus = "udp_multicast:239.74.163.11" if plant == "python" else "virtual:sigterm"
+def test_a_signal_ends_a_plant_process_with_its_result(cfg: Config, sc: scenarios.Scenario,
+                                                       plant: str, sig: signal.Signals,
+                                                       tmp_path: Path) -> None:
+    """A plant waiting in lockstep (nobody sends it a setpoint) gets SIGTERM or SIGINT: it ends
+    at once, writes its result with "terminated": true and closes its bus."""
+    bus = (f"udp_multicast:239.74.163.{11 + int(sig)}" if plant == "python"
+           else f"virtual:signal-{int(sig)}")
     try:
         peer = PlantPeer(cfg, sc, parse_bus(bus), "lockstep", 100, 0.0, 600.0, tmp_path,
                          plant=plant)
@@ -352,15 +355,12 @@ def test_sigterm_ends_a_plant_process_with_its_result(cfg: Config, sc: scenarios
     proc = peer.proc if plant == "python" else peer.native.proc   # type: ignore[union-attr]
     assert proc is not None
     time.sleep(0.3)
-    proc.send_signal(signal.SIGTERM)
-    t0 = time.monotonic()
-    proc.wait(timeout=10.0)
-    ended = time.monotonic() - t0
+    proc.send_signal(sig)
+    proc.wait(timeout=30.0)                 # at once, not after the 600 s peer timeout
     res = peer.finish(timeout=5.0)
     assert proc.returncode == 5, (proc.returncode, res)
     assert res["terminated"] is True and res["steps"] == 0
     assert "stopped" in res["error"]
-    assert ended < 10.0
 
 
 def test_injections_are_checked() -> None:

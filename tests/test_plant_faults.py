@@ -28,8 +28,9 @@ from ehss.codegen.resources import package_dir
 from ehss.hil import native_plant, scenarios
 from ehss.hil.can_bus import open_bus, parse_bus
 from ehss.hil.plant import XV, Plant
+from ehss.hil.node import make_node
 from ehss.hil.plant_faults import (PLANT_FAULT_KINDS, REJECT_REASONS, Injection, check_for,
-                                   cli_arg, from_spec)
+                                   cli_arg, expects_command, from_spec)
 from ehss.hil.plant_proc import PlantPeer
 
 from .conftest import missing_tool
@@ -181,6 +182,59 @@ def test_each_fault_in_lockstep_on_the_wire_and_the_same_from_both_plants(
               for f in frames]
         pr_raw = codec.decode(codec.id("position"), at[0]["position"], scaling=False)["P_R"]
         assert ps[P:] == [pr_raw] * (n - P) and min(ps[:P]) > pr_raw
+
+
+@pytest.mark.parametrize("kind", PLANT_FAULT_KINDS)
+def test_the_control_task_answers_every_pair_but_the_faulted_ones(
+        cfg: Config, sc: scenarios.Scenario, kind: str, tmp_path: Path) -> None:
+    """With the real control task (the Python controller node in lockstep) in place of the
+    scripted one: it rejects what the plant faulted and answers every other pair, so a host that
+    numbers its setpoints as the plant does and does not wait for the commands that
+    expects_command says will not come runs through; the plant reports the periods without a
+    command and, after the stall, its fail-safe."""
+    n = 20
+    inject = (Injection(kind, P),)
+    spec = parse_bus(f"virtual:task-{kind}")
+    codec = Codec(cfg)
+    ids = {k: codec.id(k) for k in ("sensor", "position", "setpoint", "command")}
+    bus = open_bus(spec)
+    ctrl = make_node("python", cfg, generated_dir(cfg), spec, compensator=True, lockstep=True)
+    ctrl.start()
+    peer = PlantPeer(cfg, sc, spec, "lockstep", n, 0.0, 5.0, tmp_path, inject=inject)
+    stall = P if kind == "sensor-stall" else n
+    commands = 0
+    a = 0
+    try:
+        for k in range(n):
+            a = (a + (5 if kind == "counter-jump" and k == P else 0)) % 15
+            bus.send(pycan.Message(arbitration_id=ids["setpoint"], data=codec.encode_raw(
+                "setpoint", {"PositionRef": 100_000, "Enable": 1, "CompensatorOn": 1},
+                alive=a), is_extended_id=False))
+            want = ({"sensor", "position"} if k < stall else set()) | (
+                {"command"} if expects_command(inject, k) else set())
+            got: set[str] = set()
+            while not want <= got:
+                m = bus.recv(5.0)
+                assert m is not None, f"period {k}: no {want - got}"
+                got |= {key for key in ("sensor", "position", "command")
+                        if m.arbitration_id == ids[key]}
+                commands += m.arbitration_id == ids["command"]
+            a = next_alive(a)
+        res = peer.finish(timeout=30.0)
+    finally:
+        peer.kill()
+        node = ctrl.stop()
+        bus.shutdown()
+    faulted = kind in ("bad-crc", "repeated-counter", "short-frame", "out-of-range",
+                       "stale-frame")
+    assert res["error"] is None and res["steps"] == n
+    assert commands == res["commands_accepted"] == (P if kind == "sensor-stall" else
+                                                    n - faulted)
+    assert node["rx_rejected"] == {"repeated-counter": 2, "stale-frame": 2}.get(kind,
+                                                                               int(faulted))
+    assert res["periods_without_command"] == (n - P if kind == "sensor-stall" else faulted)
+    assert res["failsafe_since_period"] == (P + TIMEOUT_PERIODS - 1 if kind == "sensor-stall"
+                                            else None)
 
 
 @pytest.mark.parametrize("plant", PLANTS)

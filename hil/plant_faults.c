@@ -117,12 +117,6 @@ int64_t plant_faults_since(int kind)
     return first;
 }
 
-int plant_faults_expect_command(uint32_t lo, uint32_t k)
-{
-    int64_t stall = plant_faults_since(PF_SENSOR_STALL);
-    return plant_faults_at(lo, k) == 0u && (stall < 0 || (int64_t)k < stall);
-}
-
 void plant_faults_applied(int kind, uint32_t k)
 {
     if (applied_n < sizeof applied / sizeof applied[0]) {

@@ -35,10 +35,6 @@ unsigned plant_faults_at(uint32_t lo, uint32_t k);
 /* First period of kind, or -1 if it is not injected. */
 int64_t plant_faults_since(int kind);
 
-/* Whether the controller can answer the pair of period k, served after lo..k-1 were skipped
- * (ehss.hil.plant_faults.expects_command): no one-period fault there and no sensor stall yet. */
-int plant_faults_expect_command(uint32_t lo, uint32_t k);
-
 /* At the start of period k (after lo..k-1 were skipped): the counter jumps and the supply
  * loss that begin there. */
 void plant_faults_begin_period(uint32_t lo, uint32_t k);

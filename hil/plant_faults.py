@@ -19,9 +19,10 @@ step count, 0 = its first sensor pair). The kinds (:data:`PLANT_FAULT_KINDS`):
 
 The frame-level kinds (:data:`ONCE`) hit one period; the others (:data:`FROM_ON`) last. The
 Python plant (:class:`ehss.hil.plant_node.PlantNode`) and the native plant (``hil/plant_faults.c``,
-option ``--inject``) apply them the same way, frame bytes and all. Which period expects no
-command (:func:`expects_command`) is what lets a lockstep plant go on rather than wait for an
-answer that cannot come.
+option ``--inject``) apply them the same way, frame bytes and all. A lockstep plant checks
+each pair it sends as the controller will (:class:`PairCheck`) and does not wait for the
+command of one the controller refuses; :func:`unanswered` works those periods out ahead, for
+the host.
 """
 
 from __future__ import annotations
@@ -31,8 +32,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from ehss.codegen.config import Config
-from ehss.codegen.e2e import (E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH, E2E_BAD_RANGE,
-                              E2E_REPEATED, e2e_protect)
+from ehss.codegen.e2e import (ALIVE_MAX, E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH,
+                              E2E_BAD_RANGE, E2E_OK, e2e_protect, next_alive)
 from ehss.codegen.errors import EhssError
 from ehss.codegen.protocol import Codec
 
@@ -44,9 +45,18 @@ NEED_PREVIOUS = ("repeated-counter", "stale-frame")   # there is no pair before 
 COUNTER_JUMP = 5
 
 # Why a frame the plant decoded was refused: the keys of its ``rejected_by_reason`` counter.
+# Every E2E result not named here is the sequence check's (a repeated counter, a jump).
 REJECT_REASONS = ("length", "crc", "counter", "sequence", "range", "unknown_id")
 REASON_OF_E2E = {E2E_BAD_LENGTH: "length", E2E_BAD_CRC: "crc", E2E_BAD_COUNTER: "counter",
-                 E2E_REPEATED: "sequence", E2E_BAD_RANGE: "range"}
+                 E2E_BAD_RANGE: "range"}
+# Lockstep: a setpoint this many periods early at most is kept for its period; one with the
+# counter of the present period or of one behind it is stale (rejected as "sequence").
+SETPOINT_AHEAD = 7
+
+
+def reason(code: int) -> str:
+    """The ``rejected_by_reason`` key of a rejecting E2E result."""
+    return REASON_OF_E2E.get(code, "sequence")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -112,13 +122,6 @@ def since(injections: Sequence[Injection], kind: str) -> int | None:
     return min(ps) if ps else None
 
 
-def expects_command(injections: Sequence[Injection], period: int) -> bool:
-    """Whether the controller can answer the pair of ``period``: not if the plant sent none
-    (sensor-stall) or one it must refuse (a bad frame, or a counter it already had)."""
-    stall = since(injections, "sensor-stall")
-    return not at(injections, period) and (stall is None or period < stall)
-
-
 def out_of_range_sensor(codec: Codec, frame: bytes) -> bytes:
     """``frame`` (a protected EHSS_Sensor) with P_S one above its declared maximum, CRC and
     counter made valid again."""
@@ -129,3 +132,62 @@ def out_of_range_sensor(codec: Codec, frame: bytes) -> bytes:
     word = (word & ~mask) | ((s.raw_max + 1) << s.start)
     data = bytearray(word.to_bytes(len(frame), "little"))
     return bytes(e2e_protect(data, spec.data_id, data[1] & 0x0F))
+
+
+def mangle_sensor(codec: Codec, kinds: set[str], sensor: bytes) -> bytes:
+    """A fresh EHSS_Sensor frame with the frame faults of ``kinds`` (out-of-range, then bad-crc,
+    then short-frame)."""
+    if "out-of-range" in kinds:
+        sensor = out_of_range_sensor(codec, sensor)
+    if "bad-crc" in kinds:
+        sensor = bytes([sensor[0] ^ 0xFF]) + sensor[1:]
+    if "short-frame" in kinds:
+        sensor = sensor[:7]
+    return sensor
+
+
+class PairCheck:
+    """The controller's check of the plant's sensor pairs: the receivers it has (length, CRC,
+    counter, ranges, sequence, as the config sets them), and the same counter on both frames.
+    A lockstep plant runs its own pairs through one, so it never waits for the command of a
+    pair the controller refuses."""
+
+    def __init__(self, codec: Codec) -> None:
+        self.codec = codec
+        self.rx = {k: codec.receiver(k) for k in ("sensor", "position")}
+
+    def answers(self, sensor: bytes, position: bytes) -> bool:
+        ok = [self.codec.receive(k, self.rx[k], d)[0] == E2E_OK
+              for k, d in (("sensor", sensor), ("position", position))]
+        return all(ok) and sensor[1] & 0x0F == position[1] & 0x0F
+
+
+def unanswered(cfg: Config, injections: Sequence[Injection], periods: int) -> list[int]:
+    """The lockstep periods (of 0..periods-1) whose command will not come: the plant sends no
+    pair, or one the controller refuses (the plant's own :class:`PairCheck` verdicts, worked
+    out ahead for a host that must not wait for those commands)."""
+    codec = Codec(cfg)
+    check = PairCheck(codec)
+    stall = since(injections, "sensor-stall")
+    alive = last_alive = 0
+    last: tuple[bytes, bytes] | None = None
+    out = []
+    for k in range(periods):
+        alive = (alive + COUNTER_JUMP * sum(1 for i in injections if i.kind == "counter-jump"
+                                            and i.period == k)) % (ALIVE_MAX + 1)
+        if stall is not None and k >= stall:
+            out.append(k)
+            continue
+        kinds = at(injections, k)
+        if "stale-frame" in kinds and last is not None:
+            pair = last
+        else:
+            a = last_alive if "repeated-counter" in kinds else alive
+            pair = (mangle_sensor(codec, kinds, codec.encode_raw("sensor", {}, alive=a)),
+                    codec.encode_raw("position", {}, alive=a))
+            last_alive = a
+        last = pair
+        if not check.answers(*pair):
+            out.append(k)
+        alive = next_alive(alive)
+    return out

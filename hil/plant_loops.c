@@ -23,27 +23,43 @@
 
 char plant_error[200];
 
-/* Lockstep: the counters of accepted setpoints that came while the plant waited for a command,
- * taken first by the next wait for their counter, so a setpoint that arrives early is never
- * dropped; only accepted frames get here, so a flood of bad or foreign ones cannot fill it
- * (beyond PENDING_MAX the oldest goes, counted). */
+/* Lockstep: the counters of setpoints that came early (at most SETPOINT_AHEAD periods), taken
+ * first by the wait for their counter, so a setpoint that arrives early is never dropped; only
+ * accepted frames of the next periods get here, so a flood of bad, foreign or stale ones cannot
+ * fill it (beyond PENDING_MAX the oldest goes, counted): PlantNode._wait_for. */
 #define PENDING_MAX 16u
+#define SETPOINT_AHEAD 7u
 static uint8_t pending[PENDING_MAX];
 static unsigned pending_n;
 
+static unsigned ahead_of(uint8_t c, uint8_t alive)
+{
+    return (c + EHSS_CAN_ALIVE_MAX + 1u - alive) % (EHSS_CAN_ALIVE_MAX + 1u);
+}
+
+/* Drop the kept setpoints a counter jump passed, then take the one of counter alive. */
 static int take_pending(uint8_t alive)
 {
-    unsigned i;
+    unsigned i, n = 0u;
+    int found = 0;
     for (i = 0u; i < pending_n; i++) {
+        if (ahead_of(pending[i], alive) <= SETPOINT_AHEAD) {
+            pending[n++] = pending[i];
+        } else {
+            plant_count.pending_dropped++;
+        }
+    }
+    pending_n = n;
+    for (i = 0u; i < pending_n && !found; i++) {
         if (pending[i] == alive) {
+            found = 1;
             for (; i + 1u < pending_n; i++) {
                 pending[i] = pending[i + 1u];
             }
             pending_n--;
-            return 1;
         }
     }
-    return 0;
+    return found;
 }
 
 static void keep_pending(uint8_t alive)
@@ -60,15 +76,17 @@ static void keep_pending(uint8_t alive)
 }
 
 /* Wait, at most the peer timeout, for the accepted setpoint (want_command 0) or command
- * (want_command 1, with its u and arrival time) whose counter (a command's SensorAlive) is
- * alive. A command answering another pair is stale (counted, dropped); a setpoint is kept for
- * a later wait. 0 got it, -1 peer lost (error set), -2 end of input, -3 stopped. */
+ * (want_command 1, with its u and arrival time) of the present period: its counter (a
+ * command's SensorAlive) is alive, plant_alive. A setpoint up to SETPOINT_AHEAD periods early
+ * is kept for its wait, any other is stale, and so is a command answering another pair (both
+ * counted, dropped). 0 got it, -1 peer lost (error set), -2 end of input, -3 stopped. */
 static int wait_for(int want_command, uint8_t alive, double *u, int64_t *t_ns, const char *what)
 {
     int64_t timeout = (int64_t)(ehss_pf[EHSS_PF_PEER_TIMEOUT_S] * 1e9);
     int64_t deadline = plant_now_ns() + timeout;
     frame_t f;
     if (!want_command && take_pending(alive)) {
+        plant_count.setpoints_accepted++;
         return 0;
     }
     while (!plant_stop) {
@@ -102,10 +120,16 @@ static int wait_for(int want_command, uint8_t alive, double *u, int64_t *t_ns, c
             }
         } else if (f.id == EHSS_CAN_SETPOINT_ID) {
             if (plant_take_setpoint(&f, &a)) {
-                if (!want_command && a == alive) {
+                unsigned ahead = ahead_of(a, plant_alive);
+                if (!want_command && ahead == 0u) {
+                    plant_count.setpoints_accepted++;
                     return 0;
                 }
-                keep_pending(a);
+                if (ahead >= 1u && ahead <= SETPOINT_AHEAD) {
+                    keep_pending(a);
+                } else {
+                    plant_reject_stale();   /* this period's again, or an older one */
+                }
             }
         } else {
             plant_take_other(&f);

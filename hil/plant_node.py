@@ -46,8 +46,8 @@ from ehss.codegen.qformat import Q15_ONE
 
 from .can_bus import BusSpec, open_bus
 from .plant import Plant
-from .plant_faults import (COUNTER_JUMP, PLANT_FAULT_KINDS, REASON_OF_E2E, REJECT_REASONS,
-                           Injection, at, check_for, expects_command, out_of_range_sensor, since,
+from .plant_faults import (COUNTER_JUMP, PLANT_FAULT_KINDS, REJECT_REASONS, SETPOINT_AHEAD,
+                           Injection, PairCheck, at, check_for, mangle_sensor, reason, since,
                            to_spec)
 from .scenarios import Scenario
 from .sensors import sense
@@ -83,9 +83,9 @@ class PlantNode:
         self.peer_timeout_s = peer_timeout_s
         self.bus = open_bus(bus)
         self.cmd_rx: E2EReceiver = self.codec.receiver("command")
-        self.sp_rx: E2EReceiver = self.codec.receiver("setpoint")
         self.ids = {k: self.codec.id(k) for k in ("sensor", "position", "command", "setpoint")}
         self.known_ids = {m.frame_id for m in self.codec.specs.values()}
+        self.pair_check = PairCheck(self.codec)
         self.lockstep = True
         self.sent = 0
         self.steps = 0
@@ -99,10 +99,10 @@ class PlantNode:
         self.mismatched = 0
         self.alive = 0
         self.rejected_by_reason = {r: 0 for r in REJECT_REASONS}
-        self.setpoints_accepted = 0
-        # lockstep: setpoints that came while the plant waited for a command, taken by the
-        # next wait for their counter (a frame is never dropped for arriving early); only
-        # accepted frames get here, so a flood of bad or foreign ones cannot fill it
+        self.setpoints_accepted = 0          # lockstep: setpoints taken for their period
+        # lockstep: setpoints that came early, taken by the wait for their counter (a frame is
+        # never dropped for arriving early); only accepted frames of the next SETPOINT_AHEAD
+        # periods get here, so a flood of bad, foreign or stale ones cannot fill it
         self.pending: collections.deque[int] = collections.deque()
         self.pending_dropped = 0
         # the valve's command timeout (docs/bench.md, "The plant as a CAN peer")
@@ -142,7 +142,7 @@ class PlantNode:
 
     def _send_sensors(self, k: int) -> bool:
         """The sensor pair of period k (with the faults injected there): whether the
-        controller can answer it (:func:`ehss.hil.plant_faults.expects_command`)."""
+        controller will answer it (:class:`ehss.hil.plant_faults.PairCheck`)."""
         stall = since(self.inject, "sensor-stall")
         if stall is not None and k >= stall:
             if k == stall:
@@ -159,13 +159,7 @@ class PlantNode:
                                            alive=a)
             position = self.codec.encode_raw("position", {"Position": c.position, "P_R": c.pr},
                                              alive=a)
-            if "out-of-range" in kinds:
-                sensor = out_of_range_sensor(self.codec, sensor)
-            if "bad-crc" in kinds:
-                sensor = bytes([sensor[0] ^ 0xFF]) + sensor[1:]
-            if "short-frame" in kinds:
-                sensor = sensor[:7]
-            frames = (sensor, position)
+            frames = (mangle_sensor(self.codec, kinds, sensor), position)
             self.last_alive = a
         self.applied.extend(Injection(kd, k) for kd in PLANT_FAULT_KINDS if kd in kinds)
         for key, data in zip(("sensor", "position"), frames):
@@ -173,15 +167,16 @@ class PlantNode:
                                       is_extended_id=False))
             self.sent += 1
         self.last_pair = frames
-        return expects_command(self.inject, k)
+        return self.pair_check.answers(*frames)
 
     def _reject(self, code: int) -> None:
-        self.rejected_by_reason[REASON_OF_E2E[code]] += 1
+        self.rejected_by_reason[reason(code)] += 1
 
     def _take(self, msg: Any) -> tuple[str, int, float] | None:
-        """Check one received frame (length, CRC, counter, ranges, sequence): an accepted
-        command as ("command", SensorAlive, u fraction), an accepted setpoint (lockstep) as
-        ("setpoint", its counter, 0.0); anything else None, a rejection counted by reason."""
+        """Check one received frame: an accepted command (length, CRC, counter, ranges,
+        sequence) as ("command", SensorAlive, u fraction), a setpoint (lockstep; length, CRC,
+        counter, ranges: its sequence is the pairing by counter) as ("setpoint", its counter,
+        0.0); anything else None, a rejection counted by reason."""
         fid = msg.arbitration_id
         if fid == self.ids["command"]:
             code, raw = self.codec.receive("command", self.cmd_rx, msg.data)
@@ -192,11 +187,11 @@ class PlantNode:
         if fid == self.ids["setpoint"]:
             if not self.lockstep:
                 return None                  # real time: the plant does not use setpoints
-            code, raw = self.codec.receive("setpoint", self.sp_rx, msg.data)
+            code, raw = self.codec.receive("setpoint", self.codec.receiver("setpoint"),
+                                           msg.data)
             if raw is None:
                 self._reject(code)
                 return None
-            self.setpoints_accepted += 1
             return "setpoint", msg.data[1] & 0x0F, 0.0
         if fid not in self.known_ids:
             self.rejected_by_reason["unknown_id"] += 1
@@ -235,12 +230,18 @@ class PlantNode:
     # -- lockstep -------------------------------------------------------------------------
     def _wait_for(self, kind: str, alive: int, what: str) -> tuple[str, int, float] | None:
         """The accepted frame of ``kind`` with counter ``alive`` (a setpoint's own counter, a
-        command's SensorAlive); None once stopped, PeerLost after the peer timeout. While it
-        waits for a command, a setpoint is kept for the next wait; a command answering another
-        pair is stale (counted, dropped)."""
-        if kind == "setpoint" and alive in self.pending:
-            self.pending.remove(alive)
-            return kind, alive, 0.0
+        command's SensorAlive) of the present period; None once stopped, PeerLost after the
+        peer timeout. A setpoint up to SETPOINT_AHEAD periods early is kept for its wait, any
+        other is stale; a command answering another pair is stale too (both counted,
+        dropped)."""
+        if kind == "setpoint":
+            kept = [c for c in self.pending if (c - alive) % (ALIVE_MAX + 1) <= SETPOINT_AHEAD]
+            self.pending_dropped += len(self.pending) - len(kept)   # passed by a counter jump
+            self.pending = collections.deque(kept)
+            if alive in self.pending:
+                self.pending.remove(alive)
+                self.setpoints_accepted += 1
+                return kind, alive, 0.0
         deadline = time.monotonic() + self.peer_timeout_s
         while not self.stop_event.is_set():
             left = deadline - time.monotonic()
@@ -253,15 +254,22 @@ class PlantNode:
             f = self._take(msg)
             if f is None:
                 continue
-            if f[0] == kind and f[1] == alive:
-                return f
             if f[0] == "command":
+                if kind == "command" and f[1] == alive:
+                    return f
                 self.mismatched += 1
-            else:
-                if len(self.pending) >= PENDING_MAX:
-                    self.pending.popleft()
-                    self.pending_dropped += 1
-                self.pending.append(f[1])
+                continue
+            ahead = (f[1] - self.alive) % (ALIVE_MAX + 1)
+            if kind == "setpoint" and ahead == 0:
+                self.setpoints_accepted += 1
+                return f
+            if not 1 <= ahead <= SETPOINT_AHEAD:
+                self.rejected_by_reason["sequence"] += 1      # this period's again, or older
+                continue
+            if len(self.pending) >= PENDING_MAX:
+                self.pending.popleft()
+                self.pending_dropped += 1
+            self.pending.append(f[1])
         return None
 
     def _silence(self, k: int, n_steps: int) -> None:

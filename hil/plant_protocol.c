@@ -18,7 +18,8 @@ const char *const plant_reject_names[RJ_COUNT] = {"length", "crc", "counter", "s
 plant_counts_t plant_count = {.failsafe_since = -1};
 double plant_state[EHSS_PLANT_NSTATE];
 uint8_t plant_alive;
-static ehss_e2e_rx_t cmd_rx, sp_rx;
+static ehss_e2e_rx_t cmd_rx;
+static ehss_e2e_rx_t mirror_rx[2];   /* the controller's view of the pairs (PairCheck) */
 static uint8_t last_pair[2][8];   /* the pair last sent, as sent (stale-frame) */
 static uint8_t last_sensor_len;
 static int have_last_pair;
@@ -71,6 +72,20 @@ static void out_of_range(uint8_t *buf)
         buf[i] = (uint8_t)(w >> (8 * i));
     }
     buf[0] = ehss_e2e_crc(EHSS_CAN_SENSOR_DATA_ID, buf, 8u);
+}
+
+/* The controller's check of a pair: each frame unpacked and sequence-checked on the mirror's
+ * receive state, both with the same counter. */
+static int controller_answers(const uint8_t *sensor, uint8_t sensor_len, const uint8_t *position)
+{
+    ehss_can_sensor_t s;
+    ehss_can_position_t p;
+    uint8_t a_s = 0u, a_p = 0u, lost = 0u;
+    int ok_s = ehss_can_sensor_unpack(&s, &a_s, sensor, sensor_len) == EHSS_E2E_OK
+        && ehss_e2e_sequence(&mirror_rx[0], a_s, &lost) == EHSS_E2E_OK;
+    int ok_p = ehss_can_position_unpack(&p, &a_p, position, 8u) == EHSS_E2E_OK
+        && ehss_e2e_sequence(&mirror_rx[1], a_p, &lost) == EHSS_E2E_OK;
+    return ok_s && ok_p && a_s == a_p;
 }
 
 int plant_send_pair(uint32_t lo, uint32_t k)
@@ -127,12 +142,27 @@ int plant_send_pair(uint32_t lo, uint32_t k)
     }
     send_frame(EHSS_CAN_SENSOR_ID, last_pair[0], last_sensor_len);
     send_frame(EHSS_CAN_POSITION_ID, last_pair[1], 8u);
-    return plant_faults_expect_command(lo, k);
+    return controller_answers(last_pair[0], last_sensor_len, last_pair[1]);
 }
 
 static void reject(int rc)
 {
-    plant_count.rejected[rc >= 1 && rc <= 5 ? rc - 1 : RJ_UNKNOWN_ID]++;
+    int why = RJ_SEQUENCE;
+    if (rc == EHSS_E2E_BAD_LENGTH) {
+        why = RJ_LENGTH;
+    } else if (rc == EHSS_E2E_BAD_CRC) {
+        why = RJ_CRC;
+    } else if (rc == EHSS_E2E_BAD_COUNTER) {
+        why = RJ_COUNTER;
+    } else if (rc == EHSS_E2E_BAD_RANGE) {
+        why = RJ_RANGE;
+    }
+    plant_count.rejected[why]++;
+}
+
+void plant_reject_stale(void)
+{
+    plant_count.rejected[RJ_SEQUENCE]++;
 }
 
 int plant_take_command(const frame_t *f, uint8_t *answers, double *u)
@@ -145,7 +175,7 @@ int plant_take_command(const frame_t *f, uint8_t *answers, double *u)
     }
     if (rc != EHSS_E2E_OK) {
         plant_count.cmd_rejected++;
-        plant_count.reject_codes[rc > 0 && rc < 6 ? rc : 0]++;
+        plant_count.reject_codes[rc > 0 && rc < 8 ? rc : 0]++;
         reject(rc);
         return 0;
     }
@@ -159,16 +189,11 @@ int plant_take_command(const frame_t *f, uint8_t *answers, double *u)
 int plant_take_setpoint(const frame_t *f, uint8_t *alive)
 {
     ehss_can_setpoint_t sp;
-    uint8_t lost = 0u;
     int rc = ehss_can_setpoint_unpack(&sp, alive, f->data, f->len);
-    if (rc == EHSS_E2E_OK) {
-        rc = ehss_e2e_sequence(&sp_rx, *alive, &lost);
-    }
     if (rc != EHSS_E2E_OK) {
         reject(rc);
         return 0;
     }
-    plant_count.setpoints_accepted++;
     return 1;
 }
 

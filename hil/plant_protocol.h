@@ -13,7 +13,8 @@
 #include "plant_rx.h"
 
 /* Why a frame was refused: the keys of the result's rejected_by_reason, in this order
- * (ehss.hil.plant_faults.REJECT_REASONS); the first five are the E2E codes 1..5. */
+ * (ehss.hil.plant_faults.REJECT_REASONS); every E2E result but length, CRC, counter value and
+ * range is the sequence check's. */
 enum { RJ_LENGTH, RJ_CRC, RJ_COUNTER, RJ_SEQUENCE, RJ_RANGE, RJ_UNKNOWN_ID, RJ_COUNT };
 extern const char *const plant_reject_names[RJ_COUNT];
 
@@ -22,7 +23,7 @@ typedef struct {
     uint32_t steps;            /* periods served */
     uint32_t frames_sent, tx_failed;
     uint32_t cmd_accepted, cmd_rejected, cmd_lost, cmd_mismatched, cmd_unmatched;
-    uint32_t reject_codes[6];  /* commands, by E2E status code */
+    uint32_t reject_codes[8];  /* commands, by E2E status code (0: any other) */
     uint32_t rejected[RJ_COUNT];   /* every frame decoded (commands, setpoints), by reason */
     uint32_t setpoints_accepted, pending_dropped;
     uint32_t deadline_misses, overruns;
@@ -42,18 +43,24 @@ extern uint8_t plant_alive;
 /* Measure (Plant.measure + sensors.sense), pack and send EHSS_Sensor then EHSS_Position with
  * alive counter plant_alive and the faults injected at periods lo..k (plant_faults.h: k, and
  * in real time the periods skipped before it); each frame counted as sent or failed. Returns
- * whether the controller can answer the pair. */
+ * whether the controller will answer the pair: the plant checks it as the controller does
+ * (the generated unpack and sequence check on receive states of its own; the same counter on
+ * both frames: ehss.hil.plant_faults.PairCheck). */
 int plant_send_pair(uint32_t lo, uint32_t k);
 
 /* E2E-check a command frame with the generated unpack and the sequence check: 1 with its
  * SensorAlive and u (fraction of L), or 0 (rejected and counted, as E2EReceiver does). */
 int plant_take_command(const frame_t *f, uint8_t *answers, double *u);
 
-/* The same for an EHSS_Setpoint (lockstep): 1 with its alive counter, or 0. */
+/* An EHSS_Setpoint (lockstep): length, CRC, counter, ranges (its sequence is the pairing by
+ * counter, plant_loops.c): 1 with its alive counter, or 0 (rejected, counted). */
 int plant_take_setpoint(const frame_t *f, uint8_t *alive);
 
 /* Count a frame with an identifier that is none of the message set's. */
 void plant_take_other(const frame_t *f);
+
+/* Count a stale setpoint (this period's again, or an older one): reason "sequence". */
+void plant_reject_stale(void);
 
 /* The valve command held over the next period given the command of period k (has_u 0: no
  * valid one): after the parameter file's COMMAND_TIMEOUT_PERIODS periods without one, the

@@ -60,7 +60,8 @@ int plant_write_result(const char *path, const char *why, int status,
     }
     fprintf(fh, ", \"mode\": \"%s\", \"periods\": %lu, \"steps\": %lu, \"frames_sent\": %lu, "
             "\"tx_failed\": %lu, \"commands_accepted\": %lu, \"commands_rejected\": %lu, "
-            "\"reject_codes\": [%lu, %lu, %lu, %lu, %lu, %lu], \"commands_lost\": %lu, "
+            "\"reject_codes\": [%lu, %lu, %lu, %lu, %lu, %lu, %lu, %lu], "
+            "\"commands_lost\": %lu, "
             "\"commands_mismatched\": %lu, \"commands_unmatched\": %lu, "
             "\"deadline_misses\": %lu, \"overruns\": %lu, \"rx_dropped\": %lu, "
             "\"rt\": {\"sched\": \"%s\", \"priority\": %d, \"mlock\": %s, \"cpu\": %d}, "
@@ -72,6 +73,7 @@ int plant_write_result(const char *path, const char *why, int status,
             (unsigned long)c->reject_codes[0], (unsigned long)c->reject_codes[1],
             (unsigned long)c->reject_codes[2], (unsigned long)c->reject_codes[3],
             (unsigned long)c->reject_codes[4], (unsigned long)c->reject_codes[5],
+            (unsigned long)c->reject_codes[6], (unsigned long)c->reject_codes[7],
             (unsigned long)c->cmd_lost, (unsigned long)c->cmd_mismatched,
             (unsigned long)c->cmd_unmatched, (unsigned long)c->deadline_misses,
             (unsigned long)c->overruns, (unsigned long)ring_dropped,

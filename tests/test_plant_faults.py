@@ -30,7 +30,7 @@ from ehss.hil.can_bus import open_bus, parse_bus
 from ehss.hil.plant import XV, Plant
 from ehss.hil.node import make_node
 from ehss.hil.plant_faults import (PLANT_FAULT_KINDS, REJECT_REASONS, Injection, check_for,
-                                   cli_arg, expects_command, from_spec)
+                                   cli_arg, from_spec, unanswered)
 from ehss.hil.plant_proc import PlantPeer
 
 from .conftest import missing_tool
@@ -147,11 +147,13 @@ def test_each_fault_in_lockstep_on_the_wire_and_the_same_from_both_plants(
     assert res["error"] is None and res["steps"] == n and res["terminated"] is False
     assert res["injections_applied"] == [{"kind": kind, "period": P}]
     ok = [k for k, f in enumerate(frames) if f is not None and f[1] == (E2E_OK, E2E_OK)]
-    lasting = kind in ("counter-jump", "supply-loss", "sensor-stall")
+    refused = unanswered(cfg, inject, n)     # the plant's own view of the controller's checks
+    assert ok == [k for k in range(n) if k not in refused]
+    assert res["periods_without_command"] == len(refused)
+    assert res["commands_accepted"] == len(ok)
     before, at = frames[P - 1], frames[P]
     if kind == "sensor-stall":
-        assert frames[P:] == [None] * (n - P) and ok == list(range(P))
-        assert res["periods_without_command"] == n - P
+        assert frames[P:] == [None] * (n - P) and refused == list(range(P, n))
         assert res["command_timeouts"] == 1
         assert res["failsafe_since_period"] == P + TIMEOUT_PERIODS - 1
         assert res["failsafe_periods"] == n - P - TIMEOUT_PERIODS + 1
@@ -161,12 +163,13 @@ def test_each_fault_in_lockstep_on_the_wire_and_the_same_from_both_plants(
     expect = {"bad-crc": (E2E_BAD_CRC, E2E_OK), "short-frame": (E2E_BAD_LENGTH, E2E_OK),
               "out-of-range": (E2E_BAD_RANGE, E2E_OK), "repeated-counter":
               (E2E_REPEATED, E2E_REPEATED), "stale-frame": (E2E_REPEATED, E2E_REPEATED),
-              "counter-jump": (E2E_OK, E2E_OK), "supply-loss": (E2E_OK, E2E_OK)}[kind]
-    assert at[1] == expect
-    assert ok == [k for k in range(n) if lasting or k != P]
-    assert res["periods_without_command"] == (0 if lasting else 1)
+              "supply-loss": (E2E_OK, E2E_OK)}
+    if kind in expect:
+        assert at[1] == expect[kind]
+        assert refused == ([] if kind == "supply-loss" else [P])
+    else:   # counter-jump: refused or not as the config's largest accepted counter step says
+        assert refused == ([] if at[1] == (E2E_OK, E2E_OK) else [P])
     assert res["command_timeouts"] == 0 and res["failsafe_since_period"] is None
-    assert res["commands_accepted"] == len(ok)
     if kind == "short-frame":
         assert len(sensor) == 7
     if kind == "repeated-counter":
@@ -175,7 +178,7 @@ def test_each_fault_in_lockstep_on_the_wire_and_the_same_from_both_plants(
         assert at[0] == before[0]
     if kind == "counter-jump":
         assert sensor[1] & 0x0F == ((before[0]["sensor"][1] & 0x0F) + 6) % 15
-        assert res["commands_lost"] == 0 and res["commands_accepted"] == n
+        assert frames[P + 1][1] == (E2E_OK, E2E_OK)       # followed again from the next pair
     if kind == "supply-loss":
         codec = Codec(cfg)
         ps = [codec.decode(codec.id("sensor"), f[0]["sensor"], scaling=False)["P_S"]
@@ -190,7 +193,7 @@ def test_the_control_task_answers_every_pair_but_the_faulted_ones(
     """With the real control task (the Python controller node in lockstep) in place of the
     scripted one: it rejects what the plant faulted and answers every other pair, so a host that
     numbers its setpoints as the plant does and does not wait for the commands that
-    expects_command says will not come runs through; the plant reports the periods without a
+    unanswered says will not come runs through; the plant reports the periods without a
     command and, after the stall, its fail-safe."""
     n = 20
     inject = (Injection(kind, P),)
@@ -202,6 +205,7 @@ def test_the_control_task_answers_every_pair_but_the_faulted_ones(
     ctrl.start()
     peer = PlantPeer(cfg, sc, spec, "lockstep", n, 0.0, 5.0, tmp_path, inject=inject)
     stall = P if kind == "sensor-stall" else n
+    refused = unanswered(cfg, inject, n)
     commands = 0
     a = 0
     try:
@@ -211,7 +215,7 @@ def test_the_control_task_answers_every_pair_but_the_faulted_ones(
                 "setpoint", {"PositionRef": 100_000, "Enable": 1, "CompensatorOn": 1},
                 alive=a), is_extended_id=False))
             want = ({"sensor", "position"} if k < stall else set()) | (
-                {"command"} if expects_command(inject, k) else set())
+                {"command"} if k not in refused else set())
             got: set[str] = set()
             while not want <= got:
                 m = bus.recv(5.0)
@@ -225,14 +229,15 @@ def test_the_control_task_answers_every_pair_but_the_faulted_ones(
         peer.kill()
         node = ctrl.stop()
         bus.shutdown()
-    faulted = kind in ("bad-crc", "repeated-counter", "short-frame", "out-of-range",
-                       "stale-frame")
     assert res["error"] is None and res["steps"] == n
-    assert commands == res["commands_accepted"] == (P if kind == "sensor-stall" else
-                                                    n - faulted)
-    assert node["rx_rejected"] == {"repeated-counter": 2, "stale-frame": 2}.get(kind,
-                                                                               int(faulted))
-    assert res["periods_without_command"] == (n - P if kind == "sensor-stall" else faulted)
+    assert commands == res["commands_accepted"] == n - len(refused)
+    assert res["periods_without_command"] == len(refused)
+    if kind in ("bad-crc", "short-frame", "out-of-range"):
+        assert refused == [P] and node["rx_rejected"] == 1
+    if kind in ("repeated-counter", "stale-frame"):
+        assert refused == [P] and node["rx_rejected"] == 2
+    if kind == "supply-loss":
+        assert refused == []
     assert res["failsafe_since_period"] == (P + TIMEOUT_PERIODS - 1 if kind == "sensor-stall"
                                             else None)
 
@@ -316,32 +321,39 @@ def test_a_flood_of_bad_and_foreign_frames_loses_no_good_frame(
 @pytest.mark.parametrize("plant", PLANTS)
 def test_lockstep_pairs_setpoints_by_counter_and_bounds_their_store(
         cfg: Config, sc: scenarios.Scenario, plant: str, tmp_path: Path) -> None:
-    """Valid setpoints of other counters that come while the plant waits for a command are
-    kept for their own period, the store bounded: beyond 16 the oldest are dropped and
-    counted, and the plant still takes the setpoint of its own counter."""
+    """While the plant waits for command 0: 20 valid setpoints of the next periods (kept for
+    their own period, the store bounded: beyond 16 the oldest are dropped and counted), this
+    period's setpoint again and an older one (stale: refused as "sequence"), then the next
+    period's. The plant takes the setpoint of its own counter in each period."""
     n = 3
     ctl = Controller(cfg, f"store-{plant}")
-    peer = PlantPeer(cfg, sc, parse_bus(f"virtual:store-{plant}"), "lockstep", n, 0.0, 5.0,
-                     tmp_path, plant=plant)
+    try:
+        peer = PlantPeer(cfg, sc, parse_bus(f"virtual:store-{plant}"), "lockstep", n, 0.0, 5.0,
+                         tmp_path, plant=plant)
+    except BaseException:
+        ctl.bus.shutdown()
+        raise
     try:
         ctl.setpoint(0)
         got = ctl.pair()
-        for i in range(20):                 # counters 2, 3, ..., each a new valid setpoint
-            ctl.setpoint((2 + i) % 15)
-        ctl.setpoint(1)                      # this period's, after them all
+        for i in range(20):
+            ctl.setpoint(2 + i % 6)          # 2..7 periods ahead
+        ctl.setpoint(0)                      # this period's again
+        ctl.setpoint(10)                     # five periods behind
+        ctl.setpoint(1)                      # the next period's, after them all
         ctl.check(got)
-        for _ in range(2):
+        for _ in range(2):                   # periods 1 and 2 run on setpoints from the store
             got = ctl.pair()
             assert len(got) == 2
             ctl.check(got)
-            ctl.setpoint(2)
         res = peer.finish(timeout=30.0)
     finally:
         peer.kill()
         ctl.bus.shutdown()
     assert res["error"] is None and res["steps"] == n, res["error"]
-    assert res["pending_dropped"] == 21 - 16          # 21 kept while it waited, 16 fit
-    assert res["commands_accepted"] == n
+    assert res["pending_dropped"] == 21 - 16
+    assert res["rejected_by_reason"]["sequence"] == 2
+    assert res["setpoints_accepted"] == n and res["commands_accepted"] == n
 
 
 @pytest.mark.parametrize("plant", PLANTS)
@@ -377,7 +389,9 @@ def test_every_fault_in_real_time(cfg: Config, sc: scenarios.Scenario, plant: st
     assert by_kind["out-of-range"][1][0] == E2E_BAD_RANGE
     stale = next(i.period for i in inject if i.kind == "stale-frame")
     assert by_kind["stale-frame"][0] == seen[stale - 1][0]
-    assert by_kind["counter-jump"][1] == (E2E_OK, E2E_OK)
+    jump = next(i.period for i in inject if i.kind == "counter-jump")
+    assert by_kind["counter-jump"][0]["sensor"][1] & 0x0F == (
+        (seen[jump - 1][0]["sensor"][1] & 0x0F) + 6) % 15
     assert by_kind["supply-loss"][1] == (E2E_OK, E2E_OK)
     codec = Codec(cfg)
     ps = [codec.decode(codec.id("sensor"), g["sensor"], scaling=False)["P_S"]

@@ -171,11 +171,11 @@ class Plant:
                        "ceil(period/step) equal steps", "s", gt=0.0, le=1e-2, default=1e-4)
     backend: str = _f("plant inner loop: compiled C or the numpy reference", "",
                       choices=("c", "numpy"), default="c")
-    command_timeout_periods: int = _f("control periods without a valid command after which the "
-                                      "simulated valve goes to its fail-safe opening", "periods",
-                                      ge=1, le=1000, default=10)
-    failsafe_opening: float = _f("fail-safe spool opening, signed fraction of full opening", "",
-                                 ge=-1.0, le=1.0, default=0.0)
+    command_timeout_periods: int = _f("periods without a valid command after which the valve "
+                                      "goes to its fail-safe opening", "", ge=1, le=1000,
+                                      default=10)
+    failsafe_opening: float = _f("fail-safe opening of the valve, signed fraction of full "
+                                 "opening", "", ge=-1.0, le=1.0, default=0.0)
 
 
 @dataclass(frozen=True)

@@ -359,46 +359,51 @@ def test_lockstep_pairs_setpoints_by_counter_and_bounds_their_store(
 @pytest.mark.parametrize("plant", PLANTS)
 def test_every_fault_in_real_time(cfg: Config, sc: scenarios.Scenario, plant: str,
                                   tmp_path: Path) -> None:
-    """One real-time run with every kind, the controller answering each pair it accepts: each
-    fault on the wire at its period (counted by sensor frames), then the sensor stall and the
-    valve's fail-safe after the command timeout."""
+    """One real-time run with every kind, 20 periods apart, the controller answering each pair
+    it accepts: each fault on the wire, in order (a native plant that woke too late skips a
+    period, so they are found by what they are, not by their index), then the sensor stall and
+    the valve's fail-safe after the command timeout."""
     kinds = [k for k in PLANT_FAULT_KINDS if k != "sensor-stall"] + ["sensor-stall"]
     inject = tuple(Injection(k, 20 + 20 * i) for i, k in enumerate(kinds))
-    stall = inject[-1].period
     T = cfg.controller.sample_period_s
-    periods = stall + 60
+    periods = inject[-1].period + 60
+    codec = Codec(cfg)
     ctl = Controller(cfg, f"rt-{plant}")
-    peer = PlantPeer(cfg, sc, parse_bus(f"virtual:rt-{plant}"), "realtime", 0, periods * T, 5.0,
-                     tmp_path, plant=plant, inject=inject)
+    try:
+        peer = PlantPeer(cfg, sc, parse_bus(f"virtual:rt-{plant}"), "realtime", 0, periods * T,
+                         5.0, tmp_path, plant=plant, inject=inject)
+    except BaseException:
+        ctl.bus.shutdown()
+        raise
     seen: list[tuple[dict[str, bytes], tuple[int, int]]] = []
     try:
-        while len(seen) < stall:
-            got = ctl.pair()
-            assert len(got) == 2, f"after {len(seen)} pairs the {plant} plant sent none"
+        while got := ctl.pair(timeout=1.0):      # until the stall
+            assert len(got) == 2, got
             seen.append((got, ctl.check(got)))
-        assert ctl.pair(timeout=3 * 60 * T + 0.5) == {}     # the stall
         res = peer.finish(timeout=30.0)
     finally:
         peer.kill()
         ctl.bus.shutdown()
     assert res["error"] is None, res["error"]
-    by_kind = {i.kind: seen[i.period] for i in inject if i.kind != "sensor-stall"}
-    assert by_kind["bad-crc"][1][0] == E2E_BAD_CRC
-    assert by_kind["repeated-counter"][1] == (E2E_REPEATED, E2E_REPEATED)
-    assert by_kind["short-frame"][1][0] == E2E_BAD_LENGTH
-    assert by_kind["out-of-range"][1][0] == E2E_BAD_RANGE
-    stale = next(i.period for i in inject if i.kind == "stale-frame")
-    assert by_kind["stale-frame"][0] == seen[stale - 1][0]
-    jump = next(i.period for i in inject if i.kind == "counter-jump")
-    assert by_kind["counter-jump"][0]["sensor"][1] & 0x0F == (
-        (seen[jump - 1][0]["sensor"][1] & 0x0F) + 6) % 15
-    assert by_kind["supply-loss"][1] == (E2E_OK, E2E_OK)
-    codec = Codec(cfg)
-    ps = [codec.decode(codec.id("sensor"), g["sensor"], scaling=False)["P_S"]
-          for g, codes in seen if codes[0] == E2E_OK]
-    assert ps[-1] < ps[0]                                  # the supply lost
-    assert sorted((d["kind"], d["period"]) for d in res["injections_applied"]) == sorted(
-        (i.kind, i.period) for i in inject)
+    events, supply = [], None
+    for (prev, _), (got, codes) in zip(seen, seen[1:]):
+        step = ((got["sensor"][1] & 0x0F) - (prev["sensor"][1] & 0x0F)) % 15
+        if codes == (E2E_REPEATED, E2E_REPEATED):
+            events.append("stale-frame" if got == prev else "repeated-counter")
+        elif step == 6:                 # accepted or not as the config's counter rules say
+            events.append("counter-jump")
+        elif codes[0] != E2E_OK:
+            events.append({E2E_BAD_CRC: "bad-crc", E2E_BAD_LENGTH: "short-frame",
+                           E2E_BAD_RANGE: "out-of-range"}[codes[0]])
+        if codes[0] == E2E_OK:
+            ps = codec.decode(codec.id("sensor"), got["sensor"], scaling=False)["P_S"]
+            if supply is not None and ps < supply:
+                events.append("supply-loss")
+            supply = ps
+    assert events == kinds[:-1]
+    applied = {d["kind"]: d["period"] for d in res["injections_applied"]}
+    assert sorted(applied) == sorted(kinds)
+    assert all(applied[i.kind] >= i.period for i in inject)   # a skipped period's: the next
     # the stall's 60 periods: the command timeout, then the spool settles at the fail-safe
     assert res["command_timeouts"] >= 1 and res["failsafe_periods"] >= 1
     assert abs(res["state"][XV] / Plant(cfg).params.L - FAILSAFE) < 1e-2

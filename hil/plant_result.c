@@ -11,6 +11,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "plant_faults.h"
 #include "plant_hist.h"
 #include "plant_loops.h"
 #include "plant_native.h"
@@ -59,11 +60,12 @@ int plant_write_result(const char *path, const char *why, int status,
     }
     fprintf(fh, ", \"mode\": \"%s\", \"periods\": %lu, \"steps\": %lu, \"frames_sent\": %lu, "
             "\"tx_failed\": %lu, \"commands_accepted\": %lu, \"commands_rejected\": %lu, "
-            "\"reject_codes\": [%lu, %lu, %lu, %lu, %lu, %lu], \"commands_lost\": %lu, "
+            "\"reject_codes\": [%lu, %lu, %lu, %lu, %lu, %lu, %lu, %lu], "
+            "\"commands_lost\": %lu, "
             "\"commands_mismatched\": %lu, \"commands_unmatched\": %lu, "
             "\"deadline_misses\": %lu, \"overruns\": %lu, \"rx_dropped\": %lu, "
             "\"rt\": {\"sched\": \"%s\", \"priority\": %d, \"mlock\": %s, \"cpu\": %d}, "
-            "\"hist_bin_us\": 1, \"hist_bins\": %d, \"state\": [",
+            "\"hist_bin_us\": 1, \"hist_bins\": %d, ",
             ehss_pf[EHSS_PF_MODE] == 0.0 ? "lockstep" : "realtime",
             (unsigned long)ehss_pf[EHSS_PF_PERIODS], (unsigned long)c->steps,
             (unsigned long)c->frames_sent, (unsigned long)c->tx_failed,
@@ -71,11 +73,31 @@ int plant_write_result(const char *path, const char *why, int status,
             (unsigned long)c->reject_codes[0], (unsigned long)c->reject_codes[1],
             (unsigned long)c->reject_codes[2], (unsigned long)c->reject_codes[3],
             (unsigned long)c->reject_codes[4], (unsigned long)c->reject_codes[5],
+            (unsigned long)c->reject_codes[6], (unsigned long)c->reject_codes[7],
             (unsigned long)c->cmd_lost, (unsigned long)c->cmd_mismatched,
             (unsigned long)c->cmd_unmatched, (unsigned long)c->deadline_misses,
             (unsigned long)c->overruns, (unsigned long)ring_dropped,
             rt->fifo ? "fifo" : "other", rt->priority, rt->mlocked ? "true" : "false", rt->cpu,
             EHSS_HIST_BINS);
+    fprintf(fh, "\"rejected_by_reason\": [");
+    for (i = 0; i < RJ_COUNT; i++) {
+        fprintf(fh, "%s%lu", i ? ", " : "", (unsigned long)c->rejected[i]);
+    }
+    fprintf(fh, "], \"setpoints_accepted\": %lu, \"pending_dropped\": %lu, "
+            "\"periods_without_command\": %lu, \"command_timeouts\": %lu, "
+            "\"failsafe_periods\": %lu, \"silence_periods\": %lu, "
+            "\"failsafe_since_period\": ",
+            (unsigned long)c->setpoints_accepted, (unsigned long)c->pending_dropped,
+            (unsigned long)c->periods_without_command, (unsigned long)c->command_timeouts,
+            (unsigned long)c->failsafe_periods, (unsigned long)c->silence_periods);
+    if (c->failsafe_since >= 0) {
+        fprintf(fh, "%lld", (long long)c->failsafe_since);
+    } else {
+        fprintf(fh, "null");
+    }
+    fprintf(fh, ", \"injections_applied\": ");
+    plant_faults_write_applied(fh);
+    fprintf(fh, ", \"state\": [");
     for (i = 0; i < EHSS_PLANT_NSTATE; i++) {
         if (isfinite(plant_state[i])) {
             fprintf(fh, "%s%.17g", i ? ", " : "", plant_state[i]);

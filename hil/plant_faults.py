@@ -61,16 +61,14 @@ def reason(code: int) -> str:
 
 @dataclasses.dataclass(frozen=True)
 class Injection:
-    """One plant-side fault: ``kind`` (one of :data:`PLANT_FAULT_KINDS`) at control period
-    ``period``."""
+    """One injected fault: ``kind`` at control period ``period``. The plant applies the kinds
+    of :data:`PLANT_FAULT_KINDS` (:func:`from_spec` accepts no other); the host's own kinds
+    (:mod:`ehss.hil.inject`) use the same record."""
 
     kind: str
     period: int
 
     def __post_init__(self) -> None:
-        if self.kind not in PLANT_FAULT_KINDS:
-            raise EhssError(f"plant fault: got {self.kind!r}; allowed: "
-                            f"{', '.join(PLANT_FAULT_KINDS)}")
         if isinstance(self.period, bool) or not isinstance(self.period, int):
             raise EhssError(f"plant fault {self.kind}: period {self.period!r}; allowed: a "
                             "whole number of control periods")
@@ -87,6 +85,9 @@ def from_spec(items: Iterable[Mapping[str, Any]]) -> tuple[Injection, ...]:
     for it in items:
         if not isinstance(it, Mapping) or set(it) != {"kind", "period"}:
             raise EhssError(f"plant fault: got {it!r}; allowed: {{'kind': KIND, 'period': N}}")
+        if it["kind"] not in PLANT_FAULT_KINDS:
+            raise EhssError(f"plant fault: got {it['kind']!r}; allowed: "
+                            f"{', '.join(PLANT_FAULT_KINDS)}")
         out.append(Injection(str(it["kind"]), it["period"]))
     return tuple(out)
 

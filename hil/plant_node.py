@@ -54,7 +54,10 @@ from .sensors import sense
 
 
 class PeerLost(EhssError):
-    """A peer stopped answering within the timeout."""
+    """A peer stopped answering within the timeout. ``result`` is the run so far
+    (:class:`ehss.hil.hil.HilResult`) once :func:`ehss.hil.hil.run_hil` has recorded it."""
+
+    result: Any = None
 
 
 def percentiles(lat_us: list[float]) -> dict[str, float | None]:

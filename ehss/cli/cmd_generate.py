@@ -1,4 +1,10 @@
-"""`ehss generate CONFIG [-o DIR]`: write the generated files for a bench config."""
+"""ehss generate CONFIG [-o DIR]: write the generated files for a bench config.
+
+Writes the controller C (ehss_ctrl.c, ehss_ctrl.h), the CAN database ehss.dbc with its C
+pack and unpack (ehss_can.c, ehss_can.h) and manifest.json into DIR, then the provenance of
+the folder: config.toml (the validated config) and provenance.json (its sha256, the generator
+version, the command line and every file written).
+"""
 
 from __future__ import annotations
 
@@ -7,6 +13,10 @@ import argparse
 from ehss.codegen.config import load
 from ehss.codegen.generate import generate
 from ehss.codegen.writer import write_files
+
+from .console import ui_of
+from .options import provenance, writable_out
+from pathlib import Path
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -19,9 +29,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 
 def run(args: argparse.Namespace) -> int:
+    ui = ui_of(args)
     cfg = load(args.config)
     files = generate(cfg)  # every check runs before anything is written
-    out = write_files(files, args.out)
-    for name in files:
-        print(out / name)
+    out = write_files(files, writable_out(Path(args.out)))
+    written = [out / name for name in files]
+    written += provenance(args, out, cfg, written, can=True)
+    ui.files(written, title=f"ehss generate {args.config}")
+    ui.emit({"command": "generate", "config": str(args.config), "out": str(out),
+             "files": [str(p) for p in written]})
     return 0

@@ -1,26 +1,30 @@
-"""The `ehss` command line (also `python -m ehss`): one module per subcommand, this file only
+"""The ehss command line (also python -m ehss): one module per subcommand, this file only
 dispatches.
 
 Each subcommand module exposes ``add_parser(subparsers)`` (registering its parser, with
-``set_defaults(run=...)``) and a ``run(args) -> int``. A user error (:class:`EhssError`, or a bad
-argument) is one line on stderr and exit code 2; a traceback only with ``--debug``.
+``set_defaults(run=...)``) and a ``run(args) -> int``. The global options (-v, -q, --json,
+--debug) are accepted before or after the subcommand; ``main`` makes the invocation's
+:class:`~ehss.cli.console.UI` from them (``args.ui``) and keeps the command line
+(``args.argv``) for the provenance of the output folders. A user error (:class:`EhssError`, or
+a bad argument) is one line on stderr and exit code 2; a traceback only with ``--debug``.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from typing import Sequence
+from typing import Any, Sequence
 
 from ehss import __version__
 from ehss.codegen.errors import EhssError
 
-from . import (cmd_bench, cmd_firmware, cmd_generate, cmd_hil, cmd_init, cmd_sim, cmd_verify,
-               demo)
+from . import (cmd_bench, cmd_decode, cmd_firmware, cmd_generate, cmd_hil, cmd_init, cmd_sim,
+               cmd_verify, demo)
+from .console import UI
 
 # the subcommands in the order --help lists them
-SUBCOMMANDS = (cmd_init, cmd_generate, cmd_verify, cmd_sim, cmd_hil, cmd_firmware, cmd_bench,
-               demo)
+SUBCOMMANDS = (cmd_init, cmd_generate, cmd_verify, cmd_sim, cmd_hil, cmd_decode, cmd_firmware,
+               cmd_bench, demo)
 
 
 DESCRIPTION = ("Generate, prove, run in the loop and ship the laminar-flow compensator and P "
@@ -34,13 +38,32 @@ class _Parser(argparse.ArgumentParser):
         raise EhssError(f"{self.prog}: {message} (see --help)")
 
 
+def _add_global_options(p: argparse.ArgumentParser, *, top: bool) -> None:
+    """-v/-q/--json/--debug; on a subcommand's parser without defaults, so that an option given
+    before the subcommand is not reset by its parser."""
+    def d(value: Any) -> Any:
+        return value if top else argparse.SUPPRESS
+
+    p.add_argument("-v", "--verbose", action="count", default=d(0),
+                   help="say more on stderr: what is done (-v), the details (-vv)")
+    p.add_argument("-q", "--quiet", action="store_true", default=d(False),
+                   help="print nothing on success (errors still get their line on stderr)")
+    p.add_argument("--json", action="store_true", default=d(False),
+                   help="machine output: one JSON document on stdout, full precision, no "
+                        "tables and no progress bars")
+    p.add_argument("--debug", action="store_true", default=d(False),
+                   help="show tracebacks on errors")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ehss", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"ehss {__version__}")
-    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    _add_global_options(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for command in SUBCOMMANDS:
         command.add_parser(sub)
+    for p in sub.choices.values():
+        _add_global_options(p, top=False)
     return parser
 
 
@@ -53,6 +76,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not getattr(args, "run", None):
             parser.print_help()
             return 2
+        args.ui = UI(verbosity=args.verbose, quiet=args.quiet and not args.json,
+                     json_mode=args.json)
+        args.argv = ["ehss", *argv]
         return int(args.run(args) or 0)
     except EhssError as e:
         if debug:

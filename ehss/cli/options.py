@@ -1,14 +1,17 @@
-"""Options several subcommands share, defined once: the config and the compensator runs."""
+"""Options several subcommands share, defined once: the config, the compensator runs, the
+output folder and its provenance, and the argument types argparse checks."""
 
 from __future__ import annotations
 
 import argparse
+import math
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Iterable
 
 from ehss.codegen.config import Config, load
 from ehss.codegen.errors import EhssError
+from ehss.codegen.provenance import write_provenance
 from ehss.codegen.resources import example_config
 
 
@@ -16,7 +19,7 @@ def add_config_option(p: Any) -> None:
     """``--config CONFIG``; without it, the bundled paper bench."""
     p.add_argument("--config", default=None, metavar="CONFIG",
                    help="bench config (TOML; default: the bundled paper bench, "
-                        "see `ehss init`)")
+                        "see ehss init)")
 
 
 def config_path(args: argparse.Namespace) -> str:
@@ -42,6 +45,33 @@ def compensator_runs(args: argparse.Namespace) -> tuple[bool, ...]:
     return COMPENSATOR_RUNS[args.compensator]
 
 
+def positive_float(limit: float, what: str = "a number") -> Callable[[str], float]:
+    """An argparse ``type``: a finite number > 0 and <= limit (NaN and inf fail too)."""
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            x = math.nan
+        if not (math.isfinite(x) and 0 < x <= limit):
+            raise argparse.ArgumentTypeError(f"got {text!r}; allowed: {what} > 0 and "
+                                             f"<= {limit:g}")
+        return x
+    return parse
+
+
+def bounded_int(lo: int, hi: int, what: str = "a whole number") -> Callable[[str], int]:
+    """An argparse ``type``: a whole number lo..hi."""
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            n = lo - 1
+        if not lo <= n <= hi:
+            raise argparse.ArgumentTypeError(f"got {text!r}; allowed: {what} {lo}..{hi}")
+        return n
+    return parse
+
+
 def writable_out(out: Path) -> Path:
     """``out``, created if missing, once a file could be written there: an output folder that
     cannot take the run's files is one clear error before anything runs."""
@@ -54,3 +84,11 @@ def writable_out(out: Path) -> Path:
     except OSError as e:
         raise EhssError(f"-o {out}: cannot write there: {e.strerror or e}") from None
     return out
+
+
+def provenance(args: argparse.Namespace, out: Path, cfg: Config,
+               files: Iterable[str | Path], *, can: bool = False) -> list[Path]:
+    """The provenance files of an output folder (:mod:`ehss.codegen.provenance`), with this
+    invocation's command line; returns the paths written."""
+    command = getattr(args, "argv", None) or ["ehss", str(getattr(args, "command", ""))]
+    return write_provenance(out, cfg, files, command=command, can=can)

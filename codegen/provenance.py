@@ -1,0 +1,122 @@
+"""Provenance of an output folder: the config it ran, its hash, the generator and the files.
+
+Every command that writes an output folder (generate, sim, hil, firmware, bench) ends with
+:func:`write_provenance`, which adds beside the folder's files:
+
+* ``config.toml``: the validated config as TOML (every value, defaults filled in), so the run
+  can be repeated and the folder read without the original file;
+* ``ehss.dbc`` for runs over CAN: the CAN database the run's frames were packed with, so its
+  log decodes with the right scaling (``ehss decode``); a folder of ``ehss generate`` already
+  holds it;
+* ``provenance.json``: the keys of :data:`KEYS` (``config_sha256`` as in the generated files'
+  banner and the manifest, ``generator_version``, the command line, ``created_utc``, the DBC's
+  file name and hash or null, and ``files``: each file the command wrote, as a path relative to
+  the folder with its size and sha256).
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import json
+import os
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import tomli_w
+
+from ehss import __version__
+
+from .config import Config, config_sha256, to_dict
+from .dbc import render_dbc
+from .errors import EhssError
+
+CONFIG_FILE = "config.toml"
+DBC_FILE = "ehss.dbc"
+PROVENANCE_FILE = "provenance.json"
+KEYS = ("generator", "generator_version", "config_name", "config_sha256", "config_file",
+        "dbc_file", "dbc_sha256", "command", "created_utc", "files")
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _without_none(d: Any) -> Any:
+    """TOML has no null: an unset optional value is left out (loading fills in None again)."""
+    if isinstance(d, dict):
+        return {k: _without_none(v) for k, v in d.items() if v is not None}
+    return d
+
+
+def config_toml(cfg: Config) -> str:
+    """The validated config as TOML, with a comment naming its hash."""
+    return (f"# the validated config of this run (ehss {__version__}); "
+            f"config_sha256 {config_sha256(cfg)}\n" + tomli_w.dumps(_without_none(to_dict(cfg))))
+
+
+def _write(path: Path, text: str) -> None:
+    """Write text whole: to a temporary name first, then one rename."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(text, encoding="utf-8", newline="\n")
+    os.replace(tmp, path)
+
+
+def write_provenance(out_dir: str | Path, cfg: Config, files: Iterable[str | Path], *,
+                     command: Sequence[str], can: bool = False) -> list[Path]:
+    """Write config.toml, the DBC when ``can`` (unless the folder already holds the same one)
+    and provenance.json into ``out_dir``, listing ``files`` (the files the command wrote there
+    or below). Returns the paths it wrote."""
+    out = Path(out_dir)
+    written = []
+    try:
+        _write(out / CONFIG_FILE, config_toml(cfg))
+        written.append(out / CONFIG_FILE)
+        dbc_sha = None
+        if can:
+            text = render_dbc(cfg)
+            dbc = out / DBC_FILE
+            if not (dbc.is_file() and dbc.read_text(encoding="utf-8") == text):
+                _write(dbc, text)
+                written.append(dbc)
+            dbc_sha = _sha256(dbc)
+        listed: dict[str, dict[str, Any]] = {}
+        for f in [*files, *written]:
+            p = Path(f)
+            rel = Path(os.path.relpath(p.resolve(), out.resolve())).as_posix()
+            listed[rel] = {"bytes": p.stat().st_size, "sha256": _sha256(p)}
+        doc = {"generator": "ehss", "generator_version": __version__, "config_name": cfg.name,
+               "config_sha256": config_sha256(cfg), "config_file": CONFIG_FILE,
+               "dbc_file": DBC_FILE if can else None, "dbc_sha256": dbc_sha,
+               "command": list(command),
+               "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(
+                   timespec="seconds"),
+               "files": dict(sorted(listed.items()))}
+        _write(out / PROVENANCE_FILE, json.dumps(doc, indent=2) + "\n")
+    except OSError as e:
+        raise EhssError(f"-o {out}: cannot write the provenance files: "
+                        f"{e.strerror or e}") from None
+    written.append(out / PROVENANCE_FILE)
+    return written
+
+
+def read_provenance(run_dir: str | Path) -> dict[str, Any]:
+    """A folder's provenance.json, or one clear EhssError saying why there is none."""
+    d = Path(run_dir)
+    p = d / PROVENANCE_FILE
+    if not d.is_dir():
+        raise EhssError(f"RUN_DIR {d}: not a folder")
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise EhssError(f"RUN_DIR {d}: no {PROVENANCE_FILE} (not an ehss output folder, or "
+                        "written before ehss recorded provenance)") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise EhssError(f"RUN_DIR {d}: cannot read {PROVENANCE_FILE}: {e}") from None
+    if not isinstance(doc, dict) or doc.get("generator") != "ehss":
+        raise EhssError(f"RUN_DIR {d}: {PROVENANCE_FILE} is not an ehss provenance record")
+    return doc

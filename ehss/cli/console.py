@@ -1,0 +1,111 @@
+"""What the command line prints, and where: tables for people, JSON for machines, progress.
+
+One :class:`UI` per invocation, made by ``main`` from the global options and handed to the
+subcommand as ``args.ui``:
+
+* people (the default): rich tables and lines on stdout; progress bars on stderr while a step
+  runs (only where stderr is a terminal, so logs and captured output stay clean); log records
+  of the ``ehss`` logger on stderr through rich's handler (warnings; ``-v`` adds what is done,
+  ``-vv`` the details);
+* ``-q``: nothing on success; errors still get their one line on stderr;
+* ``--json``: one JSON document on stdout (:meth:`UI.emit`) with the full-precision values, no
+  tables and no progress (``ehss decode --json`` writes one document per frame, JSON lines).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator
+
+from rich.console import Console, RenderableType
+from rich.logging import RichHandler
+from rich.progress import (BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn,
+                           TimeElapsedColumn)
+
+from ehss.codegen.tables import PLAIN_WIDTH, table
+
+log = logging.getLogger("ehss")
+
+# -q, default, -v, -vv and more
+LEVELS = (logging.ERROR, logging.WARNING, logging.INFO, logging.DEBUG)
+
+# advance(n=1, description=None): a running progress bar's step
+Advance = Callable[..., None]
+
+
+class UI:
+    """The output of one invocation (see the module docstring)."""
+
+    def __init__(self, *, verbosity: int = 0, quiet: bool = False, json_mode: bool = False):
+        self.quiet = quiet
+        self.json = json_mode
+        self.verbosity = verbosity
+        # stdout's console is made now, on the sys.stdout of this call (pytest swaps it);
+        # off a terminal the width is fixed so tables do not wrap at 80 columns
+        self.out = Console(highlight=False, soft_wrap=False)
+        if not self.out.is_terminal:
+            self.out = Console(highlight=False, soft_wrap=False, width=PLAIN_WIDTH)
+        self.err = Console(stderr=True, highlight=False)
+        handler = RichHandler(console=self.err, show_path=False, show_time=verbosity >= 2,
+                              rich_tracebacks=False, markup=False)
+        for h in list(log.handlers):
+            log.removeHandler(h)
+        log.addHandler(handler)
+        log.propagate = False
+        log.setLevel(LEVELS[0] if quiet else LEVELS[min(1 + verbosity, len(LEVELS) - 1)])
+
+    @property
+    def people(self) -> bool:
+        """Whether tables and lines for people are printed."""
+        return not (self.quiet or self.json)
+
+    @property
+    def live(self) -> bool:
+        """Whether progress bars are drawn (people output on a terminal)."""
+        return self.people and self.err.is_terminal
+
+    def show(self, *renderables: RenderableType) -> None:
+        """Print tables or lines for people (nothing with -q or --json)."""
+        if self.people:
+            for r in renderables:
+                self.out.print(r)
+
+    def files(self, paths: Iterable[str | Path], title: str = "wrote") -> None:
+        """The table of files written: path and size."""
+        rows = [(str(p), f"{Path(p).stat().st_size:,}") for p in paths]
+        self.show(table(("file", "bytes"), rows, title=title))
+
+    def emit(self, doc: Any) -> None:
+        """With --json: the command's JSON document on stdout, one line."""
+        if self.json:
+            sys.stdout.write(json.dumps(doc) + "\n")
+            sys.stdout.flush()
+
+    @contextmanager
+    def progress(self, description: str, total: float | None = None) -> Iterator[Advance]:
+        """A progress bar on stderr for the steps inside the block (``total`` steps; None: a
+        pulsing bar for one step whose length is unknown). Yields ``advance(n=1,
+        description=None)``; draws nothing off a terminal, with -q or with --json."""
+        with Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                      MofNCompleteColumn() if total is not None else TextColumn(""),
+                      TimeElapsedColumn(), console=self.err, transient=True,
+                      disable=not self.live, redirect_stdout=False,
+                      redirect_stderr=False) as bar:
+            task = bar.add_task(description, total=total)
+
+            def advance(n: float = 1, description: str | None = None) -> None:
+                bar.update(task, advance=n,
+                           **({"description": description} if description else {}))
+
+            log.info("%s", description)
+            yield advance
+
+
+def ui_of(args: Any) -> UI:
+    """The invocation's UI (a default one when a command's run is called without main)."""
+    ui = getattr(args, "ui", None)
+    return ui if isinstance(ui, UI) else UI()

@@ -13,7 +13,7 @@ import math
 from typing import Any, Iterable, Sequence
 
 from rich import box
-from rich.console import Console, RenderableType
+from rich.console import Console, Group, RenderableType
 from rich.table import Table
 from rich.text import Text
 
@@ -22,15 +22,16 @@ PLAIN_WIDTH = 120
 
 
 def sig(x: float | None, digits: int = 3) -> str:
-    """``x`` to ``digits`` significant digits, without an exponent for ordinary magnitudes
-    (12345 -> "12345", 0.8123 -> "0.812"); "-" for None, "nan"/"inf" as they are."""
+    """``x`` to ``digits`` significant digits, trailing zeros kept, without an exponent for
+    ordinary magnitudes (12345 -> "12345", 0.8123 -> "0.812", 3 -> "3.00"); "-" for None,
+    "nan"/"inf" as they are."""
     if x is None:
         return "-"
     if not math.isfinite(x):
         return str(x)
     if x == 0 or abs(x) >= 10 ** (digits - 1):
         return f"{x:.0f}"
-    return f"{x:.{digits}g}" if abs(x) >= 1e-4 else f"{x:.{digits - 1}e}"
+    return f"{x:#.{digits}g}" if abs(x) >= 1e-4 else f"{x:.{digits - 1}e}"
 
 
 def pct(share: float | None, decimals: int = 1) -> str:
@@ -39,26 +40,33 @@ def pct(share: float | None, decimals: int = 1) -> str:
 
 
 def table(columns: Sequence[str], rows: Iterable[Sequence[Any]], *, title: str | None = None,
-          caption: str | None = None, numeric_from: int = 1) -> Table:
-    """A table of ``rows`` (cells converted with str) under ``columns``; the columns from
-    ``numeric_from`` on are right-aligned (the numbers)."""
-    t = Table(title=title, caption=caption, box=box.SIMPLE_HEAD, title_justify="left",
-              caption_justify="left", show_edge=False)
+          caption: str | None = None, numeric_from: int = 1,
+          right: Iterable[int] | None = None) -> RenderableType:
+    """A table of ``rows`` (cells converted with str) under ``columns``, its title line above
+    it; the columns of the numbers are right-aligned: those at the indices ``right``, or all
+    from ``numeric_from`` on."""
+    right = set(right) if right is not None else set(range(numeric_from, len(columns)))
+    t = Table(caption=caption, box=box.SIMPLE_HEAD, caption_justify="left", show_edge=False)
     for i, c in enumerate(columns):
-        t.add_column(Text(c), justify="right" if i >= numeric_from else "left")
+        t.add_column(Text(c), justify="right" if i in right else "left")
     for r in rows:
         t.add_row(*(Text("-" if v is None else str(v)) for v in r))
-    return t
+    return _titled(title, t)
 
 
-def key_values(rows: Iterable[tuple[str, Any]], *, title: str | None = None) -> Table:
-    """A two-column table of what/value lines, no header."""
-    t = Table(title=title, box=None, show_header=False, title_justify="left", pad_edge=False)
+def _titled(title: str | None, t: Table) -> RenderableType:
+    """The table under its title line (a rich title would wrap at the table's width)."""
+    return t if title is None else Group(Text(title, style="bold"), t)
+
+
+def key_values(rows: Iterable[tuple[str, Any]], *, title: str | None = None) -> RenderableType:
+    """A two-column table of what/value lines, no header, its title line above it."""
+    t = Table(box=None, show_header=False, pad_edge=False)
     t.add_column("what", style="bold")
     t.add_column("value")
     for k, v in rows:
         t.add_row(Text(k), Text(str(v)))
-    return t
+    return _titled(title, t)
 
 
 def plain(*renderables: RenderableType, width: int = PLAIN_WIDTH) -> str:

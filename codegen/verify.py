@@ -11,13 +11,16 @@ golden model.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from numpy.typing import NDArray
+from rich.console import RenderableType
 
 from . import golden, model
 from .design import Design
 from .qformat import Q15_ONE, TOL_BACK_TO_BACK_LSB, q15_to_frac
+from .tables import key_values, pct, plain
 
 ALL_U = np.arange(-32768, 32768, dtype=np.int64)
 
@@ -73,8 +76,9 @@ class Report:
         return (self.max_err_lsb <= min(self.bound_lsb, TOL_BACK_TO_BACK_LSB)
                 and self.sat_mismatches == 0 and self.golden_mismatches == 0)
 
-    def table(self) -> str:
-        rows = [
+    def rows(self) -> list[tuple[str, str]]:
+        """The report as what/value lines, for people (``--json`` has the values in full)."""
+        return [
             ("grid", self.grid),
             ("vectors", f"{self.vectors:,}"),
             ("unsaturated (double inside (-1, 1))", f"{self.inside:,}"),
@@ -82,14 +86,19 @@ class Report:
             ("mean |C - double|", f"{self.mean_err_lsb:.4f} LSB"),
             ("error bound (design)", f"{self.bound_lsb:.4f} LSB (budget "
              f"{TOL_BACK_TO_BACK_LSB:g} LSB; 0.5 is correct rounding)"),
-            ("share of the envelope saturated", f"{100 * self.saturated_share:.2f} %"),
+            ("share of the envelope saturated", pct(self.saturated_share, 2)),
             ("saturated but not exactly +-32767", f"{self.sat_mismatches}"),
             ("C != golden integer model", f"{self.golden_mismatches}"),
             ("worst vector (u, p1, ps, pr)", str(self.worst)),
             ("result", "PASS" if self.ok else "FAIL"),
         ]
-        w = max(len(k) for k, _ in rows)
-        return "\n".join(f"{k:<{w}}  {v}" for k, v in rows)
+
+    def rich_table(self, title: str | None = None) -> RenderableType:
+        return key_values(self.rows(), title=title)
+
+    def table(self) -> str:
+        """The report as plain text."""
+        return plain(self.rich_table())
 
 
 def compare(d: Design, c_out: NDArray[np.int64], u: NDArray[np.int64], p1: NDArray[np.int64],
@@ -108,9 +117,12 @@ def compare(d: Design, c_out: NDArray[np.int64], u: NDArray[np.int64], p1: NDArr
                 worst=(int(u[i]), int(p1[i]), int(ps[i]), int(pr[i])))
 
 
-def envelope(d: Design, compensate, grid: Grid | None = None) -> Report:
-    """Run ``compensate(u, p1, ps, pr) -> int array`` (the C) over the whole envelope."""
+def envelope(d: Design, compensate, grid: Grid | None = None, *,
+             progress: Callable[[int, int], None] | None = None) -> Report:
+    """Run ``compensate(u, p1, ps, pr) -> int array`` (the C) over the whole envelope;
+    ``progress(vectors done, vectors in all)`` is called after each batch."""
     grid = grid or pressure_grid(d)
+    n_all = len(ALL_U) * len(grid.p1) * len(grid.ps) * len(grid.pr)
     tot = dict(n=0, inside=0, max=0.0, sum=0.0, sat=0, sat_bad=0, gold_bad=0)
     worst = (0, 0, 0, 0)
     for ps in grid.ps:
@@ -125,6 +137,8 @@ def envelope(d: Design, compensate, grid: Grid | None = None) -> Report:
             for k in ("n", "inside", "sum", "sat", "sat_bad", "gold_bad"):
                 tot[k] += r[k]  # type: ignore[operator]
             tot["max"] = max(tot["max"], r["max"])  # type: ignore[type-var]
+            if progress is not None:
+                progress(int(tot["n"]), n_all)
     return Report(grid=grid.text, vectors=int(tot["n"]), inside=int(tot["inside"]),
                   max_err_lsb=float(tot["max"]),
                   mean_err_lsb=float(tot["sum"]) / max(1, int(tot["inside"])),

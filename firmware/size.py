@@ -7,6 +7,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from rich.console import RenderableType
+from rich.text import Text
+
+from ehss.codegen.tables import plain, table
+
 from .linker import Image
 from .mapfile import library_members_used_by, parse_map
 from .targets import Settings, Target
@@ -30,23 +35,26 @@ def size_report(img: Image, ctrl_obj: Path) -> dict[str, Any]:
     return {"image": img.elf.name, "total": total, "objects": per, "controller_core": core}
 
 
-def format_sizes(sizes: dict[str, Any], tgt: Target, st: Settings) -> str:
-    """The size report as text (``size.txt``)."""
+def size_tables(sizes: dict[str, Any], tgt: Target, st: Settings) -> list[RenderableType]:
+    """The size report for people: the per-object table, the controller core alone, the stack
+    reserved."""
     s = sizes
-    lines = [f"{s['image']} ({tgt.name}, {tgt.part} memory: flash "
-             f"{st.flash_kb or tgt.flash_kb} KiB, RAM "
-             f"{st.ram_kb or tgt.ram_kb} KiB)",
-             f"{'object':<40} {'text':>7} {'data':>7} {'bss':>7}"]
-    for obj, d in sorted(s["objects"].items(), key=lambda kv: -sum(kv[1].values())):
-        lines.append(f"{obj:<40} {d['text']:>7} {d['data']:>7} {d['bss']:>7}")
+    rows: list[tuple[Any, ...]] = [
+        (obj, d["text"], d["data"], d["bss"])
+        for obj, d in sorted(s["objects"].items(), key=lambda kv: -sum(kv[1].values()))]
     t = s["total"]
-    lines.append(f"{'total (arm-none-eabi-size)':<40} {t['text']:>7} {t['data']:>7} "
-                 f"{t['bss']:>7}")
+    rows.append(("total (arm-none-eabi-size)", t["text"], t["data"], t["bss"]))
     c = s["controller_core"]
-    lines.append("")
-    lines.append(f"controller core alone: {c['object']} text {c['text']} data {c['data']} "
+    return [table(("object", "text", "data", "bss"), rows,
+                  title=f"{s['image']} ({tgt.name}, {tgt.part} memory: flash "
+                        f"{st.flash_kb or tgt.flash_kb} KiB, RAM {st.ram_kb or tgt.ram_kb} KiB)"),
+            Text(f"controller core alone: {c['object']} text {c['text']} data {c['data']} "
                  f"bss {c['bss']}; with its library helpers "
                  f"({', '.join(c['helpers']) or 'none'}: {c['helpers_text']} bytes) "
-                 f"flash {c['flash']} B, RAM {c['ram']} B")
-    lines.append(f"stack reserved: {st.stack_bytes} B")
-    return "\n".join(lines) + "\n"
+                 f"flash {c['flash']} B, RAM {c['ram']} B"),
+            Text(f"stack reserved: {st.stack_bytes} B")]
+
+
+def format_sizes(sizes: dict[str, Any], tgt: Target, st: Settings) -> str:
+    """The size report as text (``size.txt``)."""
+    return plain(*size_tables(sizes, tgt, st))

@@ -8,6 +8,11 @@ import re
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from rich.console import RenderableType
+from rich.text import Text
+
+from ehss.codegen.tables import plain, table
+
 from .reglist import reglist_words
 from .targets import Settings, Target
 from .toolchain import NM, OBJDUMP, FirmwareError, run_tool
@@ -149,28 +154,36 @@ def exception_frame_bytes(tgt: Target) -> int:
     return 104 if tgt.fpu else 32
 
 
-def format_stack(stack: Mapping[str, Any], tgt: Target, st: Settings) -> str:
-    """The stack report as text (``stack.txt``)."""
-    lines = [f"worst-case stack ({tgt.name}, from -fstack-usage/-fcallgraph-info; "
-             "library functions from their machine code)"]
+def stack_tables(stack: Mapping[str, Any], tgt: Target, st: Settings) -> list[RenderableType]:
+    """The stack report for people: the worst case from each root, the exception frame and
+    the worst case with the tick interrupt."""
+    rows = []
     for r in STACK_ROOTS:
         w = stack.get(r)
         if not w:
             continue
-        extra = ""
+        notes = []
         if w["unknown"]:
-            extra += f"; unknown (counted 0): {', '.join(w['unknown'])}"
+            notes.append(f"unknown (counted 0): {', '.join(w['unknown'])}")
         if w["dynamic"]:
-            extra += f"; dynamic frames: {', '.join(w['dynamic'])}"
+            notes.append(f"dynamic frames: {', '.join(w['dynamic'])}")
         if w.get("from_machine_code"):
-            extra += f"; from the machine code: {', '.join(w['from_machine_code'])}"
-        lines.append(f"  {r:<20} {w['bytes']:>5} B  via {' -> '.join(w['path'])}{extra}")
+            notes.append(f"from the machine code: {', '.join(w['from_machine_code'])}")
+        rows.append((r, w["bytes"], " -> ".join(w["path"]), "; ".join(notes) or "-"))
     frame = exception_frame_bytes(tgt)
-    lines.append(f"  exception entry frame: {frame} B "
-                 "(+ SysTick_Handler above) on top of the deepest thread-mode path")
+    lines = [f"exception entry frame: {frame} B (+ SysTick_Handler above) on top of the "
+             "deepest thread-mode path"]
     m, t = stack.get("main"), stack.get("SysTick_Handler")
     if m and t:
         total = m["bytes"] + frame + t["bytes"]
-        lines.append(f"  worst case with the tick interrupt: {total} B of "
-                     f"{st.stack_bytes} B reserved")
-    return "\n".join(lines) + "\n"
+        lines.append(f"worst case with the tick interrupt: {total} B of {st.stack_bytes} B "
+                     "reserved")
+    return [table(("root", "bytes", "deepest path", "notes"), rows, right=(1,),
+                  title=f"worst-case stack ({tgt.name}, from -fstack-usage/-fcallgraph-info; "
+                        "library functions from their machine code)"),
+            *(Text(line) for line in lines)]
+
+
+def format_stack(stack: Mapping[str, Any], tgt: Target, st: Settings) -> str:
+    """The stack report as text (``stack.txt``)."""
+    return plain(*stack_tables(stack, tgt, st))

@@ -122,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
         elif ui.people:
             rows.append((f"{f['t_s']:.6f}", f"0x{f['id']:03x}", f["name"] or "unknown",
                          _signals_text(f, units)))
-    ui.show(table(("t s", "id", "message", "signals"), rows, numeric_from=4,
+    ui.show(table(("t s", "id", "message", "signals"), rows, right=(0,),
                   title=f"{log} decoded with {run_dir / prov['dbc_file']} "
                         f"(config {prov.get('config_name')}, sha256 "
                         f"{str(prov.get('config_sha256'))[:12]}...)"))

@@ -1,9 +1,10 @@
-"""`ehss firmware --target TARGET [--config CONFIG] [-o DIR]`: flash-ready Cortex-M images.
+"""ehss firmware --target TARGET [--config CONFIG] [-o DIR]: flash-ready Cortex-M images.
 
 Generates the C for the config, cross-compiles it with the firmware core and the Cortex-M port
-under the strict warning flags, links ``.elf`` (and ``.hex``, ``.bin``, ``.map``) and prints the
-size report (text/data/bss per object, the controller core alone) and the worst-case stack of
-the control task. ``--target all`` builds every target into ``DIR/<target>``.
+under the strict warning flags, links .elf (and .hex, .bin, .map) and prints the size report
+(text, data and bss per object, the controller core alone) and the worst-case stack of the
+control task. With --target all every target is built into DIR/TARGET. Each output folder also
+gets config.toml and provenance.json.
 """
 
 from __future__ import annotations
@@ -11,8 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-
-from .options import add_config_option, load_config, writable_out
+from .console import ui_of
+from .options import add_config_option, load_config, provenance, writable_out
 
 DEFAULT_OUT = "build/firmware"
 
@@ -22,21 +23,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
     p = sub.add_parser("firmware", help="build Cortex-M images (.elf/.hex/.bin/.map, sizes)",
                        description=__doc__)
-    p.add_argument("--target", required=True, metavar="TARGET",
+    p.add_argument("--target", required=True, metavar="TARGET", choices=[*TARGETS, "all"],
                    help=f"one of {', '.join(TARGETS)}, or all")
     add_config_option(p)
     p.add_argument("-o", "--out", metavar="DIR", default=None,
-                   help=f"output folder (default {DEFAULT_OUT}/<target>)")
+                   help=f"output folder (default {DEFAULT_OUT}/TARGET)")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ehss.firmware.image import build, size_text, stack_text
-    from ehss.firmware.targets import TARGETS, target
+    from ehss.firmware.image import build
+    from ehss.firmware.size import size_tables
+    from ehss.firmware.stack import stack_tables
+    from ehss.firmware.targets import TARGETS
 
+    ui = ui_of(args)
     names = list(TARGETS) if args.target == "all" else [args.target]
-    for n in names:
-        target(n)  # a bad --target is an error before anything is built
     cfg = load_config(args)
     if args.out is None:
         outs = [Path(DEFAULT_OUT) / n for n in names]
@@ -44,14 +46,24 @@ def run(args: argparse.Namespace) -> int:
         outs = [Path(args.out) / n for n in names] if len(names) > 1 else [Path(args.out)]
     for out in outs:                  # every folder checked before anything is built
         writable_out(out)
-    for n, out in zip(names, outs):
-        res = build(cfg, n, out)
-        print(size_text(res), end="")
-        print(stack_text(res), end="")
-        files = [res.flash.elf, res.flash.hex, res.flash.bin, res.flash.map,
-                 res.out_dir / "size.txt", res.out_dir / "size.json", res.out_dir / "stack.txt"]
-        if res.mps2 is not None:
-            files.append(res.mps2.elf)
-        for f in files:
-            print(f)
+    built = []
+    with ui.progress("building firmware", total=len(names)) as advance:
+        for n, out in zip(names, outs):
+            advance(0, description=f"building firmware for {n}")
+            res = build(cfg, n, out)
+            files = [res.flash.elf, res.flash.hex, res.flash.bin, res.flash.map,
+                     res.out_dir / "size.txt", res.out_dir / "size.json",
+                     res.out_dir / "stack.txt"]
+            if res.mps2 is not None:
+                files.append(res.mps2.elf)
+            files += provenance(args, out, cfg, files)
+            built.append((res, files))
+            advance()
+    for res, files in built:
+        ui.show(*size_tables(res.sizes, res.target, res.settings), "",
+                *stack_tables(res.stack, res.target, res.settings))
+        ui.files(files)
+    ui.emit({"command": "firmware", "targets": [
+        {"target": res.target.name, "out": str(res.out_dir), "size": res.sizes,
+         "stack": res.stack, "files": [str(p) for p in files]} for res, files in built]})
     return 0

@@ -13,23 +13,21 @@ as the native executable (SCHED_FIFO, locked memory, clock_nanosleep; docs/realt
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
 from ehss.codegen.errors import EhssError
 
+from .console import ui_of
 from .options import (add_compensator_option, add_config_option, compensator_runs,
                       load_config, writable_out)
+from .runs import plots_written, runs_table, write_run_provenance
 
 # bounds of the numeric options (NaN and inf fail them too): a run of at most 1000 sine periods,
 # a peer silent for at most 10 minutes
 MAX_PERIODS = 1000
 MAX_PEER_TIMEOUT_S = 600
-SUMMARY_KEYS = ("compensator", "bus", "node", "max_abs_error_mm", "rms_error_mm", "dp_min_mpa",
-                "dp_max_mpa", "frames_sent", "frames_received", "frames_rejected",
-                "deadline_misses", "latency_us_p50", "latency_us_p99", "faults", "plant",
-                "latency_us_p99_9", "latency_us_max", "wakeup_late_us_p99", "overruns")
+
 
 
 def add_parser(subparsers: Any) -> None:
@@ -91,13 +89,26 @@ def run(args: argparse.Namespace) -> int:
     if args.periods is not None:
         sc = sc.with_(periods=args.periods)
     out = writable_out(Path(args.out) if args.out else Path("build") / "hil" / sc.name)
+    ui_of(args).begin(f"running {sc.name} over {bus} ({args.mode}, {args.compensator})")
     results = hil.run_many(cfg, sc, compensator_runs(args), bus=bus, node=args.node,
                            mode=args.mode, out_dir=out, plots=not args.no_plots,
                            peer_timeout_s=args.peer_timeout, plant=args.plant,
                            plant_cpu=args.plant_cpu)
-    for r in results:
-        s = r.record.summary
-        print(json.dumps({k: s.get(k) for k in SUMMARY_KEYS}))
-    print(f"wrote {out}/summary.json, run.csv and can.log")
+    return _report(args, cfg, out, sc, results)
+
+
+def _report(args: argparse.Namespace, cfg: Any, out: Path, sc: Any, results: Any) -> int:
+    """The provenance of the run folders, then the runs table and the files written."""
+    ui = ui_of(args)
+    ui.end()
+    runs = compensator_runs(args)
+    written = write_run_provenance(args, out, cfg, runs, logs=[r.log_path for r in results],
+                                   plots=plots_written(out, runs), can=True)
+    summaries = [r.record.summary for r in results]
+    ui.show(runs_table(summaries, title=f"ehss hil {sc.name}, {args.mode}: {sc.description}"))
+    ui.files(written)
+    ui.emit({"command": "hil", "scenario": sc.name, "out": str(out),
+             "runs": summaries,
+             "files": [str(p) for p in written]})
     return 0
 

@@ -1,15 +1,18 @@
-"""`ehss verify CONFIG`: compile the generated C on the host and compare it with the double
+"""ehss verify CONFIG: compile the generated C on the host and compare it with the double
 model (and the golden integer model) over the whole envelope; exit 1 if the bound is broken."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 from ehss.codegen.build import Flavor
 from ehss.codegen.config import load
 from ehss.codegen.design import design
 from ehss.codegen.host import HostController
 from ehss.codegen.verify import envelope
+
+from .console import log, ui_of
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -22,10 +25,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 
 def run(args: argparse.Namespace) -> int:
+    ui = ui_of(args)
     cfg = load(args.config)
     d = design(cfg)
-    ctrl = HostController(cfg, Flavor(cc=args.cc))
-    report = envelope(d, ctrl.compensate)
-    print(f"ehss verify {args.config} ({args.cc}, -O2, strict warnings)")
-    print(report.table())
+    with ui.progress(f"building the generated C with {args.cc}"):
+        ctrl = HostController(cfg, Flavor(cc=args.cc))
+    with ui.progress("sweeping the envelope (vectors)", total=0) as advance:
+        report = envelope(d, ctrl.compensate, progress=lambda done, n: advance(done=done, of=n))
+    ui.show(report.rich_table(title=f"ehss verify {args.config} ({args.cc}, -O2, strict "
+                                    "warnings)"))
+    ui.emit({"command": "verify", "config": str(args.config), "cc": args.cc, "ok": report.ok,
+             "report": dataclasses.asdict(report)})
+    if not report.ok:
+        log.error("verify %s: FAIL: the error bound is broken (run without -q for the table)",
+                  args.config)
     return 0 if report.ok else 1

@@ -26,14 +26,14 @@ from rich.logging import RichHandler
 from rich.progress import (BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn,
                            TimeElapsedColumn)
 
-from ehss.codegen.tables import PLAIN_WIDTH, table
+from ehss.codegen.tables import plain, table
 
 log = logging.getLogger("ehss")
 
 # -q, default, -v, -vv and more
 LEVELS = (logging.ERROR, logging.WARNING, logging.INFO, logging.DEBUG)
 
-# advance(n=1, description=None): a running progress bar's step
+# advance(n=1, *, done=None, of=None, description=None): a running progress bar's step
 Advance = Callable[..., None]
 
 
@@ -44,11 +44,9 @@ class UI:
         self.quiet = quiet
         self.json = json_mode
         self.verbosity = verbosity
-        # stdout's console is made now, on the sys.stdout of this call (pytest swaps it);
-        # off a terminal the width is fixed so tables do not wrap at 80 columns
-        self.out = Console(highlight=False, soft_wrap=False)
-        if not self.out.is_terminal:
-            self.out = Console(highlight=False, soft_wrap=False, width=PLAIN_WIDTH)
+        self._bar: Progress | None = None
+        # stdout's console is made now, on the sys.stdout of this call (pytest swaps it)
+        self.out = Console(highlight=False)
         self.err = Console(stderr=True, highlight=False)
         handler = RichHandler(console=self.err, show_path=False, show_time=verbosity >= 2,
                               rich_tracebacks=False, markup=False)
@@ -70,9 +68,14 @@ class UI:
 
     def show(self, *renderables: RenderableType) -> None:
         """Print tables or lines for people (nothing with -q or --json)."""
-        if self.people:
+        if not self.people:
+            return
+        if self.out.is_terminal:
             for r in renderables:
                 self.out.print(r)
+        else:   # a file or a pipe: plain text, no padding, the same width everywhere
+            sys.stdout.write(plain(*renderables))
+            sys.stdout.flush()
 
     def files(self, paths: Iterable[str | Path], title: str = "wrote") -> None:
         """The table of files written: path and size."""
@@ -85,24 +88,49 @@ class UI:
             sys.stdout.write(json.dumps(doc) + "\n")
             sys.stdout.flush()
 
+    def begin(self, description: str, total: float | None = None) -> Advance:
+        """Start a progress bar on stderr (ending the one running): ``total`` steps, or None
+        for a pulsing bar of one step whose length is unknown. Returns ``advance(n=1, *,
+        done=None, of=None, description=None)``. Draws nothing off a terminal, with -q or
+        with --json. :meth:`end` (or the end of the command) removes it."""
+        self.end()
+        bar = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                       MofNCompleteColumn() if total is not None else TextColumn(""),
+                       TimeElapsedColumn(), console=self.err, transient=True,
+                       disable=not self.live, redirect_stdout=False, redirect_stderr=False)
+        bar.start()
+        self._bar = bar
+        task = bar.add_task(description, total=total)
+        log.info("%s", description)
+
+        def advance(n: float = 1, *, done: float | None = None, of: float | None = None,
+                    description: str | None = None) -> None:
+            """Move the bar n steps on, or to ``done`` of ``of``."""
+            kw: dict[str, Any] = {"description": description} if description else {}
+            if done is None:
+                kw["advance"] = n
+            else:
+                kw["completed"] = done
+            if of is not None:
+                kw["total"] = of
+            bar.update(task, **kw)
+
+        return advance
+
+    def end(self) -> None:
+        """Remove the running progress bar, if any."""
+        bar, self._bar = self._bar, None
+        if bar is not None:
+            bar.stop()
+
     @contextmanager
     def progress(self, description: str, total: float | None = None) -> Iterator[Advance]:
-        """A progress bar on stderr for the steps inside the block (``total`` steps; None: a
-        pulsing bar for one step whose length is unknown). Yields ``advance(n=1,
-        description=None)``; draws nothing off a terminal, with -q or with --json."""
-        with Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
-                      MofNCompleteColumn() if total is not None else TextColumn(""),
-                      TimeElapsedColumn(), console=self.err, transient=True,
-                      disable=not self.live, redirect_stdout=False,
-                      redirect_stderr=False) as bar:
-            task = bar.add_task(description, total=total)
-
-            def advance(n: float = 1, description: str | None = None) -> None:
-                bar.update(task, advance=n,
-                           **({"description": description} if description else {}))
-
-            log.info("%s", description)
+        """:meth:`begin` for the steps inside the block, :meth:`end` after it."""
+        advance = self.begin(description, total)
+        try:
             yield advance
+        finally:
+            self.end()
 
 
 def ui_of(args: Any) -> UI:

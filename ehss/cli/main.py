@@ -12,6 +12,7 @@ a bad argument) is one line on stderr and exit code 2; a traceback only with ``-
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from typing import Any, Sequence
 
@@ -76,15 +77,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not getattr(args, "run", None):
             parser.print_help()
             return 2
-        args.ui = UI(verbosity=args.verbose, quiet=args.quiet and not args.json,
-                     json_mode=args.json)
+        ui = args.ui = UI(verbosity=args.verbose, quiet=args.quiet and not args.json,
+                          json_mode=args.json)
         args.argv = ["ehss", *argv]
-        return int(args.run(args) or 0)
+        try:
+            return int(args.run(args) or 0)
+        finally:
+            ui.end()     # a progress bar a failed step left running
     except EhssError as e:
         if debug:
             raise
         print(f"ehss: error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:   # the reader went away (| head): stop quietly
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - replaces the closed stream for exit
+        return 0
     except KeyboardInterrupt:
         print("ehss: interrupted", file=sys.stderr)
         return 130

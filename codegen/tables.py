@@ -18,7 +18,7 @@ from rich.table import Table
 from rich.text import Text
 
 # the width of the plain text renderings (files, reports as strings)
-PLAIN_WIDTH = 120
+PLAIN_WIDTH = 160
 
 
 def sig(x: float | None, digits: int = 3) -> str:
@@ -46,7 +46,8 @@ def table(columns: Sequence[str], rows: Iterable[Sequence[Any]], *, title: str |
     it; the columns of the numbers are right-aligned: those at the indices ``right``, or all
     from ``numeric_from`` on."""
     right = set(right) if right is not None else set(range(numeric_from, len(columns)))
-    t = Table(caption=caption, box=box.SIMPLE_HEAD, caption_justify="left", show_edge=False)
+    t = Table(caption=caption, box=box.SIMPLE_HEAD, caption_justify="left", show_edge=False,
+              pad_edge=False)
     for i, c in enumerate(columns):
         t.add_column(Text(c), justify="right" if i in right else "left")
     for r in rows:

@@ -9,12 +9,13 @@ import pytest
 
 from ehss.bench import firmware as bench_firmware
 from ehss.codegen import config
+from ehss.codegen.tables import plain
 
 
 def test_bench_tables(bench_cfg: config.Config, tmp_path: Path) -> None:
     rows = [bench_firmware.measure(bench_cfg, t, 400, tmp_path) for t in
             ("cortex-m0plus", "cortex-m4f")]
-    text = bench_firmware.tables(rows)
+    text = plain(*bench_firmware.tables(rows))
     for needle in ("ehss_compensate", "float anchor", "Worst case from the code",
                    "Flash and RAM", "Worst-case stack", "cortex-m0plus", "cortex-m4f",
                    "by function"):

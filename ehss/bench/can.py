@@ -26,11 +26,17 @@ import time
 from pathlib import Path
 from typing import Any
 
+from rich.console import Group, RenderableType
+from rich.text import Text
+
 from ehss.codegen.config import Config, load
 from ehss.codegen.resources import example_config, package_dir
+from ehss.codegen.tables import table as rows_table
 
 from ehss.hil.can_bus import default_bus
 from ehss.hil.prebuild import prebuild
+
+from .result import Result
 
 
 COMBOS = (("python", "python"), ("python", "native"), ("native", "python"),
@@ -71,7 +77,7 @@ def measure(cfg: Config, bus: str, *, realtime_s: float = 10.0, lockstep_s: floa
     return rows
 
 
-def table(rows: list[dict[str, Any]], title: str) -> str:
+def table(rows: list[dict[str, Any]], title: str) -> RenderableType:
     def f(v: Any, fmt: str) -> str:
         return "-" if v is None else format(v, fmt)
 
@@ -79,23 +85,20 @@ def table(rows: list[dict[str, Any]], title: str) -> str:
         rt = r.get("plant_rt")
         return "-" if not rt else str(rt.get("sched"))
 
-    lines = [title,
-             f"{'bus':<18} {'plant':<6} {'node':<6} {'lockstep /s':>11} {'RT periods':>10} "
-             f"{'misses':>6} {'lat p50':>7} {'lat p99':>7} {'p99.9':>7} {'lat max':>7} "
-             f"{'jit p99':>7} {'wake p99':>8} {'overruns':>8} {'sched':>5} {'faults':>6}"]
-    for r in rows:
-        lines.append(f"{r['bus']:<18} {r.get('plant', 'python'):<6} {r['node']:<6} "
-                     f"{f(r['lockstep_periods_per_s'], '.0f'):>11} "
-                     f"{r['realtime_periods']:>10} {r['deadline_misses']:>6} "
-                     f"{f(r['latency_us_p50'], '.0f'):>7} {f(r['latency_us_p99'], '.0f'):>7} "
-                     f"{f(r.get('latency_us_p99_9'), '.0f'):>7} "
-                     f"{f(r['latency_us_max'], '.0f'):>7} {f(r['jitter_us_p99'], '.0f'):>7} "
-                     f"{f(r.get('wakeup_late_us_p99'), '.0f'):>8} "
-                     f"{f(r.get('overruns'), 'd'):>8} {sched(r):>5} "
-                     f"{str(r['faults'] or '-'):>6}")
-    lines.append("times in us; lockstep /s: control periods per wall second; wake p99, "
-                 "overruns, sched: the native plant's loop")
-    return "\n".join(lines)
+    return Group(
+        rows_table(("bus", "plant", "node", "lockstep /s", "RT periods", "misses", "lat p50",
+                    "lat p99", "p99.9", "lat max", "jit p99", "wake p99", "overruns", "sched",
+                    "faults"),
+                   [(r["bus"], r.get("plant", "python"), r["node"],
+                     f(r["lockstep_periods_per_s"], ".0f"), r["realtime_periods"],
+                     r["deadline_misses"], f(r["latency_us_p50"], ".0f"),
+                     f(r["latency_us_p99"], ".0f"), f(r.get("latency_us_p99_9"), ".0f"),
+                     f(r["latency_us_max"], ".0f"), f(r["jitter_us_p99"], ".0f"),
+                     f(r.get("wakeup_late_us_p99"), ".0f"), f(r.get("overruns"), "d"), sched(r),
+                     str(r["faults"] or "-")) for r in rows],
+                   title=title, numeric_from=3),
+        Text("times in us; lockstep /s: control periods per wall second; wake p99, overruns, "
+             "sched: the native plant's loop"))
 
 
 def _vm_rows(config: Path, realtime_s: float) -> tuple[list[dict[str, Any]], str]:
@@ -116,20 +119,22 @@ def _vm_rows(config: Path, realtime_s: float) -> tuple[list[dict[str, Any]], str
 
 
 def bench(cfg: Config, *, config_path: str | Path = example_config(),
-          realtime_s: float = 10.0) -> str:
-    """The CAN benchmark tables (host bus, then vcan0 in the VM)."""
+          realtime_s: float = 10.0) -> Result:
+    """The CAN benchmark (host bus, then vcan0 in the VM): rows and tables."""
     bus = default_bus()
     host = measure(cfg, bus, realtime_s=realtime_s)
-    out = [table(host, f"CAN HIL on this host ({bus}; sine-heavy-load; real time "
-                       f"{realtime_s:g} s at {1 / cfg.controller.sample_period_s:g} Hz)")]
+    out: list[RenderableType] = [
+        table(host, f"CAN HIL on this host ({bus}; sine-heavy-load; real time {realtime_s:g} s "
+                    f"at {1 / cfg.controller.sample_period_s:g} Hz)")]
     vm, note = _vm_rows(Path(config_path), realtime_s)
     if vm:
         out.append(table(vm, "CAN HIL in the VM: EMULATED (socketcan:vcan0, qemu TCG, 1 vCPU, "
                              "Python ~17x slower; not real-time numbers)"))
-    out.append(note)
-    out.append("latency: plant sends EHSS_Sensor/EHSS_Position -> EHSS_Command answering them "
-               "received by the plant; a miss: no command before the next period's sensors")
-    return "\n".join(out)
+    out.append(Text(note))
+    out.append(Text("latency: plant sends EHSS_Sensor/EHSS_Position -> EHSS_Command answering "
+                    "them received by the plant; a miss: no command before the next period's "
+                    "sensors"))
+    return Result({"host": host, "vm": vm, "vm_note": note}, out)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -147,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(measure(cfg, default_bus(), realtime_s=a.realtime_s,
                                  combos=combos)))  # type: ignore[arg-type]
     else:
-        print(bench(cfg, config_path=a.config, realtime_s=a.realtime_s))
+        print(bench(cfg, config_path=a.config, realtime_s=a.realtime_s).text(), end="")
     return 0
 
 

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import tempfile
 import time
 from pathlib import Path
+
+from rich.text import Text
 
 from ehss.codegen.build import Flavor, build
 from ehss.codegen.config import Config
@@ -13,11 +16,13 @@ from ehss.codegen.design import design
 from ehss.codegen.generate import generate
 from ehss.codegen.host import HostController
 from ehss.codegen.verify import envelope, pressure_grid
+from ehss.codegen.tables import table
 from ehss.codegen.writer import write_files
 
+from .result import Result
 
-def bench(cfg: Config, n_p1: int = 256) -> str:
-    lines = [f"## Controller generator: {cfg.name}"]
+
+def bench(cfg: Config, n_p1: int = 256) -> Result:
     t0 = time.perf_counter()
     files = generate(cfg)
     t_gen = time.perf_counter() - t0
@@ -40,14 +45,16 @@ def bench(cfg: Config, n_p1: int = 256) -> str:
         h = HostController(cfg, Flavor(cc=cc))
         t0 = time.perf_counter()
         r = envelope(d, h.compensate, grid)
-        dt = time.perf_counter() - t0
-        rows.append((cc, r, dt))
-    lines.append(f"grid: {grid.text}")
-    lines.append(f"{'compiler':<9}{'max err LSB':>12}{'mean err LSB':>14}{'bound LSB':>11}"
-                 f"{'saturated %':>13}{'!= golden':>11}{'sweep s':>9}")
-    for cc, r, dt in rows:
-        lines.append(f"{cc:<9}{r.max_err_lsb:>12.4f}{r.mean_err_lsb:>14.4f}{r.bound_lsb:>11.4f}"
-                     f"{100 * r.saturated_share:>13.2f}{r.golden_mismatches:>11}{dt:>9.1f}")
-    lines.append(f"generate (design + render, all files): {1000 * t_gen:.1f} ms; "
-                 f"build (strict compile + cffi, cold cache): {t_build:.2f} s")
-    return "\n".join(lines)
+        rows.append({"compiler": cc, **dataclasses.asdict(r),
+                     "sweep_s": time.perf_counter() - t0})
+    data = {"config": cfg.name, "grid": grid.text, "compilers": rows,
+            "generate_ms": 1000 * t_gen, "build_s": t_build}
+    return Result(data, [
+        table(("compiler", "max err LSB", "mean err LSB", "bound LSB", "saturated %",
+               "!= golden", "sweep s"),
+              [(r["compiler"], f"{r['max_err_lsb']:.4f}", f"{r['mean_err_lsb']:.4f}",
+                f"{r['bound_lsb']:.4f}", f"{100 * r['saturated_share']:.2f}",
+                r["golden_mismatches"], f"{r['sweep_s']:.1f}") for r in rows],
+              title=f"Controller generator: {cfg.name}; grid: {grid.text}"),
+        Text(f"generate (design + render, all files): {1000 * t_gen:.1f} ms; "
+             f"build (strict compile + cffi, cold cache): {t_build:.2f} s")])

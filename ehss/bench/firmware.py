@@ -22,9 +22,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rich.console import RenderableType
+from rich.text import Text
 
 from ehss.codegen.cache import cache_dir
 from ehss.codegen.resources import example_config
+from ehss.codegen.tables import table
 from ehss.firmware.armrun import ArmRunner, loop_layout, summarize, summarize_cycles
 from ehss.firmware.cycles import TABLES as CYCLE_TABLES, count_muls
 from ehss.firmware.image import build
@@ -36,6 +39,8 @@ from ehss.firmware.task_driver import ArmTask, run_task_script, task_offsets
 from ehss.firmware.toolchain import check_toolchain
 from ehss.firmware.vectors import comp_vectors, step_vectors
 from ehss.firmware.wcet import static_worst_case
+
+from .result import Result
 
 OUT = cache_dir("bench") / "firmware"
 AIM_M3_COMP = 80  # the issue's aim: instructions per ehss_compensate on Cortex-M3
@@ -190,89 +195,87 @@ def goals(rows: list[dict[str, Any]]) -> list[str]:
     return out
 
 
-def tables(rows: list[dict[str, Any]]) -> str:
+def tables(rows: list[dict[str, Any]]) -> list[RenderableType]:
+    """The benchmark's tables (and the aims met or not) from the rows measured."""
     n = rows[0]["n"]
-    out = [f"Instructions per call on the ARM instruction set (Unicorn, the target's own machine "
-           f"code; {n:,} compensator vectors: edge table + seeded random, {rows[0]['n_steps']:,} "
-           "loop steps; min / mean / max)",
-           f"{'target':<14} {'ehss_compensate':>20} {'float anchor':>22} "
-           f"{'ehss_loop_step':>20} {'float loop step':>22}"]
-    for r in rows:
-        out.append(f"{r['target']:<14} {_fmt(r['comp']):>20} {_fmt(r['comp_f32']):>22} "
-                   f"{_fmt(r['step']):>20} {_fmt(r['step_f32']):>22}")
-    out.append("")
-    out.append("Cycles per call, estimated from the executed instruction mix (ehss.firmware.cycles"
-               ": each call's instructions and taken branches priced with the core's published "
-               "timings, zero-wait-state memory; min / mean / max over the same calls, each "
-               "lo-hi where a timing is a range)")
-    out.append(f"{'target':<14} {'ehss_compensate':>26} {'float anchor':>34} "
-               f"{'ehss_loop_step':>27} {'float loop step':>34}")
-    for r in rows:
-        cy = r["cycles"]
-        out.append(f"{r['target']:<14} {_fmt_cyc(cy['comp']):>26} {_fmt_cyc(cy['comp_f32']):>34} "
-                   f"{_fmt_cyc(cy['step']):>27} {_fmt_cyc(cy['step_f32']):>34}")
+    calls = ("ehss_compensate", "float anchor", "ehss_loop_step", "float loop step")
+    out: list[RenderableType] = [
+        table(("target", *calls),
+              [(r["target"], _fmt(r["comp"]), _fmt(r["comp_f32"]), _fmt(r["step"]),
+                _fmt(r["step_f32"])) for r in rows],
+              title=f"Instructions per call on the ARM instruction set (Unicorn, the target's "
+                    f"own machine code; {n:,} compensator vectors: edge table + seeded random, "
+                    f"{rows[0]['n_steps']:,} loop steps; min / mean / max)"),
+        Text(""),
+        table(("target", *calls),
+              [(r["target"], _fmt_cyc(r["cycles"]["comp"]), _fmt_cyc(r["cycles"]["comp_f32"]),
+                _fmt_cyc(r["cycles"]["step"]), _fmt_cyc(r["cycles"]["step_f32"]))
+               for r in rows],
+              title="Cycles per call, estimated from the executed instruction mix "
+                    "(ehss.firmware.cycles: each call's instructions and taken branches priced "
+                    "with the core's published timings, zero-wait-state memory; min / mean / "
+                    "max over the same calls, each lo-hi where a timing is a range)")]
     for r in rows:
         core = CYCLE_TABLES[r["target"]]
         note = f"; {core.note}" if core.note else ""
         if r["target"] == "cortex-m0plus":
             note += f" (the longest ehss_compensate call has {r['muls_worst']} MULS)"
-        out.append(f"  {r['target']}: {core.source}{note}")
-    out.append("")
-    out.append("Worst case from the code (longest path through the linked machine code, callees "
-               "included; '-' where a loop, e.g. in a library helper, leaves it unbounded)")
-    out.append(f"{'target':<14} {'ehss_compensate':>16} {'float anchor':>13} "
-               f"{'ehss_loop_step':>15} {'float loop step':>16}")
-    for r in rows:
-        st = r["static"]
+        out.append(Text(f"  {r['target']}: {core.source}{note}"))
 
-        def cell(k: str) -> str:
-            return "-" if st[k] is None else str(st[k])
+    def cell(st: dict[str, Any], k: str) -> str:
+        return "-" if st[k] is None else str(st[k])
 
-        out.append(f"{r['target']:<14} {cell('ehss_compensate'):>16} "
-                   f"{cell('ehss_compensate_f32'):>13} {cell('ehss_loop_step'):>15} "
-                   f"{cell('ehss_loop_step_f32'):>16}")
-    out.append("")
-    out.append("Full control period through the control task (ehss_task_poll taking a setpoint "
-               "and a sensor pair from the in-memory port: unpack, E2E checks, loop step, "
-               "command packed and queued; canned CAN script, 300 periods)")
-    for r in rows:
-        out.append(f"{r['target']:<14} {_fmt(r['task_step']):>20}")
-    out.append("")
-    out.append("Where an ehss_compensate call's instructions go (mean per call, by function)")
-    for r in rows:
-        out.append(f"{r['target']:<14} " + ", ".join(f"{k} {v:.1f}"
-                                                      for k, v in r["profile"].items()))
-    out.extend(goals(rows))
-    out.append("")
-    out.append("Flash and RAM (bytes; controller core = ehss_ctrl.o, + the libgcc helpers it "
-               "needs; image = the whole flash image, bss includes the reserved stack)")
-    out.append(f"{'target':<14} {'core text':>9} {'+helpers':>9} {'core RAM':>9} "
-               f"{'image text':>10} {'data':>6} {'bss':>6}  helpers")
-    for r in rows:
-        out.append(f"{r['target']:<14} {r['core_text']:>9} {r['core_flash']:>9} "
-                   f"{r['core_ram']:>9} {r['image']['text']:>10} {r['image']['data']:>6} "
-                   f"{r['image']['bss']:>6}  {', '.join(r['helpers']) or '-'}")
-    out.append(f"aim: controller core under {AIM_CORE_FLASH} B of flash: "
-               + ", ".join(f"{r['target']} {'met' if r['core_flash'] < AIM_CORE_FLASH else 'NOT met'}"
-                           f"{'' if r['core_flash'] < AIM_CORE_FLASH else ' with helpers'}"
-                           for r in rows))
-    out.append("")
-    out.append("Worst-case stack (bytes, static: -fstack-usage call graph, library code from its "
-               "machine code; 'seen' = painted stack in Unicorn over the loop steps)")
-    out.append(f"{'target':<14} {'loop step':>9} {'seen':>6} {'control task':>13} {'main':>6} "
-               f"{'+exception':>11}")
-    for r in rows:
-        out.append(f"{r['target']:<14} {r['stack_loop']:>9} {r['stack_loop_seen']:>6} "
-                   f"{r['stack_task']:>13} {r['stack_main']:>6} {r['exc_frame']:>11}")
-    out.append(f"control task = {TASK_ROOT}")
-    return "\n".join(out) + "\n"
+    out += [
+        Text(""),
+        table(("target", *calls),
+              [(r["target"], *(cell(r["static"], k) for k in (
+                  "ehss_compensate", "ehss_compensate_f32", "ehss_loop_step",
+                  "ehss_loop_step_f32"))) for r in rows],
+              title="Worst case from the code (longest path through the linked machine code, "
+                    "callees included; '-' where a loop, e.g. in a library helper, leaves it "
+                    "unbounded)"),
+        Text(""),
+        table(("target", "instructions min / mean / max"),
+              [(r["target"], _fmt(r["task_step"])) for r in rows],
+              title="Full control period through the control task (ehss_task_poll taking a "
+                    "setpoint and a sensor pair from the in-memory port: unpack, E2E checks, "
+                    "loop step, command packed and queued; canned CAN script, 300 periods)"),
+        Text(""),
+        table(("target", "mean instructions per call, by function"),
+              [(r["target"], ", ".join(f"{k} {v:.1f}" for k, v in r["profile"].items()))
+               for r in rows], numeric_from=2,
+              title="Where an ehss_compensate call's instructions go (mean per call, by "
+                    "function)"),
+        *(Text(g) for g in goals(rows)),
+        Text(""),
+        table(("target", "core text", "+helpers", "core RAM", "image text", "data", "bss",
+               "helpers"),
+              [(r["target"], r["core_text"], r["core_flash"], r["core_ram"], r["image"]["text"],
+                r["image"]["data"], r["image"]["bss"], ", ".join(r["helpers"]) or "-")
+               for r in rows], right=range(1, 7),
+              title="Flash and RAM (bytes; controller core = ehss_ctrl.o, + the libgcc helpers "
+                    "it needs; image = the whole flash image, bss includes the reserved stack)"),
+        Text(f"aim: controller core under {AIM_CORE_FLASH} B of flash: "
+             + ", ".join(f"{r['target']} "
+                         f"{'met' if r['core_flash'] < AIM_CORE_FLASH else 'NOT met'}"
+                         f"{'' if r['core_flash'] < AIM_CORE_FLASH else ' with helpers'}"
+                         for r in rows)),
+        Text(""),
+        table(("target", "loop step", "seen", "control task", "main", "+exception"),
+              [(r["target"], r["stack_loop"], r["stack_loop_seen"], r["stack_task"],
+                r["stack_main"], r["exc_frame"]) for r in rows],
+              title="Worst-case stack (bytes, static: -fstack-usage call graph, library code "
+                    "from its machine code; 'seen' = painted stack in Unicorn over the loop "
+                    "steps)"),
+        Text(f"control task = {TASK_ROOT}")]
+    return out
 
 
-def bench(cfg: Any, n: int = 20_000) -> str:
-    """The firmware benchmark tables for ``cfg`` (builds and runs every target)."""
+def bench(cfg: Any, n: int = 20_000) -> Result:
+    """The firmware benchmark for ``cfg`` (builds and runs every target): rows and tables."""
     check_toolchain()
     rows = [measure(cfg, t, n) for t in TARGETS]
-    return tables(rows)
+    return Result(rows, tables(rows))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -285,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("-n", type=int, default=20_000, help="vectors per measurement")
     a = p.parse_args(argv)
     try:
-        print(bench(load(a.config), n=a.n), end="")
+        print(bench(load(a.config), n=a.n).text(), end="")
     except EhssError as e:
         print(f"ehss: error: {e}", file=sys.stderr)
         return 2

@@ -10,13 +10,18 @@ from __future__ import annotations
 
 import time
 
+from rich.text import Text
+
 from ehss.codegen.config import Config
 from ehss.codegen.resources import example_config
+from ehss.codegen.tables import table
 
 from ehss.hil.closed_loop import simulate
 from ehss.hil.controllers import make_controller
 from ehss.hil.plant import Plant
 from ehss.hil.scenarios import load as load_scenario
+
+from .result import Result
 
 
 def _plant_rtf(cfg: Config, sc: object, commands: list[float], backend: str) -> float:
@@ -29,8 +34,8 @@ def _plant_rtf(cfg: Config, sc: object, commands: list[float], backend: str) -> 
     return len(commands) * T / (time.perf_counter() - t0)
 
 
-def bench(cfg: Config) -> str:
-    """Run the plant benchmark and return the printed table."""
+def bench(cfg: Config) -> Result:
+    """Run the plant benchmark: the real-time factors and their table."""
     sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)
     T = cfg.controller.sample_period_s
     rec = simulate(cfg, sc, controller="double", compensator=True)
@@ -47,12 +52,11 @@ def bench(cfg: Config) -> str:
         wall = time.perf_counter() - t0
         sim_s = len(r.columns["t_s"]) * T + sc.settle_s
         rows.append((f"closed loop, {kind} controller", sim_s / wall))
-    lines = [f"plant real-time factor, sine-heavy-load, RK4 step {cfg.plant.step_s:g} s "
-             f"({n_sub} per {T * 1e3:g} ms period), one core",
-             f"{'what':<34} {'simulated s / wall s':>21}"]
-    lines += [f"{name:<34} {rtf:>20.1f}x" for name, rtf in rows]
-    lines.append("target >= 5x, aim 20x (plant alone, C inner loop)")
-    return "\n".join(lines)
+    return Result([{"what": name, "realtime_factor": rtf} for name, rtf in rows], [
+        table(("what", "simulated s / wall s"), [(name, f"{rtf:.1f}x") for name, rtf in rows],
+              title=f"plant real-time factor, sine-heavy-load, RK4 step {cfg.plant.step_s:g} s "
+                    f"({n_sub} per {T * 1e3:g} ms period), one core"),
+        Text("target >= 5x, aim 20x (plant alone, C inner loop)")])
 
 
 if __name__ == "__main__":  # pragma: no cover
@@ -60,4 +64,5 @@ if __name__ == "__main__":  # pragma: no cover
 
     from ehss.codegen.config import load
 
-    print(bench(load(sys.argv[1] if len(sys.argv) > 1 else str(example_config()))))
+    print(bench(load(sys.argv[1] if len(sys.argv) > 1 else str(example_config()))).text(),
+          end="")

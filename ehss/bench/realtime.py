@@ -26,9 +26,13 @@ import threading
 import time
 from typing import Any
 
+from rich.console import Group, RenderableType
+from rich.text import Text
+
 from ehss.codegen.config import Config, load
 from ehss.codegen.protocol import Codec
 from ehss.codegen.resources import example_config
+from ehss.codegen.tables import table
 
 from ehss.hil import native_plant
 from ehss.hil.can_bus import parse_bus
@@ -36,6 +40,8 @@ from ehss.hil.plant import Plant
 from ehss.hil.plant_node import PlantNode
 from ehss.hil.scenarios import load as load_scenario
 from ehss.hil.sensors import sense
+
+from .result import Result
 
 
 def _python_compute(cfg: Config, period_s: float, periods: int) -> dict[str, float]:
@@ -70,20 +76,19 @@ def compute_rows(cfg: Config, periods: int = 20000) -> list[dict[str, Any]]:
     return rows
 
 
-def compute_table(rows: list[dict[str, Any]]) -> str:
-    lines = [f"plant compute per control period (advance one period, measure, quantise, pack "
-             f"the sensor pair), RK4 step <= plant.step_s; this machine ({os.cpu_count()} "
-             "cores, shared)",
-             f"{'plant':<7} {'rate':>7} {'RK4 steps':>9} {'periods':>8} {'mean us':>8} "
-             f"{'p99 us':>7} {'max us':>7} {'mean/T':>7} {'p99/T':>7} {'max/T':>7}"]
-    for r in rows:
-        T = r["period_us"]
-        lines.append(f"{r['plant']:<7} {r['hz'] / 1e3:>5g} kHz {r['substeps']:>9} "
-                     f"{r['periods']:>8} {r['mean']:>8.1f} {r['p99']:>7.1f} {r['max']:>7.1f} "
-                     f"{r['mean'] / T:>7.1%} {r['p99'] / T:>7.1%} {r['max'] / T:>7.1%}")
-    lines.append("native: ehss-plant --compute-bench (its loop body back to back, "
-                 "SCHED_OTHER; p99 from 1 us bins); python: PlantNode's loop body")
-    return "\n".join(lines)
+def compute_table(rows: list[dict[str, Any]]) -> RenderableType:
+    return Group(
+        table(("plant", "rate", "RK4 steps", "periods", "mean us", "p99 us", "max us", "mean/T",
+               "p99/T", "max/T"),
+              [(r["plant"], f"{r['hz'] / 1e3:g} kHz", r["substeps"], r["periods"],
+                f"{r['mean']:.1f}", f"{r['p99']:.1f}", f"{r['max']:.1f}",
+                f"{r['mean'] / r['period_us']:.1%}", f"{r['p99'] / r['period_us']:.1%}",
+                f"{r['max'] / r['period_us']:.1%}") for r in rows],
+              title=f"plant compute per control period (advance one period, measure, quantise, "
+                    f"pack the sensor pair), RK4 step <= plant.step_s; this machine "
+                    f"({os.cpu_count()} cores, shared)"),
+        Text("native: ehss-plant --compute-bench (its loop body back to back, SCHED_OTHER; p99 "
+             "from 1 us bins); python: PlantNode's loop body"))
 
 
 def _python_loop(cfg: Config, seconds: float) -> dict[str, Any]:
@@ -134,29 +139,28 @@ def lateness_rows(cfg: Config, seconds: float = 10.0) -> list[dict[str, Any]]:
     return rows
 
 
-def lateness_table(rows: list[dict[str, Any]], seconds: float, hz: float) -> str:
+def lateness_table(rows: list[dict[str, Any]], seconds: float, hz: float) -> RenderableType:
     def f(v: Any) -> str:
         return "-" if v is None else f"{v:.0f}"
 
-    lines = [f"wake-up lateness without CAN, {hz:g} Hz for {seconds:g} s, the three loops at "
-             f"once on this machine ({os.cpu_count()} cores, shared, load average "
-             f"{os.getloadavg()[0]:.1f})",
-             f"{'loop':<40} {'periods':>8} {'p50 us':>7} {'p99 us':>7} {'p99.9 us':>8} "
-             f"{'max us':>7} {'late periods':>12}"]
-    for r in rows:
-        lines.append(f"{r['loop']:<40} {r['periods']:>8} {f(r['p50']):>7} {f(r['p99']):>7} "
-                     f"{f(r['p99_9']):>8} {f(r['max']):>7} {r['late']:>12}")
-    lines.append("lateness: wake-up minus the period's start on the schedule; late periods: "
-                 "woke a period or more late (native: skipped and counted, as ros2_control; "
-                 "python: caught up)")
-    return "\n".join(lines)
+    return Group(
+        table(("loop", "periods", "p50 us", "p99 us", "p99.9 us", "max us", "late periods"),
+              [(r["loop"], r["periods"], f(r["p50"]), f(r["p99"]), f(r["p99_9"]), f(r["max"]),
+                r["late"]) for r in rows],
+              title=f"wake-up lateness without CAN, {hz:g} Hz for {seconds:g} s, the three "
+                    f"loops at once on this machine ({os.cpu_count()} cores, shared, load "
+                    f"average {os.getloadavg()[0]:.1f})"),
+        Text("lateness: wake-up minus the period's start on the schedule; late periods: woke a "
+             "period or more late (native: skipped and counted, as ros2_control; python: "
+             "caught up)"))
 
 
-def bench(cfg: Config, *, seconds: float = 10.0, compute_periods: int = 20000) -> str:
-    """Both tables."""
+def bench(cfg: Config, *, seconds: float = 10.0, compute_periods: int = 20000) -> Result:
+    """Both tables, and their rows."""
     hz = 1.0 / cfg.controller.sample_period_s
-    return "\n\n".join([compute_table(compute_rows(cfg, compute_periods)),
-                        lateness_table(lateness_rows(cfg, seconds), seconds, hz)])
+    compute, late = compute_rows(cfg, compute_periods), lateness_rows(cfg, seconds)
+    return Result({"compute": compute, "lateness": late},
+                  [compute_table(compute), Text(""), lateness_table(late, seconds, hz)])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -164,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", default=str(example_config()))
     ap.add_argument("--seconds", type=float, default=10.0)
     a = ap.parse_args(argv)
-    print(bench(load(a.config), seconds=a.seconds))
+    print(bench(load(a.config), seconds=a.seconds).text(), end="")
     return 0
 
 

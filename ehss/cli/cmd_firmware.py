@@ -4,18 +4,22 @@ Generates the C for the config, cross-compiles it with the firmware core and the
 under the strict warning flags, links .elf (and .hex, .bin, .map) and prints the size report
 (text, data and bss per object, the controller core alone) and the worst-case stack of the
 control task. With --target all every target is built into DIR/TARGET. Each output folder also
-gets config.toml and provenance.json.
+gets config.toml and provenance.json; the objects are in DIR/obj.
 """
 
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 from .console import ui_of
 from .options import add_config_option, load_config, provenance, writable_out
 
 DEFAULT_OUT = "build/firmware"
+# a file whose time stamp is this much before the build started is still the build's (file
+# systems with coarse time stamps round down)
+MTIME_SLACK_NS = 2_000_000_000
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -50,12 +54,11 @@ def run(args: argparse.Namespace) -> int:
     with ui.progress("building firmware", total=len(names)) as advance:
         for n, out in zip(names, outs):
             advance(0, description=f"building firmware for {n}")
+            since = time.time_ns() - MTIME_SLACK_NS
             res = build(cfg, n, out)
-            files = [res.flash.elf, res.flash.hex, res.flash.bin, res.flash.map,
-                     res.out_dir / "size.txt", res.out_dir / "size.json",
-                     res.out_dir / "stack.txt"]
-            if res.mps2 is not None:
-                files.append(res.mps2.elf)
+            # the images, linker scripts, maps and reports (the objects stay in obj/)
+            files = sorted(p for p in out.iterdir()
+                           if p.is_file() and p.stat().st_mtime_ns >= since)
             files += provenance(args, out, cfg, files)
             built.append((res, files))
             advance()

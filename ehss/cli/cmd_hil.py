@@ -1,13 +1,14 @@
-"""`ehss hil SCENARIO [--config CONFIG] [--bus BUS] [--node python|native] [--plant python|native]
-[--compensator ...] [--mode lockstep|realtime] [-o DIR]`: the closed loop over a CAN bus.
+"""ehss hil SCENARIO [--config CONFIG] [--bus BUS] [--node python|native] [--plant python|native]
+[--compensator ...] [--mode lockstep|realtime] [-o DIR]: the closed loop over a CAN bus.
 
-The plant, the controller node and this host exchange the frames of the generated ``ehss.dbc``.
-Writes ``can.log`` (candump format), ``run.csv``, ``summary.json`` (with the CAN counters) and
-the plots into DIR (default ``build/hil/SCENARIO``); with ``--compensator both`` each run goes
-into ``comp-on/`` and ``comp-off/``. BUS defaults to ``socketcan:vcan0`` where that interface
-exists, else ``virtual:ehss`` (python-can's in-process bus). ``--plant native`` runs the plant
-as the native executable (SCHED_FIFO, locked memory, clock_nanosleep; docs/realtime.md);
-``--plant-cpu N`` pins it to CPU N.
+The plant, the controller node and this host exchange the frames of the generated ehss.dbc.
+Writes can.log (candump format), run.csv, summary.json (with the CAN counters) and the plots
+into DIR (default build/hil/SCENARIO); with --compensator both each run goes into comp-on/ and
+comp-off/. Every one of those folders also holds config.toml, provenance.json and the ehss.dbc
+the run used (ehss decode RUN_DIR reads them). BUS defaults to socketcan:vcan0 where that
+interface exists, else virtual:ehss (python-can's in-process bus). --plant native runs the
+plant as the native executable (SCHED_FIFO, locked memory, clock_nanosleep; docs/realtime.md);
+--plant-cpu N pins it to CPU N.
 """
 
 from __future__ import annotations

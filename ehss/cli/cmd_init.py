@@ -1,6 +1,6 @@
-"""`ehss init DIR`: start a new bench from the bundled example.
+"""ehss init DIR: start a new bench from the bundled example.
 
-Writes ``DIR/bench.toml``, the paper's bench with a comment on every value, to edit for the
+Writes DIR/bench.toml, the paper's bench with a comment on every value, to edit for the
 user's own valve, cylinder, sensors and bus. An existing file is never overwritten.
 """
 
@@ -12,6 +12,8 @@ from typing import Any
 
 from ehss.codegen.errors import EhssError
 from ehss.codegen.resources import example_config
+
+from .console import ui_of
 
 FILES = ("bench.toml",)   # what init writes, from the bundled examples
 
@@ -38,7 +40,10 @@ def run(args: argparse.Namespace) -> int:
                 f.write(example_config(n).read_text(encoding="utf-8"))
     except OSError as e:
         raise EhssError(f"DIR {out}: cannot write: {e.strerror or e}") from None
-    for n in FILES:
-        print(out / n)
-    print(f"next: ehss generate {out / FILES[0]} -o {out / 'gen'}")
+    ui = ui_of(args)
+    written = [out / n for n in FILES]
+    nxt = f"ehss generate {out / FILES[0]} -o {out / 'gen'}"
+    ui.files(written)
+    ui.show(f"next: {nxt}")
+    ui.emit({"command": "init", "files": [str(p) for p in written], "next": nxt})
     return 0

@@ -7,12 +7,12 @@ import argparse
 import dataclasses
 
 from ehss.codegen.build import Flavor
-from ehss.codegen.config import load
+from ehss.codegen.config import Config, load
 from ehss.codegen.design import design
 from ehss.codegen.host import HostController
-from ehss.codegen.verify import envelope
+from ehss.codegen.verify import Report, envelope
 
-from .console import log, ui_of
+from .console import UI, log, ui_of
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -24,14 +24,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.set_defaults(run=run)
 
 
+def prove(ui: UI, cfg: Config, cc: str = "gcc") -> Report:
+    """Build cfg's C with cc and sweep the envelope, a progress bar for each."""
+    with ui.progress(f"building the generated C with {cc}"):
+        ctrl = HostController(cfg, Flavor(cc=cc))
+    with ui.progress("sweeping the envelope (vectors)", total=0) as advance:
+        return envelope(design(cfg), ctrl.compensate,
+                        progress=lambda done, n: advance(done=done, of=n))
+
+
 def run(args: argparse.Namespace) -> int:
     ui = ui_of(args)
-    cfg = load(args.config)
-    d = design(cfg)
-    with ui.progress(f"building the generated C with {args.cc}"):
-        ctrl = HostController(cfg, Flavor(cc=args.cc))
-    with ui.progress("sweeping the envelope (vectors)", total=0) as advance:
-        report = envelope(d, ctrl.compensate, progress=lambda done, n: advance(done=done, of=n))
+    report = prove(ui, load(args.config), args.cc)
     ui.show(report.rich_table(title=f"ehss verify {args.config} ({args.cc}, -O2, strict "
                                     "warnings)"))
     ui.emit({"command": "verify", "config": str(args.config), "cc": args.cc, "ok": report.ok,

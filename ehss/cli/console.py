@@ -23,6 +23,7 @@ from typing import Any, Callable, Iterable, Iterator
 
 from rich.console import Console, RenderableType
 from rich.logging import RichHandler
+from rich.text import Text
 from rich.progress import (BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn,
                            TimeElapsedColumn)
 
@@ -70,6 +71,7 @@ class UI:
         """Print tables or lines for people (nothing with -q or --json)."""
         if not self.people:
             return
+        renderables = tuple(Text(r) if isinstance(r, str) else r for r in renderables)
         if self.out.is_terminal:
             for r in renderables:
                 self.out.print(r)
@@ -85,7 +87,7 @@ class UI:
     def emit(self, doc: Any) -> None:
         """With --json: the command's JSON document on stdout, one line."""
         if self.json:
-            sys.stdout.write(json.dumps(doc) + "\n")
+            sys.stdout.write(json.dumps(doc, default=jsonable) + "\n")
             sys.stdout.flush()
 
     def begin(self, description: str, total: float | None = None) -> Advance:
@@ -131,6 +133,11 @@ class UI:
             yield advance
         finally:
             self.end()
+
+
+def jsonable(o: Any) -> Any:
+    """JSON for what the documents may hold beside plain data: numpy values, paths."""
+    return o.tolist() if hasattr(o, "tolist") else str(o)
 
 
 def ui_of(args: Any) -> UI:

@@ -1,25 +1,27 @@
-"""`ehss demo [--config CONFIG] [-o DIR]`: the main job end to end, with its tables.
+"""ehss demo [--config CONFIG] [-o DIR]: the main job end to end, with its tables.
 
 1. generate the controller, CAN database and pack/unpack into DIR/gen;
 2. verify the C against the double model over the whole envelope (the accuracy table);
 3. run the paper's heavy-load sine in closed loop without CAN, compensator off and on;
 4. run the same over the CAN bus (the default bus) with the plant as its own node.
 
-DIR defaults to ``build/demo``; without ``--config`` the bundled paper bench is used.
+DIR defaults to build/demo; without --config the bundled paper bench is used. Every folder
+written holds config.toml and provenance.json.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from pathlib import Path
 from typing import Any
 
+from rich.console import Group, RenderableType
+from rich.text import Text
+
 from ehss.codegen.config import Config
-from ehss.codegen.design import design
 from ehss.codegen.generate import generate
-from ehss.codegen.host import HostController
-from ehss.codegen.verify import envelope
 from ehss.codegen.writer import write_files
 from ehss.hil import hil
 from ehss.hil.can_bus import default_bus
@@ -27,11 +29,18 @@ from ehss.hil.paper import PAPER_DP_MPA, PAPER_MAX_ERROR_MM, PAPER_P1_MPA
 from ehss.hil.scenarios import load as load_scenario
 from ehss.hil.sim import run_many
 
-from .options import add_config_option, config_path, load_config, writable_out
+from .cmd_verify import prove
+from .console import ui_of
+from .options import add_config_option, config_path, load_config, provenance, writable_out
+from .runs import plots_written, runs_table, write_run_provenance
 
 DEFAULT_OUT = "build/demo"
+SCENARIO = "sine-heavy-load"
+RUNS = (False, True)    # compensator off, then on: the paper's comparison
 PAPER = ("ratio on/off {ratio:.2f} (paper {on:g}/{off:g} = {paper:.2f}); paper P_1 "
          "{p1[0]}-{p1[1]} MPa, valve drop {dp[0]}-{dp[1]} MPa")
+# the paper's number beside each run
+PAPER_COLUMN = ("paper max err mm", lambda s: f"{PAPER_MAX_ERROR_MM[s['compensator']]:.1f}")
 
 
 def add_parser(sub: Any) -> None:
@@ -43,72 +52,79 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(run=run)
 
 
-def sim_table(cfg: Config, out_dir: str | Path) -> str:
-    """sine-heavy-load with and without the compensator, no CAN; the table beside the paper."""
-    sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)
+def sim_step(cfg: Config, out_dir: str | Path) -> tuple[RenderableType, list[dict[str, Any]],
+                                                         list[str]]:
+    """sine-heavy-load with and without the compensator, no CAN: the table beside the paper,
+    the summaries and the plots."""
+    sc = load_scenario(SCENARIO, cfg.cylinder.stroke)
     t0 = time.perf_counter()
-    recs, info = run_many(cfg, sc, (False, True), controller="fixed", out_dir=out_dir)
+    recs, info = run_many(cfg, sc, RUNS, controller="fixed", out_dir=out_dir)
     wall = time.perf_counter() - t0
-    lines = [f"sine-heavy-load: {sc.description}; controller fixed, "
-             f"{sc.periods:g} periods, {wall:.1f} s wall",
-             f"{'scenario':<16} {'compensator':<11} {'max err mm':>10} {'rms err mm':>10} "
-             f"{'P_S-P_1 MPa':>11} {'P_1 MPa':>11} {'paper max err':>14}"]
-    for r in recs:
-        s = r.summary
-        lines.append(f"{s['scenario']:<16} {'on' if s['compensator'] else 'off':<11} "
-                     f"{s['max_abs_error_mm']:>10.3f} {s['rms_error_mm']:>10.3f} "
-                     f"{s['dp_min_mpa']:>5.2f}-{s['dp_max_mpa']:<5.2f} "
-                     f"{s['p1_min_mpa']:>5.2f}-{s['p1_max_mpa']:<5.2f} "
-                     f"{PAPER_MAX_ERROR_MM[s['compensator']]:>11.1f} mm")
     err = {r.compensator: r.summary["max_abs_error_mm"] for r in recs}
     on, off = PAPER_MAX_ERROR_MM[True], PAPER_MAX_ERROR_MM[False]
-    lines.append(PAPER.format(ratio=err[True] / err[False], on=on, off=off, paper=on / off,
-                              p1=PAPER_P1_MPA, dp=PAPER_DP_MPA))
-    lines.append("plots: " + ", ".join(info["plots"]))
-    lines.append(f"summary: {Path(out_dir) / 'summary.json'}")
-    return "\n".join(lines)
+    view = Group(
+        runs_table(info["summaries"], extra=[PAPER_COLUMN],
+                   title=f"{sc.name}: {sc.description}; {sc.periods:g} periods, "
+                         f"{wall:.1f} s wall"),
+        Text(PAPER.format(ratio=err[True] / err[False], on=on, off=off, paper=on / off,
+                          p1=PAPER_P1_MPA, dp=PAPER_DP_MPA)),
+        Text("plots: " + ", ".join(info["plots"])))
+    return view, info["summaries"], info["plots"]
 
 
-def hil_table(cfg: Config, out_dir: str | Path, bus: str | None = None,
-              node: str = "python") -> str:
-    """sine-heavy-load with and without the compensator over the default bus."""
-    sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)
+def hil_step(cfg: Config, out_dir: str | Path, bus: str | None = None,
+             node: str = "python") -> tuple[RenderableType, list[hil.HilResult]]:
+    """sine-heavy-load with and without the compensator over the default bus: the table and
+    the runs."""
+    sc = load_scenario(SCENARIO, cfg.cylinder.stroke)
     bus = bus or default_bus()
-    results = hil.run_many(cfg, sc, (False, True), bus=bus, node=node, out_dir=out_dir)
-    lines = [f"HIL sine-heavy-load over {bus}, {node} node, lockstep: {sc.description}",
-             f"{'compensator':<11} {'max err mm':>10} {'rms err mm':>10} {'dp MPa':>11} "
-             f"{'frames sent':>11} {'rejected':>8} {'paper max err':>14}"]
-    for r in sorted(results, key=lambda r: r.record.compensator):
-        s = r.record.summary
-        lines.append(f"{'on' if s['compensator'] else 'off':<11} {s['max_abs_error_mm']:>10.3f} "
-                     f"{s['rms_error_mm']:>10.3f} {s['dp_min_mpa']:>5.2f}-{s['dp_max_mpa']:<5.2f} "
-                     f"{s['frames_sent']:>11} {s['frames_rejected']:>8} "
-                     f"{PAPER_MAX_ERROR_MM[s['compensator']]:>11.1f} mm")
-    lines.append(f"logs, CSV, plots and summary.json in {out_dir}")
-    return "\n".join(lines)
+    results = hil.run_many(cfg, sc, RUNS, bus=bus, node=node, out_dir=out_dir)
+    view = runs_table([r.record.summary for r in results], extra=[PAPER_COLUMN],
+                      title=f"HIL {sc.name}, lockstep: {sc.description}")
+    return view, results
 
 
-def _step(title: str) -> None:
-    print(f"\n=== {title} ===", flush=True)
+def _step(title: str) -> Text:
+    return Text(f"\n=== {title} ===", style="bold")
 
 
 def run(args: argparse.Namespace) -> int:
+    ui = ui_of(args)
     t0 = time.perf_counter()
     path = config_path(args)
     cfg = load_config(args)
     out = writable_out(Path(args.out))
-    _step(f"1. ehss generate {path} -o {out / 'gen'}")
+    written: list[Path] = []
+
+    ui.show(_step(f"1. ehss generate {path} -o {out / 'gen'}"))
     gen = write_files(generate(cfg), out / "gen")
-    for p in sorted(gen.iterdir()):
-        if p.is_file():
-            print(f"  {p}  ({p.stat().st_size} bytes)")
-    _step(f"2. ehss verify {path}: generated C (gcc, strict) against the double model")
-    report = envelope(design(cfg), HostController(cfg).compensate)
-    print(report.table())
-    _step("3. ehss sim sine-heavy-load --compensator both (closed loop, no CAN)")
-    print(sim_table(cfg, out / "sim"))
-    _step("4. ehss hil sine-heavy-load --compensator both (over CAN, default bus)")
-    print(hil_table(cfg, out / "hil"))
-    print(f"\ndemo done in {time.perf_counter() - t0:.0f} s "
-          f"({'PASS' if report.ok else 'FAIL: error bound broken'})")
+    files = sorted(p for p in gen.iterdir() if p.is_file() and p.name != "provenance.json")
+    files += provenance(args, gen, cfg, files, can=True)
+    ui.files(files, title=f"the generated files in {gen}")
+    written += files
+
+    ui.show(_step(f"2. ehss verify {path}: generated C (gcc, strict) against the double model"))
+    report = prove(ui, cfg)
+    ui.show(report.rich_table())
+
+    ui.show(_step(f"3. ehss sim {SCENARIO} --compensator both (closed loop, no CAN)"))
+    with ui.progress(f"simulating {SCENARIO}, compensator off and on"):
+        view, sim_summaries, plots = sim_step(cfg, out / "sim")
+    written += write_run_provenance(args, out / "sim", cfg, RUNS, plots=plots)
+    ui.show(view, f"summary: {out / 'sim' / 'summary.json'}")
+
+    ui.show(_step(f"4. ehss hil {SCENARIO} --compensator both (over CAN, default bus)"))
+    with ui.progress(f"running {SCENARIO} over CAN, compensator off and on"):
+        view, results = hil_step(cfg, out / "hil")
+    written += write_run_provenance(args, out / "hil", cfg, RUNS,
+                                    logs=[r.log_path for r in results],
+                                    plots=plots_written(out / "hil", RUNS), can=True)
+    ui.show(view, f"logs, CSV, plots and summary.json in {out / 'hil'}")
+
+    written += provenance(args, out, cfg, written, can=True)
+    ui.show(f"\ndemo done in {time.perf_counter() - t0:.0f} s "
+            f"({'PASS' if report.ok else 'FAIL: error bound broken'})")
+    ui.emit({"command": "demo", "ok": report.ok, "verify": dataclasses.asdict(report),
+             "sim": sim_summaries, "hil": [r.record.summary for r in results],
+             "files": [str(p) for p in written]})
     return 0 if report.ok else 1

@@ -191,7 +191,7 @@ def test_cli_firmware(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
 
 
 @pytest.mark.parametrize("argv,msg", [
-    (["firmware", "--target", "cortex-m9"], "--target: got 'cortex-m9'"),
+    (["firmware", "--target", "cortex-m9"], "--target: invalid choice: 'cortex-m9'"),
     (["firmware"], "--target"),
     (["firmware", "--target", "cortex-m3", "--config", "/nonexistent.toml"], "cannot read"),
 ])

@@ -150,7 +150,7 @@ def test_cli_sim_runs_and_writes(tmp_path: Path, capsys: pytest.CaptureFixture[s
 @pytest.mark.parametrize("argv, words", [
     (["sim", "no-such-scenario"], ["no-such-scenario", "sine-heavy-load", "dp-sweep"]),
     (["sim", "dp-sweep", "--compensator", "maybe"], ["--compensator", "'on', 'off', 'both'"]),
-    (["sim", "dp-sweep", "--controller", "analog"], ["--controller", "fixed, double"]),
+    (["sim", "dp-sweep", "--controller", "analog"], ["--controller", "'fixed', 'double'"]),
     (["sim", "dp-sweep", "--config", "/nonexistent.toml"], ["/nonexistent.toml"]),
     (["sim"], ["SCENARIO"]),
 ])

@@ -41,15 +41,18 @@ def pct(share: float | None, decimals: int = 1) -> str:
 
 def table(columns: Sequence[str], rows: Iterable[Sequence[Any]], *, title: str | None = None,
           caption: str | None = None, numeric_from: int = 1,
-          right: Iterable[int] | None = None) -> RenderableType:
+          right: Iterable[int] | None = None, widths: Sequence[int | None] | None = None,
+          show_header: bool = True) -> RenderableType:
     """A table of ``rows`` (cells converted with str) under ``columns``, its title line above
     it; the columns of the numbers are right-aligned: those at the indices ``right``, or all
-    from ``numeric_from`` on."""
+    from ``numeric_from`` on. ``widths`` fixes column widths (None: measured), so that tables
+    printed one after another (a stream, without the header after the first) line up."""
     right = set(right) if right is not None else set(range(numeric_from, len(columns)))
     t = Table(caption=caption, box=box.SIMPLE_HEAD, caption_justify="left", show_edge=False,
-              pad_edge=False)
+              pad_edge=False, show_header=show_header)
     for i, c in enumerate(columns):
-        t.add_column(Text(c), justify="right" if i in right else "left")
+        t.add_column(Text(c), justify="right" if i in right else "left",
+                     width=widths[i] if widths else None)
     for r in rows:
         t.add_row(*(Text("-" if v is None else str(v)) for v in r))
     return _titled(title, t)

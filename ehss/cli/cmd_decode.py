@@ -23,6 +23,8 @@ from .console import ui_of
 from .options import bounded_int
 
 LOG_STEM = "can"   # the log of a run: can.log, can.asc, can.blf, ...
+COLUMNS = ("t s", "id", "message", "signals")
+CHUNK = 200        # frames a table: the output streams, in columns that line up
 
 
 def add_parser(sub: Any) -> None:
@@ -113,7 +115,19 @@ def run(args: argparse.Namespace) -> int:
         raise EhssError(f"--message: got {', '.join(sorted(names - known))}; allowed: "
                         f"{', '.join(sorted(known))}")
     units = {(m.name, s.name): s.unit for m in db.messages for s in m.signals}
-    rows = []
+    ui.show(f"{log} decoded with {run_dir / prov['dbc_file']} (config "
+            f"{prov.get('config_name')}, sha256 {str(prov.get('config_sha256'))[:12]}...)")
+    widths = (12, 5, max(len(n) for n in known), None)
+    rows: list[tuple[str, ...]] = []
+    chunks = 0
+
+    def flush() -> None:
+        nonlocal chunks
+        if rows or not chunks:
+            ui.show(table(COLUMNS, rows, right=(0,), widths=widths, show_header=not chunks))
+        rows.clear()
+        chunks += 1
+
     for i, f in enumerate(frames(log, db, names)):
         if args.limit is not None and i >= args.limit:
             break
@@ -122,8 +136,8 @@ def run(args: argparse.Namespace) -> int:
         elif ui.people:
             rows.append((f"{f['t_s']:.6f}", f"0x{f['id']:03x}", f["name"] or "unknown",
                          _signals_text(f, units)))
-    ui.show(table(("t s", "id", "message", "signals"), rows, right=(0,),
-                  title=f"{log} decoded with {run_dir / prov['dbc_file']} "
-                        f"(config {prov.get('config_name')}, sha256 "
-                        f"{str(prov.get('config_sha256'))[:12]}...)"))
+            if len(rows) == CHUNK:
+                flush()
+    if ui.people:
+        flush()
     return 0

@@ -14,6 +14,8 @@ from ehss.codegen.errors import EhssError
 from ehss.codegen.provenance import write_provenance
 from ehss.codegen.resources import example_config
 
+from .console import log
+
 
 def add_config_option(p: Any) -> None:
     """``--config CONFIG``; without it, the bundled paper bench."""
@@ -91,4 +93,6 @@ def provenance(args: argparse.Namespace, out: Path, cfg: Config,
     """The provenance files of an output folder (:mod:`ehss.codegen.provenance`), with this
     invocation's command line; returns the paths written."""
     command = getattr(args, "argv", None) or ["ehss", str(getattr(args, "command", ""))]
-    return write_provenance(out, cfg, files, command=command, can=can)
+    written = write_provenance(out, cfg, files, command=command, can=can)
+    log.debug("provenance of %s: %s", out, ", ".join(p.name for p in written))
+    return written

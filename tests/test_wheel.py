@@ -466,8 +466,12 @@ def test_hil_over_a_virtual_bus(rig: Rig) -> None:
     for run in s["runs"]:
         assert run["bus"] == "virtual:wheel" and run["frames_received"] > 0, run
     for sub in ("comp-on", "comp-off"):
-        for name in ("can.log", "run.csv", "summary.json"):
+        for name in ("can.log", "run.csv", "summary.json", "config.toml", "provenance.json",
+                     "ehss.dbc"):
             assert (rig.work / "hil" / sub / name).is_file(), f"no hil/{sub}/{name}"
+    r = rig.run("decode", "hil/comp-on", "--json", "--limit", "3")
+    assert r.returncode == 0, _describe(r)
+    assert [json.loads(line)["id"] > 0 for line in r.stdout.splitlines()] == [True] * 3
 
 
 def test_hil_with_the_native_node(rig: Rig) -> None:
@@ -484,9 +488,11 @@ def test_hil_with_the_native_node(rig: Rig) -> None:
 
 
 def test_bench_plant(rig: Rig) -> None:
-    r = rig.run("bench", "--only", "plant")
+    r = rig.run("bench", "--only", "plant", "-o", "bench", creates=("bench",))
     assert r.returncode == 0, _describe(r)
     assert "(plant:" in r.stdout, _describe(r)
+    for name in ("bench.txt", "bench.json", "config.toml", "provenance.json"):
+        assert (rig.work / "bench" / name).is_file(), f"no bench/{name}\n{_describe(r)}"
 
 
 def test_firmware_for_cortex_m3(rig: Rig) -> None:

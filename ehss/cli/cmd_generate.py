@@ -9,6 +9,7 @@ version, the command line and every file written).
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from ehss.codegen.config import load
 from ehss.codegen.generate import generate
@@ -16,7 +17,6 @@ from ehss.codegen.writer import write_files
 
 from .console import ui_of
 from .options import provenance, writable_out
-from pathlib import Path
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]

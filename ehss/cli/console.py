@@ -23,9 +23,9 @@ from typing import Any, Callable, Iterable, Iterator
 
 from rich.console import Console, RenderableType
 from rich.logging import RichHandler
-from rich.text import Text
 from rich.progress import (BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn,
                            TimeElapsedColumn)
+from rich.text import Text
 
 from ehss.codegen.tables import plain, table
 
@@ -44,9 +44,8 @@ class UI:
     def __init__(self, *, verbosity: int = 0, quiet: bool = False, json_mode: bool = False):
         self.quiet = quiet
         self.json = json_mode
-        self.verbosity = verbosity
         self._bar: Progress | None = None
-        # stdout's console is made now, on the sys.stdout of this call (pytest swaps it)
+        # without a file, rich writes to sys.stdout/sys.stderr as they are at each print
         self.out = Console(highlight=False)
         self.err = Console(stderr=True, highlight=False)
         handler = RichHandler(console=self.err, show_path=False, show_time=verbosity >= 2,

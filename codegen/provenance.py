@@ -9,14 +9,14 @@ Every command that writes an output folder (generate, sim, hil, firmware, bench)
   log decodes with the right scaling (``ehss decode``); a folder of ``ehss generate`` already
   holds it;
 * ``provenance.json``: the keys of :data:`KEYS` (``config_sha256`` as in the generated files'
-  banner and the manifest, ``generator_version``, the command line, ``created_utc``, the DBC's
-  file name and hash or null, and ``files``: each file the command wrote, as a path relative to
-  the folder with its size and sha256).
+  banner and the manifest, ``generator_version``, the command line, the DBC's file name and
+  hash or null, and ``files``: each file the command wrote, as a path relative to the folder
+  with its size and sha256). No time stamp: the same command over the same config writes the
+  same bytes (the files' own times say when).
 """
 
 from __future__ import annotations
 
-import datetime
 import hashlib
 import json
 import os
@@ -35,7 +35,7 @@ CONFIG_FILE = "config.toml"
 DBC_FILE = "ehss.dbc"
 PROVENANCE_FILE = "provenance.json"
 KEYS = ("generator", "generator_version", "config_name", "config_sha256", "config_file",
-        "dbc_file", "dbc_sha256", "command", "created_utc", "files")
+        "dbc_file", "dbc_sha256", "command", "files")
 
 
 def _sha256(path: Path) -> str:
@@ -93,8 +93,6 @@ def write_provenance(out_dir: str | Path, cfg: Config, files: Iterable[str | Pat
                "config_sha256": config_sha256(cfg), "config_file": CONFIG_FILE,
                "dbc_file": DBC_FILE if can else None, "dbc_sha256": dbc_sha,
                "command": list(command),
-               "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(
-                   timespec="seconds"),
                "files": dict(sorted(listed.items()))}
         _write(out / PROVENANCE_FILE, json.dumps(doc, indent=2) + "\n")
     except OSError as e:

@@ -73,6 +73,15 @@ def test_generate_records_its_provenance(tmp_path: Path,
     assert set(prov["files"]) == {Path(p).name for p in doc["files"]} - {"provenance.json"}
 
 
+def test_the_same_generate_twice_writes_the_same_bytes(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    snapshots = []
+    for _ in range(2):
+        assert main(["-q", "generate", str(CONFIGS["bench"]), "-o", str(tmp_path)]) == 0
+        snapshots.append({p.name: p.read_bytes() for p in tmp_path.iterdir()})
+    assert snapshots[0] == snapshots[1] and "provenance.json" in snapshots[0]
+
+
 def test_sim_records_provenance_in_every_run_folder(tmp_path: Path,
                                                     capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "sim"

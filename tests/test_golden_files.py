@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -33,6 +34,11 @@ def test_cli_regeneration_is_byte_stable(tmp_path: Path) -> None:
                            capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
         outs.append({p.name: p.read_bytes() for p in out.iterdir()})
+    # provenance.json records the command line, which names the folder: all else is equal
+    provs = [json.loads(o.pop("provenance.json")) for o in outs]
+    assert [p.pop("command")[-1] for p in provs] == [str(tmp_path / "gen0"),
+                                                      str(tmp_path / "gen1")]
+    assert provs[0] == provs[1]
     assert outs[0] == outs[1]
     assert {"ehss_ctrl.h", "ehss_ctrl.c", "manifest.json"} <= set(outs[0])
 

@@ -27,7 +27,7 @@ from rich.progress import (BarColumn, MofNCompleteColumn, Progress, SpinnerColum
                            TimeElapsedColumn)
 from rich.text import Text
 
-from ehss.codegen.tables import plain, table
+from ehss.codegen.tables import PLAIN_WIDTH, plain, table
 
 log = logging.getLogger("ehss")
 
@@ -48,6 +48,8 @@ class UI:
         # without a file, rich writes to sys.stdout/sys.stderr as they are at each print
         self.out = Console(highlight=False)
         self.err = Console(stderr=True, highlight=False)
+        if not self.err.is_terminal:   # log lines into a file or a pipe: not wrapped at 80
+            self.err = Console(stderr=True, highlight=False, width=PLAIN_WIDTH)
         handler = RichHandler(console=self.err, show_path=False, show_time=verbosity >= 2,
                               rich_tracebacks=False, markup=False)
         for h in list(log.handlers):

@@ -97,9 +97,10 @@ def frames(log: Path, db: Any, names: set[str] | None) -> Iterator[dict[str, Any
 
 
 def _signals_text(f: dict[str, Any], units: dict[tuple[str, str], str]) -> str:
+    """A frame's signals as "name value unit, ..." (its data in hex if it did not decode)."""
     if f["signals"] is None:
         return f.get("error") or f"data {f['data']}"
-    return ", ".join(f"{k} {v:.6g}{' ' + units[(f['name'], k)] if units.get((f['name'], k)) else ''}"
+    return ", ".join(" ".join(filter(None, (k, f"{v:.6g}", units.get((f["name"], k)))))
                      for k, v in f["signals"].items())
 
 

@@ -19,10 +19,11 @@ from ehss import __version__
 from ehss.cli import cmd_bench
 from ehss.cli.main import build_parser, main
 from ehss.cli.options import bounded_int, positive_float
+from ehss.cli.runs import runs_table
 from ehss.codegen import config
 from ehss.codegen.dbc import render_dbc
 from ehss.codegen.provenance import KEYS
-from ehss.codegen.tables import sig
+from ehss.codegen.tables import plain, sig
 
 from .conftest import CONFIGS
 
@@ -279,3 +280,12 @@ def test_positive_float_and_bounded_int_accept() -> None:
                                      (-0.01234, "-0.0123")])
 def test_three_significant_digits(x: float | None, text: str) -> None:
     assert sig(x) == text
+
+
+@pytest.mark.parametrize("mode, shown", [("lockstep", False), ("realtime", True)])
+def test_real_time_columns_only_for_real_time_runs(mode: str, shown: bool) -> None:
+    s = {"compensator": True, "mode": mode, "bus": "virtual:x", "max_abs_error_mm": 0.41234,
+         "deadline_misses": 3, "latency_us_p50": 389.0, "latency_us_p99": 478.2}
+    text = plain(runs_table([s], title="t"))
+    assert "0.412" in text and "bus virtual:x" in text
+    assert ("misses" in text, "lat p99" in text, "478" in text) == (shown, shown, shown)

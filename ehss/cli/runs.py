@@ -53,10 +53,10 @@ COLUMNS: dict[str, tuple[str, Callable[[dict[str, Any]], str]]] = {
     "rejected": ("frames_rejected", _key("frames_rejected", str)),
     "faults": ("faults", lambda s: ", ".join(map(str, s["faults"])) or "-"),
     "misses": ("deadline_misses", _key("deadline_misses", str)),
-    "lat p50 us": ("latency_us_p50", _key("latency_us_p50")),
-    "lat p99 us": ("latency_us_p99", _key("latency_us_p99")),
-    "lat max us": ("latency_us_max", _key("latency_us_max")),
-    "wake p99 us": ("wakeup_late_us_p99", _key("wakeup_late_us_p99")),
+    "lat p50": ("latency_us_p50", _key("latency_us_p50")),
+    "lat p99": ("latency_us_p99", _key("latency_us_p99")),
+    "lat max": ("latency_us_max", _key("latency_us_max")),
+    "wake p99": ("wakeup_late_us_p99", _key("wakeup_late_us_p99")),
     "overruns": ("overruns", _key("overruns", str)),
 }
 
@@ -85,6 +85,8 @@ def runs_table(summaries: Sequence[dict[str, Any]], *, title: str,
     cols = [(h, f) for h, (k, f) in COLUMNS.items()
             if k not in same and any(s.get(k) is not None for s in runs)]
     cols += list(extra)
+    if any(COLUMNS[h][0] in REALTIME_KEYS[1:] for h, _ in cols if h in COLUMNS):
+        title += "; lat: latency, wake: wake-up lateness, in us"
     return table([h for h, _ in cols], [[f(s) for _, f in cols] for s in runs], title=title,
                  numeric_from=sum(1 for h, _ in cols if h in ("compensator", *IDENTITY)))
 

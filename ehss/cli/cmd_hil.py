@@ -30,7 +30,6 @@ MAX_PERIODS = 1000
 MAX_PEER_TIMEOUT_S = 600
 
 
-
 def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser("hil", help="closed loop over a CAN bus (plant, node, host)",
                               description=__doc__.splitlines()[0] if __doc__ else None)

@@ -1,29 +1,28 @@
-"""`ehss hil SCENARIO [--config CONFIG] [--bus BUS] [--node python|native] [--plant python|native]
-[--compensator ...] [--mode lockstep|realtime] [--inject KIND@PERIOD,...] [-o DIR]`: the closed
+"""ehss hil SCENARIO [--config CONFIG] [--bus BUS] [--node python|native] [--plant python|native]
+[--compensator ...] [--mode lockstep|realtime] [--inject KIND@PERIOD,...] [-o DIR]: the closed
 loop over a CAN bus.
 
-The plant, the controller node and this host exchange the frames of the generated ``ehss.dbc``.
-Writes the CAN log (``--log-format``: ``can.log`` candump, ``can.asc``, ``can.blf``),
-``run.csv``, ``summary.json`` (with the CAN counters) and the plots into DIR (default
-``build/hil/SCENARIO``); with ``--compensator both`` each run goes into ``comp-on/`` and
-``comp-off/``. BUS is any python-can interface (docs/bench.md); it defaults to python-can's own
-configuration, else ``socketcan:vcan0`` where that interface exists, else ``virtual:ehss``
-(python-can's in-process bus). ``--plant native`` runs the plant
-as the native executable (SCHED_FIFO, locked memory, clock_nanosleep; docs/realtime.md);
-``--plant-cpu N`` pins it to CPU N. ``--inject`` injects faults (:mod:`ehss.hil.inject`;
-docs/bench.md).
+The plant, the controller node and this host exchange the frames of the generated ehss.dbc.
+Writes the CAN log (--log-format: can.log candump, can.asc, can.blf), run.csv, summary.json
+(with the CAN counters) and the plots into DIR (default build/hil/SCENARIO); with --compensator
+both each run goes into comp-on/ and comp-off/. Every one of those folders also holds
+config.toml, provenance.json and the ehss.dbc the run used (ehss decode RUN_DIR reads them).
+BUS is any python-can interface (docs/can.md); it defaults to python-can's own configuration,
+else socketcan:vcan0 where that interface exists, else virtual:ehss (python-can's in-process
+bus). --plant native runs the plant as the native executable (SCHED_FIFO, locked memory,
+clock_nanosleep; docs/realtime.md); --plant-cpu N pins it to CPU N. --inject injects faults
+(ehss.hil.inject; docs/bench.md).
 
 Exit status: 0 for a complete run without a fault; 1 for a run that ended in a fault of a node
-(``faults`` in the summary not empty) or whose peer died, or that is incomplete (its summary
-says why: ``complete`` false, ``peer_lost``); 2 for bad input; 130/143 (128 + the signal) when
-SIGINT/SIGTERM ended it: the plant and node are ended at once, the log flushed and the runs so
-far written with ``"complete": false, "interrupted": "SIGTERM"``.
+(faults in the summary not empty) or whose peer died, or that is incomplete (its summary says
+why: complete false, peer_lost); 2 for bad input; 130/143 (128 + the signal) when SIGINT/SIGTERM
+ended it: the plant and node are ended at once, the log flushed and the runs so far written with
+"complete": false, "interrupted": "SIGTERM".
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -32,18 +31,15 @@ from ehss.codegen.errors import EhssError
 from ehss.hil.can_log import LOG_FORMATS
 from ehss.hil.inject import FAULT_KINDS, parse_injections
 
+from .console import ui_of
 from .options import (add_compensator_option, add_config_option, compensator_runs,
                       load_config, writable_out)
+from .runs import plots_written, runs_table, write_run_provenance
 
 # bounds of the numeric options (NaN and inf fail them too): a run of at most 1000 sine periods,
 # a peer silent for at most 10 minutes
 MAX_PERIODS = 1000
 MAX_PEER_TIMEOUT_S = 600
-SUMMARY_KEYS = ("compensator", "bus", "node", "max_abs_error_mm", "rms_error_mm", "dp_min_mpa",
-                "dp_max_mpa", "frames_sent", "frames_received", "frames_rejected",
-                "deadline_misses", "latency_us_p50", "latency_us_p99", "faults", "plant",
-                "latency_us_p99_9", "latency_us_max", "wakeup_late_us_p99", "overruns",
-                "periods_expected", "periods_recorded", "complete", "host_rejected")
 
 
 def add_parser(subparsers: Any) -> None:
@@ -113,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
     if args.periods is not None:
         sc = sc.with_(periods=args.periods)
     out = writable_out(Path(args.out) if args.out else Path("build") / "hil" / sc.name)
+    ui_of(args).begin(f"running {sc.name} over {bus} ({args.mode}, {args.compensator})")
     try:
         with hil.signals_end_the_run():
             results = hil.run_many(cfg, sc, compensator_runs(args), bus=bus, node=args.node,
@@ -121,16 +118,35 @@ def run(args: argparse.Namespace) -> int:
                                    plant_cpu=args.plant_cpu, log_format=args.log_format,
                                    inject=args.inject)
     except hil.Interrupted as e:
+        ui_of(args).end()
         print(f"ehss: {e}: the run stopped; what it recorded is in {out} (incomplete)",
               file=sys.stderr)
         return 128 + e.signum
     except PeerLost as e:
+        ui_of(args).end()
         print(f"ehss: {e}; what the run recorded is in {out} (incomplete)", file=sys.stderr)
         return 1
-    bad = 0
-    for r in results:
-        s = r.record.summary
-        print(json.dumps({k: s.get(k) for k in SUMMARY_KEYS}))
-        bad |= bool(s["faults"]) or not s["complete"]
-    print(f"wrote {out}/summary.json, run.csv and {results[0].log_path.name}")
+    return _report(args, cfg, out, sc, results)
+
+
+def _report(args: argparse.Namespace, cfg: Any, out: Path, sc: Any, results: Any) -> int:
+    """The provenance of the run folders, then the runs table and the files written; exit 1
+    when a run faulted or is incomplete."""
+    ui = ui_of(args)
+    ui.end()
+    runs = compensator_runs(args)
+    written = write_run_provenance(args, out, cfg, runs, logs=[r.log_path for r in results],
+                                   plots=plots_written(out, runs), can=True)
+    summaries = [r.record.summary for r in results]
+    ui.show(runs_table(summaries, title=f"ehss hil {sc.name}, {args.mode}: {sc.description}"))
+    ui.files(written)
+    ui.emit({"command": "hil", "scenario": sc.name, "out": str(out),
+             "runs": summaries,
+             "files": [str(p) for p in written]})
+    bad = [s for s in summaries if s["faults"] or not s["complete"]]
+    for s in bad:
+        print(f"ehss: the run with the compensator {'on' if s['compensator'] else 'off'} "
+              + ("ended in a fault: " + ", ".join(f"{f['node']} {f['name']}" for f in s["faults"])
+                 if s["faults"] else "is incomplete"), file=sys.stderr)
     return 1 if bad else 0
+

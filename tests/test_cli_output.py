@@ -128,13 +128,13 @@ def test_decode_uses_the_runs_own_dbc(hil_run: tuple[Path, dict[str, Any]],
                  "--limit", "5"]) == 0
     frames = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert len(frames) == 5 and {f["name"] for f in frames} == {"EHSS_Sensor"}
-    lsb_mpa = cfg.sensors.pressure.lsb_pa / 1e6
+    lsb_pa = cfg.sensors.pressure.lsb_pa          # the DBC's pressures are in Pa
     for f in frames:
-        assert f["signals"]["P_S"] == pytest.approx(cfg.supply.P_S / 1e6, abs=lsb_mpa)
+        assert f["signals"]["P_S"] == pytest.approx(cfg.supply.P_S, abs=lsb_pa)
     # the README's DBC of the example bench reads the same frame as another pressure
     other = cantools.database.load_string(render_dbc(config.load(CONFIGS["bench"])), "dbc")
     wrong = other.decode_message(frames[0]["id"], bytes.fromhex(frames[0]["data"]))
-    assert abs(wrong["P_S"] - cfg.supply.P_S / 1e6) > 1.0
+    assert abs(wrong["P_S"] - cfg.supply.P_S) > 1e6
 
     assert main(["decode", str(out / "comp-on"), "--limit", "3"]) == 0
     text = capsys.readouterr().out

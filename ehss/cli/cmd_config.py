@@ -1,4 +1,4 @@
-"""`ehss config --schema | --check CONFIG`: the config reference as a JSON Schema, or one config
+"""ehss config --schema | --check CONFIG: the config reference as a JSON Schema, or one config
 validated and printed in full.
 
 ``--schema`` prints the JSON Schema (draft 2020-12) generated from the field metadata (every

@@ -1,5 +1,5 @@
-"""`ehss faults [--config CONFIG] [--bus BUS] [--node python|native|both] [--plant python|native]
-[--kind KIND,...] [-o DIR]`: the fault campaign, every injection kind on every node.
+"""ehss faults [--config CONFIG] [--bus BUS] [--node python|native|both] [--plant python|native]
+[--kind KIND,...] [-o DIR]: the fault campaign, every injection kind on every node.
 
 Each kind of ``ehss hil --inject`` runs as a short HIL run of sine-heavy-load (lockstep or real
 time, :data:`ehss.hil.campaign.PLANS`) with the fault injected 150 periods after settling. The

@@ -1,4 +1,4 @@
-"""`ehss report CONFIG|RUN_DIR [-o FILE]`: one self-contained HTML page of a config or a run.
+"""ehss report CONFIG|RUN_DIR [-o FILE]: one self-contained HTML page of a config or a run.
 
 For a CONFIG (TOML) everything is run now: the generated files with their sizes and hashes, the
 Q format and proven range of every quantity, ``verify``, the paper's sine-heavy-load in closed

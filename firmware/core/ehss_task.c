@@ -30,7 +30,7 @@ static void send_frame(ehss_task_t *t, uint32_t id, const uint8_t *data)
 
 static uint8_t next_alive(uint8_t a)
 {
-    return (uint8_t)(a >= EHSS_CAN_ALIVE_MAX ? 0u : a + 1u);
+    return (uint8_t)((a >= EHSS_CAN_ALIVE_MAX) ? 0u : (a + 1u));
 }
 
 static void latch(ehss_task_t *t, uint8_t code)
@@ -45,13 +45,13 @@ static void send_status(ehss_task_t *t)
 {
     ehss_can_status_t s;
     uint8_t buf[EHSS_CAN_FRAME_LEN];
-    s.enabled = (uint8_t)(t->have_setpoint && t->setpoint.enable ? 1u : 0u);
-    s.compensator_on = (uint8_t)(t->loop.compensator_on ? 1u : 0u);
-    s.faulted = (uint8_t)(t->fault != 0u ? 1u : 0u);
+    s.enabled = (uint8_t)(((t->have_setpoint != 0u) && (t->setpoint.enable != 0u)) ? 1u : 0u);
+    s.compensator_on = (uint8_t)((t->loop.compensator_on != 0u) ? 1u : 0u);
+    s.faulted = (uint8_t)((t->fault != 0u) ? 1u : 0u);
     s.fault_code = t->fault;
     s.dp_in_use = t->loop.dp_counts;
     s.loop_counter = (uint16_t)(t->steps & 0xFFFFu);
-    s.rx_rejected = (uint8_t)(t->rx_rejected > 255u ? 255u : t->rx_rejected);
+    s.rx_rejected = (uint8_t)((t->rx_rejected > 255u) ? 255u : t->rx_rejected);
     ehss_can_status_pack(buf, &s, t->tx_status_alive);
     t->tx_status_alive = next_alive(t->tx_status_alive);
     send_frame(t, EHSS_CAN_STATUS_ID, buf);
@@ -68,8 +68,8 @@ static void send_command(ehss_task_t *t, int16_t u_cmd, uint8_t sensor_alive)
     c.sensor_alive = sensor_alive;
     c.ucmd = u_cmd;
     c.udemand = t->loop.u_demand_q15;
-    c.saturated = (uint8_t)((flags & (EHSS_FLAG_P_SAT | EHSS_FLAG_COMP_SAT)) != 0u ? 1u : 0u);
-    c.fault = (uint8_t)(t->fault != 0u ? 1u : 0u);
+    c.saturated = (uint8_t)(((flags & (EHSS_FLAG_P_SAT | EHSS_FLAG_COMP_SAT)) != 0u) ? 1u : 0u);
+    c.fault = (uint8_t)((t->fault != 0u) ? 1u : 0u);
     c.loop_flags = flags;
     ehss_can_command_pack(buf, &c, t->tx_command_alive);
     t->tx_command_alive = next_alive(t->tx_command_alive);
@@ -80,7 +80,7 @@ static void send_command(ehss_task_t *t, int16_t u_cmd, uint8_t sensor_alive)
  * the loop is simply not enabled, so nothing ages. */
 static void age_setpoint(ehss_task_t *t)
 {
-    if (t->have_setpoint && t->setpoint_age < 0xFFFFu) {
+    if ((t->have_setpoint != 0u) && (t->setpoint_age < 0xFFFFu)) {
         t->setpoint_age++;
     }
     if (t->setpoint_age > EHSS_CAN_TIMEOUT_PERIODS) {
@@ -93,16 +93,16 @@ static void age_setpoint(ehss_task_t *t)
  * pair within EHSS_CAN_TIMEOUT_PERIODS of the first setpoint is a timeout too. */
 static void age_sensors(ehss_task_t *t)
 {
-    if (!t->have_setpoint && t->steps == 0u) {
-        return;  /* not started: nothing goes stale before the host or the plant starts */
-    }
-    if (t->sensor_age < 0xFFFFu) {
-        t->sensor_age++;
-    }
-    if (t->sensor_age == EHSS_CAN_TIMEOUT_PERIODS + 1u) {
-        latch(t, (uint8_t)EHSS_TASK_FAULT_SENSOR_TIMEOUT);
-        send_command(t, 0, t->sensor_alive);
-        send_status(t);
+    /* not started: nothing goes stale before the host or the plant starts */
+    if ((t->have_setpoint != 0u) || (t->steps != 0u)) {
+        if (t->sensor_age < 0xFFFFu) {
+            t->sensor_age++;
+        }
+        if (t->sensor_age == (EHSS_CAN_TIMEOUT_PERIODS + 1u)) {
+            latch(t, (uint8_t)EHSS_TASK_FAULT_SENSOR_TIMEOUT);
+            send_command(t, 0, t->sensor_alive);
+            send_status(t);
+        }
     }
 }
 
@@ -115,7 +115,7 @@ static void control_step(ehss_task_t *t, const ehss_can_position_t *pos, uint8_t
     t->sensor_age = 0u;
     t->setpoint_unused = 0u;
     age_setpoint(t);
-    if (t->fault == 0u && t->have_setpoint && t->setpoint.enable) {
+    if ((t->fault == 0u) && (t->have_setpoint != 0u) && (t->setpoint.enable != 0u)) {
         if (t->sensor.p_s < EHSS_CAN_SUPPLY_MIN_COUNTS) {
             latch(t, (uint8_t)EHSS_TASK_FAULT_SUPPLY_LOSS);  /* the loop does not run on it */
         } else {
@@ -131,7 +131,7 @@ static void control_step(ehss_task_t *t, const ehss_can_position_t *pos, uint8_t
     }
     t->steps++;
     send_command(t, u, alive);
-    if (t->steps % EHSS_CAN_STATUS_EVERY == 0u) {
+    if ((t->steps % EHSS_CAN_STATUS_EVERY) == 0u) {
         send_status(t);
     }
     dt = ehss_port_micros() - t0;  /* unsigned: correct across the counter's wrap */
@@ -140,35 +140,42 @@ static void control_step(ehss_task_t *t, const ehss_can_position_t *pos, uint8_t
     }
 }
 
-static int accept(ehss_task_t *t, ehss_e2e_rx_t *rx, int rc, uint8_t alive)
+/* 1 if a frame that unpacked with `unpack_rc` also passes the alive-counter sequence, else 0
+ * (counted as rejected). */
+static uint8_t accept(ehss_task_t *t, ehss_e2e_rx_t *rx, int unpack_rc, uint8_t alive)
 {
     uint8_t lost = 0u;
+    uint8_t ok = 0u;
+    int rc = unpack_rc;
     if (rc == EHSS_E2E_OK) {
         rc = ehss_e2e_sequence(rx, alive, &lost);
     }
-    if (rc != EHSS_E2E_OK) {
+    if (rc == EHSS_E2E_OK) {
+        t->rx_lost += lost;
+        t->rx_ok++;
+        ok = 1u;
+    } else {
         t->rx_rejected++;
-        return 0;
     }
-    t->rx_lost += lost;
-    t->rx_ok++;
-    return 1;
+    return ok;
 }
 
+/* One received frame; 1 if it ran a control step, else 0. */
 static int handle(ehss_task_t *t, const ehss_frame_t *f, uint32_t t0)
 {
     uint8_t alive = 0u;
+    int stepped = 0;
     int rc;
     if (f->id == EHSS_CAN_SETPOINT_ID) {
         ehss_can_setpoint_t sp;
         rc = ehss_can_setpoint_unpack(&sp, &alive, f->data, f->len);
-        if (accept(t, &t->rx_setpoint, rc, alive)) {
-            if (t->lockstep) {
+        if (accept(t, &t->rx_setpoint, rc, alive) != 0u) {
+            if (t->lockstep != 0u) {
                 age_sensors(t);  /* in lockstep the host's setpoints are the control periods */
             }
             /* Enable = 0 re-arms only while sensor pairs flow: never with sensors missing */
-            if (!sp.enable && t->sensor_age <= EHSS_CAN_TIMEOUT_PERIODS &&
-                (t->fault != 0u || (t->have_setpoint && t->setpoint.enable))) {
+            if ((sp.enable == 0u) && (t->sensor_age <= EHSS_CAN_TIMEOUT_PERIODS) &&
+                ((t->fault != 0u) || ((t->have_setpoint != 0u) && (t->setpoint.enable != 0u)))) {
                 t->fault = 0u;
                 ehss_port_fault(0u);
                 ehss_loop_init(&t->loop);
@@ -178,16 +185,16 @@ static int handle(ehss_task_t *t, const ehss_frame_t *f, uint32_t t0)
             t->setpoint_unused = 1u;
             t->have_setpoint = 1u;
             t->setpoint_age = 0u;
-            if (t->have_pending && t->pending_alive == alive) {
+            if ((t->have_pending != 0u) && (t->pending_alive == alive)) {
                 t->have_pending = 0u;
                 control_step(t, &t->pending, alive, t0);
-                return 1;
+                stepped = 1;
             }
         }
     } else if (f->id == EHSS_CAN_SENSOR_ID) {
         ehss_can_sensor_t s;
         rc = ehss_can_sensor_unpack(&s, &alive, f->data, f->len);
-        if (accept(t, &t->rx_sensor, rc, alive)) {
+        if (accept(t, &t->rx_sensor, rc, alive) != 0u) {
             t->sensor = s;
             t->sensor_alive = alive;
             t->have_sensor = 1u;
@@ -195,31 +202,37 @@ static int handle(ehss_task_t *t, const ehss_frame_t *f, uint32_t t0)
     } else if (f->id == EHSS_CAN_POSITION_ID) {
         ehss_can_position_t p;
         rc = ehss_can_position_unpack(&p, &alive, f->data, f->len);
-        if (accept(t, &t->rx_position, rc, alive)) {
-            if (t->have_sensor && t->sensor_alive == alive) {
+        if (accept(t, &t->rx_position, rc, alive) != 0u) {
+            if ((t->have_sensor != 0u) && (t->sensor_alive == alive)) {
+                uint8_t park = 0u;
                 t->have_sensor = 0u;
                 t->sensor_age = 0u;
-                if (t->lockstep && !(t->setpoint_unused && t->setpoint_alive == alive)) {
-                    if (t->have_pending) {
+                if ((t->lockstep != 0u) &&
+                    !((t->setpoint_unused != 0u) && (t->setpoint_alive == alive))) {
+                    if (t->have_pending != 0u) {
                         age_setpoint(t);    /* lockstep: the parked pair's setpoint never came */
                     }
-                    if (t->fault != EHSS_TASK_FAULT_SETPOINT_TIMEOUT) {
+                    if (t->fault != (uint8_t)EHSS_TASK_FAULT_SETPOINT_TIMEOUT) {
                         t->pending = p;     /* its setpoint is still on the way */
                         t->pending_alive = alive;
                         t->have_pending = 1u;
-                        return 0;
+                        park = 1u;
+                    } else {
+                        t->have_pending = 0u;   /* the host is gone: answer at once, faulted */
                     }
-                    t->have_pending = 0u;   /* the host is gone: answer at once, faulted */
                 }
-                control_step(t, &p, alive, t0);
-                return 1;
+                if (park == 0u) {
+                    control_step(t, &p, alive, t0);
+                    stepped = 1;
+                }
+            } else {
+                t->rx_unpaired++;
             }
-            t->rx_unpaired++;
         }
     } else {
         t->rx_ignored++;
     }
-    return 0;
+    return stepped;
 }
 
 void ehss_task_init(ehss_task_t *t, uint8_t compensator_on)
@@ -227,7 +240,7 @@ void ehss_task_init(ehss_task_t *t, uint8_t compensator_on)
     ehss_task_t z = {0};
     *t = z;
     ehss_loop_init(&t->loop);
-    t->loop.compensator_on = (uint8_t)(compensator_on ? 1u : 0u);
+    t->loop.compensator_on = (uint8_t)((compensator_on != 0u) ? 1u : 0u);
     ehss_port_fault(0u);
 }
 
@@ -235,25 +248,26 @@ int ehss_task_poll(ehss_task_t *t)
 {
     int steps = 0;
     int n;
-    for (n = 0; n < EHSS_TASK_MAX_FRAMES_PER_POLL; n++) {
+    uint8_t more = 1u;   /* 0 once no frame waits or the port reports a receive error */
+    for (n = 0; (n < EHSS_TASK_MAX_FRAMES_PER_POLL) && (more != 0u); n++) {
         ehss_frame_t f;
         uint32_t t0 = ehss_port_micros();
         int rc = ehss_port_can_recv(&f);
         if (rc == 0) {
-            break;
-        }
-        if (rc < 0) {
+            more = 0u;
+        } else if (rc < 0) {
             t->rx_errors++;
-            break;
+            more = 0u;
+        } else {
+            steps += handle(t, &f, t0);
         }
-        steps += handle(t, &f, t0);
     }
     return steps;
 }
 
 void ehss_task_tick(ehss_task_t *t)
 {
-    if (!t->lockstep) {
+    if (t->lockstep == 0u) {
         age_sensors(t);
     }
 }

@@ -46,7 +46,7 @@ static const uint8_t crc8_table[256] = {
 
 uint8_t ehss_crc8_sae_j1850(const uint8_t *data, uint32_t len, uint8_t start, uint8_t first_call)
 {
-    uint8_t crc = first_call ? (uint8_t)0xFFu : (uint8_t)(start ^ 0xFFu);
+    uint8_t crc = (first_call != 0u) ? (uint8_t)0xFFu : (uint8_t)(start ^ 0xFFu);
     uint32_t i;
     for (i = 0u; i < len; i++) {
         crc = crc8_table[(uint8_t)(crc ^ data[i])];
@@ -71,24 +71,24 @@ uint8_t ehss_e2e_crc(uint16_t data_id, const uint8_t *frame, uint8_t len)
 static uint8_t alive_step(uint8_t ref, uint8_t alive)
 {
     uint8_t d = (uint8_t)(alive + (EHSS_CAN_ALIVE_MAX + 1u) - (ref & 0x0Fu));  /* 0..29 */
-    return (uint8_t)(d > EHSS_CAN_ALIVE_MAX ? d - (EHSS_CAN_ALIVE_MAX + 1u) : d);
+    return (uint8_t)((d > EHSS_CAN_ALIVE_MAX) ? (d - (EHSS_CAN_ALIVE_MAX + 1u)) : d);
 }
 
 int ehss_e2e_sequence(ehss_e2e_rx_t *rx, uint8_t alive, uint8_t *lost)
 {
-    uint8_t step;
     *lost = 0u;
     if (alive > EHSS_CAN_ALIVE_MAX) {
         return EHSS_E2E_BAD_COUNTER;
     }
-    if (rx->have_last) {
-        step = alive_step(rx->last, alive);
+    if (rx->have_last != 0u) {
+        uint8_t step = alive_step(rx->last, alive);
         if (step == 0u) {
             return EHSS_E2E_REPEATED;
         }
         if (step > EHSS_CAN_MAX_DELTA_COUNTER) {
             uint8_t from_jump = alive_step(rx->resync, alive);
-            if (!rx->have_resync || from_jump == 0u || from_jump > EHSS_CAN_MAX_DELTA_COUNTER) {
+            if ((rx->have_resync == 0u) || (from_jump == 0u) ||
+                (from_jump > EHSS_CAN_MAX_DELTA_COUNTER)) {
                 rx->resync = alive;
                 rx->have_resync = 1u;
                 return EHSS_E2E_WRONG_SEQUENCE;
@@ -107,7 +107,8 @@ static void frame_from_word(uint8_t *dst, uint64_t w)
 {
     uint32_t i;
     for (i = 0u; i < EHSS_CAN_FRAME_LEN; i++) {
-        dst[i] = (uint8_t)((w >> (8u * i)) & 0xFFu);
+        uint32_t shift = 8u * i;
+        dst[i] = (uint8_t)((w >> shift) & 0xFFu);
     }
 }
 
@@ -116,7 +117,8 @@ static uint64_t word_from_frame(const uint8_t *src)
     uint64_t w = 0u;
     uint32_t i;
     for (i = 0u; i < EHSS_CAN_FRAME_LEN; i++) {
-        w |= (uint64_t)src[i] << (8u * i);
+        uint32_t shift = 8u * i;
+        w |= (uint64_t)src[i] << shift;
     }
     return w;
 }
@@ -126,28 +128,28 @@ static uint64_t word_from_frame(const uint8_t *src)
 void ehss_can_sensor_pack(uint8_t *dst, const ehss_can_sensor_t *src, uint8_t alive)
 {
     uint64_t w = 0u;
-    uint8_t a = alive > EHSS_CAN_ALIVE_MAX ? (uint8_t)EHSS_CAN_ALIVE_MAX : alive;
+    uint8_t a = (alive > EHSS_CAN_ALIVE_MAX) ? (uint8_t)EHSS_CAN_ALIVE_MAX : alive;
     w |= (uint64_t)a << 8;
     {
         uint32_t v = src->p_1;
         if (v > 50000u) {
             v = 50000u;
         }
-        w |= ((uint64_t)(v & 0xFFFFu)) << 16;
+        w |= ((uint64_t)v & 0xFFFFu) << 16;
     }
     {
         uint32_t v = src->p_2;
         if (v > 50000u) {
             v = 50000u;
         }
-        w |= ((uint64_t)(v & 0xFFFFu)) << 32;
+        w |= ((uint64_t)v & 0xFFFFu) << 32;
     }
     {
         uint32_t v = src->p_s;
         if (v > 50000u) {
             v = 50000u;
         }
-        w |= ((uint64_t)(v & 0xFFFFu)) << 48;
+        w |= ((uint64_t)v & 0xFFFFu) << 48;
     }
     frame_from_word(dst, w);
     dst[0] = ehss_e2e_crc(EHSS_CAN_SENSOR_DATA_ID, dst, (uint8_t)EHSS_CAN_FRAME_LEN);
@@ -203,21 +205,21 @@ int ehss_can_sensor_unpack(ehss_can_sensor_t *dst, uint8_t *alive, const uint8_t
 void ehss_can_position_pack(uint8_t *dst, const ehss_can_position_t *src, uint8_t alive)
 {
     uint64_t w = 0u;
-    uint8_t a = alive > EHSS_CAN_ALIVE_MAX ? (uint8_t)EHSS_CAN_ALIVE_MAX : alive;
+    uint8_t a = (alive > EHSS_CAN_ALIVE_MAX) ? (uint8_t)EHSS_CAN_ALIVE_MAX : alive;
     w |= (uint64_t)a << 8;
     {
         uint32_t v = src->position;
         if (v > 200000u) {
             v = 200000u;
         }
-        w |= ((uint64_t)(v & 0x3FFFFu)) << 16;
+        w |= ((uint64_t)v & 0x3FFFFu) << 16;
     }
     {
         uint32_t v = src->p_r;
         if (v > 50000u) {
             v = 50000u;
         }
-        w |= ((uint64_t)(v & 0xFFFFu)) << 40;
+        w |= ((uint64_t)v & 0xFFFFu) << 40;
     }
     frame_from_word(dst, w);
     dst[0] = ehss_e2e_crc(EHSS_CAN_POSITION_DATA_ID, dst, (uint8_t)EHSS_CAN_FRAME_LEN);
@@ -265,46 +267,46 @@ int ehss_can_position_unpack(ehss_can_position_t *dst, uint8_t *alive, const uin
 void ehss_can_command_pack(uint8_t *dst, const ehss_can_command_t *src, uint8_t alive)
 {
     uint64_t w = 0u;
-    uint8_t a = alive > EHSS_CAN_ALIVE_MAX ? (uint8_t)EHSS_CAN_ALIVE_MAX : alive;
+    uint8_t a = (alive > EHSS_CAN_ALIVE_MAX) ? (uint8_t)EHSS_CAN_ALIVE_MAX : alive;
     w |= (uint64_t)a << 8;
     {
         uint32_t v = src->sensor_alive;
         if (v > 14u) {
             v = 14u;
         }
-        w |= ((uint64_t)(v & 0xFu)) << 12;
+        w |= ((uint64_t)v & 0xFu) << 12;
     }
     {
         int32_t v = src->ucmd;
         if (v < (-32767)) {
             v = (-32767);
         }
-        w |= ((uint64_t)((uint32_t)v & 0xFFFFu)) << 16;
+        w |= ((uint64_t)(uint32_t)v & 0xFFFFu) << 16;
     }
     {
         int32_t v = src->udemand;
         if (v < (-32767)) {
             v = (-32767);
         }
-        w |= ((uint64_t)((uint32_t)v & 0xFFFFu)) << 32;
+        w |= ((uint64_t)(uint32_t)v & 0xFFFFu) << 32;
     }
     {
         uint32_t v = src->saturated;
         if (v > 1u) {
             v = 1u;
         }
-        w |= ((uint64_t)(v & 0x1u)) << 48;
+        w |= ((uint64_t)v & 0x1u) << 48;
     }
     {
         uint32_t v = src->fault;
         if (v > 1u) {
             v = 1u;
         }
-        w |= ((uint64_t)(v & 0x1u)) << 49;
+        w |= ((uint64_t)v & 0x1u) << 49;
     }
     {
         uint32_t v = src->loop_flags;
-        w |= ((uint64_t)(v & 0xFFu)) << 56;
+        w |= ((uint64_t)v & 0xFFu) << 56;
     }
     frame_from_word(dst, w);
     dst[0] = ehss_e2e_crc(EHSS_CAN_COMMAND_DATA_ID, dst, (uint8_t)EHSS_CAN_FRAME_LEN);
@@ -336,7 +338,9 @@ int ehss_can_command_unpack(ehss_can_command_t *dst, uint8_t *alive, const uint8
     }
     {
         uint32_t r = (uint32_t)((w >> 16) & 0xFFFFu);
-        int32_t v = (int32_t)(r & (0x8000u - 1u)) - (int32_t)(r & 0x8000u);
+        uint32_t magnitude = r & (0x8000u - 1u);
+        uint32_t sign = r & 0x8000u;
+        int32_t v = (int32_t)magnitude - (int32_t)sign;
         if (v < (-32767)) {
             return EHSS_E2E_BAD_RANGE;
         }
@@ -344,7 +348,9 @@ int ehss_can_command_unpack(ehss_can_command_t *dst, uint8_t *alive, const uint8
     }
     {
         uint32_t r = (uint32_t)((w >> 32) & 0xFFFFu);
-        int32_t v = (int32_t)(r & (0x8000u - 1u)) - (int32_t)(r & 0x8000u);
+        uint32_t magnitude = r & (0x8000u - 1u);
+        uint32_t sign = r & 0x8000u;
+        int32_t v = (int32_t)magnitude - (int32_t)sign;
         if (v < (-32767)) {
             return EHSS_E2E_BAD_RANGE;
         }
@@ -375,28 +381,28 @@ int ehss_can_command_unpack(ehss_can_command_t *dst, uint8_t *alive, const uint8
 void ehss_can_setpoint_pack(uint8_t *dst, const ehss_can_setpoint_t *src, uint8_t alive)
 {
     uint64_t w = 0u;
-    uint8_t a = alive > EHSS_CAN_ALIVE_MAX ? (uint8_t)EHSS_CAN_ALIVE_MAX : alive;
+    uint8_t a = (alive > EHSS_CAN_ALIVE_MAX) ? (uint8_t)EHSS_CAN_ALIVE_MAX : alive;
     w |= (uint64_t)a << 8;
     {
         uint32_t v = src->enable;
         if (v > 1u) {
             v = 1u;
         }
-        w |= ((uint64_t)(v & 0x1u)) << 12;
+        w |= ((uint64_t)v & 0x1u) << 12;
     }
     {
         uint32_t v = src->compensator_on;
         if (v > 1u) {
             v = 1u;
         }
-        w |= ((uint64_t)(v & 0x1u)) << 13;
+        w |= ((uint64_t)v & 0x1u) << 13;
     }
     {
         uint32_t v = src->position_ref;
         if (v > 200000u) {
             v = 200000u;
         }
-        w |= ((uint64_t)(v & 0x3FFFFu)) << 16;
+        w |= ((uint64_t)v & 0x3FFFFu) << 16;
     }
     frame_from_word(dst, w);
     dst[0] = ehss_e2e_crc(EHSS_CAN_SETPOINT_DATA_ID, dst, (uint8_t)EHSS_CAN_FRAME_LEN);
@@ -446,47 +452,47 @@ int ehss_can_setpoint_unpack(ehss_can_setpoint_t *dst, uint8_t *alive, const uin
 void ehss_can_status_pack(uint8_t *dst, const ehss_can_status_t *src, uint8_t alive)
 {
     uint64_t w = 0u;
-    uint8_t a = alive > EHSS_CAN_ALIVE_MAX ? (uint8_t)EHSS_CAN_ALIVE_MAX : alive;
+    uint8_t a = (alive > EHSS_CAN_ALIVE_MAX) ? (uint8_t)EHSS_CAN_ALIVE_MAX : alive;
     w |= (uint64_t)a << 8;
     {
         uint32_t v = src->enabled;
         if (v > 1u) {
             v = 1u;
         }
-        w |= ((uint64_t)(v & 0x1u)) << 12;
+        w |= ((uint64_t)v & 0x1u) << 12;
     }
     {
         uint32_t v = src->compensator_on;
         if (v > 1u) {
             v = 1u;
         }
-        w |= ((uint64_t)(v & 0x1u)) << 13;
+        w |= ((uint64_t)v & 0x1u) << 13;
     }
     {
         uint32_t v = src->faulted;
         if (v > 1u) {
             v = 1u;
         }
-        w |= ((uint64_t)(v & 0x1u)) << 14;
+        w |= ((uint64_t)v & 0x1u) << 14;
     }
     {
         uint32_t v = src->fault_code;
-        w |= ((uint64_t)(v & 0xFFu)) << 16;
+        w |= ((uint64_t)v & 0xFFu) << 16;
     }
     {
         uint32_t v = src->dp_in_use;
         if (v > 50000u) {
             v = 50000u;
         }
-        w |= ((uint64_t)(v & 0xFFFFu)) << 24;
+        w |= ((uint64_t)v & 0xFFFFu) << 24;
     }
     {
         uint32_t v = src->loop_counter;
-        w |= ((uint64_t)(v & 0xFFFFu)) << 40;
+        w |= ((uint64_t)v & 0xFFFFu) << 40;
     }
     {
         uint32_t v = src->rx_rejected;
-        w |= ((uint64_t)(v & 0xFFu)) << 56;
+        w |= ((uint64_t)v & 0xFFu) << 56;
     }
     frame_from_word(dst, w);
     dst[0] = ehss_e2e_crc(EHSS_CAN_STATUS_DATA_ID, dst, (uint8_t)EHSS_CAN_FRAME_LEN);

@@ -58,7 +58,7 @@ from .host import FAULT_NAMES, Host
 from .inject import HostInjector, check_injections, kill_node, plant_share
 from .node import NODES, make_node
 from .outputs import run_dir_name, write_outputs
-from .plant_faults import Injection
+from .plant_faults import Injection, unanswered
 from .plant_node import PeerLost
 from .plant_proc import PLANTS, PlantPeer
 from .records import SINE_COLUMNS, Record, sine_summary
@@ -234,8 +234,12 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
                     HostInjector(inject, codec))
         if fault_hook is not None:
             fault_hook(host=host, plant=peer, node=ctrl)
-        rows = host.run_lockstep(n_settle, n) if mode == "lockstep" else host.run_realtime(
-            n_settle, n)
+        if mode == "lockstep":
+            rows = host.run_lockstep(
+                n_settle, n, unanswered=frozenset(unanswered(cfg, share, total)),
+                jumps=[i.period for i in share if i.kind == "counter-jump"])
+        else:
+            rows = host.run_realtime(n_settle, n)
         # a real-time plant runs its whole duration (plus at most half a peer timeout of
         # catching up) whatever the host does
         plant_res = peer.finish(timeout=max(5.0, timeout)
@@ -306,9 +310,9 @@ def _faults(host: Host, plant_res: dict[str, Any], node_res: dict[str, Any],
     for code, period in sorted(codes.items()):
         out.append({"node": "controller", "code": code, "name": FAULT_NAMES.get(code, "?"),
                     "period": safe if safe is not None else period})
-    if plant_res.get("failsafe_period") is not None:
+    if plant_res.get("failsafe_since_period") is not None:
         out.append({"node": "plant", "code": None, "name": "command timeout: fail-safe",
-                    "period": int(plant_res["failsafe_period"])})
+                    "period": int(plant_res["failsafe_since_period"])})
     for who, mark in host.injector.deaths.items():
         out.append({"node": who, "code": None, "name": f"died (injected {who}-death)",
                     "period": host.period_of(mark)})
@@ -334,7 +338,8 @@ def _record(sc: Scenario, compensator: bool, bus: str, node: str, mode: str, tot
     rejected = (int(node_res.get("rx_rejected", 0))
                 + int(plant_res.get("commands_rejected", 0)) + host.rx["status"].rejected)
     faults = _faults(host, plant_res, node_res, ended, total)
-    expected = total - int(round(sc.settle_s / host.T))
+    # the periods an injected fault leaves unanswered in lockstep have no row to expect
+    expected = total - int(round(sc.settle_s / host.T)) - host.skipped
     lat50, lat99 = plant_res.get("latency_us_p50"), plant_res.get("latency_us_p99")
     summ = sine_summary(
         sc, compensator, "fixed", cols, bus=bus, node=node,
@@ -357,7 +362,7 @@ def _record(sc: Scenario, compensator: bool, bus: str, node: str, mode: str, tot
         fault_codes=sorted({f["code"] for f in faults
                             if f["node"] == "controller" and f["code"] is not None}),
         host_rejected=dict(host.rejected), host_stale=host.stale,
-        plant_rejected=plant_res.get("reject_reasons"),
+        plant_rejected=plant_res.get("rejected_by_reason"),
         controller_rejected=node_res.get("rx_rejected"),
         frames_sent_by={"host": host.sent, "plant": plant_res.get("frames_sent"),
                         "controller": node_res.get("tx_ok")},

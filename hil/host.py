@@ -30,9 +30,10 @@ fail-safe) is on record.
 from __future__ import annotations
 
 import bisect
+import itertools
 import threading
 import time
-from typing import Any
+from typing import Any, Sequence
 
 import can
 
@@ -46,6 +47,7 @@ from ehss.codegen.qformat import Q15_ONE
 
 from .inject import HostInjector
 from .node import Node
+from .plant_faults import COUNTER_JUMP
 from .plant_node import PeerLost
 from .plant_proc import PlantPeer
 from .scenarios import Scenario
@@ -80,6 +82,7 @@ class Host:
         self.key_of = {codec.id(k): k for k in RX_KEYS}
         self.rejected = dict.fromkeys(REJECT_REASONS, 0)
         self.stale = 0                      # accepted frames no period used (old counters)
+        self.skipped = 0                    # lockstep periods after settling left unanswered
         self.rows: list[tuple[float, ...]] = []
         self.codes: dict[int, Mark] = {}    # controller fault code -> when first reported
         self.safe: Mark | None = None       # first command with its Fault bit and u = 0
@@ -118,6 +121,8 @@ class Host:
         if not self.realtime or not self.sensor_ts:
             return period
         i = max(0, bisect.bisect_right(self.sensor_ts, ts) - 1)
+        if i < len(self.sensor_ts) - 1:
+            return i          # between two sensor frames: that period (monotonic in ts)
         return i + max(0, int((ts - self.sensor_ts[i]) / self.T))
 
     def take(self, msg: Any) -> tuple[str, dict[str, Any], int] | None:
@@ -195,10 +200,15 @@ class Host:
                 raise PeerLost(f"hil: peer lost: {why} (period {k}); the CAN log so far is kept")
 
     # -- lockstep -------------------------------------------------------------------------
-    def run_lockstep(self, n_settle: int, n: int) -> list[tuple[float, ...]]:
-        """Period k: setpoint k out (alive counter k mod 15, as the plant's sensor pair k);
-        then wait for sensor, position and command of counter k, in whatever order the bus
-        delivers frames of different senders."""
+    def run_lockstep(self, n_settle: int, n: int, *, unanswered: frozenset[int] = frozenset(),
+                     jumps: Sequence[int] = ()) -> list[tuple[float, ...]]:
+        """Period k: setpoint k out (the alive counter of the plant's sensor pair k: k mod 15,
+        plus :data:`~ehss.hil.plant_faults.COUNTER_JUMP` from each period in ``jumps``, where
+        the plant's counter jumps); then wait for sensor, position and command of that
+        counter, in whatever order the bus delivers frames of different senders. In the
+        periods of ``unanswered`` (an injected fault makes the controller refuse the pair:
+        :func:`~ehss.hil.plant_faults.unanswered`) no command comes: the host sends the
+        setpoint and goes on, and the period has no row (:attr:`skipped` counts them)."""
         rows = self.rows
         got: dict[str, dict[int, dict[str, Any]]] = {"sensor": {}, "position": {},
                                                      "command": {}}
@@ -206,7 +216,7 @@ class Host:
             self.period = j = k + n_settle
             t = k * self.T
             ref = self.sc.reference(t)
-            a = j % COUNTERS
+            a = (j + COUNTER_JUMP * sum(1 for p in jumps if p <= j)) % COUNTERS
             for d in got.values():
                 if d.pop(a, None) is not None:
                     self.stale += 1
@@ -214,6 +224,9 @@ class Host:
             if "plant" not in self.injector.deaths:
                 # (to a killed plant thread neither: it ends only at its next check)
                 self.send_setpoint(ref, alive=a)
+            if j in unanswered:
+                self.skipped += k >= 0
+                continue
             deadline = time.monotonic() + self.timeout
             while not all(a in d for d in got.values()):
                 msg = self._recv(deadline, "EHSS_Sensor/EHSS_Position/EHSS_Command", k)
@@ -246,9 +259,19 @@ class Host:
         refs: dict[int, float] = {}
         inj = self.injector
 
+        failed: list[BaseException] = []
+
         def sender() -> None:
+            try:
+                send_all()
+            except BaseException as e:     # re-raised by the receiving thread, never lost
+                failed.append(e)
+
+        def send_all() -> None:
             t0 = time.perf_counter()
-            for k in range(-n_settle, n + 1 + 50):
+            # on until the receiving side ends: a plant running late (a starved Python plant
+            # misses periods) still gets a setpoint every period of its own
+            for k in itertools.count(-n_settle):
                 if stop.is_set():
                     return
                 target = t0 + (k + n_settle) * self.T
@@ -294,6 +317,8 @@ class Host:
         finally:
             stop.set()
             th.join(timeout=2.0)
+        if failed:
+            raise failed[0]
         return rows
 
     def drain(self, quiet_s: float) -> None:

@@ -96,7 +96,8 @@ def error_figure(cfg: Config, records: Sequence[Record]) -> Figure:
     fig, ax = _figure(cfg, (9, 4))
     for r in records:
         ax.plot(r.columns["t_s"], r.columns["err_m"] * 1e3,
-                label=f"{_label(r)}, max {r.summary['max_abs_error_mm']:.2f} mm",
+                label=f"{_label(r)}, max " + ("-" if r.summary["max_abs_error_mm"] is None
+                                              else f"{r.summary['max_abs_error_mm']:.2f} mm"),
                 **curve_style(3, r.compensator))
     ax.set(xlabel="t, s", ylabel="error r - y, mm",
            title=_title(cfg, records[0], "position error (Figs. 10, 13)"))

@@ -82,8 +82,11 @@ def run_until_a_peer_dies(cfg: config.Config, sc: Any, out: Path, kill: Callable
 
 @pytest.fixture(scope="session")
 def rt_cfg(bench_cfg: config.Config) -> config.Config:
-    """The bench with a 100-period CAN timeout, for real-time HIL runs on a shared, loaded
-    machine: a Python peer starved for 20 ms (the bench's timeout) would time out before the
+    """The bench with 100-period CAN timeouts (the controller's and the plant's command
+    timeout), for real-time HIL runs on a shared, loaded machine: a Python peer starved for
+    20 ms (the bench's controller timeout; 10 ms for the plant's) would time out before the
     fault a test injects."""
     import dataclasses
-    return bench_cfg.replace(can=dataclasses.replace(bench_cfg.can, timeout_periods=100))
+    return bench_cfg.replace(can=dataclasses.replace(bench_cfg.can, timeout_periods=100),
+                             plant=dataclasses.replace(bench_cfg.plant,
+                                                       command_timeout_periods=100))

@@ -105,7 +105,10 @@ def test_plant_kinds(rt_cfg: Config, tmp_path: Path) -> None:
             assert o.ok and o.fault_seen == "none" and o.nothing_lost and o.rejected > 0, o
         jump = got[("counter-jump", node)]
         assert jump.fault_seen in ("none", "4 sensor timeout"), jump
-        assert got[("sensor-stall", node)].fault_seen == "4 sensor timeout"
+        # the controller's sensor timeout; with no sensors it sends no command after its
+        # faulted one, so the valve's command timeout follows (both are safe states)
+        assert got[("sensor-stall", node)].fault_seen in (
+            "4 sensor timeout", "4 sensor timeout, plant: command timeout: fail-safe")
         supply = got[("supply-loss", node)]
         assert supply.fault_seen == "6 supply loss", supply
         # lockstep: periods are exact, so the goal is no timing here
@@ -127,7 +130,7 @@ def test_cli_faults_prints_the_table_and_writes_it(capsys: pytest.CaptureFixture
 @pytest.mark.parametrize("args,msg", [
     (["--kind", "bad-crc,meltdown"], "--kind: got 'meltdown'; allowed: bad-crc,"),
     (["--node", "java"], "--node: invalid choice: 'java'"),
-    (["--bus", "kvaser:0"], "unknown interface 'kvaser'"),
+    (["--bus", "kvasar:0"], "unknown interface 'kvasar'"),
 ])
 def test_cli_faults_bad_arguments(capsys: pytest.CaptureFixture[str], args: list[str],
                                   msg: str, tmp_path: Path) -> None:

@@ -207,6 +207,8 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
     gen = generated_dir(cfg)
     codec = Codec(cfg)
     share = plant_share(inject)
+    # worked out before any peer starts (it steps the plant's pair check through the run)
+    skip = frozenset(unanswered(cfg, share, total)) if share and mode == "lockstep" else frozenset()
 
     switch = sys.getswitchinterval()
     if mode == "realtime":
@@ -235,9 +237,8 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
         if fault_hook is not None:
             fault_hook(host=host, plant=peer, node=ctrl)
         if mode == "lockstep":
-            rows = host.run_lockstep(
-                n_settle, n, unanswered=frozenset(unanswered(cfg, share, total)),
-                jumps=[i.period for i in share if i.kind == "counter-jump"])
+            rows = host.run_lockstep(n_settle, n, unanswered=skip,
+                                     jumps=[i.period for i in share if i.kind == "counter-jump"])
         else:
             rows = host.run_realtime(n_settle, n)
         # a real-time plant runs its whole duration (plus at most half a peer timeout of

@@ -125,11 +125,12 @@ def test_python_can_configuration_names_the_default_bus(
 
 
 def _cli_run(out: Path, capsys: pytest.CaptureFixture[str], *extra: str) -> list[dict]:
-    rc = main(["hil", "sine-heavy-load", "--periods", "0.2", "--compensator", "on",
+    rc = main(["--json", "hil", "sine-heavy-load", "--periods", "0.2", "--compensator", "on",
                "--no-plots", "-o", str(out), *extra])
     cap = capsys.readouterr()
     assert rc == 0, cap.err
-    return [json.loads(ln) for ln in cap.out.splitlines() if ln.startswith("{")]
+    runs: list[dict] = json.loads(cap.out)["runs"]
+    return runs
 
 
 def test_hil_without_bus_runs_on_the_configured_interface(

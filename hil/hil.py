@@ -28,7 +28,9 @@ the plant does not measure them): ``latency_us_p99_9``, ``latency_us_max``;
 each also a deadline miss); ``deadline_miss_late_us_{p50,p99,p99_9,max}`` (native: how late the
 commands that missed their deadline came); ``plant_compute_us_{p99,max}`` (native real time:
 wake-up to sensor pair sent); ``plant_rt`` (native real time: scheduling class, priority,
-memory locked, CPU). The native plant's come from 1 us histograms.
+memory locked, CPU). The native plant's come from 1 us histograms. They are real-time
+figures: a lockstep run's summary has ``deadline_misses`` and the two latencies as null and
+none of the others (:data:`ehss.hil.records.REALTIME_KEYS`).
 """
 
 from __future__ import annotations
@@ -61,7 +63,8 @@ from .outputs import run_dir_name, write_outputs
 from .plant_faults import Injection, unanswered
 from .plant_node import PeerLost
 from .plant_proc import PLANTS, PlantPeer
-from .records import SINE_COLUMNS, Record, sine_summary
+from .records import (REALTIME_TIMING_KEYS, SINE_COLUMNS, Record, lockstep_summary,
+                      sine_summary)
 from .scenarios import Scenario
 
 MODES = ("lockstep", "realtime")
@@ -281,11 +284,6 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
     return HilResult(rec, can_log.path, plant_res, node_res)
 
 
-# the plant's timing keys copied into the summary as they are (see the module docstring)
-_TIMING_KEYS = ("latency_us_p99_9", "latency_us_max",
-                *(f"wakeup_late_us_{q}" for q in ("p50", "p99", "p99_9", "max")),
-                "overruns",
-                *(f"deadline_miss_late_us_{q}" for q in ("p50", "p99", "p99_9", "max")))
 
 
 def _faults(host: Host, plant_res: dict[str, Any], node_res: dict[str, Any],
@@ -351,7 +349,7 @@ def _record(sc: Scenario, compensator: bool, bus: str, node: str, mode: str, tot
         else int(plant_res.get("steps") or 0),
         jitter_us_p99=plant_res.get("jitter_us_p99"),
         node_exec_us_max=node_res.get("exec_us_max"),
-        plant=plant, **{k: plant_res.get(k) for k in _TIMING_KEYS},
+        plant=plant, **{k: plant_res.get(k) for k in REALTIME_TIMING_KEYS},
         plant_compute_us_p99=plant_res.get("compute_us_p99"),
         plant_compute_us_max=plant_res.get("compute_us_max"),
         plant_rt=plant_res.get("rt"),
@@ -373,6 +371,8 @@ def _record(sc: Scenario, compensator: bool, bus: str, node: str, mode: str, tot
         else host.period_of(host.last_sensor),
         last_setpoint_period=None if host.last_setpoint is None
         else host.period_of(host.last_setpoint))
+    if mode == "lockstep":
+        summ = lockstep_summary(summ)
     return Record(sc, compensator, "fixed", cols, summ, bus=bus, node=node)
 
 

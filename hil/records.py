@@ -19,6 +19,23 @@ from .scenarios import Scenario
 Array = NDArray[np.float64]
 
 # The columns of a sine run (run.csv), in order.
+# Summary keys only a real-time CAN run measures (a lockstep run waits for every answer, so
+# they mean nothing there): a lockstep summary has the first three (the summary contract's) as
+# null and none of the others (:func:`lockstep_summary`).
+REALTIME_CONTRACT_KEYS = ("deadline_misses", "latency_us_p50", "latency_us_p99")
+REALTIME_TIMING_KEYS = ("latency_us_p99_9", "latency_us_max",
+                        *(f"wakeup_late_us_{q}" for q in ("p50", "p99", "p99_9", "max")),
+                        "overruns",
+                        *(f"deadline_miss_late_us_{q}" for q in ("p50", "p99", "p99_9", "max")))
+REALTIME_KEYS = (*REALTIME_CONTRACT_KEYS, *REALTIME_TIMING_KEYS, "jitter_us_p99", "plant_rt")
+
+
+def lockstep_summary(summary: dict[str, Any]) -> dict[str, Any]:
+    """A CAN run's summary as a lockstep run has it: the real-time keys null or gone."""
+    return {k: (None if k in REALTIME_CONTRACT_KEYS else v) for k, v in summary.items()
+            if k in REALTIME_CONTRACT_KEYS or k not in REALTIME_KEYS}
+
+
 SINE_COLUMNS = ("t_s", "ref_m", "pos_m", "err_m", "u_demand", "u_cmd", "p1_pa", "p2_pa",
                 "ps_pa", "pr_pa", "dp_pa", "v_m_s")
 

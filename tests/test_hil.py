@@ -23,7 +23,7 @@ from ehss.codegen.errors import EhssError
 from ehss.hil import hil, scenarios
 from ehss.hil.can_bus import default_bus, parse_bus
 from ehss.hil.closed_loop import simulate
-from ehss.hil.records import Record
+from ehss.hil.records import REALTIME_CONTRACT_KEYS, REALTIME_KEYS, Record
 from ehss.hil.sensors import quantise
 from ehss.codegen.cache import generated_dir
 
@@ -105,6 +105,9 @@ def test_outputs_summary_keys_csv_plots(python_both: Any) -> None:
     assert len(top["runs"]) == 2
     for run in top["runs"]:
         assert all(k in run for k in CAN_KEYS)
+        # lockstep: the real-time figures are null (the contract's three) or not there
+        assert [run[k] for k in REALTIME_CONTRACT_KEYS] == [None, None, None]
+        assert not (set(REALTIME_KEYS) - set(REALTIME_CONTRACT_KEYS)) & set(run)
         assert run["bus"] == "virtual:test-hil-py" and run["node"] == "python"
         assert run["controller"] == "fixed"
     for d in ("comp-on", "comp-off"):
@@ -227,6 +230,7 @@ def test_realtime_mode_reports_latency(bench_cfg: Config, short: scenarios.Scena
     assert s["steps"] == round(short.settle_s / T) + round(short.duration_s / T) + 1
     assert s["latency_us_p50"] is not None and s["latency_us_p99"] >= s["latency_us_p50"]
     assert isinstance(s["deadline_misses"], int)
+    assert set(REALTIME_KEYS) <= set(s)
     assert len(r.record.columns["u_cmd"]) > 0
 
 
@@ -247,16 +251,16 @@ def test_bus_specs() -> None:
 
 
 @pytest.mark.parametrize("args,msg", [
-    (["--node", "java"], "--node: got 'java'; allowed: python, native"),
-    (["--mode", "fast"], "--mode: got 'fast'; allowed: lockstep, realtime"),
+    (["--node", "java"], "--node: invalid choice: 'java' (choose from 'python', 'native')"),
+    (["--mode", "fast"], "--mode: invalid choice: 'fast' (choose from 'lockstep', 'realtime')"),
     (["--bus", "kvasar:0"], "unknown interface 'kvasar'"),
     (["--compensator", "maybe"], "--compensator: invalid choice: 'maybe'"),
-    (["--periods", "-1"], "--periods"),
-    (["--periods", "inf"], "--periods: got inf; allowed: a number > 0 and <= 1000"),
-    (["--periods", "nan"], "--periods: got nan"),
-    (["--periods", "1e9"], "--periods: got 1000000000.0"),
-    (["--peer-timeout", "inf"], "--peer-timeout: got inf"),
-    (["--peer-timeout", "0"], "--peer-timeout: got 0.0"),
+    (["--periods", "-1"], "--periods: got '-1'; allowed: a number > 0 and <= 1000"),
+    (["--periods", "inf"], "--periods: got 'inf'; allowed: a number > 0 and <= 1000"),
+    (["--periods", "nan"], "--periods: got 'nan'"),
+    (["--periods", "1e9"], "--periods: got '1e9'"),
+    (["--peer-timeout", "inf"], "--peer-timeout: got 'inf'"),
+    (["--peer-timeout", "0"], "--peer-timeout: got '0'; allowed: seconds > 0 and <= 600"),
 ])
 def test_cli_bad_arguments(capsys: pytest.CaptureFixture[str], args: list[str],
                            msg: str) -> None:

@@ -151,7 +151,7 @@ def test_dead_peer_ends_a_native_plant_run_with_a_clear_error(
 def test_cli_bad_plant_is_one_line_and_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["hil", "sine-heavy-load", "--plant", "frobnicate"]) == 2
     err = capsys.readouterr().err
-    assert "--plant: got 'frobnicate'; allowed: python, native" in err
+    assert "--plant: invalid choice: 'frobnicate' (choose from 'python', 'native')" in err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 

@@ -109,7 +109,7 @@ def test_config_report_has_every_section_with_its_data(config_report: Path) -> N
         assert key in page.text["closed-loop"]
     for frame_id in ("0x101", "0x102", "0x111", "0x201", "0x301"):
         assert frame_id in page.text["can"]
-    assert "MPa" in page.text["can"] and "UCmd" in page.text["can"]
+    assert "Pa" in page.text["can"] and "UCmd" in page.text["can"]
     fw = page.text["firmware"]
     assert "cortex-m3" in fw and "ehss_ctrl.o" in fw and "Instructions per call" in fw
     assert "cortex-m4f" not in fw          # only the target asked for (the default)

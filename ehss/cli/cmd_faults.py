@@ -20,6 +20,7 @@ from typing import Any
 
 from ehss.hil.inject import FAULT_KINDS
 
+from .console import ui_of
 from .options import add_config_option, load_config, writable_out
 
 NODE_CHOICES = {"python": ("python",), "native": ("native",), "both": ("python", "native")}
@@ -73,7 +74,7 @@ def table(outcomes: list[Any]) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rich.console import Console
+    from dataclasses import asdict
 
     from ehss.hil import campaign, hil
     from ehss.hil.scenarios import load as load_scenario
@@ -84,19 +85,29 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args)
     sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)
     out = writable_out(Path(args.out))
-    console = Console(width=None if sys.stdout.isatty() else 200)
+    ui = ui_of(args)
+    nodes = NODE_CHOICES[args.node]
+    advance = ui.begin("fault campaign", total=len(args.kind) * len(nodes))
+
+    def progress(kind: str, node: str) -> None:
+        advance(description=f"fault campaign: {kind} on the {node} node")
+
     try:
         with hil.signals_end_the_run():
             outcomes = campaign.run_campaign(
-                cfg, sc, bus=args.bus, nodes=NODE_CHOICES[args.node], out_dir=out,
-                kinds=args.kind, plant=args.plant,
-                progress=lambda k, n: print(f"faults: {k} on the {n} node", file=sys.stderr))
+                cfg, sc, bus=args.bus, nodes=nodes, out_dir=out, kinds=args.kind,
+                plant=args.plant, progress=progress)
     except hil.Interrupted as e:
+        ui.end()
         print(f"ehss: {e}: the campaign stopped; the runs so far are in {out}",
               file=sys.stderr)
         return 128 + e.signum
-    console.print(table(outcomes))
+    ui.end()
     missed = [o for o in outcomes if not o.ok]
-    print(f"wrote {out}/campaign.json and campaign.csv; {len(outcomes) - len(missed)} of "
-          f"{len(outcomes)} met their goal")
+    ui.show(table(outcomes),
+            f"{len(outcomes) - len(missed)} of {len(outcomes)} met their goal")
+    written = [out / "campaign.json", out / "campaign.csv"]
+    ui.files(written)
+    ui.emit({"command": "faults", "out": str(out), "outcomes": [asdict(o) for o in outcomes],
+             "met": len(outcomes) - len(missed), "files": [str(p) for p in written]})
     return 1 if missed else 0

@@ -29,11 +29,14 @@ from typing import Any
 
 from ehss.codegen.errors import EhssError
 from ehss.hil.can_log import LOG_FORMATS
+from ehss.hil.hil import MODES
 from ehss.hil.inject import FAULT_KINDS, parse_injections
+from ehss.hil.node import NODES
+from ehss.hil.plant_proc import PLANTS
 
 from .console import ui_of
-from .options import (add_compensator_option, add_config_option, compensator_runs,
-                      load_config, writable_out)
+from .options import (add_compensator_option, add_config_option, bounded_int,
+                      compensator_runs, load_config, positive_float, writable_out)
 from .runs import plots_written, runs_table, write_run_provenance
 
 # bounds of the numeric options (NaN and inf fail them too): a run of at most 1000 sine periods,
@@ -53,18 +56,21 @@ def add_parser(subparsers: Any) -> None:
                         "socketcan:vcan0, virtual:NAME, udp_multicast[:GROUP], "
                         "pcan:PCAN_USBBUS1,bitrate=500000; default: python-can's "
                         "configuration, else socketcan:vcan0 if it exists, else virtual:ehss)")
-    p.add_argument("--node", default="python", help="python (cffi shim, default) or native")
-    p.add_argument("--plant", default="python",
+    p.add_argument("--node", default="python", choices=NODES,
+                   help="python (cffi shim, default) or native")
+    p.add_argument("--plant", default="python", choices=PLANTS,
                    help="python (default) or native (the plant as a C executable: real-time "
                         "loop, 1 us histograms; docs/realtime.md)")
-    p.add_argument("--plant-cpu", type=int, default=None, metavar="N",
+    p.add_argument("--plant-cpu", type=bounded_int(0, 1023, "a CPU number"), default=None,
+                   metavar="N",
                    help="pin the native plant to CPU N (only with --plant native)")
     add_compensator_option(p)
-    p.add_argument("--mode", default="lockstep",
+    p.add_argument("--mode", default="lockstep", choices=MODES,
                    help="lockstep (deterministic, default) or realtime (1 kHz wall clock)")
-    p.add_argument("--periods", type=float, default=None,
+    p.add_argument("--periods", type=positive_float(MAX_PERIODS), default=None,
                    help="recorded sine periods (default: the scenario's)")
-    p.add_argument("--peer-timeout", type=float, default=None, metavar="S",
+    p.add_argument("--peer-timeout", type=positive_float(MAX_PEER_TIMEOUT_S, "seconds"),
+                   default=None, metavar="S",
                    help="seconds without an answer that end the run (default 5, 30 in the VM)")
     p.add_argument("--inject", type=parse_injections, default=(), metavar="KIND@PERIOD,...",
                    help="inject faults at control periods of the run (from its first, settling "
@@ -80,28 +86,12 @@ def add_parser(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from ehss.hil import hil
     from ehss.hil.can_bus import default_bus, parse_bus
-    from ehss.hil.node import NODES
     from ehss.hil.plant_node import PeerLost
-    from ehss.hil.plant_proc import PLANTS
     from ehss.hil.scenarios import load as load_scenario
 
-    if args.node not in NODES:
-        raise EhssError(f"--node: got {args.node!r}; allowed: {', '.join(NODES)}")
-    if args.plant not in PLANTS:
-        raise EhssError(f"--plant: got {args.plant!r}; allowed: {', '.join(PLANTS)}")
     if args.plant_cpu is not None and args.plant != "native":
         raise EhssError(f"--plant-cpu: got {args.plant_cpu!r} with --plant {args.plant}; "
                         "allowed: only with --plant native")
-    if args.plant_cpu is not None and not 0 <= args.plant_cpu < 1024:
-        raise EhssError(f"--plant-cpu: got {args.plant_cpu!r}; allowed: a CPU number 0..1023")
-    if args.mode not in hil.MODES:
-        raise EhssError(f"--mode: got {args.mode!r}; allowed: {', '.join(hil.MODES)}")
-    if args.periods is not None and not 0 < args.periods <= MAX_PERIODS:
-        raise EhssError(f"--periods: got {args.periods!r}; allowed: a number > 0 and "
-                        f"<= {MAX_PERIODS}")
-    if args.peer_timeout is not None and not 0 < args.peer_timeout <= MAX_PEER_TIMEOUT_S:
-        raise EhssError(f"--peer-timeout: got {args.peer_timeout!r}; allowed: seconds > 0 and "
-                        f"<= {MAX_PEER_TIMEOUT_S}")
     bus = args.bus or default_bus()
     parse_bus(bus)
     cfg = load_config(args)

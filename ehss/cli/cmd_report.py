@@ -20,6 +20,8 @@ from typing import Any
 
 from ehss.codegen.errors import EhssError
 
+from .console import ui_of
+
 DEFAULT_OUT = "build/report.html"
 DEFAULT_TARGET = "cortex-m3"
 
@@ -82,5 +84,8 @@ def run(args: argparse.Namespace) -> int:
                                    firmware_targets=targets, runs=runs)
     write_page(render_page(report), out)
     not_run = [s.title for s in report.sections if s.not_run]
-    print(f"wrote {out}" + (f" (not run: {'; '.join(not_run)})" if not_run else ""))
+    ui = ui_of(args)
+    if ui.people:     # one line, unwrapped: the path to open and what the page lacks
+        print(f"wrote {out}" + (f" (not run: {'; '.join(not_run)})" if not_run else ""))
+    ui.emit({"command": "report", "out": str(out), "not_run": not_run})
     return 0

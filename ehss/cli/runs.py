@@ -18,13 +18,10 @@ from rich.console import RenderableType
 
 from ehss.codegen.config import Config
 from ehss.codegen.tables import sig, table
+from ehss.hil.records import REALTIME_KEYS
 
 from .options import provenance
 
-# the summary keys only a real-time run measures (a lockstep run waits for every answer, so
-# they mean nothing there and the table leaves them out)
-REALTIME_KEYS = ("deadline_misses", "latency_us_p50", "latency_us_p99", "latency_us_p99_9",
-                 "latency_us_max", "wakeup_late_us_p99", "overruns")
 
 
 def _range(lo: str, hi: str) -> Callable[[dict[str, Any]], str]:
@@ -51,7 +48,8 @@ COLUMNS: dict[str, tuple[str, Callable[[dict[str, Any]], str]]] = {
     "sent": ("frames_sent", _key("frames_sent", str)),
     "received": ("frames_received", _key("frames_received", str)),
     "rejected": ("frames_rejected", _key("frames_rejected", str)),
-    "faults": ("faults", lambda s: ", ".join(map(str, s["faults"])) or "-"),
+    "faults": ("faults", lambda s: ", ".join(f"{f['node']} {f['name']}" for f in s["faults"])
+               or "-"),
     "misses": ("deadline_misses", _key("deadline_misses", str)),
     "lat p50": ("latency_us_p50", _key("latency_us_p50")),
     "lat p99": ("latency_us_p99", _key("latency_us_p99")),

@@ -158,7 +158,7 @@ def test_can_utils_talk_to_native_node(cfg, tmp_path):
     fid_s, hexdata = lines[0].split()[2].split("#")
     data = bytes.fromhex(hexdata)
     db = dbc.load_dbc_file(gen / "ehss.dbc")
-    dec = db.decode_message(int(fid_s, 16), data, scaling=False)
+    dec = db.decode_message(int(fid_s, 16), data, scaling=False, decode_choices=False)
     assert protocol.E2EReceiver(cfg.can.command.data_id).check(data) == e2e.E2E_OK
     assert dec["SensorAlive"] == 7 and dec["Fault"] == 0
     assert dec["UCmd"] > 0 and dec["UDemand"] > 0      # reference ahead of position: extend

@@ -70,9 +70,10 @@ PLANS: dict[str, Plan] = {
     "bad-crc": _FRAME_FAULT, "repeated-counter": _FRAME_FAULT, "short-frame": _FRAME_FAULT,
     "out-of-range": _FRAME_FAULT, "stale-frame": _FRAME_FAULT, "flood-bad": _FRAME_FAULT,
     "flood-unknown": _FRAME_FAULT,
-    # rejected (MaxDeltaCounter) until the counters meet again, or a sensor timeout: the task
-    # decides; real time, so that a pair it rejects does not stall a lockstep run
-    "counter-jump": Plan("realtime", (None, FAULT_SENSOR_TIMEOUT), "controller", False),
+    # the pair after the jump is refused (MaxDeltaCounter), the next one resynchronises: in
+    # lockstep the host numbers its setpoints with the jump and does not wait for the refused
+    # pair's command, so the run goes on with nothing else lost
+    "counter-jump": _FRAME_FAULT,
     "sensor-stall": Plan("realtime", (FAULT_SENSOR_TIMEOUT,), "controller", False),
     "plant-death": Plan("realtime", (FAULT_SENSOR_TIMEOUT,), "controller", False),
     "setpoint-loss": Plan("realtime", (FAULT_SETPOINT_TIMEOUT,), "controller", False),
@@ -150,8 +151,11 @@ def log_counts(r: HilResult, codec_ids: dict[str, int]) -> tuple[bool, str]:
     return not bad, "; ".join(bad)
 
 
-def _safe_period(plan: Plan, summary: dict[str, Any]) -> int | None:
+def _safe_period(plan: Plan, summary: dict[str, Any], at: int) -> int | None:
+    """The first period at or after the injection ``at`` in which the plan's safe state held."""
     for f in summary["faults"]:
+        if f["period"] is None or f["period"] < at:
+            continue
         if plan.safe == "controller" and f["node"] == "controller" and f["code"] is not None:
             return int(f["period"])
         if plan.safe == "plant" and f["node"] == "plant" and "fail-safe" in f["name"]:
@@ -176,8 +180,9 @@ def judge(kind: str, node: str, cfg: Config, r: HilResult, at: int, n_settle: in
     s = r.record.summary
     at = s["injected_at"].get(kind, at)     # the host's kinds: the period they fired in
     why: list[str] = []
-    early = [f for f in s["faults"] if f["node"] == "controller" and f["period"] is not None
-             and f["period"] < at]
+    # a controller fault or a valve fail-safe before the injection: the rig's (starved peers)
+    early = [f for f in s["faults"] if f["node"] in ("controller", "plant")
+             and f["period"] is not None and f["period"] < at]
     if early:
         why.append(f"the rig faulted before the injection ({_fault_text({'faults': early})} "
                    f"at period {early[0]['period']}; {s['deadline_misses']} deadline misses)")
@@ -190,7 +195,7 @@ def judge(kind: str, node: str, cfg: Config, r: HilResult, at: int, n_settle: in
     deaths = [f for f in s["faults"] if f["name"].startswith("died")]
     if deaths and not kind.endswith("-death"):
         why.append("a peer died")
-    safe = _safe_period(plan, s) if plan.safe and (code is not None or plan.safe == "plant") \
+    safe = _safe_period(plan, s, at) if plan.safe and (code is not None or plan.safe == "plant") \
         else None
     detect = _detectable(kind, code, cfg, r, at, n_settle) if plan.safe else None
     if plan.safe and (code is not None or plan.safe == "plant"):

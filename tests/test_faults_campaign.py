@@ -103,8 +103,8 @@ def test_plant_kinds(rt_cfg: Config, tmp_path: Path) -> None:
                      "stale-frame"):
             o = got[(kind, node)]
             assert o.ok and o.fault_seen == "none" and o.nothing_lost and o.rejected > 0, o
-        jump = got[("counter-jump", node)]
-        assert jump.fault_seen in ("none", "4 sensor timeout"), jump
+        jump = got[("counter-jump", node)]       # the refused pair, then a new sequence
+        assert jump.ok and jump.fault_seen == "none" and jump.nothing_lost, jump
         # the controller's sensor timeout; with no sensors it sends no command after its
         # faulted one, so the valve's command timeout follows (both are safe states)
         assert got[("sensor-stall", node)].fault_seen in (

@@ -2,7 +2,8 @@
 
 :func:`code_symbols` is what ``nm`` prints as ``T``/``t`` (defined, not weak, in a section of
 machine code; ARM mapping symbols such as ``$t`` left out); :func:`berkeley_sizes` adds up the
-allocated sections as ``size -B`` does (code or read-only: text; with contents: data; else bss).
+allocated sections as ``size -B`` does (code or read-only: text; with contents: data; else bss);
+:func:`arm_attributes` gives the ARM build attributes ``readelf -A`` prints.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from pathlib import Path
 
 from elftools.elf.constants import SH_FLAGS
 from elftools.elf.elffile import ELFFile
-from elftools.elf.sections import SymbolTableSection
+from elftools.elf.sections import ARMAttributesSection, SymbolTableSection
 
 
 def code_symbols(elf: Path) -> list[tuple[int, str]]:
@@ -48,3 +49,14 @@ def berkeley_sizes(elf: Path) -> dict[str, int]:
             else:
                 total["bss"] += sec["sh_size"]
     return total
+
+
+def arm_attributes(elf: Path) -> dict[str, object]:
+    """The ``.ARM.attributes`` of an image as {tag: value} (pyelftools' tag names, e.g.
+    ``TAG_CPU_ARCH`` 10 for v7, 12 for v6S-M, 13 for v7E-M); empty when it has none."""
+    with open(elf, "rb") as fh:
+        sec = ELFFile(fh).get_section_by_name(".ARM.attributes")
+        if not isinstance(sec, ARMAttributesSection):
+            return {}
+        return {a.tag: a.value for sub in sec.iter_subsections()
+                for ss in sub.iter_subsubsections() for a in ss.iter_attributes()}

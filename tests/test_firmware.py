@@ -20,7 +20,7 @@ from ehss.codegen import config, design, golden
 from ehss.codegen.qformat import Q15_ONE
 from ehss.firmware.armrun import ArmRunner, loop_layout
 from ehss.firmware.cycles import TABLES as CYCLE_TABLES
-from ehss.firmware.elf import berkeley_sizes, code_symbols
+from ehss.firmware.elf import arm_attributes, berkeley_sizes, code_symbols
 from ehss.firmware.image import BuildResult, build
 from ehss.firmware.linker import link, linker_script
 from ehss.firmware.qemu import parse_qemu_output, run_qemu
@@ -117,10 +117,7 @@ def test_image_uses_the_control_task_and_bxcan(built: BuildResult) -> None:
     assert {"ehss_task_poll", "ehss_task_tick", "ehss_task_init"} <= set(syms)
     # objects were built for the target's core (the ARM build attributes, read with
     # pyelftools; Tag_CPU_arch 12 is v6S-M, 10 v7, 13 v7E-M)
-    with built.flash.elf.open("rb") as fh:
-        sec = ELFFile(fh).get_section_by_name(".ARM.attributes")
-        attrs = {a.tag: a.value for sub in sec.iter_subsections()
-                 for ss in sub.iter_subsubsections() for a in ss.iter_attributes()}
+    attrs = arm_attributes(built.flash.elf)
     want = {"cortex-m0plus": 12, "cortex-m3": 10, "cortex-m4f": 13,
             "cortex-m7": 13}[built.target.name]
     assert attrs["TAG_CPU_ARCH"] == want and attrs["TAG_CPU_ARCH_PROFILE"] == ord("M")

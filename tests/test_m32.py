@@ -17,6 +17,7 @@ from ehss.codegen import config, design, golden, verify
 from ehss.codegen.build import Flavor, compile_objects
 from ehss.codegen.cache import generated_dir
 from ehss.firmware.armrun import ArmRunner, loop_layout
+from ehss.firmware.elf import arm_attributes
 from ehss.firmware.linker import link, linker_script
 from ehss.firmware.sources import BENCH, CORE, CORTEXM, task_sources
 from ehss.firmware.targets import A32_CHECK, Settings
@@ -136,9 +137,8 @@ def test_a32_arm_state_equals_host_and_golden(bench_cfg: config.Config, tmp_path
     ld = linker_script(0x08000000, 1024, 0x20000000, 256, 4096)
     img = link("a32", objs, ld, tmp_path, tgt, keep=("ehss_compensate", "ehss_loop_step",
                                                       "ehss_loop_init"), images=False)
-    attrs = subprocess.run(["arm-none-eabi-readelf", "-A", str(img.elf)], capture_output=True,
-                           text=True, check=True).stdout
-    assert "Tag_CPU_arch: v7" in attrs and "Tag_ARM_ISA_use: Yes" in attrs
+    attrs = arm_attributes(img.elf)            # v7, and ARM (A32) instructions allowed
+    assert attrs["TAG_CPU_ARCH"] == 10 and attrs["TAG_ARM_ISA_USE"] == 1
     run = ArmRunner(img.elf, tgt)
     assert run.addr("ehss_compensate") & 1 == 0  # an ARM-state function
     vec = comp_vectors(bench_cfg, 30_000, seed=34)

@@ -80,8 +80,10 @@ def run(args: argparse.Namespace) -> int:
         cfg = load(source)
         targets = ([] if args.no_firmware else
                    list(TARGETS) if args.firmware_target == "all" else [args.firmware_target])
-        report = report_for_config(str(source), cfg, command=_command(args), date=date,
-                                   firmware_targets=targets, runs=runs)
+        # generate, verify, the closed loop and the firmware: some 15-40 s
+        with ui_of(args).progress(f"report of {source}: generate, verify, simulate, firmware"):
+            report = report_for_config(str(source), cfg, command=_command(args), date=date,
+                                       firmware_targets=targets, runs=runs)
     write_page(render_page(report), out)
     not_run = [s.title for s in report.sections if s.not_run]
     ui = ui_of(args)

@@ -68,14 +68,7 @@ def keys(cls: type = Config, prefix: str = "", old_prefix: str = "",
         name, old = toml_name(f), old_name(f)
         k = f"{prefix}{name}"
         old_k = f"{old_prefix}{old}" if old else None
-        if base is not None:
-            default = getattr(base, f.name)
-        elif f.default is not dataclasses.MISSING:
-            default = f.default
-        elif f.default_factory is not dataclasses.MISSING:
-            default = f.default_factory()
-        else:
-            default = dataclasses.MISSING
+        default = _default(f, base)
         if tp in SCALARS.values():
             text = _default_text(default, f.metadata)
             if cls is config.CanMessage and f.name == "period_s" and \
@@ -86,6 +79,18 @@ def keys(cls: type = Config, prefix: str = "", old_prefix: str = "",
         else:
             yield from keys(tp, f"{k}.", f"{prefix}{old or name}.",
                             None if default is dataclasses.MISSING else default)
+
+
+def _default(f: dataclasses.Field[Any], base: Any) -> Any:
+    """A field's default: its value in ``base`` (a section instance) when given, else the
+    dataclass default; ``dataclasses.MISSING`` for a required key."""
+    if base is not None:
+        return getattr(base, f.name)
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return dataclasses.MISSING
 
 
 def _scalar_schema(f: dataclasses.Field[Any], tp: type, default: Any) -> dict[str, Any]:
@@ -118,14 +123,7 @@ def _table_schema(cls: type, base: Any = None, path: str = "") -> dict[str, Any]
     for f in dataclasses.fields(cls):
         tp = field_type(f)
         name, old = toml_name(f), old_name(f)
-        if base is not None:
-            default = getattr(base, f.name)
-        elif f.default is not dataclasses.MISSING:
-            default = f.default
-        elif f.default_factory is not dataclasses.MISSING:
-            default = f.default_factory()
-        else:
-            default = dataclasses.MISSING
+        default = _default(f, base)
         if tp in SCALARS.values():
             sub = _scalar_schema(f, tp, default)
         else:

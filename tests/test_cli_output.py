@@ -141,6 +141,23 @@ def test_decode_uses_the_runs_own_dbc(hil_run: tuple[Path, dict[str, Any]],
     assert "EHSS_Setpoint" in text and str(out / "comp-on" / "ehss.dbc") in text
 
 
+def test_a_run_whose_peer_died_keeps_its_provenance(tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """The run folder of a run that ended early still decodes with its own DBC."""
+    out = tmp_path / "died"
+    assert main(["hil", "sine-heavy-load", "--bus", "virtual:cli-died", "--compensator", "on",
+                 "--periods", "0.2", "--no-plots", "--inject", "controller-death@1050",
+                 "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "controller killed at period 1050" in err and "(incomplete)" in err
+    prov = json.loads((out / "provenance.json").read_text())
+    assert {"run.csv", "summary.json", "can.log"} <= {Path(f).name for f in prov["files"]}
+    assert json.loads((out / "summary.json").read_text())["complete"] is False
+    assert main(["--json", "decode", str(out), "--message", "EHSS_Command", "--limit", "3"]) == 0
+    frames = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert len(frames) == 3 and {f["name"] for f in frames} == {"EHSS_Command"}
+
+
 @pytest.mark.parametrize("where, words", [
     ("top", ["comp-off/", "comp-on/"]),
     ("no provenance", ["no provenance.json"]),

@@ -37,7 +37,7 @@ from ehss.hil.plant_proc import PLANTS
 from .console import ui_of
 from .options import (add_compensator_option, add_config_option, bounded_int,
                       compensator_runs, load_config, positive_float, writable_out)
-from .runs import plots_written, runs_table, write_run_provenance
+from .runs import plots_written, runs_table, write_partial_provenance, write_run_provenance
 
 # bounds of the numeric options (NaN and inf fail them too): a run of at most 1000 sine periods,
 # a peer silent for at most 10 minutes
@@ -109,11 +109,13 @@ def run(args: argparse.Namespace) -> int:
                                    inject=args.inject)
     except hil.Interrupted as e:
         ui_of(args).end()
+        write_partial_provenance(args, out, cfg, compensator_runs(args))
         print(f"ehss: {e}: the run stopped; what it recorded is in {out} (incomplete)",
               file=sys.stderr)
         return 128 + e.signum
     except PeerLost as e:
         ui_of(args).end()
+        write_partial_provenance(args, out, cfg, compensator_runs(args))
         print(f"ehss: {e}; what the run recorded is in {out} (incomplete)", file=sys.stderr)
         return 1
     return _report(args, cfg, out, sc, results)

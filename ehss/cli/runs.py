@@ -103,6 +103,18 @@ def plots_written(out: Path, compensators: Sequence[bool]) -> list[Path]:
     return [p for p in sorted(out.glob("*.png")) if p.stat().st_mtime_ns >= since]
 
 
+def write_partial_provenance(args: argparse.Namespace, out: Path, cfg: Config,
+                             compensators: Sequence[bool]) -> list[Path]:
+    """The provenance of the run folders a run that ended early (a lost peer, a signal) did
+    write, so that ``ehss decode`` reads their logs too; returns the paths written."""
+    written: list[Path] = []
+    for d in run_dirs(out, compensators):
+        if (d / "run.csv").exists():
+            files = [d / "run.csv", d / "summary.json", *sorted(d.glob("can.*"))]
+            written += provenance(args, d, cfg, [f for f in files if f.exists()], can=True)
+    return written
+
+
 def write_run_provenance(args: argparse.Namespace, out: Path, cfg: Config,
                          compensators: Sequence[bool], *, logs: Sequence[Path] = (),
                          plots: Sequence[str | Path] = (), can: bool = False) -> list[Path]:

@@ -104,6 +104,15 @@ static double chamber_pressure(double m, double vol, double beta)
     return m > vol ? beta * log(m / vol) : 0.0;
 }
 
+void ehss_plant_measure(const double *k, const double *x, double *m)
+{
+    double y = x[Y];
+    m[0] = chamber_pressure(x[M1], k[VH] + k[A1] * y, k[BETA]);
+    m[1] = chamber_pressure(x[M2], k[VH] + k[A2] * (k[STROKE] - y), k[BETA]);
+    m[2] = k[P_S];
+    m[3] = k[P_R];
+}
+
 double ehss_plant_viscosity(const double *k, double temp_c)
 {
     /* ehss.codegen.oil: Z of the Walther line, then nu = Z - 0.7 less ASTM D341's correction */

@@ -32,6 +32,10 @@ void ehss_plant_advance(const double *params, const double *table, double *state
 void ehss_plant_derivatives(const double *params, const double *table, const double *state,
                             double u_cmd, double *dstate);
 
+/* What the bench's pressure sensors see (Pa) at the state: m[0] P_1, m[1] P_2 (chamber
+ * pressures, ehss.hil.plant.Plant.pressures), m[2] P_S, m[3] P_R. */
+void ehss_plant_measure(const double *params, const double *state, double *m);
+
 /* Kinematic viscosity (m^2/s) at temp_c (degC) of the Walther law of params (walther_A,
  * walther_B): ehss.codegen.oil.nu_at. */
 double ehss_plant_viscosity(const double *params, double temp_c);

@@ -488,6 +488,16 @@ class Plant:
             self._x[:] = x
         self.t += dt
 
+    def c_arrays(self) -> tuple[Any, Any, Any]:
+        """The C inner loop's buffers (params, with the present parameters written in; table;
+        state, which :attr:`state` views) for C code that steps this plant itself
+        (:mod:`ehss.hil.closed_loop_c`); a plant of backend "c" only."""
+        if self._lib is None:
+            raise EhssError(f"plant backend {self.backend!r} has no C buffers; allowed: 'c'")
+        self._cparams[0:len(PARAMS)] = self.params.vector()
+        self._cvec = ()
+        return self._cparams, self._ctable, self._cstate
+
     # -- outputs --------------------------------------------------------------------------
     def pressures(self) -> tuple[float, float, float, float]:
         """P_1, P_2, P_L1, P_L2 (Pa); scalar arithmetic, the same formula as :func:`pressure`."""

@@ -86,12 +86,16 @@ def _summary(sc: Scenario, comp: bool, controller: str, *, err: Array | None, dp
     return s
 
 
+# The start-up of a sine run, in periods of its reference (:func:`startup_s`).
+STARTUP_PERIODS = 0.25
+
+
 def startup_s(sc: Scenario) -> float:
     """The start-up of a sine run (s): its first quarter period. The reference leaves the
     centre at its full velocity, a step the P loop lags behind for a few of its time constants
     (20 ms on the paper's bench); from the reference's first peak on the error repeats from
     period to period."""
-    return 0.25 / sc.frequency_hz
+    return STARTUP_PERIODS / sc.frequency_hz
 
 
 def sine_summary(sc: Scenario, comp: bool, controller: str, cols: dict[str, Array], *,

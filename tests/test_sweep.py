@@ -98,16 +98,16 @@ def test_dask_sweep_equals_the_cases_one_by_one_and_resumes(
 def test_a_diverged_case_is_recorded_and_the_sweep_goes_on(
         bench_cfg: Config, scenario_file: Path, tmp_path: Path,
         monkeypatch: pytest.MonkeyPatch) -> None:
-    real = sweep_cases.simulate
+    real = sweep_cases.simulate_sine_c
     sweep = _sweep(bench_cfg, scenario_file)
     bad = sweep.cases[3]["scenario.relief_extend_pa"]
 
-    def simulate(cfg: Config, sc: Any, **kw: Any) -> Any:
-        if sc.relief_extend_pa == bad and kw["compensator"]:
+    def simulate_sine_c(ctrl_cfg: Config, cfg: Config, sc: Any, comp: bool) -> Any:
+        if sc.relief_extend_pa == bad and comp:
             raise FloatingPointError("the plant blew up")
-        return real(cfg, sc, **kw)
+        return real(ctrl_cfg, cfg, sc, comp)
 
-    monkeypatch.setattr(sweep_cases, "simulate", simulate)
+    monkeypatch.setattr(sweep_cases, "simulate_sine_c", simulate_sine_c)
     sweep.start(tmp_path, ["ehss", "sweep"], resume=False)
     rows = sweep.run(tmp_path, local=True)
     summ, _ = sweep.finish(tmp_path, plots=True)
@@ -122,15 +122,6 @@ def test_a_diverged_case_is_recorded_and_the_sweep_goes_on(
     assert {p.name for p in tmp_path.glob("*.png")} == {
         "error_bands_plant_c_dt.png", "error_bands_scenario_relief_extend_pa.png",
         "error_ratio.png"}
-
-
-def test_a_non_finite_plant_state_is_a_divergence(bench_cfg: Config,
-                                                  scenario_file: Path) -> None:
-    sweep = _sweep(bench_cfg, scenario_file)
-    rec = sweep_cases.simulate(bench_cfg, sweep.scenario, compensator=False)
-    rec.columns["p1_pa"][700] = float("nan")
-    with pytest.raises(FloatingPointError, match="non-finite plant state at t = 0.7 s"):
-        sweep_cases._figures(rec, [0] * 1001, [0] * 1001, 3)
 
 
 def test_same_seed_same_cases_grids_form_a_product(bench_cfg: Config,

@@ -83,7 +83,7 @@ def summary_table(summ: dict[str, Any], title: str) -> Any:
 
 def _status_lines(summ: dict[str, Any]) -> list[str]:
     helped = summ["compensator_helped_share"]
-    lines = [f"compensator helped (max error after the first {summ['startup_s_left_out']:g} s "
+    lines = [f"compensator helped (max error after the start-up "
              f"lower with it) in {summ['compensator_helped_cases']} of "
              f"{summ['compared_cases']} cases"
              + (f" ({helped * 100:.1f} %)" if helped is not None else "")]
@@ -118,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     with ui.progress("writing the tables and plots"):
         summ, written = sweep.finish(out, plots=not args.no_plots)
     title = (f"ehss sweep {sc.name}: {total} cases ({len(rows)} run now), compensator off/on; "
-             f"errors after the first {summ['startup_s_left_out']:g} s")
+             f"errors after the first {summ['startup_periods_left_out']:g} period")
     ui.show(summary_table(summ, title), *_status_lines(summ))
     written.append(out / "sweep.json")
     ui.files(written)

@@ -2,14 +2,16 @@
 
 A case is the base config and scenario with its sampled values put in; its config is built by
 :func:`ehss.codegen.config.from_dict`, so a value outside a key's limits is that case's error.
-The case runs the closed loop (:func:`ehss.hil.closed_loop.simulate`) with the compensator off,
-then on, against the fixed-point controller generated from the base config: the generated C is
-built once per process (its cffi module is cached by the config's hash, and the build on disk
-by :mod:`ehss.codegen.cache`), and every case gets a fresh loop state.
+The case runs the closed loop in C end to end (:func:`ehss.hil.closed_loop_c.simulate_sine_c`,
+bit for bit the loop of ``ehss sim``) with the compensator off, then on, with the fixed-point
+controller generated from the base config: that C is built once per process (its cffi module
+is cached by the config's hash, and the build on disk by :mod:`ehss.codegen.build`), and every
+run starts from a fresh loop state.
 
 The figures of each run (suffix ``_off`` / ``_on``): ``err_max_mm`` and ``err_rms_mm`` of the
-tracking error after the start-up (the first :data:`STARTUP_S` of the recorded run are left
-out: they are the transient of the step onto the sine), ``dp_min_mpa`` the smallest drop across
+tracking error after the start-up (the first quarter period of the recorded run is left out,
+:func:`ehss.hil.records.startup_s`: the transient of the step onto the sine), ``dp_min_mpa`` the
+smallest drop across
 the active metering edge, ``sat_share`` the share of recorded control steps whose P loop or
 compensator output was at its limit, ``fault_steps`` the recorded steps with a sensor fault,
 ``diverged`` (a non-finite plant state, or the plant raised), ``wall_s``. A case's ``status``
@@ -30,16 +32,13 @@ import numpy as np
 
 from ehss.codegen.config import Config, config_sha256, from_dict, to_dict
 from ehss.codegen.errors import EhssError
-from ehss.hil.closed_loop import simulate
-from ehss.hil.controllers import FixedController
-from ehss.hil.records import Record
+from ehss.hil.closed_loop_c import SineRun, loop_module, simulate_sine_c
+from ehss.hil.records import STARTUP_PERIODS
 from ehss.hil.scenarios import Scenario
 from ehss.hil.scenarios import from_dict as scenario_from_dict
-from ehss.hil.sensors import Counts
 
 from .spec import SCENARIO, SCENARIO_KEYS, Value
 
-STARTUP_S = 0.5
 MODES = ("off", "on")
 # name, unit, what it is; worst is the largest but for the drop (the smallest)
 FIGURES = (("err_max_mm", "mm", "max |error| after the start-up"),
@@ -101,49 +100,18 @@ def case_inputs(job: Job, values: dict[str, Value]) -> tuple[Config, Scenario]:
     return cfg, sc
 
 
-class _FlagRecorder:
-    """The fixed controller, keeping each P-loop step's flags and fault."""
-
-    def __init__(self, ctrl: FixedController) -> None:
-        self.ctrl = ctrl
-        self.name = ctrl.name
-        self.flags: list[int] = []
-        self.faults: list[int] = []
-        self.sat_mask = int(ctrl.lib.EHSS_FLAG_P_SAT) | int(ctrl.lib.EHSS_FLAG_COMP_SAT)
-
-    def set_compensator(self, on: bool) -> None:
-        self.ctrl.set_compensator(on)
-
-    def set_oil_temp(self, temp_c: float) -> None:
-        self.ctrl.set_oil_temp(temp_c)
-
-    def compensate(self, u: float, c: Counts) -> float:
-        return self.ctrl.compensate(u, c)
-
-    def step(self, ref_counts: int, c: Counts) -> tuple[float, float]:
-        out = self.ctrl.step(ref_counts, c)
-        self.flags.append(int(self.ctrl.loop.flags))
-        self.faults.append(int(self.ctrl.loop.fault))
-        return out
+def _nan_for_none(v: float | None) -> float:
+    """A figure of a run too short to leave a row after the start-up is NaN."""
+    return math.nan if v is None else v
 
 
-def _figures(rec: Record, flags: list[int], faults: list[int], sat_mask: int
-             ) -> dict[str, Any]:
-    cols = rec.columns
-    n = len(cols["t_s"])
-    finite = np.isfinite(np.vstack([cols[k] for k in ("pos_m", "v_m_s", "p1_pa",
-                                                       "p2_pa")])).all(axis=0)
-    if not finite.all():
-        bad = int(np.argmin(finite))
-        raise FloatingPointError(f"non-finite plant state at t = {cols['t_s'][bad]:.4g} s")
-    after = cols["t_s"] >= STARTUP_S
-    err = np.abs(cols["err_m"][after])
-    fl = np.array(flags[-n:])
-    return {"err_max_mm": float(err.max()) * 1e3,
-            "err_rms_mm": float(np.sqrt(np.mean(err ** 2))) * 1e3,
+def _figures(run: SineRun, sat_mask: int) -> dict[str, Any]:
+    summ, cols = run.record.summary, run.record.columns
+    return {"err_max_mm": _nan_for_none(summ["max_abs_error_after_startup_mm"]),
+            "err_rms_mm": _nan_for_none(summ["rms_error_after_startup_mm"]),
             "dp_min_mpa": float(cols["dp_pa"].min()) / 1e6,
-            "sat_share": float(np.mean((fl & sat_mask) != 0)),
-            "fault_steps": int(np.count_nonzero(np.array(faults[-n:])))}
+            "sat_share": float(np.mean((run.flags & sat_mask) != 0)),
+            "fault_steps": int(np.count_nonzero(run.faults))}
 
 
 def _blank(mode: str) -> dict[str, Any]:
@@ -158,20 +126,20 @@ def run_case(job: Job, index: int, values: dict[str, Value]) -> dict[str, Any]:
         row.update(_blank(mode))
     try:
         cfg, sc = case_inputs(job, values)
-        if sc.duration_s <= STARTUP_S:
-            raise EhssError(f"the recorded run is {sc.duration_s:g} s; allowed: longer than "
-                            f"the {STARTUP_S:g} s start-up the figures leave out")
+        if sc.periods <= STARTUP_PERIODS:
+            raise EhssError(f"scenario.periods = {sc.periods:g}; allowed: more than the "
+                            f"{STARTUP_PERIODS:g} period of start-up the figures leave out")
     except EhssError as e:
         row.update(status="failed", error=str(e))
         return row
     base = base_config(job)
+    lib = loop_module(base).lib
+    sat_mask = int(lib.EHSS_FLAG_P_SAT) | int(lib.EHSS_FLAG_COMP_SAT)
     errors = []
     for mode in MODES:
-        ctrl = _FlagRecorder(FixedController(base))
         t0 = time.perf_counter()
         try:
-            rec = simulate(cfg, sc, compensator=mode == "on", ctrl=ctrl)
-            figs = _figures(rec, ctrl.flags, ctrl.faults, ctrl.sat_mask)
+            figs = _figures(simulate_sine_c(base, cfg, sc, mode == "on"), sat_mask)
         except Exception as e:   # noqa: BLE001 - a plant that fails is a result to record
             row[f"diverged_{mode}"] = True
             errors.append(f"{mode}: {type(e).__name__}: {e}")

@@ -17,7 +17,7 @@ from typing import Any, Callable, Sequence
 from ehss import __version__
 from ehss.codegen.config import Config, config_sha256
 from ehss.codegen.errors import EhssError
-from ehss.hil.controllers import FixedController
+from ehss.hil.closed_loop_c import loop_module
 from ehss.hil.scenarios import Scenario
 
 from . import store
@@ -79,7 +79,7 @@ class Sweep:
         """Run the pending cases; each finished batch goes into ``out`` (when given) and is
         reported to ``on_batch(cases in it)``. Returns the rows run, in index order."""
         job = self.job
-        FixedController(base_config(job))    # build the generated C once, before the workers
+        loop_module(base_config(job))    # build the C loop once, before the workers
         pending = self.pending()
         if not pending:
             return []

@@ -13,7 +13,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .cases import FIGURES, MODES, STARTUP_S, STATUSES
+from ehss.hil.records import STARTUP_PERIODS
+
+from .cases import FIGURES, MODES, STATUSES
 
 PERCENTILES = (5, 50, 95)
 
@@ -45,7 +47,7 @@ def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     by_status = {s: [int(r["index"]) for r in rows if r["status"] == s] for s in STATUSES}
     return {
         "cases": len(rows),
-        "startup_s_left_out": STARTUP_S,
+        "startup_periods_left_out": STARTUP_PERIODS,
         "figures": {f: {"unit": unit, "what": what,
                         **{m: figure_stats(rows, f, m) for m in MODES}}
                     for f, unit, what in FIGURES},

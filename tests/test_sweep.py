@@ -1,6 +1,7 @@
 """ehss sweep: cases on a Dask LocalCluster equal the same cases run one by one, --resume runs
 only what is missing, bad --vary options are exit 2 naming them, failed and diverged cases are
-recorded and the sweep goes on, the same seed draws the same cases."""
+recorded and the sweep goes on, a faulted case is counted and listed, the same seed draws the
+same cases."""
 
 from __future__ import annotations
 
@@ -122,6 +123,26 @@ def test_a_diverged_case_is_recorded_and_the_sweep_goes_on(
     assert {p.name for p in tmp_path.glob("*.png")} == {
         "error_bands_plant_c_dt.png", "error_bands_scenario_relief_extend_pa.png",
         "error_ratio.png"}
+
+
+def test_a_faulted_case_is_counted_and_listed(bench_cfg: Config, tmp_path: Path) -> None:
+    # a fast sine; pushing 30 kN drives the chamber pressure past the supply's plausibility
+    # bound, and the controller's fault forces the valve shut
+    fast = tmp_path / "fast.toml"
+    fast.write_text(SHORT_SINE.replace("amplitude_m = 5e-3", "amplitude_m = 20e-3")
+                    .replace("frequency_hz = 1.0", "frequency_hz = 4.0")
+                    .replace("periods = 1", "periods = 2"))
+    sc = load_scenario(str(fast), bench_cfg.cylinder.stroke)
+    sweep = Sweep.plan(bench_cfg, sc, ["scenario.force_n=grid(0,30000,2)"], 1, 1)
+    (tmp_path / "out").mkdir()
+    sweep.start(tmp_path / "out", ["ehss", "sweep"], resume=False)
+    rows = sweep.run(tmp_path / "out", local=True)
+    summ, _ = sweep.finish(tmp_path / "out", plots=False)
+    assert [r["status"] for r in rows] == ["ok", "faulted"]
+    assert rows[0]["fault_steps_off"] == rows[0]["fault_steps_on"] == 0
+    assert rows[1]["fault_steps_off"] > 0 and rows[1]["fault_steps_on"] > 0
+    assert summ["counts"]["faulted"] == 1 and summ["indices"]["faulted"] == [1]
+    assert summ["figures"]["fault_steps"]["on"]["worst"] == rows[1]["fault_steps_on"]
 
 
 def test_same_seed_same_cases_grids_form_a_product(bench_cfg: Config,

@@ -3,9 +3,11 @@ overhead per case against a plain loop, and the wall time of a 1,000-case sweep.
 
 The cases are the three-period ``sine-heavy-load`` with the plant's C_dt and the extend relief
 drawn (:data:`VARY`), compensator off and on each. The plain loop runs the same cases' two
-closed-loop runs in this process and nothing else; a sweep's rate is counted from the moment
-its cluster is up (the cluster's start is shown apart) and includes the batches' Parquet files.
-Not a test: nothing is asserted.
+closed-loop runs in this process and nothing else, in C end to end as a sweep's cases do
+(:func:`ehss.hil.closed_loop_c.simulate_sine_c`), and once more stepped period by period from
+Python (:func:`ehss.hil.closed_loop.simulate`, as ``ehss sim`` runs), for the gain of the C
+loop; a sweep's rate is counted from the moment its cluster is up (the cluster's start is shown
+apart) and includes the batches' Parquet files. Not a test: nothing is asserted.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from typing import Any
 from ehss.codegen.config import Config
 from ehss.codegen.tables import table
 from ehss.hil.closed_loop import simulate
+from ehss.hil.closed_loop_c import simulate_sine_c
 from ehss.hil.controllers import FixedController
 from ehss.hil.scenarios import load as load_scenario
 from ehss.sweep.cases import case_inputs
@@ -31,15 +34,19 @@ LONG_CASES = 1000
 AIM_PER_MINUTE = 1000
 
 
-def _plain_loop(sweep: Sweep) -> float:
-    """Wall seconds of the cases' runs in a plain loop."""
+def _plain_loop(sweep: Sweep, *, python: bool) -> float:
+    """Wall seconds of the cases' runs in a plain loop: the C loop, or the Python-stepped one."""
     job = sweep.job
     ctrl = FixedController(sweep.cfg)
+    simulate_sine_c(sweep.cfg, sweep.cfg, sweep.scenario, False)   # built before the clock
     t0 = time.perf_counter()
     for values in sweep.cases:
         cfg, sc = case_inputs(job, values)
         for comp in (False, True):
-            simulate(cfg, sc, compensator=comp, ctrl=ctrl)
+            if python:
+                simulate(cfg, sc, compensator=comp, ctrl=ctrl)
+            else:
+                simulate_sine_c(sweep.cfg, cfg, sc, comp)
     return time.perf_counter() - t0
 
 
@@ -63,18 +70,23 @@ def _on_dask(sweep: Sweep, workers: int) -> dict[str, Any]:
 def bench(cfg: Config) -> Result:
     sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)
     small = Sweep.plan(cfg, sc, VARY, SCALING_CASES, 1)
-    plain_s = _plain_loop(small)
+    plain_s = _plain_loop(small, python=False)
+    python_s = _plain_loop(small, python=True)
     one, two = _on_dask(small, 1), _on_dask(small, 2)
     long = _on_dask(Sweep.plan(cfg, sc, VARY, LONG_CASES, 1), 2)
     plain_rate = SCALING_CASES / plain_s
     overhead_ms = (1.0 / one["cases_per_s"] - 1.0 / plain_rate) * 1e3
     data = {"scenario": sc.name, "vary": list(VARY), "plain_loop_cases_per_s": plain_rate,
+            "python_loop_cases_per_s": SCALING_CASES / python_s,
+            "c_loop_over_python_loop": python_s / plain_s,
             "one_worker": one, "two_workers": two, "scaling_2_over_1":
             two["cases_per_s"] / one["cases_per_s"], "overhead_ms_per_case": overhead_ms,
             "long": {**long, "wall_s": long["cluster_start_s"] + long["run_s"],
                      "cases_per_minute": long["cases_per_s"] * 60.0},
             "aim_cases_per_minute": AIM_PER_MINUTE}
-    rows = [("plain loop, this process", SCALING_CASES, "-", f"{plain_s:.1f}",
+    rows = [("plain loop, this process, Python-stepped (ehss sim)", SCALING_CASES, "-",
+             f"{python_s:.1f}", f"{SCALING_CASES / python_s:.2f}"),
+            ("plain loop, this process, C end to end", SCALING_CASES, "-", f"{plain_s:.1f}",
              f"{plain_rate:.2f}")]
     rows += [(f"sweep, {r['workers']} local worker{'s' * (r['workers'] > 1)}", r["cases"],
               f"{r['cluster_start_s']:.1f}", f"{r['run_s']:.1f}", f"{r['cases_per_s']:.2f}")
@@ -84,6 +96,8 @@ def bench(cfg: Config) -> Result:
               title=f"ehss sweep on {sc.name} ({sc.periods:g} periods, compensator off and on "
                     "per case)"),
         table(("figure", "value"), [
+            ("C loop / Python-stepped loop, cases per second",
+             f"{data['c_loop_over_python_loop']:.2f}"),
             ("scaling, 2 workers / 1", f"{data['scaling_2_over_1']:.2f}"),
             ("sweep overhead per case vs the plain loop (1 worker)", f"{overhead_ms:.1f} ms"),
             (f"{LONG_CASES}-case sweep, 2 workers, wall", f"{data['long']['wall_s']:.0f} s"),

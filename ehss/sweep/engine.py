@@ -1,13 +1,13 @@
 """The cases as ``dask.distributed`` tasks, a batch of cases per task.
 
 By default on a :class:`~dask.distributed.LocalCluster` of this machine: one worker process
-per core (``workers``), one thread each (the closed loop holds the GIL); with ``scheduler``
-on the existing cluster at that address, which is left as it was. Every worker imports ehss,
-builds the generated C once (:mod:`ehss.sweep.cases`) and runs its batches.
+per core (``workers``), one thread each (a case's set-up and figures are Python, under the GIL);
+with ``scheduler`` on the existing cluster at that address, which is left as it was. Every
+worker imports ehss, loads the C loop once (:mod:`ehss.sweep.cases`) and runs its batches.
 
 Batch size (:func:`batch_size`): a case of a three-period sine (both compensator settings)
-costs about 0.2 s in the Python loop (docs/sweep.md), a Dask task a few milliseconds to
-schedule, so even one case per task would keep the overhead to a few per cent; the batches are
+costs about 45 ms in the C loop (docs/sweep.md), a Dask task a few milliseconds to schedule,
+so even one case per task would keep the overhead to several per cent; the batches are
 made larger to keep the number of tasks and result files small: about four batches per worker
 (so that the workers finish together and the progress bar moves), at most :data:`BATCH_MAX`
 cases (an interrupted sweep loses at most one batch per worker).

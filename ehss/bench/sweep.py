@@ -29,18 +29,20 @@ from ehss.sweep.runner import Sweep
 from .result import Result
 
 VARY = ("plant.c_dt=uniform(0.5,0.75)", "scenario.relief_extend_pa=uniform(2e6,3.5e6)")
-SCALING_CASES = 40
+SCALING_CASES = 200
+PYTHON_CASES = 40       # the Python-stepped loop runs the first of them (it is 4-5x slower)
 LONG_CASES = 1000
 AIM_PER_MINUTE = 1000
 
 
-def _plain_loop(sweep: Sweep, *, python: bool) -> float:
-    """Wall seconds of the cases' runs in a plain loop: the C loop, or the Python-stepped one."""
+def _plain_loop(sweep: Sweep, n: int, *, python: bool) -> float:
+    """Wall seconds of the first n cases' runs in a plain loop: the C loop, or the
+    Python-stepped one."""
     job = sweep.job
     ctrl = FixedController(sweep.cfg)
     simulate_sine_c(sweep.cfg, sweep.cfg, sweep.scenario, False)   # built before the clock
     t0 = time.perf_counter()
-    for values in sweep.cases:
+    for values in sweep.cases[:n]:
         cfg, sc = case_inputs(job, values)
         for comp in (False, True):
             if python:
@@ -70,22 +72,25 @@ def _on_dask(sweep: Sweep, workers: int) -> dict[str, Any]:
 def bench(cfg: Config) -> Result:
     sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)
     small = Sweep.plan(cfg, sc, VARY, SCALING_CASES, 1)
-    plain_s = _plain_loop(small, python=False)
-    python_s = _plain_loop(small, python=True)
+    plain_s = _plain_loop(small, SCALING_CASES, python=False)
+    python_s = _plain_loop(small, PYTHON_CASES, python=True)
     one, two = _on_dask(small, 1), _on_dask(small, 2)
     long = _on_dask(Sweep.plan(cfg, sc, VARY, LONG_CASES, 1), 2)
     plain_rate = SCALING_CASES / plain_s
     overhead_ms = (1.0 / one["cases_per_s"] - 1.0 / plain_rate) * 1e3
+    # on the long sweep: a worker's time per case less the plain loop's
+    long_overhead_ms = (long["workers"] / long["cases_per_s"] - 1.0 / plain_rate) * 1e3
     data = {"scenario": sc.name, "vary": list(VARY), "plain_loop_cases_per_s": plain_rate,
-            "python_loop_cases_per_s": SCALING_CASES / python_s,
-            "c_loop_over_python_loop": python_s / plain_s,
+            "python_loop_cases_per_s": PYTHON_CASES / python_s,
+            "c_loop_over_python_loop": plain_rate / (PYTHON_CASES / python_s),
             "one_worker": one, "two_workers": two, "scaling_2_over_1":
             two["cases_per_s"] / one["cases_per_s"], "overhead_ms_per_case": overhead_ms,
+            "long_overhead_ms_per_case_per_worker": long_overhead_ms,
             "long": {**long, "wall_s": long["cluster_start_s"] + long["run_s"],
                      "cases_per_minute": long["cases_per_s"] * 60.0},
             "aim_cases_per_minute": AIM_PER_MINUTE}
-    rows = [("plain loop, this process, Python-stepped (ehss sim)", SCALING_CASES, "-",
-             f"{python_s:.1f}", f"{SCALING_CASES / python_s:.2f}"),
+    rows = [("plain loop, this process, Python-stepped (ehss sim)", PYTHON_CASES, "-",
+             f"{python_s:.1f}", f"{PYTHON_CASES / python_s:.2f}"),
             ("plain loop, this process, C end to end", SCALING_CASES, "-", f"{plain_s:.1f}",
              f"{plain_rate:.2f}")]
     rows += [(f"sweep, {r['workers']} local worker{'s' * (r['workers'] > 1)}", r["cases"],
@@ -99,7 +104,10 @@ def bench(cfg: Config) -> Result:
             ("C loop / Python-stepped loop, cases per second",
              f"{data['c_loop_over_python_loop']:.2f}"),
             ("scaling, 2 workers / 1", f"{data['scaling_2_over_1']:.2f}"),
-            ("sweep overhead per case vs the plain loop (1 worker)", f"{overhead_ms:.1f} ms"),
+            (f"sweep overhead per case vs the plain loop (1 worker, {SCALING_CASES} cases)",
+             f"{overhead_ms:.1f} ms"),
+            (f"the same, per worker's case ({LONG_CASES} cases, 2 workers)",
+             f"{long_overhead_ms:.1f} ms"),
             (f"{LONG_CASES}-case sweep, 2 workers, wall", f"{data['long']['wall_s']:.0f} s"),
             ("cases per minute (2 workers)", f"{data['long']['cases_per_minute']:.0f} "
                                              f"(aim {AIM_PER_MINUTE})")],

@@ -159,6 +159,26 @@ def test_same_seed_same_cases_grids_form_a_product(bench_cfg: Config,
     assert all(36.0 <= x["oil.temperature_c"] <= 44.0 for x in cases)
 
 
+@pytest.mark.parametrize("text,key,base", [
+    # the spellings of the issue that asked for the sweep, and pct about the value in effect
+    ("plant.C_dt=pct(20)", "plant.c_dt", 0.61),                  # 0: as valve.c_dt
+    ("plant.edges.PA.underlap=pct(20)", "plant.pa.underlap", 0.02),  # 0: as plant.underlap
+    ("oil.temperature=uniform(20,60)", "oil.temperature_c", 40.0),
+    ("scenario.load.relief_extend_pa=pct(10)", "scenario.relief_extend_pa", 3.45e6),
+    ("plant.law=choice(paper,pcr,table)", "plant.law", "paper"),
+])
+def test_keys_in_other_spellings_and_pct_about_the_value_in_effect(
+        bench_cfg: Config, text: str, key: str, base: Any) -> None:
+    sc = load_scenario("sine-heavy-load", bench_cfg.cylinder.stroke)
+    (v,) = parse_all([text], bench_cfg, sc, 4)
+    assert (v.key, v.text, v.base) == (key, text, base)
+    cases = draw_cases([v], 4, 1)
+    assert [list(c) for c in cases] == [[key]] * 4
+    if v.dist == "pct":
+        assert all(abs(c[key] - base) <= 0.2 * base for c in cases)
+        assert len({c[key] for c in cases}) == 4
+
+
 @pytest.mark.parametrize("vary,fragment", [
     ("plant.bogus=uniform(0,1)", "unknown key 'plant.bogus'"),
     ("valve.c_dt=pct(10)", "valve.* may not vary: the controller is generated once"),
@@ -169,7 +189,9 @@ def test_same_seed_same_cases_grids_form_a_product(bench_cfg: Config,
     ("plant.c_dt=normal(0.6,-0.1)", "negative width: sigma = -0.1"),
     ("plant.c_dt=uniform(0.7,0.5)", "negative width: b = 0.5 < a = 0.7"),
     ("oil.temperature_c=pct(-5)", "negative width: p = -5"),
-    ("plant.c_dt=pct(10)", "pct needs a value to vary about, and plant.c_dt is 0"),
+    ("oil.viscosity.iso_vg=pct(10)", "pct needs a value to vary about, and "
+                                     "oil.viscosity.iso_vg is 0"),
+    ("plant.edges.XY.underlap=uniform(0,1)", "its tables: at, bt, pa, pb (plant.TABLE.KEY)"),
     ("plant.c_dt=grid(0.5,0.7,2.5)", "grid size n = 2.5"),
     ("plant.law=uniform(0,1)", "plant.law is a word ('paper'); allowed: choice"),
     ("plant.c_dt=uniform(a,1)", "got 'a'; expected a finite number"),

@@ -6,9 +6,17 @@ number of the scenario (``scenario.relief_extend_pa``, ``scenario.periods``) and
 
 ``normal(mu,sigma)``  a normal draw per case (sigma >= 0)
 ``uniform(a,b)``      a uniform draw per case (a <= b)
-``pct(p)``            uniform within +-p % of the config's (or scenario's) value (p >= 0)
+``pct(p)``            uniform within +-p % of the config's (or scenario's) value (p >= 0); of
+                      the key's value in effect where 0 means another key's (plant.c_dt 0 is
+                      valve.c_dt)
 ``grid(a,b,n)``       n evenly spaced values from a to b, every one of them
 ``choice(x,y,...)``   one of the values, drawn per case with equal chances (numbers or words)
+
+Keys are also read in any case, with an edge's table under ``plant.edges`` and the scenario's
+load under ``scenario.load``, and without a unit suffix where that names one key:
+``plant.C_dt``, ``plant.edges.PA.underlap``, ``oil.temperature``,
+``scenario.load.relief_extend_pa`` are ``plant.c_dt``, ``plant.pa.underlap``,
+``oil.temperature_c``, ``scenario.relief_extend_pa``; the cases record the TOML spelling.
 
 Grid keys form a product (the first ``--vary`` varies slowest); at each grid point ``-n``
 cases draw the random keys, so a sweep has (product of the grid sizes) x n cases. The random
@@ -54,7 +62,7 @@ Value = float | int | str
 class Vary:
     """One ``--vary``: the key, its type and the distribution with its arguments."""
 
-    key: str                      # as the user wrote it: plant.pa.underlap, scenario.periods
+    key: str                      # in its TOML spelling: plant.pa.underlap, scenario.periods
     text: str                     # the whole option, KEY=DIST
     dist: str                     # one of DISTRIBUTIONS
     args: tuple[Value, ...]
@@ -100,41 +108,73 @@ def _bad(text: str, why: str) -> EhssError:
     return EhssError(f"--vary {text}: {why}")
 
 
-def _config_field(cfg: Config, key: str, text: str) -> tuple[type, Any]:
-    """(type, the config's value) of a dotted TOML key of [plant] or [oil]."""
-    parts = key.split(".")
+def _match(names: Sequence[str], part: str) -> str | None:
+    """The name a key's part means: itself in any case, or (written without its unit) the one
+    name that is it plus a unit suffix (``temperature`` for ``temperature_c``)."""
+    part = part.lower()
+    if part in names:
+        return part
+    with_unit = [n for n in names if n.startswith(part + "_")]
+    return with_unit[0] if len(with_unit) == 1 else None
+
+
+def _config_field(cfg: Config, parts: list[str], text: str) -> tuple[str, type, Any]:
+    """(the key in its TOML spelling, its type, the config's value) of a key of the config. A
+    value 0 that means the value of another key (its field's ``zero`` is "as KEY", e.g.
+    plant.c_dt's "as valve.c_dt") is that key's value, followed as far as it goes."""
     obj: Any = cfg
     tp: type = type(cfg)
+    names: list[str] = []
+    zero = None
     for i, part in enumerate(parts):
         fields = {toml_name(f): f for f in dataclasses.fields(obj)}
-        f = fields.get(part)
-        if f is None:
-            where = ".".join(parts[:i]) or "the config"
+        name = _match(list(fields), part)
+        if name is None:
+            where = ".".join(names) or "the config"
             scalars = sorted(n for n, g in fields.items()
                              if not dataclasses.is_dataclass(field_type(g)))
-            raise _bad(text, f"unknown key {key!r}; allowed in {where}: {', '.join(scalars)}")
-        tp, obj = field_type(f), getattr(obj, f.name)
+            tables = sorted(n for n, g in fields.items()
+                            if dataclasses.is_dataclass(field_type(g)))
+            raise _bad(text, f"unknown key {'.'.join(parts)!r}; allowed in {where}: "
+                       + ", ".join(scalars)
+                       + (f"; its tables: {', '.join(tables)} ({where}.TABLE.KEY)"
+                          if tables else ""))
+        names.append(name)
+        f = fields[name]
+        tp, obj, zero = field_type(f), getattr(obj, f.name), f.metadata.get("zero")
         if dataclasses.is_dataclass(tp) and i == len(parts) - 1:
+            key = ".".join(names)
             raise _bad(text, f"{key} is a table; allowed: one of its keys ({key}.KEY)")
     if tp not in (float, int, str):
-        raise _bad(text, f"{key} is true or false; allowed: a number or a word key")
-    return tp, obj
+        raise _bad(text, f"{'.'.join(names)} is true or false; allowed: a number or a word key")
+    same_as = re.fullmatch(r"as ([a-z0-9_.]+)", zero or "")
+    if obj == 0 and same_as:
+        obj = _config_field(cfg, same_as.group(1).split("."), text)[2]
+    return ".".join(names), tp, obj
 
 
-def _key_type(cfg: Config, sc: Scenario, key: str, text: str) -> tuple[type, Any]:
-    section = key.split(".")[0]
+def _key_type(cfg: Config, sc: Scenario, key: str, text: str) -> tuple[str, type, Any]:
+    """(the key in its TOML spelling, its type, its value in the config or scenario). Also
+    read: any case (``plant.C_dt``), an edge's table under ``plant.edges`` (``plant.edges.PA
+    .underlap``), the scenario's load under ``scenario.load`` and a name without its unit
+    (``oil.temperature``, ``scenario.load.relief_extend``)."""
+    parts = key.split(".")
+    section = parts[0].lower()
     if section == SCENARIO:
-        name = key[len(SCENARIO) + 1:]
-        if name not in SCENARIO_KEYS:
+        rest = parts[2:] if len(parts) > 2 and parts[1].lower() == "load" else parts[1:]
+        name = _match(SCENARIO_KEYS, rest[0]) if len(rest) == 1 else None
+        if name is None:
             raise _bad(text, f"unknown scenario key {key!r}; allowed: "
                        + ", ".join(f"scenario.{k}" for k in SCENARIO_KEYS))
-        return float, getattr(sc, name)
+        return f"{SCENARIO}.{name}", float, getattr(sc, name)
     if section not in SECTIONS:
         names = {toml_name(f) for f in dataclasses.fields(cfg)}
         why = (f"{section}.* may not vary: the controller is generated once from the config "
                "and is the same in every case" if section in names else f"unknown key {key!r}")
         raise _bad(text, f"{why}; allowed: plant.KEY, oil.KEY or scenario.KEY")
-    return _config_field(cfg, key, text)
+    if section == "plant" and len(parts) > 2 and parts[1].lower() == "edges":
+        parts = parts[:1] + parts[2:]
+    return _config_field(cfg, [section, *parts[1:]], text)
 
 
 def _number(text: str, arg: str) -> float:
@@ -154,7 +194,7 @@ def parse_vary(text: str, cfg: Config, sc: Scenario) -> Vary:
     key, dist_text = key.strip(), dist_text.strip()
     if not eq or not key:
         raise _bad(text, "expected KEY=DIST, e.g. plant.c_dt=pct(20)")
-    tp, base = _key_type(cfg, sc, key, text)
+    key, tp, base = _key_type(cfg, sc, key, text)
     m = re.fullmatch(r"([a-z]+)\((.*)\)", dist_text)
     if not m or m.group(1) not in DISTRIBUTIONS:
         raise _bad(text, f"unknown distribution {dist_text!r}; allowed: "
@@ -182,8 +222,8 @@ def parse_vary(text: str, cfg: Config, sc: Scenario) -> Vary:
         if args[0] < 0:
             raise _bad(text, f"negative width: p = {raw[0]}; allowed: p >= 0")
         if float(base) == 0.0:
-            raise _bad(text, f"pct needs a value to vary about, and {key} is 0 (its default: "
-                       "the value of another key); give it in the config or use uniform(a,b)")
+            raise _bad(text, f"pct needs a value to vary about, and {key} is 0; give it in the "
+                       "config or use uniform(a,b)")
     if dist == "grid":
         n = args[2]
         if n != int(n) or not 1 <= n <= GRID_MAX:

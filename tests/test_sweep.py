@@ -6,6 +6,7 @@ same cases."""
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,7 @@ from ehss.sweep import cases as sweep_cases
 from ehss.sweep.runner import Sweep
 from ehss.sweep.spec import draw_cases, parse_all
 
-from .conftest import CONFIGS
+from .conftest import CONFIGS, EXAMPLES
 
 # a short sine: 1 period of 1 Hz after 0.2 s of settling (the figures leave out 0.5 s)
 SHORT_SINE = """kind = "sine"
@@ -143,6 +144,22 @@ def test_a_faulted_case_is_counted_and_listed(bench_cfg: Config, tmp_path: Path)
     assert rows[1]["fault_steps_off"] > 0 and rows[1]["fault_steps_on"] > 0
     assert summ["counts"]["faulted"] == 1 and summ["indices"]["faulted"] == [1]
     assert summ["figures"]["fault_steps"]["on"]["worst"] == rows[1]["fault_steps_on"]
+
+
+def test_resume_refuses_a_changed_flow_table(scenario_file: Path, tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    # the config names the table by its path only: its contents are in the definition
+    for name in ("flowtest-table.toml", "flowtest.csv"):
+        shutil.copy(EXAMPLES / name, tmp_path / name)
+    argv = ["sweep", str(scenario_file), "--config", str(tmp_path / "flowtest-table.toml"),
+            "--vary", "oil.temperature_c=uniform(30,50)", "-n", "1", "--no-plots",
+            "-o", str(tmp_path / "out")]
+    doc = _json_main(capsys, argv)
+    assert doc["ran"] == [0] and doc["summary"]["counts"]["ok"] == 1
+    csv = tmp_path / "flowtest.csv"
+    csv.write_text(csv.read_text() + "\n")
+    assert main([*argv, "--resume"]) == 2
+    assert "differs in the contents of plant.flow_table (sha256)" in capsys.readouterr().err
 
 
 def test_same_seed_same_cases_grids_form_a_product(bench_cfg: Config,

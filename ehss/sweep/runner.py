@@ -50,8 +50,7 @@ class Sweep:
 
     @property
     def definition(self) -> dict[str, Any]:
-        return definition(self.scenario, config_sha256(self.cfg), self.varies, self.n,
-                          self.seed)
+        return definition(self.scenario, self.cfg, self.varies, self.n, self.seed)
 
     @property
     def schema(self) -> Any:

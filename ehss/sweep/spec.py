@@ -42,7 +42,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ehss.codegen.config import Config, field_type, toml_name
+from ehss.codegen.config import Config, config_sha256, field_type, input_path, toml_name
 from ehss.codegen.errors import EhssError
 from ehss.hil.scenarios import Scenario
 
@@ -261,13 +261,25 @@ def draw_cases(varies: Sequence[Vary], n: int, seed: int) -> list[dict[str, Valu
     return cases
 
 
-def definition(scenario: Scenario, cfg_sha256: str, varies: Sequence[Vary], n: int,
+def flow_table_sha256(cfg: Config) -> str | None:
+    """The sha256 of the flow-test CSV ``plant.flow_table`` names (None: no table). The
+    config's hash covers the path only, and every case reads the file."""
+    if not cfg.plant.flow_table:
+        return None
+    path = input_path(cfg, cfg.plant.flow_table)
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as e:
+        raise EhssError(f"plant.flow_table: cannot read {path}: {e.strerror or e}") from None
+
+
+def definition(scenario: Scenario, cfg: Config, varies: Sequence[Vary], n: int,
                seed: int) -> dict[str, Any]:
     """What makes the cases and their results: a resumed sweep must have the same."""
     return {"scenario": scenario.name,
             "scenario_values": json.loads(json.dumps(dataclasses.asdict(scenario))),
-            "config_sha256": cfg_sha256, "vary": [v.text for v in varies], "n": n,
-            "seed": seed}
+            "config_sha256": config_sha256(cfg), "flow_table_sha256": flow_table_sha256(cfg),
+            "vary": [v.text for v in varies], "n": n, "seed": seed}
 
 
 def definition_sha256(defn: dict[str, Any]) -> str:
@@ -280,7 +292,8 @@ def difference(old: dict[str, Any], new: dict[str, Any]) -> str | None:
     for k in new:
         if old.get(k) != new[k]:
             what = {"scenario_values": "the scenario's values", "config_sha256":
-                    "the config (sha256)", "vary": "the --vary options", "n": "-n",
-                    "seed": "--seed"}.get(k, k)
+                    "the config (sha256)", "flow_table_sha256":
+                    "the contents of plant.flow_table (sha256)", "vary": "the --vary options",
+                    "n": "-n", "seed": "--seed"}.get(k, k)
             return f"{what}: {json.dumps(old.get(k))} there, {json.dumps(new[k])} now"
     return None

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -14,13 +15,15 @@ import pyarrow.parquet as pq
 import pytest
 
 from ehss.cli.main import main
+from ehss.codegen import config
 from ehss.codegen.config import Config
 from ehss.hil.scenarios import load as load_scenario
 from ehss.sweep import cases as sweep_cases
 from ehss.sweep.runner import Sweep
-from ehss.sweep.spec import draw_cases, parse_all
+from ehss.sweep.spec import NoEffectWarning, draw_cases, parse_all
 
 from .conftest import CONFIGS, EXAMPLES
+from .issue10_configs import write_config
 
 # a short sine: 1 period of 1 Hz after 0.2 s of settling (the figures leave out 0.5 s)
 SHORT_SINE = """kind = "sine"
@@ -152,7 +155,7 @@ def test_resume_refuses_a_changed_flow_table(scenario_file: Path, tmp_path: Path
     for name in ("flowtest-table.toml", "flowtest.csv"):
         shutil.copy(EXAMPLES / name, tmp_path / name)
     argv = ["sweep", str(scenario_file), "--config", str(tmp_path / "flowtest-table.toml"),
-            "--vary", "oil.temperature_c=uniform(30,50)", "-n", "1", "--no-plots",
+            "--vary", "plant.mass_kg=pct(10)", "-n", "1", "--no-plots",
             "-o", str(tmp_path / "out")]
     doc = _json_main(capsys, argv)
     assert doc["ran"] == [0] and doc["summary"]["counts"]["ok"] == 1
@@ -170,12 +173,34 @@ def test_same_seed_same_cases_grids_form_a_product(bench_cfg: Config,
     assert len({x["scenario.relief_extend_pa"] for x in a}) == 6
     sc = load_scenario(str(scenario_file), bench_cfg.cylinder.stroke)
     varies = parse_all(["plant.law=choice(paper,pcr)", "plant.pa.underlap=grid(0,0.02,2)",
-                        "oil.temperature_c=pct(10)"], bench_cfg, sc, 5)
+                        "plant.mass_kg=pct(10)"], bench_cfg, sc, 5)
     cases = draw_cases(varies, 5, 1)
     assert len(cases) == 10 and {x["plant.law"] for x in cases} == {"paper", "pcr"}
-    assert all(36.0 <= x["oil.temperature_c"] <= 44.0 for x in cases)
+    mass = bench_cfg.plant.mass_kg
+    assert all(0.9 * mass <= x["plant.mass_kg"] <= 1.1 * mass for x in cases)
 
 
+def test_an_oil_temperature_that_changes_nothing_is_a_warning(tmp_path: Path) -> None:
+    fixed = config.load(CONFIGS["bench"])           # a fixed viscosity: nothing follows it
+    walther = config.load(EXAMPLES / "warm-oil.toml")
+    scheduled = write_config(tmp_path, "scheduled", scheduled=True, per_edge=False)
+    fixed_plant = config.from_dict({**config.to_dict(walther),
+                                    "plant": {**config.to_dict(walther)["plant"],
+                                              "nu_m2_s": 46e-6}})
+    sc = load_scenario("sine-heavy-load", fixed.cylinder.stroke)
+    for cfg in (fixed, fixed_plant):
+        with pytest.warns(NoEffectWarning, match=r"--vary oil.temperature=pct\(10\): "
+                          "oil.temperature_c changes nothing in these cases"):
+            parse_all(["oil.temperature=pct(10)"], cfg, sc, 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for cfg in (walther, scheduled):
+            parse_all(["oil.temperature=pct(10)"], cfg, sc, 2)
+        parse_all(["oil.temperature_c=pct(10)", "oil.viscosity.law=choice(fixed,walther)"],
+                  walther, sc, 2)
+
+
+@pytest.mark.filterwarnings("ignore::ehss.sweep.spec.NoEffectWarning")
 @pytest.mark.parametrize("text,key,base", [
     # the spellings of the issue that asked for the sweep, and pct about the value in effect
     ("plant.C_dt=pct(20)", "plant.c_dt", 0.61),                  # 0: as valve.c_dt
@@ -239,12 +264,12 @@ def test_scheduler_runs_on_an_existing_cluster_and_leaves_it_up(
     from dask.distributed import Client, LocalCluster
     with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
         doc = _json_main(capsys, ["sweep", str(scenario_file), "--vary",
-                                  "oil.temperature_c=uniform(30,50)", "-n", "2", "--no-plots",
+                                  "plant.mass_kg=pct(10)", "-n", "2", "--no-plots",
                                   "--scheduler", cluster.scheduler_address,
                                   "-o", str(tmp_path)])
         assert doc["ran"] == [0, 1] and doc["summary"]["counts"]["ok"] == 2
         with Client(cluster) as client:
             assert len(client.scheduler_info()["workers"]) == 1
-    assert main(["sweep", str(scenario_file), "--vary", "oil.temperature_c=pct(5)",
+    assert main(["sweep", str(scenario_file), "--vary", "plant.mass_kg=pct(5)",
                  "--scheduler", "tcp://127.0.0.1:1", "-o", str(tmp_path / "x")]) == 2
     assert "--scheduler tcp://127.0.0.1:1: cannot connect" in capsys.readouterr().err

@@ -37,6 +37,7 @@ import itertools
 import json
 import math
 import re
+import warnings
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -232,8 +233,30 @@ def parse_vary(text: str, cfg: Config, sc: Scenario) -> Vary:
     return Vary(key, text, dist, args, tp, base)
 
 
+class NoEffectWarning(UserWarning):
+    """A varied key that changes nothing in this config's cases."""
+
+
+def _warn_no_effect(cfg: Config, varies: Sequence[Vary]) -> None:
+    """The oil's temperature and viscosity law act only through the plant's viscosity (a
+    Walther law, unless plant.nu_m2_s fixes it) and a scheduled compensator."""
+    keys = {v.key for v in varies}
+    if cfg.controller.oil_temp_schedule or keys & {"oil.viscosity.law", "plant.nu_m2_s"}:
+        return
+    if cfg.oil.viscosity.law == "walther" and not cfg.plant.nu:
+        return
+    for v in varies:
+        if v.key == "oil.temperature_c" or v.key.startswith("oil.viscosity."):
+            warnings.warn(NoEffectWarning(
+                f"--vary {v.text}: {v.key} changes nothing in these cases: the plant's "
+                "viscosity does not follow the oil (oil.viscosity.law is fixed, or "
+                "plant.nu_m2_s is set) and the compensator is not scheduled; give the oil a "
+                "walther law (docs/oil.md) to sweep its temperature"), stacklevel=3)
+
+
 def parse_all(texts: Sequence[str], cfg: Config, sc: Scenario, n: int) -> list[Vary]:
-    """Every ``--vary``, each key at most once; -n > 1 needs a random key to draw."""
+    """Every ``--vary``, each key at most once; -n > 1 needs a random key to draw. A key that
+    changes nothing in the cases is a :class:`NoEffectWarning`."""
     out: list[Vary] = []
     for t in texts:
         v = parse_vary(t, cfg, sc)
@@ -243,6 +266,7 @@ def parse_all(texts: Sequence[str], cfg: Config, sc: Scenario, n: int) -> list[V
     if n > 1 and out and all(v.is_grid for v in out):
         raise EhssError(f"-n {n}: every --vary is a grid, so the cases of a grid point would "
                         "all be the same; allowed: -n 1, or a random --vary")
+    _warn_no_effect(cfg, out)
     return out
 
 

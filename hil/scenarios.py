@@ -104,8 +104,10 @@ class Scenario:
         return replace(self, **changes)
 
 
-def available() -> list[str]:
-    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+def available(kind: str | None = None) -> list[str]:
+    """The bundled scenarios' names (of that kind only, given one)."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml")
+                  if kind is None or tomllib.loads(p.read_text()).get("kind") == kind)
 
 
 def _number(name: str, key: str, v: Any, *, gt: float | None = None,

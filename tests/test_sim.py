@@ -218,3 +218,10 @@ def test_all_named_scenarios_load() -> None:
                                           "sine-heavy-load"}
     for name in scenarios.available():
         assert scenarios.load(name, stroke_m=0.2).name == name
+
+
+def test_scenarios_of_a_kind() -> None:
+    for kind in ("sine", "steady"):
+        named = scenarios.available(kind)
+        assert named and named == [n for n in scenarios.available()
+                                   if scenarios.load(n, stroke_m=0.2).kind == kind]

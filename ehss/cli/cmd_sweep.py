@@ -41,7 +41,8 @@ def add_parser(subparsers: Any) -> None:
         "sweep", help="Monte Carlo / grid sweep of the closed loop, compensator off and on",
         description=__doc__.splitlines()[0] if __doc__ else None)
     p.add_argument("scenario", metavar="SCENARIO",
-                   help=f"a sine scenario ({', '.join(available())}) or a scenario .toml file")
+                   help=f"a sine scenario ({', '.join(available('sine'))}) or a sine "
+                        "scenario .toml file")
     add_config_option(p)
     p.add_argument("--vary", action="append", default=[], metavar="KEY=DIST", required=True,
                    help="a plant./oil./scenario. key and normal(mu,sigma), uniform(a,b), "

@@ -202,7 +202,7 @@ def test_an_oil_temperature_that_changes_nothing_is_a_warning(tmp_path: Path) ->
 
 @pytest.mark.filterwarnings("ignore::ehss.sweep.spec.NoEffectWarning")
 @pytest.mark.parametrize("text,key,base", [
-    # the spellings of the issue that asked for the sweep, and pct about the value in effect
+    # other spellings of the keys, and pct about the value in effect
     ("plant.C_dt=pct(20)", "plant.c_dt", 0.61),                  # 0: as valve.c_dt
     ("plant.edges.PA.underlap=pct(20)", "plant.pa.underlap", 0.02),  # 0: as plant.underlap
     ("oil.temperature=uniform(20,60)", "oil.temperature_c", 40.0),

@@ -19,6 +19,7 @@ from ehss.codegen import config
 from ehss.codegen.config import Config
 from ehss.hil.scenarios import load as load_scenario
 from ehss.sweep import cases as sweep_cases
+from ehss.sweep import engine as sweep_engine
 from ehss.sweep.runner import Sweep
 from ehss.sweep.spec import NoEffectWarning, draw_cases, parse_all
 
@@ -163,6 +164,35 @@ def test_resume_refuses_a_changed_flow_table(scenario_file: Path, tmp_path: Path
     csv.write_text(csv.read_text() + "\n")
     assert main([*argv, "--resume"]) == 2
     assert "differs in the contents of plant.flow_table (sha256)" in capsys.readouterr().err
+
+
+def test_a_batch_that_kills_its_workers_ends_the_sweep_resumably(
+        bench_cfg: Config, scenario_file: Path, tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    # Dask gives up on a batch after it killed `allowed-failures` workers; the workers here are
+    # threads of this process (processes=False), so the batch raises as Dask then would
+    from types import SimpleNamespace
+
+    from dask.distributed import KilledWorker, LocalCluster
+    real = sweep_engine.run_batch
+
+    def run_batch(job: Any, batch: Any) -> Any:
+        if batch[0][0] >= 4:
+            raise KilledWorker("run_batch", SimpleNamespace(address="tcp://x"), 3)
+        return real(job, batch)
+
+    monkeypatch.setattr(sweep_engine, "run_batch", run_batch)
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
+        argv = ["sweep", str(scenario_file), "--config", str(CONFIGS["bench"]), *VARY,
+                "-n", "2", "--no-plots", "--scheduler", cluster.scheduler_address,
+                "-o", str(tmp_path)]
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "the batch of cases 4..5 killed every Dask worker that ran it" in err
+        assert "run again with --resume" in err and len(err.strip().splitlines()) == 1
+        monkeypatch.setattr(sweep_engine, "run_batch", real)
+        doc = _json_main(capsys, [*argv, "--resume"])
+    assert doc["ran"] == [4, 5] and doc["summary"]["cases"] == 6
 
 
 def test_same_seed_same_cases_grids_form_a_product(bench_cfg: Config,

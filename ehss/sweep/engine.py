@@ -11,6 +11,10 @@ so even one case per task would keep the overhead to several per cent; the batch
 made larger to keep the number of tasks and result files small: about four batches per worker
 (so that the workers finish together and the progress bar moves), at most :data:`BATCH_MAX`
 cases (an interrupted sweep loses at most one batch per worker).
+
+A worker that dies (its process killed, or crashed) has its batch run again on another, as
+Dask does; a batch that kills every worker that tries it (Dask's ``allowed-failures``) ends the
+sweep with a line naming its cases, the finished batches kept for ``--resume``.
 """
 
 from __future__ import annotations
@@ -56,7 +60,7 @@ def run_on_dask(job: Job, cases: Sequence[tuple[int, dict[str, Value]]], *,
                 ) -> Iterator[list[dict[str, Any]]]:
     """The rows of each batch as it finishes (any order). ``on_start(workers, batch)`` is told
     the cluster's worker count and the batch size before the first task is sent."""
-    from dask.distributed import as_completed
+    from dask.distributed import KilledWorker, as_completed
     client = _client(scheduler, workers)
     try:
         n_workers = len(client.scheduler_info().get("workers", {})) or workers
@@ -64,9 +68,17 @@ def run_on_dask(job: Job, cases: Sequence[tuple[int, dict[str, Value]]], *,
         if on_start:
             on_start(n_workers, size)
         job_f = client.scatter(job, broadcast=True)
-        futures = [client.submit(run_batch, job_f, b, pure=False) for b in batches(cases, size)]
+        futures = {client.submit(run_batch, job_f, b, pure=False): b
+                   for b in batches(cases, size)}
         for fut in as_completed(futures):
-            yield fut.result()
+            try:
+                yield fut.result()
+            except KilledWorker:
+                first, last = futures[fut][0][0], futures[fut][-1][0]
+                raise EhssError(f"the batch of cases {first}..{last} killed every Dask worker "
+                                "that ran it (a crash in a run, or out of memory); the "
+                                "batches finished so far are kept: run again with --resume"
+                                ) from None
     finally:
         cluster = None if scheduler else client.cluster
         client.close()

@@ -8,9 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "ehss_can.h"
 #include "plant_native.h"
-#include "plant_protocol.h"
 
 static const char *const kind_names[PF_KINDS] = {
     "bad-crc", "repeated-counter", "counter-jump", "short-frame", "out-of-range",
@@ -126,21 +124,13 @@ void plant_faults_applied(int kind, uint32_t k)
     }
 }
 
-void plant_faults_begin_period(uint32_t lo, uint32_t k)
+int plant_faults_nth(unsigned i, uint32_t *period)
 {
-    unsigned i;
-    for (i = 0u; i < inject_n; i++) {
-        if (inject[i].period < lo || inject[i].period > k) {
-            continue;
-        }
-        if (inject[i].kind == PF_COUNTER_JUMP) {
-            plant_alive = (uint8_t)((plant_alive + PF_COUNTER_JUMP_BY) % (EHSS_CAN_ALIVE_MAX + 1u));
-            plant_faults_applied(PF_COUNTER_JUMP, k);
-        } else if (inject[i].kind == PF_SUPPLY_LOSS) {
-            plant_supply_loss();
-            plant_faults_applied(PF_SUPPLY_LOSS, k);
-        }
+    if (i >= inject_n) {
+        return -1;
     }
+    *period = inject[i].period;
+    return inject[i].kind;
 }
 
 void plant_faults_write_applied(FILE *fh)

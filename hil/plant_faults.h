@@ -35,9 +35,9 @@ unsigned plant_faults_at(uint32_t lo, uint32_t k);
 /* First period of kind, or -1 if it is not injected. */
 int64_t plant_faults_since(int kind);
 
-/* At the start of period k (after lo..k-1 were skipped): the counter jumps and the supply
- * loss that begin there. */
-void plant_faults_begin_period(uint32_t lo, uint32_t k);
+/* The i-th injection of the run's list (in --inject order): its kind, its period into
+ * *period; -1 past the end. */
+int plant_faults_nth(unsigned i, uint32_t *period);
 
 /* Record that kind took effect at period k (the result's injections_applied). */
 void plant_faults_applied(int kind, uint32_t k);

@@ -12,7 +12,6 @@
 #include <string.h>
 
 #include "ehss_can.h"
-#include "plant_faults.h"
 #include "plant_hist.h"
 #include "plant_native.h"
 #include "plant_protocol.h"
@@ -175,7 +174,7 @@ int plant_run_lockstep(void)
         double u = 0.0;
         int has_u = 0;
         int rc;
-        plant_faults_begin_period(k, k);
+        plant_begin_period(k, k);
         rc = wait_for(0, plant_alive, NULL, NULL, "EHSS_Setpoint");
         if (rc == 0) {
             ts = plant_now_ns();
@@ -293,7 +292,7 @@ int plant_run_realtime(void)
             plant_advance(plant_valve(got_cmd, u_latest, last_served), k - last_served);
             got_cmd = 0;
         }
-        plant_faults_begin_period(first, k);
+        plant_begin_period(first, k);
         expect = plant_send_pair(first, k);
         t_send = plant_now_ns();
         hist_add(&hists[H_SEND], t_send - next);

@@ -26,8 +26,9 @@
  *
  * The other files, one job each: plant_params.c (the parameter file), plant_time.c (clock,
  * sleeps, signals), plant_hist.c (histograms), plant_rx.c (receiving: the receive thread and
- * its ring), plant_protocol.c (the plant's side of the CAN protocol and its model),
- * plant_faults.c (the injected faults), plant_loops.c (lockstep, real time, compute
+ * its ring), plant_protocol.c (the plant's side of the CAN protocol and its model, where the
+ * injected faults take effect), plant_faults.c (the injected faults: the list, which apply at
+ * a period, the record of those applied), plant_loops.c (lockstep, real time, compute
  * benchmark: how they run is described in plant_loops.h), plant_result.c (the result file);
  * shared with the native controller node:
  * firmware/linux/ehss_linux_can.c (the transport) and ehss_linux_rt.c (real-time set-up).

@@ -255,9 +255,24 @@ void plant_failsafe_now(uint32_t k)
     }
 }
 
-void plant_supply_loss(void)
+void plant_begin_period(uint32_t lo, uint32_t k)
 {
-    ehss_pf[EHSS_PF_PARAMS + K_PS] = ehss_pf[EHSS_PF_PARAMS + K_PR];
+    uint32_t period;
+    unsigned i;
+    int kind;
+    for (i = 0u; (kind = plant_faults_nth(i, &period)) >= 0; i++) {
+        if (period < lo || period > k) {
+            continue;
+        }
+        if (kind == PF_COUNTER_JUMP) {
+            plant_alive = (uint8_t)((plant_alive + PF_COUNTER_JUMP_BY) % (EHSS_CAN_ALIVE_MAX + 1u));
+            plant_faults_applied(PF_COUNTER_JUMP, k);
+        } else if (kind == PF_SUPPLY_LOSS) {
+            /* the supply pressure falls to the tank pressure from now on */
+            ehss_pf[EHSS_PF_PARAMS + K_PS] = ehss_pf[EHSS_PF_PARAMS + K_PR];
+            plant_faults_applied(PF_SUPPLY_LOSS, k);
+        }
+    }
 }
 
 void plant_advance(double u, uint32_t periods)

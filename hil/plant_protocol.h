@@ -73,8 +73,9 @@ void plant_failsafe_now(uint32_t k);
 /* Advance `periods` control periods with u held, one Plant.step(u, T) each. */
 void plant_advance(double u, uint32_t periods);
 
-/* The supply pressure falls to the tank pressure from now on (supply-loss). */
-void plant_supply_loss(void);
+/* At the start of period k (after lo..k-1 were skipped): the injected faults that begin
+ * there, counter jumps (plant_alive) and the supply loss (P_S falls to P_R from now on). */
+void plant_begin_period(uint32_t lo, uint32_t k);
 
 /* Step plant_alive to the next pair's counter (wrapping after EHSS_CAN_ALIVE_MAX). */
 void plant_next_alive(void);

@@ -9,7 +9,7 @@ flags into ``cache_dir("native")/<hash>/ehss-plant`` (the hash covers the source
 the compiler), as the native controller node is built.
 
 :func:`params_text` writes what the executable needs to know as the parameter file of
-``hil/plant_native.h``: one number a line, the count in the header (:data:`FILE_FIELDS` names
+``hil/plant_params.h``: one number a line, the count in the header (:data:`FILE_FIELDS` names
 them), then the table of the edges of law table (``TABLE_N`` numbers, the last field says how
 many); the C refuses any other file with one line and exit status 2.
 
@@ -56,12 +56,12 @@ PLANT_DIR = package_dir("ehss.hil")
 # faults, loops, result
 SOURCES = ("plant_native.c", "plant_params.c", "plant_time.c", "plant_hist.c", "plant_rx.c",
            "plant_protocol.c", "plant_faults.c", "plant_loops.c", "plant_result.c", "_plant.c")
-HEADERS = ("plant_native.h", "plant_time.h", "plant_hist.h", "plant_rx.h", "plant_protocol.h",
+HEADERS = ("plant_params.h", "plant_time.h", "plant_hist.h", "plant_rx.h", "plant_protocol.h",
            "plant_faults.h", "plant_loops.h", "plant_result.h", "_plant.h")
 FLAGS = (*STRICT_FLAGS, "-O2", "-ffp-contract=off", "-pthread")
 
 MAGIC, VERSION = "ehss-plant-params", 3
-# the fields of the parameter file in order (hil/plant_native.h: EHSS_PF_*)
+# the fields of the parameter file in order (hil/plant_params.h: EHSS_PF_*)
 TAIL_FIELDS = ("P_LSB_PA", "P_MAX_COUNTS", "X_LSB_M", "X_MAX_COUNTS", "PERIOD_S", "SUBSTEPS",
                "STEP_H_S", "MODE", "PERIODS", "PEER_TIMEOUT_S", "START_DELAY_S", "END_GRACE_S",
                "COMMAND_TIMEOUT_PERIODS", "FAILSAFE_OPENING", "PS_START_BIT", "PS_BITS",

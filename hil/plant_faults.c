@@ -8,7 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "plant_native.h"
+#include "plant_params.h"
 
 static const char *const kind_names[PF_KINDS] = {
     "bad-crc", "repeated-counter", "counter-jump", "short-frame", "out-of-range",

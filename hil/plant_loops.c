@@ -13,7 +13,7 @@
 
 #include "ehss_can.h"
 #include "plant_hist.h"
-#include "plant_native.h"
+#include "plant_params.h"
 #include "plant_protocol.h"
 #include "plant_rx.h"
 #include "plant_time.h"

@@ -20,7 +20,7 @@
  *                  bad-crc@100,sensor-stall@400
  *
  * The parameters (plant, initial state, sensor scaling, mode, periods, timeouts) come from
- * FILE, see plant_native.h. On stderr: at most one line about real-time privileges, then
+ * FILE, see plant_params.h. On stderr: at most one line about real-time privileges, then
  * {"ehss_plant": "ready", ...} once the transport is open; an error is one line. The counters
  * and histograms go to RESULT (JSON, written once at the end, also after a lost peer).
  *
@@ -49,7 +49,7 @@
 #include "ehss_linux_rt.h"
 #include "plant_faults.h"
 #include "plant_loops.h"
-#include "plant_native.h"
+#include "plant_params.h"
 #include "plant_protocol.h"
 #include "plant_result.h"
 #include "plant_rx.h"

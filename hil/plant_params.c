@@ -1,9 +1,11 @@
 /*
- * plant_params.c - the native plant's parameter file (the format: plant_native.h): read it
+ * plant_params.c - the native plant's parameter file (the format: plant_params.h): read it
  * defensively (header, count, one finite number a line, nothing more) and check every field's
  * range; a bad file is one line on stderr naming the file, the line and what is allowed.
  */
 #define _DEFAULT_SOURCE 1
+
+#include "plant_params.h"
 
 #include <errno.h>
 #include <math.h>
@@ -12,7 +14,6 @@
 #include <string.h>
 
 #include "_plant.h"
-#include "plant_native.h"
 
 enum { ST_M1 = 4, ST_M2 = 5 };   /* the chamber oil masses in STATE (hil/plant.py) */
 /* PARAMS of hil/plant.py that the checks read (the layout of _plant.c) */

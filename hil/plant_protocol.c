@@ -8,7 +8,7 @@
 
 #include "ehss_can.h"
 #include "plant_faults.h"
-#include "plant_native.h"
+#include "plant_params.h"
 
 enum { ST_Y = 2, ST_M1 = 4, ST_M2 = 5 };
 enum { K_PS = 8, K_PR = 9, K_A1 = 12, K_A2 = 13, K_STROKE = 14, K_VH = 15, K_BETA = 16 };

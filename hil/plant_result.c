@@ -14,7 +14,7 @@
 #include "plant_faults.h"
 #include "plant_hist.h"
 #include "plant_loops.h"
-#include "plant_native.h"
+#include "plant_params.h"
 #include "plant_protocol.h"
 #include "plant_rx.h"
 

@@ -53,7 +53,7 @@ def exe(bench_cfg: Config) -> Path:
 
 def test_file_fields_match_the_header() -> None:
     """The Python writer's field list and the C reader's enum name the same fields in order."""
-    hdr = (package_dir("ehss.hil") / "plant_native.h").read_text()
+    hdr = (package_dir("ehss.hil") / "plant_params.h").read_text()
     body = hdr[hdr.index("enum {"):]
     body = body[:body.index("};")]
     names = re.findall(r"^\s*EHSS_PF_([A-Z0-9_]+)", body, flags=re.M)

@@ -1,5 +1,5 @@
 /*
- * plant_native.h - the parameter file of the native plant node (hil/plant_native.c): its
+ * plant_params.h - the parameter file of the native plant node (hil/plant_native.c): its
  * layout, and the reader (plant_params.c) that holds the numbers for the other modules.
  *
  * Hand-written (not generated). The host (ehss.hil.native_plant) writes the file; the plant
@@ -19,8 +19,8 @@
  * _plant.h) follows; every edge's law, its grid and the oil's viscosity law are checked before
  * the plant runs.
  */
-#ifndef EHSS_PLANT_NATIVE_H
-#define EHSS_PLANT_NATIVE_H
+#ifndef EHSS_PLANT_PARAMS_H
+#define EHSS_PLANT_PARAMS_H
 
 #include "_plant.h"
 
@@ -62,4 +62,4 @@ extern double ehss_pf_table[EHSS_PLANT_TABLE_MAX];
  * range: 0, or -1 with one line "ehss-plant: parameter file PATH line N: ..." on stderr. */
 int ehss_pf_load(const char *path);
 
-#endif /* EHSS_PLANT_NATIVE_H */
+#endif /* EHSS_PLANT_PARAMS_H */

@@ -39,13 +39,13 @@ def _plain_loop(sweep: Sweep, n: int, *, python: bool) -> float:
     """Wall seconds of the first n cases' runs in a plain loop: the C loop, or the
     Python-stepped one."""
     job = sweep.job
-    ctrl = FixedController(sweep.cfg)
-    simulate_sine_c(sweep.cfg, sweep.cfg, sweep.scenario, False)   # built before the clock
+    ctrl = FixedController(sweep.cfg) if python else None    # both built before the clock
+    simulate_sine_c(sweep.cfg, sweep.cfg, sweep.scenario, False)
     t0 = time.perf_counter()
     for values in sweep.cases[:n]:
         cfg, sc = case_inputs(job, values)
         for comp in (False, True):
-            if python:
+            if ctrl is not None:
                 simulate(cfg, sc, compensator=comp, ctrl=ctrl)
             else:
                 simulate_sine_c(sweep.cfg, cfg, sc, comp)

@@ -28,9 +28,9 @@ from pathlib import Path
 from typing import Sequence
 
 from .cache import cache_dir, generated_dir
-from .config import Config
-from .errors import EhssError
-from .resources import package_dir
+from ehss.config import Config
+from ehss.config.errors import EhssError
+from ehss.config.resources import package_dir
 
 STRICT_FLAGS: tuple[str, ...] = (
     "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wsign-conversion",

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import platformdirs
 
-from .config import Config, config_sha256
+from ehss.config import Config, config_sha256
 from .generate import generate
 from .writer import write_files
 

@@ -31,9 +31,9 @@ from typing import Any, Iterable
 
 from ehss import __version__
 
-from .config import Config, config_sha256
+from ehss.config import Config, config_sha256
 from .e2e import ALIVE_BIT, ALIVE_MAX, CRC8_TABLE, E2E_CODES, FRAME_LEN
-from .errors import ConfigError, EhssError
+from ehss.config.errors import ConfigError, EhssError
 from .qformat import Q15_ONE
 from .templating import banner_lines, environment
 
@@ -156,7 +156,7 @@ def supply_min_counts(cfg: Config) -> int:
 # EHSS_Position.OilTemp: the measured oil temperature in deci-degrees (0.1 degC a count, the
 # unit the controller's C takes it in), sent offset by OIL_TEMP_MIN_C like the temperatures of
 # SAE J1939, so that 11 bits hold the range: raw = deci-degrees - 10 * OIL_TEMP_MIN_C, 0..1900
-# for -40..150 degC (every temperature a config can give, codegen.config: oil.temperature_c,
+# for -40..150 degC (every temperature a config can give, ehss.config: oil.temperature_c,
 # controller.oil_temp_min_c/max_c). A signed field would need 12, one more than EHSS_Position
 # has left with the largest position sensor (25 bits) and a 16-bit P_R. No "not available"
 # value: a plant without an oil sensor sends the config's temperature, and a controller
@@ -221,7 +221,7 @@ def message_specs(cfg: Config) -> tuple[MsgSpec, ...]:
                        comment=f"{what}, signed fraction of full opening x {Q15_ONE} "
                        f"({Q15_ONE}: fully open)")
 
-    pos_id, pos_period, pos_data_id = position_message(cfg)  # distinct ids: codegen.config
+    pos_id, pos_period, pos_data_id = position_message(cfg)  # distinct ids: ehss.config
     flags = ", ".join(f"{bit} {what}" for bit, what in LOOP_FLAGS)
     msgs = [
         MsgSpec("sensor", "EHSS_Sensor", c.sensor.id, c.sensor.period_s, c.sensor.data_id,

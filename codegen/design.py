@@ -43,8 +43,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ehss import __version__
-from .config import Config, config_sha256, key
-from .errors import DesignError
+from ehss.config import Config, config_sha256, key
+from ehss.config.errors import DesignError
 from .model import COMPENSATED_EDGES, CompensatorParams, compensator_from_config
 from .narrow import NarrowPlan, narrow_plan
 from .qformat import (Q15_ONE, TOL_BACK_TO_BACK_LSB, U32_MAX, U64_MAX, frac_bits_for,

@@ -8,7 +8,7 @@ the CAN database and its C pack/unpack (ehss.dbc, ehss_can.[ch]).
 from __future__ import annotations
 
 from . import dbc
-from .config import Config
+from ehss.config import Config
 from .design import Design, design
 from .render import render
 

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .build import Flavor, build_for_config
-from .config import Config
+from ehss.config import Config
 
 
 def _arr(x: ArrayLike, dtype: Any, n: int, name: str) -> NDArray[Any]:

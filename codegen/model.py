@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .config import PLANT_EDGES, Config
+from ehss.config import PLANT_EDGES, Config
 from .oil import design_nu, nu_at
 
 Array = NDArray[np.float64]

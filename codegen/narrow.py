@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DesignError
+from ehss.config.errors import DesignError
 from .qformat import Q15_ONE, U32_MAX
 
 N = Q15_ONE

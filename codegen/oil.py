@@ -37,8 +37,8 @@ import numpy as np
 from chemicals.viscosity import viscosity_index
 from scipy.optimize import brentq, newton
 
-from .config import Oil
-from .errors import ConfigError
+from ehss.config import Oil
+from ehss.config.errors import ConfigError
 
 KELVIN = 273.15
 CST = 1e-6          # m^2/s per mm^2/s

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
-from .config import Config
+from ehss.config import Config
 from .dbc import FAULT_CODES, load_dbc, message_specs, render_dbc
 from .e2e import (ALIVE_MAX, E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH, E2E_BAD_RANGE,
                   E2E_NAMES, E2E_OK, FRAME_LEN, e2e_crc, e2e_protect, next_alive, sequence)

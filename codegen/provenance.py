@@ -27,9 +27,9 @@ import tomli_w
 
 from ehss import __version__
 
-from .config import Config, config_sha256, to_dict
+from ehss.config import Config, config_sha256, to_dict
 from .dbc import render_dbc
-from .errors import EhssError
+from ehss.config.errors import EhssError
 
 CONFIG_FILE = "config.toml"
 DBC_FILE = "ehss.dbc"

@@ -1,9 +1,9 @@
-"""The config reference, generated from the field metadata of :mod:`codegen.config`: a JSON
+"""The config reference, generated from the field metadata of :mod:`ehss.config`: a JSON
 Schema (draft 2020-12, ``ehss config --schema``) and the Markdown of docs/config.md.
 
 One walk over the dataclasses (:func:`keys`) gives every TOML key with its type, unit,
 default, limits, meaning and deprecated old name; both renderings read it, so the two never
-disagree with each other or with what :func:`codegen.config.load` checks. Regenerate the page
+disagree with each other or with what :func:`ehss.config.load` checks. Regenerate the page
 with ``python -m ehss.codegen.reference docs/config.md``; tests/test_config_reference.py
 fails when it is out of date.
 """
@@ -16,8 +16,8 @@ import sys
 from dataclasses import dataclass
 from typing import Any, Iterator
 
-from . import config
-from .config import (PERIODIC_MESSAGES, SCALARS, Config, field_type, limits_text,
+from ehss import config
+from ehss.config import (PERIODIC_MESSAGES, SCALARS, Config, field_type, limits_text,
                      number_text, old_name, toml_name)
 
 SCHEMA_ID = "https://ehss.invalid/config.schema.json"
@@ -157,7 +157,7 @@ def json_schema() -> dict[str, Any]:
             "title": "ehss bench config", **s}
 
 
-# The cross-checks of codegen.config and codegen.design, in words (the reference's last part).
+# The cross-checks of ehss.config and codegen.design, in words (the reference's last part).
 CROSS_CHECKS = (
     "`supply.p_s_pa` above `supply.p_r_pa`.",
     "The pressure sensor's full scale (`lsb_pa` x `max_counts`) at least `supply.p_s_pa` (and "
@@ -190,7 +190,7 @@ def markdown() -> str:
     out = [
         "# Config reference",
         "",
-        "<!-- Generated from the field metadata of codegen/config.py by",
+        "<!-- Generated from the field metadata of ehss/config/loader.py by",
         "     `python -m ehss.codegen.reference docs/config.md`; do not edit by hand. -->",
         "",
         "A bench config is a TOML file (`ehss init DIR` writes a commented one). Every key is "

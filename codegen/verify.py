@@ -22,7 +22,7 @@ from rich.console import RenderableType
 from . import golden, model
 from .design import CompSet, Design
 from .qformat import Q15_ONE, TOL_BACK_TO_BACK_LSB, q15_to_frac
-from .tables import key_values, pct, plain
+from ehss.config.tables import key_values, pct, plain
 
 ALL_U = np.arange(-32768, 32768, dtype=np.int64)
 

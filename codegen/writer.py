@@ -12,7 +12,7 @@ import tempfile
 from pathlib import Path
 from typing import Mapping
 
-from .errors import EhssError
+from ehss.config.errors import EhssError
 
 
 def write_files(files: Mapping[str, str], out_dir: str | Path) -> Path:

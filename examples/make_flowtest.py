@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ehss.codegen import config, flowtest
+from ehss import config
+from ehss.config import flowtest
 from ehss.hil.flow_sample import Row, sample_flowtest
 
 HERE = Path(__file__).resolve().parent

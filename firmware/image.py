@@ -29,7 +29,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ehss.codegen.cache import generated_dir
-from ehss.codegen.config import Config
+from ehss.config import Config
 
 from .linker import Image, link, linker_script
 from .script import ScriptFrame, script_header, task_script

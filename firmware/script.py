@@ -12,7 +12,7 @@ from typing import Sequence
 import numpy as np
 
 from ehss import __version__
-from ehss.codegen.config import Config, config_sha256
+from ehss.config import Config, config_sha256
 from ehss.codegen.dbc import oil_temp_raw
 from ehss.codegen.e2e import next_alive
 from ehss.codegen.protocol import Codec

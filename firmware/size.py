@@ -11,7 +11,7 @@ from typing import Any
 from rich.console import RenderableType
 from rich.text import Text
 
-from ehss.codegen.tables import plain, table
+from ehss.config.tables import plain, table
 
 from .elf import berkeley_sizes
 from .linker import Image

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ehss.codegen.resources import package_dir
+from ehss.config.resources import package_dir
 
 FIRMWARE = package_dir("ehss.firmware")
 CORE = FIRMWARE / "core"          # the portable control task and its port interface

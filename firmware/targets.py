@@ -11,8 +11,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from ehss.codegen.config import Config
-from ehss.codegen.errors import EhssError
+from ehss.config import Config
+from ehss.config.errors import EhssError
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,7 @@ class Settings:
 
 
 def settings_from_config(cfg: Config) -> Settings:
-    """The firmware settings of a config's validated `[firmware]` section (codegen.config)."""
+    """The firmware settings of a config's validated `[firmware]` section (ehss.config)."""
     fw = cfg.firmware
     kw = {f.name: getattr(fw, f.name) for f in dataclasses.fields(Settings)}
     for k in ("flash_kb", "ram_kb"):  # 0 (TOML has no null): the target's default part

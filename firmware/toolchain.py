@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Sequence
 
 from ehss.codegen.build import STRICT_FLAGS
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 
 from .targets import Settings, Target
 

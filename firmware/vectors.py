@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ehss import __version__
-from ehss.codegen.config import Config, config_sha256
+from ehss.config import Config, config_sha256
 from ehss.codegen.model import compensator_from_config
 from ehss.codegen.qformat import Q15_ONE
 from ehss.codegen.templating import banner_lines, environment

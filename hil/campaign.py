@@ -35,7 +35,7 @@ from typing import Any, Sequence
 
 import can
 
-from ehss.codegen.config import Config
+from ehss.config import Config
 
 from .can_bus import parse_bus
 from .hil import HilResult, run_hil

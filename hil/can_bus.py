@@ -39,7 +39,7 @@ import can
 import can.interfaces
 import can.util
 
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 
 DEFAULT_VIRTUAL = "virtual:ehss"
 # interfaces whose bit rate is not the Bus's to set (the kernel's, or no wire at all)

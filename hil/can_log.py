@@ -23,7 +23,7 @@ from typing import Any, Iterable
 
 import can
 
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 
 WRITERS: dict[str, type[can.io.generic.MessageWriter]] = {
     "log": can.CanutilsLogWriter, "asc": can.ASCWriter, "blf": can.BLFWriter}

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from ehss.codegen.config import Config
+from ehss.config import Config
 from ehss.codegen.model import (compensate, compensator_from_config, discharge_coefficient,
                                 expected_flow, orifice_flow, orifice_from_config,
                                 plant_orifice)

@@ -21,8 +21,8 @@ from numpy.typing import NDArray
 
 from ehss.codegen.build import Flavor, build
 from ehss.codegen.cache import generated_dir
-from ehss.codegen.config import Config, config_sha256
-from ehss.codegen.resources import package_dir
+from ehss.config import Config, config_sha256
+from ehss.config.resources import package_dir
 
 from .plant import Plant
 from .records import SINE_COLUMNS, Record, sine_summary

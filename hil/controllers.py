@@ -18,8 +18,8 @@ from __future__ import annotations
 from typing import Any, Protocol
 
 from ehss.codegen.build import build_for_config
-from ehss.codegen.config import Config, config_sha256
-from ehss.codegen.errors import EhssError
+from ehss.config import Config, config_sha256
+from ehss.config.errors import EhssError
 from ehss.codegen.model import (COMPENSATED_EDGES, CompensatorParams, compensate_pressures,
                                 compensator_from_config)
 from ehss.codegen.qformat import Q15_ONE

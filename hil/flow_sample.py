@@ -1,5 +1,5 @@
 """A steady flow test of the simulated valve: the rows an engineer's flow-test rig would record
-(:mod:`ehss.codegen.flowtest`'s CSV), from the plant's edge laws directly.
+(:mod:`ehss.config.flowtest`'s CSV), from the plant's edge laws directly.
 
 :func:`sample_flowtest` gives, for every oil temperature, edge, spool position and drop, the
 steady flow through that edge (:func:`ehss.hil.plant.edge_flow`: its law, its parameters and
@@ -16,8 +16,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ehss.codegen.config import PLANT_EDGES, Config
-from ehss.codegen.errors import EhssError
+from ehss.config import PLANT_EDGES, Config
+from ehss.config.errors import EhssError
 from ehss.codegen.model import edge_opening
 from ehss.codegen.oil import nu_at
 
@@ -39,7 +39,7 @@ def _is_open(pp: PlantParams, edge: str, s: float) -> bool:
 def sample_flowtest(cfg: Config, *, spools: Sequence[float], dps_pa: Sequence[float],
                     temps_c: Sequence[float] | None = None, noise: float = 0.0,
                     seed: int = 0) -> list[Row]:
-    """Rows (edge, spool, dp_pa, q_m3s, temp_c) for :func:`ehss.codegen.flowtest.write`: each
+    """Rows (edge, spool, dp_pa, q_m3s, temp_c) for :func:`ehss.config.flowtest.write`: each
     temperature (None: the config's oil.temperature_c, and temp_c None in the rows), each edge
     (PA, AT, PB, BT), each spool position (fraction of x_max, -1..1) at which it is open, each
     drop (Pa, > 0). ``noise`` is the relative standard deviation of the flow's measurement error

@@ -1,4 +1,4 @@
-"""The plant's law ``table``: a measured flow map (a flow-test CSV, :mod:`ehss.codegen.flowtest`)
+"""The plant's law ``table``: a measured flow map (a flow-test CSV, :mod:`ehss.config.flowtest`)
 as a regular grid per edge, evaluated bilinearly (docs/plant.md, "The law table").
 
 :func:`load_grids` reads ``plant.flow_table`` and builds one :class:`EdgeGrid` for every edge
@@ -37,9 +37,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ehss.codegen import flowtest
-from ehss.codegen.config import PLANT_EDGES, Config, input_path
-from ehss.codegen.errors import EhssError
+from ehss.config import flowtest
+from ehss.config import PLANT_EDGES, Config, input_path
+from ehss.config.errors import EhssError
 from ehss.codegen.model import plant_edges
 
 Array = NDArray[np.float64]

@@ -50,8 +50,8 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 
 from ehss.codegen.cache import generated_dir
-from ehss.codegen.config import Config
-from ehss.codegen.errors import EhssError
+from ehss.config import Config
+from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec
 
 from .can_bus import open_bus, parse_bus, with_bitrate

@@ -37,7 +37,7 @@ from typing import Any, Sequence
 
 import can
 
-from ehss.codegen.config import Config
+from ehss.config import Config
 from ehss.codegen.dbc import oil_temp_c
 from ehss.codegen.e2e import (ALIVE_MAX, E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH,
                               E2E_BAD_RANGE, E2E_REPEATED)

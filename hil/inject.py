@@ -23,7 +23,7 @@ import argparse
 import threading
 from typing import TYPE_CHECKING, Any, Sequence
 
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 
 from .plant_faults import PLANT_FAULT_KINDS, Injection
 

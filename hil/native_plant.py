@@ -38,11 +38,11 @@ from typing import Any
 
 from ehss.codegen.build import STRICT_FLAGS, build_executable
 from ehss.codegen.cache import generated_dir
-from ehss.codegen.config import Config
+from ehss.config import Config
 from ehss.codegen.e2e import E2E_NAMES
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec
-from ehss.codegen.resources import package_dir
+from ehss.config.resources import package_dir
 from ehss.firmware.sources import linux_sources
 
 from .can_bus import BusSpec, open_bus

@@ -29,8 +29,8 @@ from typing import Any
 import can
 
 from ehss.codegen.build import STRICT_FLAGS, Flavor, build, build_executable
-from ehss.codegen.config import Config
-from ehss.codegen.errors import EhssError
+from ehss.config import Config
+from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec
 from ehss.firmware.sources import LINUX, linux_sources, task_sources
 

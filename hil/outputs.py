@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 from typing import Any, Sequence
 
-from ehss.codegen.config import Config
+from ehss.config import Config
 
 from .records import Array, Record
 

@@ -98,12 +98,12 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from ehss.codegen.config import PLANT_EDGES, Config
-from ehss.codegen.errors import EhssError
+from ehss.config import PLANT_EDGES, Config
+from ehss.config.errors import EhssError
 from ehss.codegen.model import (Orifice, edge_opening, orifice_flow, orifice_flow_pcr,
                                 plant_edges, plant_orifice)
 from ehss.codegen.oil import nu_at, viscosity_points, walther_constants
-from ehss.codegen.resources import package_dir
+from ehss.config.resources import package_dir
 
 from .flow_table import EdgeGrid, load_grids
 from .scenarios import Scenario

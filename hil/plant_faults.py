@@ -31,10 +31,10 @@ import dataclasses
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from ehss.codegen.config import Config
+from ehss.config import Config
 from ehss.codegen.e2e import (ALIVE_MAX, E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH,
                               E2E_BAD_RANGE, E2E_OK, e2e_protect, next_alive)
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec
 
 PLANT_FAULT_KINDS = ("bad-crc", "repeated-counter", "counter-jump", "short-frame",

@@ -39,10 +39,10 @@ from typing import Any
 import can
 import numpy as np
 
-from ehss.codegen.config import Config
+from ehss.config import Config
 from ehss.codegen.dbc import oil_temp_raw
 from ehss.codegen.e2e import ALIVE_MAX, next_alive
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec, E2EReceiver
 from ehss.codegen.qformat import Q15_ONE
 

@@ -33,8 +33,8 @@ from pathlib import Path
 from collections.abc import Sequence
 from typing import Any, Callable
 
-from ehss.codegen.config import Config, from_dict, source_dir, to_dict, with_source_dir
-from ehss.codegen.errors import EhssError
+from ehss.config import Config, from_dict, source_dir, to_dict, with_source_dir
+from ehss.config.errors import EhssError
 
 from .can_bus import BusSpec, parse_bus
 from .native_plant import NativePlant

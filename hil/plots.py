@@ -32,7 +32,7 @@ from cycler import cycler  # noqa: E402
 from matplotlib.colors import TABLEAU_COLORS  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from ehss.codegen.config import Config, config_sha256  # noqa: E402
+from ehss.config import Config, config_sha256  # noqa: E402
 
 from .records import Record  # noqa: E402
 

@@ -7,8 +7,8 @@ from __future__ import annotations
 import sys
 
 from ehss.codegen.cache import generated_dir
-from ehss.codegen.config import load
-from ehss.codegen.resources import example_config
+from ehss.config import load
+from ehss.config.resources import example_config
 
 from .native_plant import build_native_plant
 from .node import build_native_node, build_python_node

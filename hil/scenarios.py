@@ -18,7 +18,7 @@ its end (:attr:`Scenario.run_s`); with only the start, the oil stays there; with
 stays at the config's ``oil.temperature_c``. The plant follows it (:mod:`ehss.hil.plant`).
 
 A scenario is named by its file stem (``sine-heavy-load``) or given as a path to a TOML file.
-Unknown keys, missing keys and bad values are an :class:`~ehss.codegen.errors.EhssError`
+Unknown keys, missing keys and bad values are an :class:`~ehss.config.errors.EhssError`
 naming them.
 """
 
@@ -30,9 +30,9 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from ehss.codegen.config import Oil
-from ehss.codegen.errors import EhssError
-from ehss.codegen.resources import package_dir
+from ehss.config import Oil
+from ehss.config.errors import EhssError
+from ehss.config.resources import package_dir
 
 SCENARIO_DIR = package_dir("ehss.hil") / "scenarios"
 

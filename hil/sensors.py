@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ehss.codegen.config import Config
+from ehss.config import Config
 
 
 def quantise(value: float, lsb: float, max_counts: int) -> int:

@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Sequence
 
-from ehss.codegen.config import Config
+from ehss.config import Config
 
 from .closed_loop import simulate
 from .controllers import make_controller

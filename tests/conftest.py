@@ -9,7 +9,8 @@ from typing import Any, Callable, NoReturn
 
 import pytest
 
-from ehss.codegen import config, design
+from ehss import config
+from ehss.codegen import design
 from ehss.codegen.build import Flavor
 from ehss.codegen.host import HostController
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from ehss.codegen import config
-from ehss.codegen.resources import example_config
+from ehss import config
+from ehss.config.resources import example_config
 
 PER_EDGE = """
 [valve.pa]

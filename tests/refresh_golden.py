@@ -7,7 +7,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from ehss.codegen import config
+from ehss import config
 from ehss.codegen.generate import generate
 
 from .conftest import CONFIGS

@@ -12,7 +12,8 @@ import sys
 
 import numpy as np
 
-from ehss.codegen import config, design, golden
+from ehss import config
+from ehss.codegen import design, golden
 from ehss.codegen.build import HARNESS, Flavor, build
 from ehss.codegen.cache import cache_dir, generated_dir
 from ehss.codegen.host import HostController

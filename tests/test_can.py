@@ -15,8 +15,8 @@ import pytest
 from ehss import __version__
 from ehss.codegen import dbc, e2e, protocol
 from ehss.codegen.build import STRICT_FLAGS, Flavor, build
-from ehss.codegen.config import Config, config_sha256, from_dict, to_dict
-from ehss.codegen.errors import ConfigError
+from ehss.config import Config, config_sha256, from_dict, to_dict
+from ehss.config.errors import ConfigError
 
 from .conftest import missing_tool
 
@@ -504,7 +504,7 @@ def test_every_config_temperature_is_representable() -> None:
     the schedule's bounds), so the plant never has to saturate a configured temperature."""
     from dataclasses import fields
 
-    from ehss.codegen.config import Controller, Oil
+    from ehss.config import Controller, Oil
     bounds = [(f.metadata["ge"], f.metadata["le"]) for cls, names in (
         (Oil, ("temperature_c",)), (Controller, ("oil_temp_min_c", "oil_temp_max_c")))
         for f in fields(cls) if f.name in names]

@@ -12,8 +12,8 @@ import can as pycan
 import pytest
 
 from ehss.cli.main import main
-from ehss.codegen.config import Config
-from ehss.codegen.errors import EhssError
+from ehss.config import Config
+from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec
 from ehss.hil import hil, scenarios
 from ehss.hil.can_bus import (BusSpec, configured_bus, default_bus, open_bus, parse_bus,

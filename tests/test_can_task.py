@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 
 from ehss.codegen import e2e, protocol
-from ehss.codegen.config import Config
+from ehss.config import Config
 from ehss.codegen.cache import generated_dir
 from ehss.hil.node import REC, build_native_node, build_python_node
 

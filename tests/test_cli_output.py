@@ -20,10 +20,10 @@ from ehss.cli import cmd_bench
 from ehss.cli.main import build_parser, main
 from ehss.cli.options import bounded_int, positive_float
 from ehss.cli.runs import runs_table
-from ehss.codegen import config
+from ehss import config
 from ehss.codegen.dbc import render_dbc
 from ehss.codegen.provenance import KEYS
-from ehss.codegen.tables import plain, sig
+from ehss.config.tables import plain, sig
 
 from .conftest import CONFIGS
 

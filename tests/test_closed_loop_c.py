@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ehss.codegen import config
+from ehss import config
 from ehss.codegen.build import sanitizer_env
-from ehss.codegen.config import Config
+from ehss.config import Config
 from ehss.hil import closed_loop_c
 from ehss.hil.closed_loop import simulate_sine
 from ehss.hil.closed_loop_c import SineRun, loop_module, simulate_sine_c
@@ -164,7 +164,7 @@ def test_a_non_finite_plant_state_is_an_error_naming_its_time(
 SAN_CHILD = """
 import sys
 import numpy as np
-from ehss.codegen import config
+from ehss import config
 from ehss.codegen.build import Flavor
 from ehss.hil.closed_loop_c import simulate_sine_c
 from ehss.hil.scenarios import load

@@ -22,7 +22,7 @@ from __future__ import annotations
 import pytest
 
 from ehss.bench import compare
-from ehss.codegen.config import Config
+from ehss.config import Config
 
 FLOW_TOL_PCT = 1.0
 SINE_TOL_REL = 0.02

@@ -11,10 +11,10 @@ import re
 import pytest
 
 from ehss.bench import compare
-from ehss.codegen.config import Config
-from ehss.codegen.errors import EhssError
+from ehss.config import Config
+from ehss.config.errors import EhssError
 from ehss.codegen.model import compensator_from_config, plant_edges
-from ehss.codegen.tables import plain
+from ehss.config.tables import plain
 
 CASES = {c.name: c for c in compare.CASES}
 

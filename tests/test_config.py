@@ -15,8 +15,8 @@ from typing import Any, Callable
 import pytest
 from tomli_w import dumps
 
-from ehss.codegen import config
-from ehss.codegen.errors import ConfigError, DeprecatedKeyWarning
+from ehss import config
+from ehss.config.errors import ConfigError, DeprecatedKeyWarning
 
 from .conftest import CONFIGS, ROOT
 
@@ -140,7 +140,7 @@ BAD = [
      "plant.step_s", "at most 10000 steps"),
     ("an unstable plant step", _set("plant.spool_freq_hz", 2000.0), "plant.step_s",
      "fastest mode"),
-    # the oil's viscosity law (codegen/config.py _check_oil; the grade's range, codegen/oil.py)
+    # the oil's viscosity law (ehss/config/loader.py _check_oil; the grade's range, codegen/oil.py)
     ("walther with both grade and points",
      _walther(iso_vg=46.0, viscosity_index=100.0, nu1_m2_s=4.6e-5, nu2_m2_s=6.8e-6),
      "oil.viscosity", "got both"),

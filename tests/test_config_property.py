@@ -6,7 +6,7 @@ by a seeded generator (values scaled by powers of ten, limits and their neighbou
 log-uniform values inside the limits, wrong types, missing, unknown, renamed and doubled keys,
 sections replaced, deep nesting, huge integers), every tenth one through TOML text, plus the
 corpus of tricky TOML texts in tests/config_corpus.txt; each goes through
-:func:`codegen.config.from_dict` (or :func:`~codegen.config.loads`) and the fixed-point
+:func:`ehss.config.from_dict` (or :func:`~ehss.config.loads`) and the fixed-point
 design. Then a seeded sample of ``EHSS_CONFIG_FUZZ_BUILT`` (50) accepted ones, in a pool of
 two processes: the generated C compiled with the strict flags (both arithmetic paths), the
 verify check of `ehss verify` (the same check, on a reduced pressure grid of 4 p1 values
@@ -35,10 +35,11 @@ from typing import Any, Callable
 import pytest
 import tomli_w
 
-from ehss.codegen import config, reference
-from ehss.codegen.config import Config
+from ehss import config
+from ehss.codegen import reference
+from ehss.config import Config
 from ehss.codegen.design import design
-from ehss.codegen.errors import ConfigError, DeprecatedKeyWarning
+from ehss.config.errors import ConfigError, DeprecatedKeyWarning
 
 from .conftest import CONFIGS
 

@@ -12,7 +12,8 @@ from typing import Any
 import jsonschema
 import pytest
 
-from ehss.codegen import config, reference
+from ehss import config
+from ehss.codegen import reference
 
 from .conftest import CONFIGS, ROOT
 from .test_config import BENCH, _old_names

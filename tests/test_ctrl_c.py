@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ehss.codegen import config, design, golden, verify
+from ehss import config
+from ehss.codegen import design, golden, verify
 from ehss.codegen.build import STRICT_FLAGS, Flavor
 from ehss.codegen.cache import generated_dir
 from ehss.codegen.qformat import Q15_ONE, TOL_BACK_TO_BACK_LSB

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from ehss.cli import demo
-from ehss.codegen.config import Config
-from ehss.codegen.tables import plain
+from ehss.config import Config
+from ehss.config.tables import plain
 from ehss.hil import scenarios
 
 from .conftest import CONFIGS

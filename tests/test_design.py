@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from ehss.codegen import config, design, golden, model, narrow
-from ehss.codegen.errors import DesignError
+from ehss import config
+from ehss.codegen import design, golden, model, narrow
+from ehss.config.errors import DesignError
 from ehss.codegen.generate import generate
 from ehss.codegen.qformat import U32_MAX
 

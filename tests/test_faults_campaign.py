@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from ehss.cli.main import main
-from ehss.codegen.config import Config
+from ehss.config import Config
 from ehss.hil import campaign, scenarios
 from ehss.hil.inject import FAULT_KINDS, HOST_FAULT_KINDS
 from ehss.hil.plant_faults import PLANT_FAULT_KINDS

@@ -16,7 +16,8 @@ from elftools.elf.elffile import ELFFile
 from intelhex import IntelHex
 
 from ehss.cli.main import main as cli_main
-from ehss.codegen import config, design, golden
+from ehss import config
+from ehss.codegen import design, golden
 from ehss.codegen.qformat import Q15_ONE
 from ehss.firmware.armrun import ArmRunner, loop_layout
 from ehss.firmware.cycles import TABLES as CYCLE_TABLES

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from ehss.bench import firmware as bench_firmware
-from ehss.codegen import config
-from ehss.codegen.tables import plain
+from ehss import config
+from ehss.config.tables import plain
 
 
 def test_bench_tables(bench_cfg: config.Config, tmp_path: Path) -> None:

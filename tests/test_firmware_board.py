@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from ehss.codegen import config
+from ehss import config
 from ehss.firmware.armrun import ArmRunner
 from ehss.firmware.image import BuildResult, build
 from ehss.firmware.script import task_script

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from ehss.codegen import config
+from ehss import config
 from ehss.codegen.generate import generate
 
 from .conftest import CONFIGS, ROOT

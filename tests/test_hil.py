@@ -19,10 +19,10 @@ import can as pycan
 from ehss.codegen import dbc, e2e
 from ehss.codegen.qformat import Q15_ONE
 from ehss.cli.main import main
-from ehss.codegen import config
-from ehss.codegen.config import Config, from_dict, to_dict
-from ehss.codegen.resources import package_dir
-from ehss.codegen.errors import EhssError
+from ehss import config
+from ehss.config import Config, from_dict, to_dict
+from ehss.config.resources import package_dir
+from ehss.config.errors import EhssError
 from ehss.hil import hil, scenarios
 from ehss.hil.can_bus import default_bus, parse_bus
 from ehss.hil.closed_loop import simulate

@@ -14,10 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ehss.codegen import config, flowtest
-from ehss.codegen.config import Config, PlantEdge
+from ehss import config
+from ehss.config import flowtest
+from ehss.config import Config, PlantEdge
 from ehss.codegen.design import design
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 from ehss.codegen.model import plant_edges
 from ehss.identify import edge_law, fit, synthetic
 from ehss.identify.fitted import write_fitted

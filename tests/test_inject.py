@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from ehss.cli.main import main
-from ehss.codegen.config import Config
+from ehss.config import Config
 from ehss.codegen.e2e import e2e_crc, e2e_protect
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 from ehss.hil import hil, scenarios
 from ehss.hil.closed_loop import simulate
 from ehss.hil.inject import FAULT_KINDS, FLOOD_FRAMES, HOST_FAULT_KINDS, parse_injections

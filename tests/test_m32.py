@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ehss.codegen import config, design, golden, verify
+from ehss import config
+from ehss.codegen import design, golden, verify
 from ehss.codegen.build import Flavor, compile_objects
 from ehss.codegen.cache import generated_dir
 from ehss.firmware.armrun import ArmRunner, loop_layout

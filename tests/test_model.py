@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ehss.codegen import config, model
+from ehss import config
+from ehss.codegen import model
 
 
 @pytest.fixture(scope="module")

@@ -20,10 +20,11 @@ import pytest
 
 from ehss.cli.main import main
 from ehss.codegen.cache import generated_dir
-from ehss.codegen import config, flowtest
-from ehss.codegen.config import Config
-from ehss.codegen.errors import EhssError
-from ehss.codegen.resources import package_dir
+from ehss import config
+from ehss.config import flowtest
+from ehss.config import Config
+from ehss.config.errors import EhssError
+from ehss.config.resources import package_dir
 from ehss.firmware.sources import LINUX, linux_sources
 from ehss.hil import hil, native_plant, scenarios
 from ehss.hil.node import build_native_node

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from ehss.codegen import oil
-from ehss.codegen.config import Oil, Viscosity
-from ehss.codegen.errors import ConfigError
+from ehss.config import Oil, Viscosity
+from ehss.config.errors import ConfigError
 
 CST = 1e-6
 
@@ -176,7 +176,8 @@ def test_a_bench_config_with_the_grade_law_designs_at_the_law_viscosity() -> Non
     import copy
     import tomllib
 
-    from ehss.codegen import config, design
+    from ehss import config
+    from ehss.codegen import design
 
     from .conftest import CONFIGS
     d = tomllib.loads(CONFIGS["bench"].read_text())

@@ -10,10 +10,10 @@ import re
 import numpy as np
 import pytest
 
-from ehss.codegen.config import Config
-from ehss.codegen.errors import EhssError
+from ehss.config import Config
+from ehss.config.errors import EhssError
 from ehss.codegen.model import orifice_flow, plant_orifice
-from ehss.codegen.resources import package_dir
+from ehss.config.resources import package_dir
 from ehss.hil import plant as hp
 from ehss.hil import scenarios
 from ehss.hil.closed_loop import simulate

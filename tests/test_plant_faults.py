@@ -19,12 +19,12 @@ import can as pycan
 import pytest
 
 from ehss.codegen.cache import generated_dir
-from ehss.codegen.config import Config
+from ehss.config import Config
 from ehss.codegen.e2e import (E2E_BAD_CRC, E2E_BAD_LENGTH, E2E_BAD_RANGE, E2E_OK, E2E_REPEATED,
                               e2e_protect, next_alive)
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec
-from ehss.codegen.resources import package_dir
+from ehss.config.resources import package_dir
 from ehss.hil import native_plant, scenarios
 from ehss.hil.can_bus import open_bus, parse_bus
 from ehss.hil.plant import XV, Plant

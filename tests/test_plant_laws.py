@@ -11,9 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ehss.codegen import config, flowtest
-from ehss.codegen.config import Config
-from ehss.codegen.errors import EhssError
+from ehss import config
+from ehss.config import flowtest
+from ehss.config import Config
+from ehss.config.errors import EhssError
 from ehss.codegen.model import edge_opening, orifice_flow, orifice_flow_pcr, plant_orifice
 from ehss.codegen.oil import nu_at
 from ehss.examples import make_flowtest

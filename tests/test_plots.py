@@ -11,7 +11,7 @@ import pytest
 from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 
-from ehss.codegen.config import Config, config_sha256
+from ehss.config import Config, config_sha256
 from ehss.hil import scenarios
 from ehss.hil.closed_loop import simulate
 from ehss.hil.plots import curve_style, figures, plot_records

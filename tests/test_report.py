@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from ehss.cli.main import main
-from ehss.codegen.config import load
+from ehss.config import load
 from ehss.codegen.generate import generate
 from ehss.codegen.writer import write_files
 from ehss.report.content import SECTIONS, PNG_MAGIC, Plot, Report, Section, Table

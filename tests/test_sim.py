@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from ehss.cli import main as cli
-from ehss.codegen.config import Config
-from ehss.codegen.errors import EhssError
+from ehss.config import Config
+from ehss.config.errors import EhssError
 from ehss.hil import scenarios
 from ehss.hil.closed_loop import simulate
 from ehss.hil.controllers import make_controller

@@ -22,7 +22,7 @@ from typing import Callable
 
 import pytest
 
-from ehss.codegen import config
+from ehss import config
 from ehss.codegen.generate import generate
 from ehss.codegen.writer import write_files
 

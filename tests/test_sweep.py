@@ -15,8 +15,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from ehss.cli.main import main
-from ehss.codegen import config
-from ehss.codegen.config import Config
+from ehss import config
+from ehss.config import Config
 from ehss.hil.scenarios import load as load_scenario
 from ehss.sweep import cases as sweep_cases
 from ehss.sweep import engine as sweep_engine

@@ -29,9 +29,9 @@ from typing import Any
 from rich.console import Group, RenderableType
 from rich.text import Text
 
-from ehss.codegen.config import Config, load
-from ehss.codegen.resources import example_config, package_dir
-from ehss.codegen.tables import table as rows_table
+from ehss.config import Config, load
+from ehss.config.resources import example_config, package_dir
+from ehss.config.tables import table as rows_table
 
 from ehss.hil.can_bus import default_bus
 from ehss.hil.prebuild import prebuild

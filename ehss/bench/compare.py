@@ -33,13 +33,13 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 from rich.text import Text
 
-from ehss.codegen import flowtest
-from ehss.codegen.config import Config, from_dict, input_path, to_dict
-from ehss.codegen.config import load as load_config
-from ehss.codegen.errors import ConfigError, EhssError
+from ehss.config import flowtest
+from ehss.config import Config, from_dict, input_path, to_dict
+from ehss.config import load as load_config
+from ehss.config.errors import ConfigError, EhssError
 from ehss.codegen.model import plant_edges, plant_orifice
-from ehss.codegen.resources import example_config
-from ehss.codegen.tables import sig, table
+from ehss.config.resources import example_config
+from ehss.config.tables import sig, table
 
 from ehss.hil.closed_loop import simulate
 from ehss.hil.flow_sample import sample_flowtest

@@ -11,12 +11,12 @@ from pathlib import Path
 from rich.text import Text
 
 from ehss.codegen.build import Flavor, build
-from ehss.codegen.config import Config
+from ehss.config import Config
 from ehss.codegen.design import design
 from ehss.codegen.generate import generate
 from ehss.codegen.host import HostController
 from ehss.codegen.verify import envelope, pressure_grid
-from ehss.codegen.tables import table
+from ehss.config.tables import table
 from ehss.codegen.writer import write_files
 
 from .result import Result

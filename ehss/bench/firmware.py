@@ -26,8 +26,8 @@ from rich.console import RenderableType
 from rich.text import Text
 
 from ehss.codegen.cache import cache_dir
-from ehss.codegen.resources import example_config
-from ehss.codegen.tables import table
+from ehss.config.resources import example_config
+from ehss.config.tables import table
 from ehss.firmware.armrun import ArmRunner, loop_layout, summarize, summarize_cycles
 from ehss.firmware.cycles import TABLES as CYCLE_TABLES, count_muls
 from ehss.firmware.image import build
@@ -324,8 +324,8 @@ def bench(cfg: Any, n: int = 20_000) -> Result:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ehss.codegen.config import load
-    from ehss.codegen.errors import EhssError
+    from ehss.config import load
+    from ehss.config.errors import EhssError
 
     p = argparse.ArgumentParser(prog="python -m ehss.bench.firmware",
                                 description=__doc__.splitlines()[0] if __doc__ else None)

@@ -12,9 +12,9 @@ import time
 
 from rich.text import Text
 
-from ehss.codegen.config import Config
-from ehss.codegen.resources import example_config
-from ehss.codegen.tables import table
+from ehss.config import Config
+from ehss.config.resources import example_config
+from ehss.config.tables import table
 
 from ehss.hil.closed_loop import simulate
 from ehss.hil.controllers import make_controller
@@ -62,7 +62,7 @@ def bench(cfg: Config) -> Result:
 if __name__ == "__main__":  # pragma: no cover
     import sys
 
-    from ehss.codegen.config import load
+    from ehss.config import load
 
     print(bench(load(sys.argv[1] if len(sys.argv) > 1 else str(example_config()))).text(),
           end="")

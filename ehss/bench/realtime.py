@@ -29,10 +29,10 @@ from typing import Any
 from rich.console import Group, RenderableType
 from rich.text import Text
 
-from ehss.codegen.config import Config, load
+from ehss.config import Config, load
 from ehss.codegen.protocol import Codec
-from ehss.codegen.resources import example_config
-from ehss.codegen.tables import table
+from ehss.config.resources import example_config
+from ehss.config.tables import table
 
 from ehss.hil import native_plant
 from ehss.hil.can_bus import parse_bus

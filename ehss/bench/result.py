@@ -8,7 +8,7 @@ from typing import Any
 
 from rich.console import RenderableType
 
-from ehss.codegen.tables import plain
+from ehss.config.tables import plain
 
 
 @dataclass

@@ -17,8 +17,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ehss.codegen.config import Config
-from ehss.codegen.tables import table
+from ehss.config import Config
+from ehss.config.tables import table
 from ehss.hil.closed_loop import simulate
 from ehss.hil.closed_loop_c import simulate_sine_c
 from ehss.hil.controllers import FixedController

@@ -19,9 +19,9 @@ from rich.text import Text
 
 from ehss.bench import can, compare, ctrl, firmware, plant, realtime, sweep
 from ehss.bench.result import Result
-from ehss.codegen.config import Config
-from ehss.codegen.errors import EhssError
-from ehss.codegen.tables import plain
+from ehss.config import Config
+from ehss.config.errors import EhssError
+from ehss.config.tables import plain
 
 from .console import jsonable, ui_of
 from .options import add_config_option, config_path, load_config, provenance, writable_out

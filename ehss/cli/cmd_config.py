@@ -16,7 +16,7 @@ from typing import Any
 
 import tomli_w
 
-from ehss.codegen.config import load, to_dict
+from ehss.config import load, to_dict
 from ehss.codegen.design import design
 from ehss.codegen.reference import json_schema
 

@@ -15,9 +15,9 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from ehss.codegen.dbc import load_dbc_file
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 from ehss.codegen.provenance import PROVENANCE_FILE, read_provenance
-from ehss.codegen.tables import table
+from ehss.config.tables import table
 
 from .console import ui_of
 from .options import bounded_int

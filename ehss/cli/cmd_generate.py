@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ehss.codegen.config import load
+from ehss.config import load
 from ehss.codegen.generate import generate
 from ehss.codegen.writer import write_files
 

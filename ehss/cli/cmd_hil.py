@@ -27,7 +27,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 from ehss.hil.can_log import LOG_FORMATS
 from ehss.hil.hil import MODES
 from ehss.hil.inject import FAULT_KINDS, parse_injections

@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Any
 
 from ehss.codegen.design import design
-from ehss.codegen.errors import EhssError
-from ehss.codegen.flowtest import read
-from ehss.codegen.tables import table
+from ehss.config.errors import EhssError
+from ehss.config.flowtest import read
+from ehss.config.tables import table
 from ehss.identify.fit import identify, misfits
 from ehss.identify.fitted import write_fitted
 from ehss.identify.plots import write_figures

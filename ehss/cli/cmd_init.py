@@ -10,8 +10,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ehss.codegen.errors import EhssError
-from ehss.codegen.resources import example_config
+from ehss.config.errors import EhssError
+from ehss.config.resources import example_config
 
 from .console import ui_of
 

@@ -18,7 +18,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 
 from .console import ui_of
 
@@ -59,7 +59,7 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ehss.codegen.config import load
+    from ehss.config import load
     from ehss.firmware.targets import TARGETS
     from ehss.report.from_config import report_for_config
     from ehss.report.from_run_dir import report_for_run_dir

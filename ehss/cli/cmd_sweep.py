@@ -20,7 +20,7 @@ from rich.progress import (BarColumn, MofNCompleteColumn, Progress, ProgressColu
                            TimeRemainingColumn)
 from rich.text import Text
 
-from ehss.codegen.tables import sig, table
+from ehss.config.tables import sig, table
 
 from .console import UI, log, ui_of
 from .options import add_config_option, bounded_int, load_config, writable_out

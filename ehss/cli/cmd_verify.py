@@ -7,7 +7,7 @@ import argparse
 import dataclasses
 
 from ehss.codegen.build import Flavor
-from ehss.codegen.config import Config, load
+from ehss.config import Config, load
 from ehss.codegen.design import design
 from ehss.codegen.host import HostController
 from ehss.codegen.verify import Report, envelope

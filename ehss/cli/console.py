@@ -27,7 +27,7 @@ from rich.progress import (BarColumn, MofNCompleteColumn, Progress, SpinnerColum
                            TimeElapsedColumn)
 from rich.text import Text
 
-from ehss.codegen.tables import PLAIN_WIDTH, plain, table
+from ehss.config.tables import PLAIN_WIDTH, plain, table
 
 log = logging.getLogger("ehss")
 

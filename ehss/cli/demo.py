@@ -20,7 +20,7 @@ from typing import Any
 from rich.console import Group, RenderableType
 from rich.text import Text
 
-from ehss.codegen.config import Config
+from ehss.config import Config
 from ehss.codegen.generate import generate
 from ehss.codegen.writer import write_files
 from ehss.hil import hil

@@ -18,7 +18,7 @@ import warnings
 from typing import Any, Sequence
 
 from ehss import __version__
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 
 from . import (cmd_bench, cmd_config, cmd_decode, cmd_faults, cmd_firmware, cmd_generate,
                cmd_hil, cmd_identify, cmd_init, cmd_report, cmd_sim, cmd_sweep, cmd_verify,

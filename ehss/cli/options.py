@@ -9,10 +9,10 @@ import tempfile
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-from ehss.codegen.config import Config, load
-from ehss.codegen.errors import EhssError
+from ehss.config import Config, load
+from ehss.config.errors import EhssError
 from ehss.codegen.provenance import write_provenance
-from ehss.codegen.resources import example_config
+from ehss.config.resources import example_config
 
 from .console import log
 

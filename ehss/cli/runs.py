@@ -16,8 +16,8 @@ from typing import Any, Callable, Sequence
 
 from rich.console import RenderableType
 
-from ehss.codegen.config import Config
-from ehss.codegen.tables import sig, table
+from ehss.config import Config
+from ehss.config.tables import sig, table
 from ehss.hil.records import REALTIME_KEYS
 
 from .options import provenance

@@ -33,7 +33,7 @@ claim more than those points hold).
 Too few points (MIN_POINTS) is an error too. An estimate at a limit of its range with a narrow
 interval is not an error but a warning (:func:`misfits`): the data ask for a value beyond the
 range, a law that does not describe the edge. Anything else is an
-:class:`~ehss.codegen.errors.EhssError` naming the edge, the parameter and the points that
+:class:`~ehss.config.errors.EhssError` naming the edge, the parameter and the points that
 would identify it. The leakage is the exception: one the data cannot tell from 0 (its
 interval reaches 0) is set to 0 and the others fitted again with it so; its interval is
 still reported.
@@ -48,10 +48,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import optimize, stats
 
-from ehss.codegen import config as config_mod
-from ehss.codegen.config import Config
-from ehss.codegen.errors import EhssError
-from ehss.codegen.flowtest import EdgePoints, FlowTest
+from ehss import config as config_mod
+from ehss.config import Config
+from ehss.config.errors import EhssError
+from ehss.config.flowtest import EdgePoints, FlowTest
 from ehss.codegen.model import plant_edges
 from ehss.codegen.oil import design_nu, nu_at
 

@@ -22,8 +22,8 @@ from typing import Mapping
 import tomli_w
 
 from ehss import __version__
-from ehss.codegen.config import Config, PlantEdge, from_dict, input_path, to_dict
-from ehss.codegen.flowtest import FlowTest
+from ehss.config import Config, PlantEdge, from_dict, input_path, to_dict
+from ehss.config.flowtest import FlowTest
 
 from .results import EdgeFit, Identification
 
@@ -33,7 +33,7 @@ ZERO_LAP = 1e-9
 
 def fitted_config(cfg: Config, edges: Mapping[str, EdgeFit]) -> Config:
     """``cfg`` with the fitted values of ``edges`` (see the module docstring), validated
-    (a :class:`~ehss.codegen.errors.ConfigError` if the fitted values break a cross-check)."""
+    (a :class:`~ehss.config.errors.ConfigError` if the fitted values break a cross-check)."""
     p = cfg.plant
     plant_changes: dict[str, object] = {"law": "paper", "w": 0.0, "L": 0.0, "rho": 0.0,
                                         "nu": 0.0}

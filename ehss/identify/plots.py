@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from ehss.codegen.flowtest import FlowTest  # noqa: E402
+from ehss.config.flowtest import FlowTest  # noqa: E402
 from ehss.hil.plots import LPM, curve_style, footer_text  # noqa: E402
 
 from . import edge_law  # noqa: E402

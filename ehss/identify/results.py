@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ehss.codegen.config import Config
-from ehss.codegen.flowtest import EdgePoints
+from ehss.config import Config
+from ehss.config.flowtest import EdgePoints
 
 from .edge_law import EdgeData
 

@@ -9,7 +9,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ehss.codegen.config import Config
+from ehss.config import Config
 from ehss.codegen.model import edge_opening, orifice_flow, plant_edges, plant_orifice
 
 from .edge_law import SPOOL_SIGN

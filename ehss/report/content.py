@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 from ehss.hil.paper import PAPER_MAX_ERROR_MM
 
 # id -> title, in page order

@@ -16,9 +16,9 @@ from typing import Any, Sequence
 from ehss import __version__
 from ehss.bench.firmware import goals, measure
 from ehss.codegen.cache import cache_dir
-from ehss.codegen.config import Config, config_sha256
+from ehss.config import Config, config_sha256
 from ehss.codegen.dbc import load_dbc
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 from ehss.codegen.design import design
 from ehss.codegen.generate import generate
 from ehss.codegen.host import HostController

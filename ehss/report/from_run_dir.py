@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from ehss.codegen.dbc import load_dbc_file
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 from ehss.hil.outputs import run_dir_name
 
 from .content import (SECTIONS, Report, Section, assemble, can_section, closed_loop_section,

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import jinja2
 
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 
 from .content import Report
 

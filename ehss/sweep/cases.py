@@ -1,7 +1,7 @@
 """One batch of cases, run where it lands (a Dask worker, or this process).
 
 A case is the base config and scenario with its sampled values put in; its config is built by
-:func:`ehss.codegen.config.from_dict`, so a value outside a key's limits is that case's error.
+:func:`ehss.config.from_dict`, so a value outside a key's limits is that case's error.
 The case runs the closed loop in C end to end (:func:`ehss.hil.closed_loop_c.simulate_sine_c`,
 bit for bit the loop of ``ehss sim``) with the compensator off, then on, with the fixed-point
 controller generated from the base config: that C is built once per process (its cffi module
@@ -30,8 +30,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ehss.codegen.config import Config, config_sha256, from_dict, to_dict
-from ehss.codegen.errors import EhssError
+from ehss.config import Config, config_sha256, from_dict, to_dict
+from ehss.config.errors import EhssError
 from ehss.hil.closed_loop_c import SineRun, loop_module, simulate_sine_c
 from ehss.hil.records import STARTUP_PERIODS
 from ehss.hil.scenarios import Scenario

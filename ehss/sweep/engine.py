@@ -23,7 +23,7 @@ import logging
 import math
 from typing import Any, Callable, Iterator, Sequence
 
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 
 from .cases import Job, run_batch
 from .spec import Value

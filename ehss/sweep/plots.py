@@ -20,7 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ehss.codegen.config import Config  # noqa: E402
+from ehss.config import Config  # noqa: E402
 from ehss.hil.plots import curve_style, footer_text  # noqa: E402
 
 from .cases import MODES  # noqa: E402

@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from ehss import __version__
-from ehss.codegen.config import Config, config_sha256
-from ehss.codegen.errors import EhssError
+from ehss.config import Config, config_sha256
+from ehss.config.errors import EhssError
 from ehss.hil.closed_loop_c import loop_module
 from ehss.hil.scenarios import Scenario
 

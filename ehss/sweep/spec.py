@@ -25,7 +25,7 @@ order of the ``--vary`` options, all cases at once: the same command draws the s
 Integer keys take the nearest whole number of their draw. A key the generated controller
 depends on (valve, supply, sensors, controller, cylinder, can, firmware) cannot vary: the
 controller is generated once from the config and is the same in every case. Limits are checked
-per case when its config is built (:func:`ehss.codegen.config.from_dict`): a value outside them
+per case when its config is built (:func:`ehss.config.from_dict`): a value outside them
 is that case's error, not the sweep's.
 """
 
@@ -43,8 +43,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ehss.codegen.config import Config, config_sha256, field_type, input_path, toml_name
-from ehss.codegen.errors import EhssError
+from ehss.config import Config, config_sha256, field_type, input_path, toml_name
+from ehss.config.errors import EhssError
 from ehss.hil.scenarios import Scenario
 
 SECTIONS = ("plant", "oil")        # the config sections a case may change

@@ -18,7 +18,7 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
-from ehss.codegen.errors import EhssError
+from ehss.config.errors import EhssError
 
 from .cases import FIGURES, MODES
 from .spec import Vary, definition_sha256, difference

@@ -26,10 +26,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ehss.codegen import config
+from ehss import config
 from ehss.codegen.build import STRICT_FLAGS
 from ehss.codegen.cache import cache_dir, generated_dir
-from ehss.codegen.resources import example_config
+from ehss.config.resources import example_config
 from ehss.firmware.sources import CORE, LINUX
 
 HERE = Path(__file__).resolve().parent

@@ -17,8 +17,8 @@ import pytest
 
 from ehss.codegen import dbc, e2e, protocol
 from ehss.codegen.qformat import Q15_ONE
-from ehss.codegen.resources import example_config
-from ehss.codegen.config import load
+from ehss.config.resources import example_config
+from ehss.config import load
 from ehss.hil import hil, scenarios
 from ehss.hil.can_bus import socketcan_available
 from ehss.hil.closed_loop import simulate

@@ -2,8 +2,8 @@
 their TOML key, unit, engineering limits and meaning (:func:`_f`), the derived properties of
 the sections, and the mapping between attribute paths and TOML keys (:func:`key`).
 
-Reading, validating and writing a config is :mod:`codegen.config`; the checks across fields
-are :mod:`codegen.cross_checks`.
+Reading, validating and writing a config is :mod:`ehss.config`; the checks across fields
+are :mod:`ehss.config.cross_checks`.
 """
 
 from __future__ import annotations

@@ -1,13 +1,13 @@
 """Bench configuration: TOML in, a validated, typed, immutable :class:`Config` out.
 
-Every section is a frozen dataclass of :mod:`codegen.schema`; its fields carry their TOML key,
+Every section is a frozen dataclass of :mod:`ehss.config.schema`; its fields carry their TOML key,
 their unit, their engineering limits and a one line description in the field metadata, and
 :func:`load` checks every value against them: unknown or missing keys, wrong types, NaN/inf and
-out-of-range values are a :class:`~codegen.errors.ConfigError` naming the dotted TOML key, the
+out-of-range values are a :class:`~ehss.config.errors.ConfigError` naming the dotted TOML key, the
 value and what is allowed. Cross-field physics (P_S above P_R, a sensor range that covers P_S,
 CAN periods that match the control period, a SysTick and a CAN bit timing the target can
 reach, a plant integrator step that is stable, ...) is checked after the per-field pass, by
-:mod:`codegen.cross_checks`.
+:mod:`ehss.config.cross_checks`.
 Checks that need the fixed-point design (a K_p whose Q form would overflow) live in
 :mod:`codegen.design`, which raises the same error type. The reference of every key
 (docs/config.md, ``ehss config --schema``) is generated from the same metadata
@@ -17,7 +17,7 @@ Key names: lower-case snake case with the SI unit as a suffix where the key has 
 (``valve.w_m``, ``oil.nu_m2_s``, ``supply.p_s_pa``). The Python attribute names stay the
 short symbols of docs/math.md (``cfg.valve.w``, ``cfg.supply.P_S``); a field whose TOML key was
 renamed keeps its old key in the metadata (``old``), and :func:`from_dict` still accepts it
-with one :class:`~codegen.errors.DeprecatedKeyWarning` per key.
+with one :class:`~ehss.config.errors.DeprecatedKeyWarning` per key.
 
 The config hash (:func:`config_sha256`) is taken over the canonical JSON of the validated
 values under their attribute names, so comments, layout and key spelling of the TOML file do

@@ -1,8 +1,8 @@
-"""The checks across the fields of a config (:func:`check`), run by :func:`codegen.config.from_dict`
+"""The checks across the fields of a config (:func:`check`), run by :func:`ehss.config.from_dict`
 after every value passed its own limits: supply above tank, sensor ranges that cover the bench,
 CAN periods that match the control period, a SysTick and a CAN bit timing the target can
 reach, a stable plant integrator step, a consistent oil viscosity law and temperature
-schedule. Each failure is a :class:`~codegen.errors.ConfigError` naming the key to change.
+schedule. Each failure is a :class:`~ehss.config.errors.ConfigError` naming the key to change.
 """
 
 from __future__ import annotations

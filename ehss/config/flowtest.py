@@ -8,7 +8,7 @@ A header row, then one row per point, with the columns (in any order; others are
     q_m3s    the flow through that edge, m^3/s, >= 0
     temp_c   optional: the oil temperature, degC (without it the config's viscosity holds)
 
-:func:`read` checks every cell and refuses a file with one :class:`~codegen.errors.EhssError`
+:func:`read` checks every cell and refuses a file with one :class:`~ehss.config.errors.EhssError`
 naming the file, the line and the column of the first bad cell and what is allowed there.
 ``ehss identify`` fits the valve to it; the plant's law ``table`` interpolates it.
 """

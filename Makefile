@@ -57,8 +57,10 @@ fuzz: system venv
 	$(VPY) -m tests.fuzz.run --seconds $(FUZZ_SECONDS)
 	EHSS_CONFIG_FUZZ_N=$(FUZZ_CONFIGS) EHSS_CONFIG_FUZZ_BUILT=$(FUZZ_BUILT) $(VPY) -m pytest -q tests/test_config_property.py
 
+# the golden generated files, and the plant's layout header from its definition
 golden: venv
 	$(VPY) -m tests.refresh_golden
+	$(VPY) -m ehss.hil.sim.plant_layout
 
 generate: venv
 	$(EHSS) generate $(CONFIG) -o $(OUT)

@@ -137,7 +137,7 @@ def edge_opening(s: ArrayLike, underlap: float, sharp: bool) -> Array:
     signed so that the edge opens as s grows (s for P->A and B->T, -s for A->T and P->B).
 
     An underlapped edge (underlap U > 0) is open by U at null when ``sharp`` and by U/2 when
-    rounded (the hyperbola asymptotic to max(s, 0), see hil/plant.py); an overlapped one
+    rounded (the hyperbola asymptotic to max(s, 0), see hil/sim/plant.py); an overlapped one
     (U < 0) opens only once s passes |U|, the same for both shapes."""
     s = np.asarray(s, dtype=np.float64)
     if sharp or underlap < 0.0:

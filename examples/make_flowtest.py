@@ -5,7 +5,7 @@ test")::
 
 It samples the plant of examples/flowtest-plant.toml (law pcr, C_dt 0.66 on P->A and 0.58 on
 A->T, p_cr 0.35 MPa, underlap 0.015, leakage 1e-13 m^3/(s Pa) on every edge) with
-:func:`ehss.hil.flow_sample.sample_flowtest` at the spool positions ``SPOOLS`` and the drops
+:func:`ehss.hil.sim.flow_sample.sample_flowtest` at the spool positions ``SPOOLS`` and the drops
 ``DPS_PA``, with 1.5 % relative Gaussian noise (seed ``SEED``), then spoils ``OUTLIERS`` rows
 (picked by the same generator) by a factor each, as a misread gauge would. Without OUT it
 writes examples/flowtest.csv; the tests check that the shipped file is what this writes.
@@ -20,7 +20,7 @@ import numpy as np
 
 from ehss import config
 from ehss.config import flowtest
-from ehss.hil.flow_sample import Row, sample_flowtest
+from ehss.hil.sim.flow_sample import Row, sample_flowtest
 
 HERE = Path(__file__).resolve().parent
 CONFIG = HERE / "flowtest-plant.toml"

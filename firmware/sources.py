@@ -3,8 +3,8 @@ list of the Linux sources the two native programs share.
 
 The task (firmware/core) is the same C on every port: the Linux nodes of the HIL rig, the
 cffi module of the Python node and the Cortex-M images all compile :func:`task_sources`. The
-native controller node (``ehss-node``, :mod:`ehss.hil.node`) and the native plant
-(``ehss-plant``, :mod:`ehss.hil.native_plant`) both compile :func:`linux_sources`: the CAN
+native controller node (``ehss-node``, :mod:`ehss.hil.rig.controller_nodes`) and the native plant
+(``ehss-plant``, :mod:`ehss.hil.native.build`) both compile :func:`linux_sources`: the CAN
 transport (SocketCAN socket or stdio records) and the real-time set-up.
 """
 

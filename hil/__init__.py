@@ -1,17 +1,12 @@
-"""ehss hardware-in-the-loop rig: the simulated plant, closed-loop runs and the CAN bench.
+"""ehss's rig: the bench simulated, on a CAN bus, and as a native real-time plant, in three rooms.
 
-Without CAN (``ehss sim``): :mod:`~ehss.hil.scenarios` (the experiments as data),
-:mod:`~ehss.hil.plant` (the bench's physics), :mod:`~ehss.hil.sensors` (quantised readings),
-:mod:`~ehss.hil.controllers` (generated C or double model), :mod:`~ehss.hil.closed_loop` (the
-runs), :mod:`~ehss.hil.records` (columns and summaries), :mod:`~ehss.hil.outputs` and
-:mod:`~ehss.hil.plots` (what is written), :mod:`~ehss.hil.sim` (the entry point) and
-:mod:`~ehss.hil.paper` (the paper's numbers to compare with).
-
-Over CAN (``ehss hil``): :mod:`~ehss.hil.can_bus` (bus specs), :mod:`~ehss.hil.plant_node` (the
-plant behind frames), :mod:`~ehss.hil.plant_proc` (the plant as thread or process),
-:mod:`~ehss.hil.node` (the controller nodes), :mod:`~ehss.hil.host` (the host's frames) and
-:mod:`~ehss.hil.hil` (one run: start, drive, account, write); faults: :mod:`~ehss.hil.plant_faults`
-(the plant's kinds), :mod:`~ehss.hil.inject` (``--inject`` and the host's kinds),
-:mod:`~ehss.hil.campaign` (``ehss faults``); :mod:`~ehss.hil.prebuild` builds everything ahead of
-a VM run.
+- :mod:`ehss.hil.sim`: the simulation without CAN (``ehss sim``): scenarios, the plant's physics
+  and its C core, sensors, controllers, the closed loops (stepped from Python, and in C end to
+  end), records, outputs and plots. It imports neither of the other two.
+- :mod:`ehss.hil.native`: the native real-time plant: the C executable (the plant core of the
+  simulation, the generated CAN code and a transport), its build, its parameter and result files
+  and the plant's injectable faults. It imports the simulation.
+- :mod:`ehss.hil.rig`: the CAN rig (``ehss hil``, ``ehss faults``, ``ehss node``): buses, the
+  bus master, the controller nodes, the plant on the bus (a thread, a process or the native
+  plant), fault injection, the campaign, the VM of the real-SocketCAN tier. It imports both.
 """

@@ -58,9 +58,9 @@ def missing_tool(reason: str) -> NoReturn:
 
 def run_until_a_peer_dies(cfg: config.Config, sc: Any, out: Path, kill: Callable[[Any, Any], None],
                           *, after_s: float, **run_kw: Any) -> BaseException | None:
-    """A long HIL run (ehss.hil.hil.run_hil with ``run_kw``) in which ``kill(plant, node)``
+    """A long HIL run (ehss.hil.rig.hil_run.run_hil with ``run_kw``) in which ``kill(plant, node)``
     stops a peer ``after_s`` seconds in; returns what the run raised. Fails if it hangs."""
-    from ehss.hil import hil
+    from ehss.hil.rig import hil_run as hil
 
     result: dict[str, BaseException | None] = {"e": None}
 

@@ -11,8 +11,8 @@ set -euo pipefail
 
 # host C: gcc, clang and its sanitizer runtime, 32-bit multilib for the -m32 tier;
 # Cortex-M: arm-none-eabi gcc/binutils/newlib, qemu-system-arm (the mps2 boards);
-# the real-SocketCAN tier (hil/vm): qemu-system-x86, busybox-static, can-utils, iproute2, cpio,
-# xz and zstd (hil/vm/setup.sh downloads the Debian kernel package itself);
+# the real-SocketCAN tier (hil/rig/vm): qemu-system-x86, busybox-static, can-utils, iproute2, cpio,
+# xz and zstd (hil/rig/vm/setup.sh downloads the Debian kernel package itself);
 # static analysis of the C (tests/test_static_analysis.py): cppcheck (with its MISRA addon),
 # clang-tidy; chromium renders the HTML report headless (tests/test_report.py).
 PACKAGES=(

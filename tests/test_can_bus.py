@@ -15,10 +15,11 @@ from ehss.cli.main import main
 from ehss.config import Config
 from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec
-from ehss.hil import hil, scenarios
-from ehss.hil.can_bus import (BusSpec, configured_bus, default_bus, open_bus, parse_bus,
+from ehss.hil.rig import hil_run as hil
+from ehss.hil.sim import scenarios
+from ehss.hil.rig.can_bus import (BusSpec, configured_bus, default_bus, open_bus, parse_bus,
                               with_bitrate)
-from ehss.hil.can_log import LOG_FORMATS, CanLog, HostDirection
+from ehss.hil.rig.can_log import LOG_FORMATS, CanLog, HostDirection
 
 CAN_ENV = ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_BITRATE", "CAN_CONFIG")
 

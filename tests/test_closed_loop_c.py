@@ -1,5 +1,5 @@
-"""The closed loop in C end to end (hil/_closed_loop.c, ehss.hil.closed_loop_c) equals the
-Python-stepped loop of ``ehss sim`` (ehss.hil.closed_loop.simulate_sine with the fixed
+"""The closed loop in C end to end (hil/sim/loop_in_c.c, ehss.hil.sim.loop_in_c) equals the
+Python-stepped loop of ``ehss sim`` (ehss.hil.sim.loop_stepped.simulate_sine with the fixed
 controller) bit for bit: every column, the summary and the controller's flags and faults of
 every step, with the compensator off and on, on the example configs, with a plant unlike the
 controller's design, a fixed and a scheduled compensator in warming oil, a table plant, a
@@ -19,15 +19,15 @@ import pytest
 from ehss import config
 from ehss.codegen.build import sanitizer_env
 from ehss.config import Config
-from ehss.hil import closed_loop_c
-from ehss.hil.closed_loop import simulate_sine
-from ehss.hil.closed_loop_c import SineRun, loop_module, simulate_sine_c
-from ehss.hil.controllers import FixedController
-from ehss.hil.plant import Plant, V
-from ehss.hil.records import SINE_COLUMNS
-from ehss.hil.scenarios import Scenario
-from ehss.hil.scenarios import load as load_scenario
-from ehss.hil.sensors import Counts
+from ehss.hil.sim import loop_in_c
+from ehss.hil.sim.loop_stepped import simulate_sine
+from ehss.hil.sim.loop_in_c import SineRun, loop_module, simulate_sine_c
+from ehss.hil.sim.controllers import FixedController
+from ehss.hil.sim.plant import Plant, V
+from ehss.hil.sim.records import SINE_COLUMNS
+from ehss.hil.sim.scenarios import Scenario
+from ehss.hil.sim.scenarios import load as load_scenario
+from ehss.hil.sim.sensors import Counts
 
 from .conftest import CONFIGS, EXAMPLES, ROOT
 from .issue10_configs import write_config
@@ -154,7 +154,7 @@ def test_a_non_finite_plant_state_is_an_error_naming_its_time(
         state[V] = float("inf")
         return params, table, state
 
-    monkeypatch.setattr(closed_loop_c.Plant, "c_arrays", c_arrays)
+    monkeypatch.setattr(loop_in_c.Plant, "c_arrays", c_arrays)
     sc = _heavy(bench_cfg)
     with pytest.raises(FloatingPointError,
                        match=f"non-finite plant state at t = {-sc.settle_s:.4g} s"):
@@ -166,8 +166,8 @@ import sys
 import numpy as np
 from ehss import config
 from ehss.codegen.build import Flavor
-from ehss.hil.closed_loop_c import simulate_sine_c
-from ehss.hil.scenarios import load
+from ehss.hil.sim.loop_in_c import simulate_sine_c
+from ehss.hil.sim.scenarios import load
 cfg = config.load(sys.argv[1])
 sc = load("sine-heavy-load", cfg.cylinder.stroke).with_(periods=0.5)
 fast = sc.with_(amplitude_m=20e-3, frequency_hz=4.0, relief_extend_pa=0.2e6,

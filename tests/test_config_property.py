@@ -11,7 +11,7 @@ design. Then a seeded sample of ``EHSS_CONFIG_FUZZ_BUILT`` (50) accepted ones, i
 two processes: the generated C compiled with the strict flags (both arithmetic paths), the
 verify check of `ehss verify` (the same check, on a reduced pressure grid of 4 p1 values
 instead of 64: 1M vectors per config instead of 16.7M) and a short closed-loop simulation
-(`ehss sim`'s :func:`~ehss.hil.closed_loop.simulate`, 60 control periods, the generated C
+(`ehss sim`'s :func:`~ehss.hil.sim.loop_stepped.simulate`, 60 control periods, the generated C
 against the plant). `make fuzz` runs a larger version (more configs, more built).
 """
 
@@ -330,9 +330,9 @@ def prove(d: dict[str, Any]) -> str | None:
         from ehss.codegen.cache import generated_dir
         from ehss.codegen.host import HostController
         from ehss.codegen.verify import envelope, pressure_grid
-        from ehss.hil.closed_loop import simulate
-        from ehss.hil.controllers import make_controller
-        from ehss.hil.scenarios import Scenario
+        from ehss.hil.sim.loop_stepped import simulate
+        from ehss.hil.sim.controllers import make_controller
+        from ehss.hil.sim.scenarios import Scenario
 
         cfg = config.from_dict(d)
         dz = design(cfg)

@@ -450,8 +450,8 @@ def test_sim_controllers_follow_the_oil_temperature(sched_cfg: config.Config) ->
     table's set for that temperature (the golden model's, bit for bit), and the double model
     at that temperature is within the design's bound of it (25 degC is on the table, so the
     set is exactly that temperature's); the command differs from the design temperature's."""
-    from ehss.hil.controllers import DoubleController, FixedController
-    from ehss.hil.sensors import Counts
+    from ehss.hil.sim.controllers import DoubleController, FixedController
+    from ehss.hil.sim.sensors import Counts
 
     d = design.design(sched_cfg)
     fx, db = FixedController(sched_cfg), DoubleController(sched_cfg)

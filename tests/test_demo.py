@@ -12,7 +12,7 @@ import pytest
 from ehss.cli import demo
 from ehss.config import Config
 from ehss.config.tables import plain
-from ehss.hil import scenarios
+from ehss.hil.sim import scenarios
 
 from .conftest import CONFIGS
 

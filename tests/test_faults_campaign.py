@@ -15,9 +15,10 @@ import pytest
 
 from ehss.cli.main import main
 from ehss.config import Config
-from ehss.hil import campaign, scenarios
-from ehss.hil.inject import FAULT_KINDS, HOST_FAULT_KINDS
-from ehss.hil.plant_faults import PLANT_FAULT_KINDS
+from ehss.hil.rig import fault_campaign as campaign
+from ehss.hil.sim import scenarios
+from ehss.hil.rig.inject import FAULT_KINDS, HOST_FAULT_KINDS
+from ehss.hil.native.plant_faults import PLANT_FAULT_KINDS
 
 NODES = ("python", "native")
 

@@ -580,7 +580,7 @@ _nodes: dict[str, object] = {}
 
 def _python_node(res: BuildResult) -> object:
     """The host build of the task with the in-memory port (hil.node), for res's generated C."""
-    from ehss.hil.node import build_python_node
+    from ehss.hil.rig.controller_nodes import build_python_node
 
     key = str(res.gen_dir)
     if key not in _nodes:

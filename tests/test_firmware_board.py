@@ -178,7 +178,7 @@ def image(request: pytest.FixtureRequest, bench_cfg: config.Config,
 
 def test_flash_image_boots_and_runs_the_task_on_an_emulated_stm32f4(
         image: BuildResult, bench_cfg: config.Config) -> None:
-    from ehss.hil.node import build_python_node
+    from ehss.hil.rig.controller_nodes import build_python_node
 
     board = Stm32Board(image)
     # boot: startup, board init, bxCAN init (handshake), SysTick set-up, task init, first poll

@@ -23,11 +23,12 @@ from ehss import config
 from ehss.config import Config, from_dict, to_dict
 from ehss.config.resources import package_dir
 from ehss.config.errors import EhssError
-from ehss.hil import hil, scenarios
-from ehss.hil.can_bus import default_bus, parse_bus
-from ehss.hil.closed_loop import simulate
-from ehss.hil.records import REALTIME_CONTRACT_KEYS, REALTIME_KEYS, Record
-from ehss.hil.sensors import quantise
+from ehss.hil.rig import hil_run as hil
+from ehss.hil.sim import scenarios
+from ehss.hil.rig.can_bus import default_bus, parse_bus
+from ehss.hil.sim.loop_stepped import simulate
+from ehss.hil.sim.records import REALTIME_CONTRACT_KEYS, REALTIME_KEYS, Record
+from ehss.hil.sim.sensors import quantise
 from ehss.codegen.cache import generated_dir
 
 from .conftest import missing_tool, run_until_a_peer_dies
@@ -262,7 +263,7 @@ def test_bus_specs() -> None:
     # without a group each run has its own: the same within this process, another in the next
     mine = parse_bus("udp_multicast").channel
     assert mine == parse_bus("udp_multicast").channel and mine.startswith("239.74.")
-    child = subprocess.run([sys.executable, "-c", "from ehss.hil.can_bus import parse_bus; "
+    child = subprocess.run([sys.executable, "-c", "from ehss.hil.rig.can_bus import parse_bus; "
                             "print(parse_bus('udp_multicast').channel)"],
                            capture_output=True, text=True, check=True).stdout.strip()
     assert child.startswith("239.74.") and child != mine

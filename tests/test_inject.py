@@ -17,12 +17,13 @@ from ehss.cli.main import main
 from ehss.config import Config
 from ehss.codegen.e2e import e2e_crc, e2e_protect
 from ehss.config.errors import EhssError
-from ehss.hil import hil, scenarios
-from ehss.hil.closed_loop import simulate
-from ehss.hil.inject import FAULT_KINDS, FLOOD_FRAMES, HOST_FAULT_KINDS, parse_injections
-from ehss.hil.plant_faults import PLANT_FAULT_KINDS, Injection
-from ehss.hil.plant_node import PeerLost
-from ehss.hil.records import Record
+from ehss.hil.rig import hil_run as hil
+from ehss.hil.sim import scenarios
+from ehss.hil.sim.loop_stepped import simulate
+from ehss.hil.rig.inject import FAULT_KINDS, FLOOD_FRAMES, HOST_FAULT_KINDS, parse_injections
+from ehss.hil.native.plant_faults import PLANT_FAULT_KINDS, Injection
+from ehss.hil.rig.plant_on_bus import PeerLost
+from ehss.hil.sim.records import Record
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The native plant (hil/plant_native.c, ehss.hil.native_plant) on the host: lockstep equal to
+"""The native plant (hil/native/plant_main.c, ehss.hil.native.build) on the host: lockstep equal to
 the Python plant bit for bit with both controller nodes, real time with its histograms in
 summary.json, a dead controller ends the run, hostile parameter files and arguments refused
 with one line; the CAN transport and the real-time set-up it shares with the native node
@@ -26,10 +26,12 @@ from ehss.config import Config
 from ehss.config.errors import EhssError
 from ehss.config.resources import package_dir
 from ehss.firmware.sources import LINUX, linux_sources
-from ehss.hil import hil, native_plant, scenarios
-from ehss.hil.node import build_native_node
-from ehss.hil.plant import PARAMS, STATE
-from ehss.hil.records import SINE_COLUMNS
+from ehss.hil.rig import hil_run as hil
+from ehss.hil.native import build as native_build, params_file, result_file, standalone
+from ehss.hil.sim import scenarios
+from ehss.hil.rig.controller_nodes import build_native_node
+from ehss.hil.sim.plant_layout import PARAMS, STATE
+from ehss.hil.sim.records import SINE_COLUMNS
 
 from .conftest import EXAMPLES, run_until_a_peer_dies
 
@@ -49,28 +51,25 @@ def short(heavy: scenarios.Scenario) -> scenarios.Scenario:
 
 @pytest.fixture(scope="module")
 def exe(bench_cfg: Config) -> Path:
-    return native_plant.build_native_plant(generated_dir(bench_cfg))
+    return native_build.build_native_plant(generated_dir(bench_cfg))
 
 
 def test_file_fields_match_the_header() -> None:
     """The Python writer's field list and the C reader's enum name the same fields in order."""
-    hdr = (package_dir("ehss.hil") / "plant_params.h").read_text()
+    hdr = (package_dir("ehss.hil.native") / "plant_params.h").read_text()
     body = hdr[hdr.index("enum {"):]
     body = body[:body.index("};")]
     names = re.findall(r"^\s*EHSS_PF_([A-Z0-9_]+)", body, flags=re.M)
     assert names[:3] == ["PARAMS", "STATE", "P_LSB_PA"] and names[-1] == "COUNT"
     names = names[2:-1]
-    assert tuple(names) == native_plant.TAIL_FIELDS
-    plant_h = (package_dir("ehss.hil") / "_plant.h").read_text()
-    counts = dict(re.findall(r"#define EHSS_PLANT_N(PARAMS|STATE) (\d+)", plant_h))
-    assert int(counts["PARAMS"]) == len(PARAMS) and int(counts["STATE"]) == len(STATE)
-    assert len(native_plant.FILE_FIELDS) == len(PARAMS) + len(STATE) + len(names)
+    assert tuple(names) == params_file.TAIL_FIELDS
+    assert len(params_file.FILE_FIELDS) == len(PARAMS) + len(STATE) + len(names)
 
 
 @pytest.mark.parametrize("node", ["python", "native"])
 def test_lockstep_native_plant_is_the_python_plant_bit_for_bit(
         bench_cfg: Config, heavy: scenarios.Scenario, node: str, tmp_path: Path) -> None:
-    """Both plants run the same C inner loop (_plant.c, the same flags, no FMA contraction)
+    """Both plants run the same C inner loop (plant_core.c, the same flags, no FMA contraction)
     from the same initial state and parameters, and quantise the same doubles the same way
     (round half to even): the bound is zero, every run.csv byte and every bit of the final
     state are equal."""
@@ -200,7 +199,7 @@ def test_cli_bad_plant_cpu(capsys: pytest.CaptureFixture[str], args: list[str],
 
 
 def _good_lines(cfg: Config) -> list[str]:
-    return native_plant.params_text(cfg, None, mode="realtime", periods=10,
+    return params_file.params_text(cfg, None, mode="realtime", periods=10,
                                     peer_timeout_s=0.0).splitlines()
 
 
@@ -208,11 +207,11 @@ def _bad_files(cfg: Config) -> dict[str, str]:
     good = _good_lines(cfg)
     n = len(good) - 1
     fixed = len(PARAMS) + len(STATE)
-    period = 1 + fixed + native_plant.TAIL_FIELDS.index("PERIOD_S")
-    sub = 1 + fixed + native_plant.TAIL_FIELDS.index("SUBSTEPS")
-    mode = 1 + fixed + native_plant.TAIL_FIELDS.index("MODE")
-    v = native_plant.VERSION
-    tail = {f: 1 + fixed + i for i, f in enumerate(native_plant.TAIL_FIELDS)}
+    period = 1 + fixed + params_file.TAIL_FIELDS.index("PERIOD_S")
+    sub = 1 + fixed + params_file.TAIL_FIELDS.index("SUBSTEPS")
+    mode = 1 + fixed + params_file.TAIL_FIELDS.index("MODE")
+    v = params_file.VERSION
+    tail = {f: 1 + fixed + i for i, f in enumerate(params_file.TAIL_FIELDS)}
     param = {f: 1 + i for i, f in enumerate(PARAMS)}
 
     def edit(i: int, text: str, *more: tuple[int, str]) -> str:
@@ -278,7 +277,7 @@ def test_hostile_tables_are_refused_with_one_line(bench_cfg: Config, exe: Path,
         bench_cfg.plant, flow_table=str(csv),
         pa=dataclasses.replace(bench_cfg.plant.pa, law="table")))
     good = _good_lines(cfg)
-    t0 = 1 + len(native_plant.FILE_FIELDS)           # the table's first line: ns of PA's grid
+    t0 = 1 + len(params_file.FILE_FIELDS)           # the table's first line: ns of PA's grid
     assert good[t0].startswith("3.0") and good[t0 + 1].startswith("3.0")
     result = tmp_path / "result.json"
     bad = {"grid past the table": {f"L{t0}": "9.0"},
@@ -336,7 +335,7 @@ def test_transport_and_realtime_setup_are_written_once() -> None:
     src, hdr = linux_sources()
     assert [p.name for p in src] == ["ehss_linux_can.c", "ehss_linux_rt.c"]
     assert all(p.is_file() for p in (*src, *hdr))
-    own = [package_dir("ehss.hil") / n for n in native_plant.SOURCES]
+    own = [package_dir("ehss.hil.native") / n for n in native_build.SOURCES]
     own += [LINUX / "ehss_port_linux.c", LINUX / "main.c"]
     for p in own:
         text = p.read_text()
@@ -369,7 +368,7 @@ def test_native_node_no_rt_says_so_and_reports_its_scheduling(bench_cfg: Config)
 
 def test_a_good_file_runs_without_a_bus(bench_cfg: Config) -> None:
     """The loop alone (--no-bus): every period served or skipped, the histograms filled."""
-    res = native_plant.free_run(bench_cfg, 0.2)
+    res = standalone.free_run(bench_cfg, 0.2)
     assert res["error"] is None and res["exit_status"] == 0
     assert res["steps"] + res["overruns"] == 200
     assert res["frames_sent"] == 2 * res["steps"]
@@ -378,19 +377,19 @@ def test_a_good_file_runs_without_a_bus(bench_cfg: Config) -> None:
 
 
 def test_compute_bench_counts_every_period(bench_cfg: Config) -> None:
-    res = native_plant.compute_bench(bench_cfg, 1e-4, 500)
+    res = standalone.compute_bench(bench_cfg, 1e-4, 500)
     assert res["steps"] == 500 and res["hist"]["compute"]["n"] == 500
     assert res["substeps"] == 1 and res["compute_us_mean"] is not None
 
 
 def test_hist_percentiles() -> None:
     h = {"n": 1000, "max_ns": 70_400, "bins": [[3, 500], [4, 489], [10, 10], [70, 1]]}
-    p = native_plant.hist_percentiles(h)
+    p = result_file.hist_percentiles(h)
     assert p == {"p50": 4.0, "p99": 11.0, "p99_9": 11.0, "max": 70.4}
     over = {"n": 10, "max_ns": 5_000_000, "bins": [[1, 5]], "overflow": 5}
-    assert native_plant.hist_percentiles(over) == {"p50": 2.0, "p99": 5000.0, "p99_9": 5000.0,
+    assert result_file.hist_percentiles(over) == {"p50": 2.0, "p99": 5000.0, "p99_9": 5000.0,
                                                    "max": 5000.0}
-    assert native_plant.hist_percentiles({"n": 0, "bins": []})["p50"] is None
+    assert result_file.hist_percentiles({"n": 0, "bins": []})["p50"] is None
 
 
 @pytest.mark.parametrize("plant", ["python", "native"])
@@ -399,8 +398,8 @@ def test_lockstep_keeps_a_setpoint_that_overtakes_the_command(
     """Setpoint k+1 on the bus before command k (another sender, another path): the plant keeps
     it for its next wait instead of dropping it and then waiting for ever."""
     from ehss.codegen.protocol import Codec
-    from ehss.hil.can_bus import open_bus, parse_bus
-    from ehss.hil.plant_proc import PlantPeer
+    from ehss.hil.rig.can_bus import open_bus, parse_bus
+    from ehss.hil.rig.plant_peer import PlantPeer
 
     spec = parse_bus(f"virtual:test-overtake-{plant}")
     codec = Codec(bench_cfg)

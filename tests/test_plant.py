@@ -1,11 +1,10 @@
-"""Physics of the simulated plant (ehss.hil.plant): conservation, the valve, drift, stiffness,
+"""Physics of the simulated plant (ehss.hil.sim.plant): conservation, the valve, drift, stiffness,
 limits, the fixed-step integrator, and the C inner loop against the numpy reference."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import re
 
 import numpy as np
 import pytest
@@ -13,11 +12,10 @@ import pytest
 from ehss.config import Config
 from ehss.config.errors import EhssError
 from ehss.codegen.model import orifice_flow, plant_orifice
-from ehss.config.resources import package_dir
-from ehss.hil import plant as hp
-from ehss.hil import scenarios
-from ehss.hil.closed_loop import simulate
-from ehss.hil.plant import Plant
+from ehss.hil.sim import plant as hp
+from ehss.hil.sim import scenarios
+from ehss.hil.sim.loop_stepped import simulate
+from ehss.hil.sim.plant import Plant
 
 
 def _with_plant(cfg: Config, **kw: object) -> Config:
@@ -247,32 +245,3 @@ def test_measure_reports_supply_and_position(bench_cfg: Config) -> None:
     pl.step(0.2, 0.05)
     assert pl.t == pytest.approx(0.05)
     assert pl.measure().position > 0.1  # opened to extend, it extends
-
-
-def test_c_layouts_name_the_parameters_in_order() -> None:
-    """The enums of _plant.c name STATE, PARAMS (the scalars, then the edge block) in their
-    order, and the indices the native plant's other files read are those of PARAMS."""
-    here = package_dir("ehss.hil")
-    src = (here / "_plant.c").read_text()
-    state, params, edge = ([n for n in re.findall(r"[A-Z][A-Z0-9_]*", body)
-                            if not n.startswith("EHSS_")]
-                           for body in re.findall(r"enum \{([^}]*)\}", src)[:3])
-
-    def norm(n: str) -> str:
-        n = n.lower().replace("_", "")
-        return {"mass": "m", "temp": "tempc", "cdt": "cdt", "lap": "underlap",
-                "leak": "leakage", "pcr": "pcr"}.get(n, n)
-
-    assert [norm(n) for n in state] == [norm(n) for n in hp.STATE]
-    temp = re.search(r"#define EHSS_PLANT_TEMP (\d+)", (here / "_plant.h").read_text())
-    assert temp and int(temp.group(1)) == hp.TEMP
-    assert params[-1] == "EDGES"
-    assert [norm(n) for n in params[:-1]] == [norm(n) for n in hp.SCALARS]
-    assert edge[-1] == "E_FIELDS"
-    assert [norm(n[2:]) for n in edge[:-1]] == [norm(n) for n in hp.EDGE_FIELDS]
-    for name in ("plant_params.c", "plant_protocol.c"):
-        for key, idx in re.findall(r"\bK_([A-Z0-9_]+) = (\d+)",
-                                   (here / name).read_text()):
-            at = len(hp.SCALARS) if key == "EDGES" else [norm(n) for n in hp.PARAMS].index(
-                norm(key))
-            assert at == int(idx), (name, key)

@@ -1,4 +1,4 @@
-"""The plant as a CAN peer that never trusts the bus (ehss.hil.plant_faults, plant_node,
+"""The plant as a CAN peer that never trusts the bus (ehss.hil.native.plant_faults, plant_node,
 hil/plant_*.c): each injected fault on the wire as documented, in lockstep bit for bit the same
 from the Python and the native plant; the valve's command timeout to its fail-safe opening;
 rejected frames counted by reason and a flood that loses no good frame; SIGTERM ends a plant
@@ -25,13 +25,14 @@ from ehss.codegen.e2e import (E2E_BAD_CRC, E2E_BAD_LENGTH, E2E_BAD_RANGE, E2E_OK
 from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec
 from ehss.config.resources import package_dir
-from ehss.hil import native_plant, scenarios
-from ehss.hil.can_bus import open_bus, parse_bus
-from ehss.hil.plant import XV, Plant
-from ehss.hil.node import make_node
-from ehss.hil.plant_faults import (PLANT_FAULT_KINDS, REJECT_REASONS, Injection, check_for,
+from ehss.hil.native import build as native_build, params_file
+from ehss.hil.sim import scenarios
+from ehss.hil.rig.can_bus import open_bus, parse_bus
+from ehss.hil.sim.plant import XV, Plant
+from ehss.hil.rig.controller_nodes import make_node
+from ehss.hil.native.plant_faults import (PLANT_FAULT_KINDS, REJECT_REASONS, Injection, check_for,
                                    cli_arg, from_spec, unanswered)
-from ehss.hil.plant_proc import PlantPeer
+from ehss.hil.rig.plant_peer import PlantPeer
 
 from .conftest import missing_tool
 
@@ -464,9 +465,9 @@ def test_out_of_range_needs_room_in_the_p_s_field(bench_cfg: Config, alt_cfg: Co
 
 def run_exe(cfg: Config, args: list[str], tmp_path: Path) -> subprocess.CompletedProcess[str]:
     """The native plant on no bus for 5 real-time periods with ``args``."""
-    exe = native_plant.build_native_plant(generated_dir(cfg))
+    exe = native_build.build_native_plant(generated_dir(cfg))
     params = tmp_path / "p.txt"
-    params.write_text(native_plant.params_text(cfg, None, mode="realtime", periods=5,
+    params.write_text(params_file.params_text(cfg, None, mode="realtime", periods=5,
                                                peer_timeout_s=0.0))
     (tmp_path / "r").unlink(missing_ok=True)
     return subprocess.run([str(exe), "--params", str(params), "--result", str(tmp_path / "r"),
@@ -475,7 +476,7 @@ def run_exe(cfg: Config, args: list[str], tmp_path: Path) -> subprocess.Complete
 
 
 def test_native_kinds_are_the_python_kinds() -> None:
-    src = (package_dir("ehss.hil") / "plant_faults.c").read_text()
+    src = (package_dir("ehss.hil.native") / "plant_faults.c").read_text()
     body = src[src.index("kind_names[PF_KINDS] = {"):]
     assert tuple(re.findall(r'"([a-z-]+)"', body[:body.index("};")])) == PLANT_FAULT_KINDS
 

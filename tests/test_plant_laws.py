@@ -18,12 +18,12 @@ from ehss.config.errors import EhssError
 from ehss.codegen.model import edge_opening, orifice_flow, orifice_flow_pcr, plant_orifice
 from ehss.codegen.oil import nu_at
 from ehss.examples import make_flowtest
-from ehss.hil import plant as hp
-from ehss.hil import scenarios
-from ehss.hil.closed_loop import simulate
-from ehss.hil.flow_sample import OPEN_MIN, sample_flowtest
-from ehss.hil.flow_table import EdgeGrid, grid_from_points, load_grids
-from ehss.hil.plant import Plant, PlantParams, edge_flow
+from ehss.hil.sim import plant as hp
+from ehss.hil.sim import scenarios
+from ehss.hil.sim.loop_stepped import simulate
+from ehss.hil.sim.flow_sample import OPEN_MIN, sample_flowtest
+from ehss.hil.sim.flow_table import EdgeGrid, grid_from_points, load_grids
+from ehss.hil.sim.plant import Plant, PlantParams, edge_flow
 
 from .conftest import EXAMPLES
 

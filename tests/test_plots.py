@@ -12,10 +12,10 @@ from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 
 from ehss.config import Config, config_sha256
-from ehss.hil import scenarios
-from ehss.hil.closed_loop import simulate
-from ehss.hil.plots import curve_style, figures, plot_records
-from ehss.hil.records import Record
+from ehss.hil.sim import scenarios
+from ehss.hil.sim.loop_stepped import simulate
+from ehss.hil.sim.plots import curve_style, figures, plot_records
+from ehss.hil.sim.records import Record
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The rig without CAN (ehss.hil.closed_loop, ehss.hil.outputs): the paper's experiments
+"""The rig without CAN (ehss.hil.sim.loop_stepped, ehss.hil.sim.outputs): the paper's experiments
 reproduced, the fixed-point controller against the double model, model mismatch, outputs and
 the `ehss sim` command."""
 
@@ -14,11 +14,11 @@ import pytest
 from ehss.cli import main as cli
 from ehss.config import Config
 from ehss.config.errors import EhssError
-from ehss.hil import scenarios
-from ehss.hil.closed_loop import simulate
-from ehss.hil.controllers import make_controller
-from ehss.hil.outputs import write_outputs
-from ehss.hil.records import Record
+from ehss.hil.sim import scenarios
+from ehss.hil.sim.loop_stepped import simulate
+from ehss.hil.sim.controllers import make_controller
+from ehss.hil.sim.outputs import write_outputs
+from ehss.hil.sim.records import Record
 
 SUMMARY_KEYS = {"scenario", "compensator", "controller", "bus", "node", "max_abs_error_mm",
                 "rms_error_mm", "dp_min_mpa", "dp_max_mpa"}

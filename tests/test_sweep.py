@@ -17,7 +17,7 @@ import pytest
 from ehss.cli.main import main
 from ehss import config
 from ehss.config import Config
-from ehss.hil.scenarios import load as load_scenario
+from ehss.hil.sim.scenarios import load as load_scenario
 from ehss.sweep import cases as sweep_cases
 from ehss.sweep import engine as sweep_engine
 from ehss.sweep.runner import Sweep

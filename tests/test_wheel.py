@@ -42,7 +42,7 @@ PACKAGE_DATA = [("templates", "*.j2"),
                 ("firmware/core", "*"), ("firmware/linux", "*"), ("firmware/cortexm", "*"),
                 ("firmware/bench", "*"),
                 ("codegen/harness", "*.c"), ("codegen/harness", "*.h"),
-                ("hil/scenarios", "*.toml"), ("hil", "_*.c"), ("hil", "_*.h"),
+                ("hil/sim/scenarios", "*.toml"), ("hil", "_*.c"), ("hil", "_*.h"),
                 ("hil", "plant_*.c"), ("hil", "plant_*.h"),
                 ("examples", "*.toml"), ("examples", "*.csv")]
 

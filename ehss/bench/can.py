@@ -5,7 +5,7 @@ unless vcan0 exists), for each plant (python, native) and controller node (pytho
 lockstep sine-heavy-load throughput (control periods per second of wall time) and 10 s of
 real-time mode at the control rate (deadline misses, latency sensor pair out -> command in,
 p50/p99/p99.9/max, send jitter; the native plant's wake-up lateness and overruns); then on
-``socketcan:vcan0`` inside the VM (``hil/vm/run.sh -- python -m ehss.bench.can --json``) when
+``socketcan:vcan0`` inside the VM (``hil/rig/vm/run.sh -- python -m ehss.bench.can --json``) when
 the VM runner is there and ``EHSS_BENCH_VM`` is not 0: every combination again, the native
 plant with the native node among them (raw CAN sockets both). The VM is emulated (qemu TCG):
 its timings are not real time and are labelled so.
@@ -33,8 +33,8 @@ from ehss.config import Config, load
 from ehss.config.resources import example_config, package_dir
 from ehss.config.tables import table as rows_table
 
-from ehss.hil.can_bus import default_bus
-from ehss.hil.prebuild import prebuild
+from ehss.hil.rig.can_bus import default_bus
+from ehss.hil.rig.prebuild import prebuild
 
 from .result import Result
 
@@ -45,8 +45,8 @@ COMBOS = (("python", "python"), ("python", "native"), ("native", "python"),
 
 def measure(cfg: Config, bus: str, *, realtime_s: float = 10.0, lockstep_s: float = 2.0,
             combos: tuple[tuple[str, str], ...] = COMBOS) -> list[dict[str, Any]]:
-    from ehss.hil import hil
-    from ehss.hil.scenarios import load as load_scenario
+    from ehss.hil.rig import hil_run as hil
+    from ehss.hil.sim.scenarios import load as load_scenario
 
     sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)
     rows = []
@@ -105,7 +105,7 @@ def _vm_rows(config: Path, realtime_s: float) -> tuple[list[dict[str, Any]], str
     if os.environ.get("EHSS_BENCH_VM", "1") == "0":
         return [], "VM: skipped (EHSS_BENCH_VM=0)"
     prebuild(str(config))
-    run = package_dir("ehss.hil") / "vm" / "run.sh"
+    run = package_dir("ehss.hil.rig") / "vm" / "run.sh"
     t0 = time.perf_counter()
     r = subprocess.run(["bash", str(run), "--", sys.executable, "-m", "ehss.bench.can",
                         "--json", "--config", str(config), "--realtime-s", str(realtime_s)],

@@ -10,13 +10,13 @@ each compensator setting of :data:`SETTINGS`:
 ``Table 1``     the compensator of the case's config, designed from the paper's Table 1 (a
                 fixed design at ``oil.temperature_c``, never scheduled);
 ``identified``  the compensator identified from that plant's own flow test: sampled from the
-                plant (:func:`ehss.hil.flow_sample.sample_flowtest`, 1 % noise) and fitted
+                plant (:func:`ehss.hil.sim.flow_sample.sample_flowtest`, 1 % noise) and fitted
                 (:func:`ehss.identify.fit.identify`); in the warm-up case the flow test spans
                 the profile's temperatures and the compensator is scheduled with the measured
                 oil temperature (``controller.oil_temp_schedule``).
 
 Each row has the sine's max and rms error after the start-up
-(:func:`ehss.hil.records.startup_s`) and the range of the flow error against the expected flow
+(:func:`ehss.hil.sim.records.startup_s`) and the range of the flow error against the expected flow
 over the inputs of 4 % and more and the drops 0.5 to 4 MPa (the warm-up case at its config's
 ``oil.temperature_c``: a steady test has no temperature profile). Only the compensator
 changes between the rows of a case: the plant is the case's, the same for all three.
@@ -41,12 +41,12 @@ from ehss.codegen.model import plant_edges, plant_orifice
 from ehss.config.resources import example_config
 from ehss.config.tables import sig, table
 
-from ehss.hil.closed_loop import simulate
-from ehss.hil.flow_sample import sample_flowtest
-from ehss.hil.controllers import make_controller
-from ehss.hil.records import Record
-from ehss.hil.scenarios import Scenario
-from ehss.hil.scenarios import load as load_scenario
+from ehss.hil.sim.loop_stepped import simulate
+from ehss.hil.sim.flow_sample import sample_flowtest
+from ehss.hil.sim.controllers import make_controller
+from ehss.hil.sim.records import Record
+from ehss.hil.sim.scenarios import Scenario
+from ehss.hil.sim.scenarios import load as load_scenario
 
 from ehss.identify.fit import identify
 

@@ -16,10 +16,10 @@ from ehss.config import Config
 from ehss.config.resources import example_config
 from ehss.config.tables import table
 
-from ehss.hil.closed_loop import simulate
-from ehss.hil.controllers import make_controller
-from ehss.hil.plant import Plant
-from ehss.hil.scenarios import load as load_scenario
+from ehss.hil.sim.loop_stepped import simulate
+from ehss.hil.sim.controllers import make_controller
+from ehss.hil.sim.plant import Plant
+from ehss.hil.sim.scenarios import load as load_scenario
 
 from .result import Result
 

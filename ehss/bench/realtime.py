@@ -6,7 +6,7 @@
   quantise, pack the sensor pair) at 1 kHz and 10 kHz, as a fraction of the period. The native
   plant's is its own loop body run back to back (``ehss-plant --compute-bench``, SCHED_OTHER);
   the Python plant's is ``Plant.step`` + ``measure`` + ``sense`` + two ``Codec.encode_raw``,
-  the body of :meth:`ehss.hil.plant_node.PlantNode.run_realtime`.
+  the body of :meth:`ehss.hil.rig.plant_on_bus.PlantNode.run_realtime`.
 * wake-up lateness without CAN: the native loop (``--no-bus``: frames packed, sent nowhere)
   with SCHED_FIFO and with SCHED_OTHER, and the Python plant's real-time loop (on a virtual bus
   nobody else is on), all three at once for the same seconds on the same machine, so they see
@@ -34,12 +34,12 @@ from ehss.codegen.protocol import Codec
 from ehss.config.resources import example_config
 from ehss.config.tables import table
 
-from ehss.hil import native_plant
-from ehss.hil.can_bus import parse_bus
-from ehss.hil.plant import Plant
-from ehss.hil.plant_node import PlantNode
-from ehss.hil.scenarios import load as load_scenario
-from ehss.hil.sensors import sense
+from ehss.hil.native import standalone
+from ehss.hil.rig.can_bus import parse_bus
+from ehss.hil.sim.plant import Plant
+from ehss.hil.rig.plant_on_bus import PlantNode
+from ehss.hil.sim.scenarios import load as load_scenario
+from ehss.hil.sim.sensors import sense
 
 from .result import Result
 
@@ -66,7 +66,7 @@ def compute_rows(cfg: Config, periods: int = 20000) -> list[dict[str, Any]]:
     for hz in (1000.0, 10000.0):
         T = 1.0 / hz
         n = Plant(cfg).substeps(T)
-        nat = native_plant.compute_bench(cfg, T, periods)
+        nat = standalone.compute_bench(cfg, T, periods)
         rows.append({"plant": "native", "hz": hz, "substeps": n, "periods": periods,
                      "mean": nat["compute_us_mean"], "p99": nat["compute_us_p99"],
                      "max": nat["compute_us_max"], "period_us": T * 1e6})
@@ -111,7 +111,7 @@ def lateness_rows(cfg: Config, seconds: float = 10.0) -> list[dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
 
     def native(rt: bool) -> None:
-        out["native-fifo" if rt else "native-other"] = native_plant.free_run(cfg, seconds,
+        out["native-fifo" if rt else "native-other"] = standalone.free_run(cfg, seconds,
                                                                              rt=rt)
 
     ths = [threading.Thread(target=native, args=(rt,), daemon=True) for rt in (True, False)]

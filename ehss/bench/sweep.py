@@ -4,8 +4,8 @@ overhead per case against a plain loop, and the wall time of a 1,000-case sweep.
 The cases are the three-period ``sine-heavy-load`` with the plant's C_dt and the extend relief
 drawn (:data:`VARY`), compensator off and on each. The plain loop runs the same cases' two
 closed-loop runs in this process and nothing else, in C end to end as a sweep's cases do
-(:func:`ehss.hil.closed_loop_c.simulate_sine_c`), and once more stepped period by period from
-Python (:func:`ehss.hil.closed_loop.simulate`, as ``ehss sim`` runs), for the gain of the C
+(:func:`ehss.hil.sim.loop_in_c.simulate_sine_c`), and once more stepped period by period from
+Python (:func:`ehss.hil.sim.loop_stepped.simulate`, as ``ehss sim`` runs), for the gain of the C
 loop; a sweep's rate is counted from the moment its cluster is up (the cluster's start is shown
 apart) and includes the batches' Parquet files. Not a test: nothing is asserted.
 """
@@ -19,10 +19,10 @@ from typing import Any
 
 from ehss.config import Config
 from ehss.config.tables import table
-from ehss.hil.closed_loop import simulate
-from ehss.hil.closed_loop_c import simulate_sine_c
-from ehss.hil.controllers import FixedController
-from ehss.hil.scenarios import load as load_scenario
+from ehss.hil.sim.loop_stepped import simulate
+from ehss.hil.sim.loop_in_c import simulate_sine_c
+from ehss.hil.sim.controllers import FixedController
+from ehss.hil.sim.scenarios import load as load_scenario
 from ehss.sweep.cases import case_inputs
 from ehss.sweep.runner import Sweep
 

@@ -2,9 +2,9 @@
 [--kind KIND,...] [-o DIR]: the fault campaign, every injection kind on every node.
 
 Each kind of ``ehss hil --inject`` runs as a short HIL run of sine-heavy-load (lockstep or real
-time, :data:`ehss.hil.campaign.PLANS`) with the fault injected 150 periods after settling. The
-table shows per kind and node: the fault seen and the one expected, the periods from the
-injection to the safe state and after how many periods detection was possible (the goal: safe
+time, :data:`ehss.hil.rig.fault_campaign.PLANS`) with the fault injected 150 periods after
+settling. The table shows per kind and node: the fault seen and the one expected, the periods from
+the injection to the safe state and after how many periods detection was possible (the goal: safe
 at most 2 periods after that), whether ``can.log`` has every frame the run sent, whether
 nothing was lost where the run should go on, the frames rejected. Each run's files go into
 DIR/KIND/NODE, the table into DIR/campaign.json and campaign.csv (default build/faults).
@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ehss.hil.inject import FAULT_KINDS
+from ehss.hil.rig.inject import FAULT_KINDS
 
 from .console import ui_of
 from .options import add_config_option, load_config, writable_out
@@ -76,11 +76,11 @@ def table(outcomes: list[Any]) -> Any:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
-    from ehss.hil import campaign, hil
-    from ehss.hil.scenarios import load as load_scenario
+    from ehss.hil.rig import fault_campaign as campaign, hil_run as hil
+    from ehss.hil.sim.scenarios import load as load_scenario
 
     if args.bus is not None:
-        from ehss.hil.can_bus import parse_bus
+        from ehss.hil.rig.can_bus import parse_bus
         parse_bus(args.bus)
     cfg = load_config(args)
     sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)

@@ -11,7 +11,7 @@ BUS is any python-can interface (docs/can.md); it defaults to python-can's own c
 else socketcan:vcan0 where that interface exists, else virtual:ehss (python-can's in-process
 bus). --plant native runs the plant as the native executable (SCHED_FIFO, locked memory,
 clock_nanosleep; docs/realtime.md); --plant-cpu N pins it to CPU N. --inject injects faults
-(ehss.hil.inject; docs/bench.md).
+(ehss.hil.rig.inject; docs/bench.md).
 
 Exit status: 0 for a complete run without a fault; 1 for a run that ended in a fault of a node
 (faults in the summary not empty) or whose peer died, or that is incomplete (its summary says
@@ -28,11 +28,11 @@ from pathlib import Path
 from typing import Any
 
 from ehss.config.errors import EhssError
-from ehss.hil.can_log import LOG_FORMATS
-from ehss.hil.hil import MODES
-from ehss.hil.inject import FAULT_KINDS, parse_injections
-from ehss.hil.node import NODES
-from ehss.hil.plant_proc import PLANTS
+from ehss.hil.rig.can_log import LOG_FORMATS
+from ehss.hil.rig.hil_run import MODES
+from ehss.hil.rig.inject import FAULT_KINDS, parse_injections
+from ehss.hil.rig.controller_nodes import NODES
+from ehss.hil.rig.plant_peer import PLANTS
 
 from .console import ui_of
 from .options import (add_compensator_option, add_config_option, bounded_int,
@@ -49,7 +49,7 @@ def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser("hil", help="closed loop over a CAN bus (plant, node, host)",
                               description=__doc__.splitlines()[0] if __doc__ else None)
     p.add_argument("scenario", metavar="SCENARIO",
-                   help="a sine scenario of hil/scenarios (sine-heavy-load) or a .toml file")
+                   help="a sine scenario of hil/sim/scenarios (sine-heavy-load) or a .toml file")
     add_config_option(p)
     p.add_argument("--bus", default=None,
                    help="INTERFACE:CHANNEL[,key=value...], any python-can interface (e.g. "
@@ -84,10 +84,10 @@ def add_parser(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ehss.hil import hil
-    from ehss.hil.can_bus import default_bus, parse_bus
-    from ehss.hil.plant_node import PeerLost
-    from ehss.hil.scenarios import load as load_scenario
+    from ehss.hil.rig import hil_run as hil
+    from ehss.hil.rig.can_bus import default_bus, parse_bus
+    from ehss.hil.rig.plant_on_bus import PeerLost
+    from ehss.hil.sim.scenarios import load as load_scenario
 
     if args.plant_cpu is not None and args.plant != "native":
         raise EhssError(f"--plant-cpu: got {args.plant_cpu!r} with --plant {args.plant}; "

@@ -1,10 +1,10 @@
 """ehss sim SCENARIO [--config CONFIG] [--compensator on|off|both] [-o DIR]: closed loop, no CAN.
 
-Runs a scenario of hil/scenarios (or a scenario TOML file) against the simulated plant and
+Runs a scenario of hil/sim/scenarios (or a scenario TOML file) against the simulated plant and
 writes run.csv, summary.json and the PNG plots into DIR (default build/sim/SCENARIO); with
 both, each run goes into comp-on/ and comp-off/ and the plots overlay them. Every folder also
 gets config.toml and provenance.json. A sine run's table gives the max error after the
-start-up (the first quarter period, ehss.hil.records.startup_s) beside the max.
+start-up (the first quarter period, ehss.hil.sim.records.startup_s) beside the max.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ from .runs import runs_table, write_run_provenance
 
 
 def add_parser(subparsers: Any) -> None:
-    from ehss.hil.controllers import KINDS
-    from ehss.hil.scenarios import available
+    from ehss.hil.sim.controllers import KINDS
+    from ehss.hil.sim.scenarios import available
     p = subparsers.add_parser(
         "sim", help="closed-loop simulation without CAN",
         description=__doc__.splitlines()[0] if __doc__ else None)
@@ -38,9 +38,9 @@ def add_parser(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ehss.hil.records import startup_s
-    from ehss.hil.scenarios import load as load_scenario
-    from ehss.hil.sim import run_many
+    from ehss.hil.sim.records import startup_s
+    from ehss.hil.sim.scenarios import load as load_scenario
+    from ehss.hil.sim.run_scenario import run_many
 
     ui = ui_of(args)
     cfg = load_config(args)

@@ -36,7 +36,7 @@ class _Rate(ProgressColumn):
 
 
 def add_parser(subparsers: Any) -> None:
-    from ehss.hil.scenarios import available
+    from ehss.hil.sim.scenarios import available
     p = subparsers.add_parser(
         "sweep", help="Monte Carlo / grid sweep of the closed loop, compensator off and on",
         description=__doc__.splitlines()[0] if __doc__ else None)
@@ -95,7 +95,7 @@ def _status_lines(summ: dict[str, Any]) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ehss.hil.scenarios import load as load_scenario
+    from ehss.hil.sim.scenarios import load as load_scenario
     from ehss.sweep.runner import Sweep
 
     ui = ui_of(args)

@@ -23,11 +23,11 @@ from rich.text import Text
 from ehss.config import Config
 from ehss.codegen.generate import generate
 from ehss.codegen.writer import write_files
-from ehss.hil import hil
-from ehss.hil.can_bus import default_bus
-from ehss.hil.paper import PAPER_DP_MPA, PAPER_MAX_ERROR_MM, PAPER_P1_MPA
-from ehss.hil.scenarios import load as load_scenario
-from ehss.hil.sim import run_many
+from ehss.hil.rig import hil_run as hil
+from ehss.hil.rig.can_bus import default_bus
+from ehss.hil.sim.paper import PAPER_DP_MPA, PAPER_MAX_ERROR_MM, PAPER_P1_MPA
+from ehss.hil.sim.scenarios import load as load_scenario
+from ehss.hil.sim.run_scenario import run_many
 
 from .cmd_verify import prove
 from .console import ui_of

@@ -3,7 +3,7 @@ provenance.
 
 A run command writes one run into its output folder, or several (compensator off and on)
 each into comp-off/ and comp-on/ with the overlaid plots and a summary.json of all of them at
-the top (:mod:`ehss.hil.outputs`). :func:`write_run_provenance` adds config.toml and
+the top (:mod:`ehss.hil.sim.outputs`). :func:`write_run_provenance` adds config.toml and
 provenance.json (and, for runs over CAN, the DBC) to every one of those folders and returns
 every path written, which is what the command prints.
 """
@@ -18,7 +18,7 @@ from rich.console import RenderableType
 
 from ehss.config import Config
 from ehss.config.tables import sig, table
-from ehss.hil.records import REALTIME_KEYS
+from ehss.hil.sim.records import REALTIME_KEYS
 
 from .options import provenance
 
@@ -93,7 +93,7 @@ def runs_table(summaries: Sequence[dict[str, Any]], *, title: str,
 
 def run_dirs(out: Path, compensators: Sequence[bool]) -> list[Path]:
     """The folder of each run, in order (the output folder itself for a single run)."""
-    from ehss.hil.outputs import run_dir_name
+    from ehss.hil.sim.outputs import run_dir_name
 
     return [out / run_dir_name(c) for c in compensators] if len(compensators) > 1 else [out]
 

@@ -224,7 +224,7 @@ class Plant:
     `bt`) may have its own law and parameters; `law = "table"` interpolates the flow map of
     the flow-test CSV `flow_table` (a path relative to the config file; docs/flowtest.md).
     The equations are in the docstring of :mod:`hil.plant`; the load cylinder's relief
-    settings belong to the scenario (``hil/scenarios/*.toml``), not here.
+    settings belong to the scenario (``hil/sim/scenarios/*.toml``), not here.
     """
 
     spool_freq_hz: float = _f("spool natural frequency", "Hz", ge=1.0, le=2000.0, default=100.0)

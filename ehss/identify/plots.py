@@ -1,4 +1,4 @@
-"""The identification's figures (PNG, matplotlib Agg, the house style of :mod:`ehss.hil.plots`):
+"""The identification's figures (PNG, matplotlib Agg, the house style of :mod:`ehss.hil.sim.plots`):
 the relative residuals against the edge's opening, and the flow map, the fitted law against
 the measured points, one panel per edge."""
 
@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from ehss.config.flowtest import FlowTest  # noqa: E402
-from ehss.hil.plots import LPM, curve_style, footer_text  # noqa: E402
+from ehss.hil.sim.plots import LPM, curve_style, footer_text  # noqa: E402
 
 from . import edge_law  # noqa: E402
 from .results import EdgeFit, Identification  # noqa: E402

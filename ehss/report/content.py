@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 from ehss.config.errors import EhssError
-from ehss.hil.paper import PAPER_MAX_ERROR_MM
+from ehss.hil.sim.paper import PAPER_MAX_ERROR_MM
 
 # id -> title, in page order
 SECTIONS = {

@@ -1,10 +1,10 @@
 """The report of a config, everything run now with the project's own functions: the generated
 files (:func:`ehss.codegen.generate.generate`), ``verify`` over the whole envelope, the paper's
 sine-heavy-load in closed loop without CAN with the compensator off and on
-(:func:`ehss.hil.sim.run_many`, its plots embedded), the CAN set from the generated DBC, and for
-each firmware target the size and stack reports and the cost tables of the firmware benchmark
-(:func:`ehss.bench.firmware.measure`). With a folder of runs already made (``--runs``, e.g.
-``ehss demo``'s output with its runs over CAN) the closed-loop section shows those instead."""
+(:func:`ehss.hil.sim.run_scenario.run_many`, its plots embedded), the CAN set from the generated
+DBC, and for each firmware target the size and stack reports and the cost tables of the firmware
+benchmark (:func:`ehss.bench.firmware.measure`). With a folder of runs already made (``--runs``,
+e.g. ``ehss demo``'s output with its runs over CAN) the closed-loop section shows those instead."""
 
 from __future__ import annotations
 
@@ -23,8 +23,8 @@ from ehss.codegen.design import design
 from ehss.codegen.generate import generate
 from ehss.codegen.host import HostController
 from ehss.codegen.verify import envelope
-from ehss.hil.scenarios import load as load_scenario
-from ehss.hil.sim import run_many
+from ehss.hil.sim.scenarios import load as load_scenario
+from ehss.hil.sim.run_scenario import run_many
 
 from .content import (SECTIONS, Report, Section, Table, assemble, can_section,
                       closed_loop_section, files_section, firmware_size_tables, overview,

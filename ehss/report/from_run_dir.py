@@ -18,7 +18,7 @@ from typing import Any, Iterator
 
 from ehss.codegen.dbc import load_dbc_file
 from ehss.config.errors import EhssError
-from ehss.hil.outputs import run_dir_name
+from ehss.hil.sim.outputs import run_dir_name
 
 from .content import (SECTIONS, Report, Section, assemble, can_section, closed_loop_section,
                       files_section, firmware_size_tables, overview, quantities_section,

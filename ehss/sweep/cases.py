@@ -2,7 +2,7 @@
 
 A case is the base config and scenario with its sampled values put in; its config is built by
 :func:`ehss.config.from_dict`, so a value outside a key's limits is that case's error.
-The case runs the closed loop in C end to end (:func:`ehss.hil.closed_loop_c.simulate_sine_c`,
+The case runs the closed loop in C end to end (:func:`ehss.hil.sim.loop_in_c.simulate_sine_c`,
 bit for bit the loop of ``ehss sim``) with the compensator off, then on, with the fixed-point
 controller generated from the base config: that C is built once per process (its cffi module
 is cached by the config's hash, and the build on disk by :mod:`ehss.codegen.build`), and every
@@ -10,7 +10,7 @@ run starts from a fresh loop state.
 
 The figures of each run (suffix ``_off`` / ``_on``): ``err_max_mm`` and ``err_rms_mm`` of the
 tracking error after the start-up (the first quarter period of the recorded run is left out,
-:func:`ehss.hil.records.startup_s`: the transient of the step onto the sine), ``dp_min_mpa`` the
+:func:`ehss.hil.sim.records.startup_s`: the transient of the step onto the sine), ``dp_min_mpa`` the
 smallest drop across
 the active metering edge, ``sat_share`` the share of recorded control steps whose P loop or
 compensator output was at its limit, ``fault_steps`` the recorded steps with a sensor fault,
@@ -32,10 +32,10 @@ import numpy as np
 
 from ehss.config import Config, config_sha256, from_dict, to_dict
 from ehss.config.errors import EhssError
-from ehss.hil.closed_loop_c import SineRun, loop_module, simulate_sine_c
-from ehss.hil.records import STARTUP_PERIODS
-from ehss.hil.scenarios import Scenario
-from ehss.hil.scenarios import from_dict as scenario_from_dict
+from ehss.hil.sim.loop_in_c import SineRun, loop_module, simulate_sine_c
+from ehss.hil.sim.records import STARTUP_PERIODS
+from ehss.hil.sim.scenarios import Scenario
+from ehss.hil.sim.scenarios import from_dict as scenario_from_dict
 
 from .spec import SCENARIO, SCENARIO_KEYS, Value
 

@@ -1,4 +1,4 @@
-"""The sweep's plots (matplotlib, Agg), in the house style of :mod:`ehss.hil.plots`.
+"""The sweep's plots (matplotlib, Agg), in the house style of :mod:`ehss.hil.sim.plots`.
 
 * ``error_bands_KEY.png`` for each varied numeric key: the 5-95 % band and the median of the
   max error after the start-up, without and with the compensator, against the key (the cases
@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ehss.config import Config  # noqa: E402
-from ehss.hil.plots import curve_style, footer_text  # noqa: E402
+from ehss.hil.sim.plots import curve_style, footer_text  # noqa: E402
 
 from .cases import MODES  # noqa: E402
 from .spec import Vary  # noqa: E402

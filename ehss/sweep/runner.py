@@ -17,8 +17,8 @@ from typing import Any, Callable, Sequence
 from ehss import __version__
 from ehss.config import Config, config_sha256
 from ehss.config.errors import EhssError
-from ehss.hil.closed_loop_c import loop_module
-from ehss.hil.scenarios import Scenario
+from ehss.hil.sim.loop_in_c import loop_module
+from ehss.hil.sim.scenarios import Scenario
 
 from . import store
 from .cases import Job, base_config, run_batch

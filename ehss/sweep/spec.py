@@ -45,7 +45,7 @@ import numpy as np
 
 from ehss.config import Config, config_sha256, field_type, input_path, toml_name
 from ehss.config.errors import EhssError
-from ehss.hil.scenarios import Scenario
+from ehss.hil.sim.scenarios import Scenario
 
 SECTIONS = ("plant", "oil")        # the config sections a case may change
 SCENARIO = "scenario"

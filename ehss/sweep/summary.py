@@ -13,7 +13,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ehss.hil.records import STARTUP_PERIODS
+from ehss.hil.sim.records import STARTUP_PERIODS
 
 from .cases import FIGURES, MODES, STATUSES
 

@@ -1,11 +1,11 @@
 /*
  * ehss_linux_can.h - the one Linux CAN transport of the two native programs: the controller
- * node (ehss_port_linux.c) and the plant (hil/plant_native.c). Plain C99 + POSIX.
+ * node (ehss_port_linux.c) and the plant (hil/native/plant_main.c). Plain C99 + POSIX.
  *
  * Two kinds of bus: a raw SocketCAN socket (AF_CAN, CAN_RAW) filtered to the identifiers the
  * program receives, or, where the bus is not SocketCAN, 16-byte records in the layout of
  * struct can_frame over stdin (frames in) and stdout (frames out), which a host process
- * bridges to its bus (ehss.hil.node.StdioBridge). Record: identifier (u32, little endian),
+ * bridges to its bus (ehss.hil.rig.controller_nodes.StdioBridge). Record: identifier (u32, little endian),
  * length (u8), 3 pad bytes, 8 data bytes.
  *
  * One frame at a time: ehss_linux_can_send() never blocks on the socket;

@@ -3,7 +3,7 @@
  * hosts without kernel CAN, 16-byte struct can_frame records over stdin/stdout (a host
  * process bridges them to its CAN bus). Receive is non-blocking; wait with
  * ehss_linux_wait(). The transport itself is ehss_linux_can.[ch], shared with the native
- * plant (hil/plant_native.c).
+ * plant (hil/native/plant_main.c).
  */
 #ifndef EHSS_PORT_LINUX_H
 #define EHSS_PORT_LINUX_H

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# tests/vm/run_vm_tier.sh - the real-SocketCAN tier: boots the VM (hil/vm/run.sh), which creates
+# tests/vm/run_vm_tier.sh - the real-SocketCAN tier: boots the VM (hil/rig/vm/run.sh), which creates
 # vcan0, and runs tests/vm there with this tree's venv python. Exits with the tests' status
 # (124: VM timeout, 125: the VM could not run the tests).
 #
@@ -12,9 +12,9 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 PY=${EHSS_PY:-.venv/bin/python}
 [ -x "$PY" ] || { echo "vm tier: no python at $PY (run make venv, or set EHSS_PY)" >&2; exit 125; }
-"$PY" -m ehss.hil.prebuild examples/bench.toml
+"$PY" -m ehss.hil.rig.prebuild examples/bench.toml
 set +e
-bash hil/vm/run.sh -- "$PY" -m pytest -q --color=no -p no:cacheprovider tests/vm "$@"
+bash hil/rig/vm/run.sh -- "$PY" -m pytest -q --color=no -p no:cacheprovider tests/vm "$@"
 rc=$?
 set -e
 echo "vm tier: exit status $rc"

@@ -19,11 +19,12 @@ from ehss.codegen import dbc, e2e, protocol
 from ehss.codegen.qformat import Q15_ONE
 from ehss.config.resources import example_config
 from ehss.config import load
-from ehss.hil import hil, scenarios
-from ehss.hil.can_bus import socketcan_available
-from ehss.hil.closed_loop import simulate
+from ehss.hil.rig import hil_run as hil
+from ehss.hil.sim import scenarios
+from ehss.hil.rig.can_bus import socketcan_available
+from ehss.hil.sim.loop_stepped import simulate
 from ehss.codegen.cache import generated_dir
-from ehss.hil.node import build_native_node
+from ehss.hil.rig.controller_nodes import build_native_node
 
 CONFIG = example_config()
 IFACE = os.environ.get("EHSS_VCAN", "vcan0")
@@ -169,10 +170,10 @@ def test_a_frame_fault_and_a_dead_peer_over_vcan(cfg, short, tmp_path):
     flood of bad sensor frames (bad CRC, one byte short) changes no command and each is
     rejected; the node killed mid-run ends the run with its partial record, the simulation's
     so far, and the death among the faults. Both logs hold every frame the run sent."""
-    from ehss.hil.campaign import log_counts
-    from ehss.hil.inject import FLOOD_FRAMES
-    from ehss.hil.plant_faults import Injection
-    from ehss.hil.plant_node import PeerLost
+    from ehss.hil.rig.fault_campaign import log_counts
+    from ehss.hil.rig.inject import FLOOD_FRAMES
+    from ehss.hil.native.plant_faults import Injection
+    from ehss.hil.rig.plant_on_bus import PeerLost
 
     ids = {k: getattr(cfg.can, k).id for k in ("sensor", "position", "setpoint", "command",
                                                "status")}

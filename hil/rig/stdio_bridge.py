@@ -1,0 +1,80 @@
+"""Frames between a python-can bus and a child process that speaks struct can_frame records on
+its stdin and stdout: how the native controller node and the native plant reach every bus that
+is not SocketCAN.
+"""
+
+from __future__ import annotations
+
+import struct
+import subprocess
+import threading
+from typing import Any
+
+import can
+
+REC = struct.Struct("<IB3x8s")      # the 16-byte struct can_frame record of --stdio
+
+
+class StdioBridge:
+    """Frames between a python-can bus and a child process that speaks 16-byte struct
+    can_frame records (:data:`REC`) on its stdin and stdout: the native controller node and the
+    native plant (:mod:`ehss.hil.rig.native_plant_peer`) on every bus that is not SocketCAN.
+
+    Two threads: bus -> child's stdin (only the identifiers in ``rx_ids``), child's stdout ->
+    bus (until the child closes it). A failure is kept in :attr:`error` (``"<who> bridge:
+    ..."``), never raised."""
+
+    def __init__(self, bus: Any, rx_ids: set[int], who: str) -> None:
+        self.bus, self.rx_ids, self.who = bus, set(rx_ids), who
+        self.error: str | None = None
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._proc: subprocess.Popen[bytes] | None = None
+
+    def start(self, proc: subprocess.Popen[bytes]) -> None:
+        self._proc = proc
+        for fn in (self._bus_to_proc, self._proc_to_bus):
+            th = threading.Thread(target=fn, name=f"ehss-bridge-{self.who}-{fn.__name__}",
+                                  daemon=True)
+            th.start()
+            self._threads.append(th)
+
+    def halt(self) -> None:
+        """Stop copying bus frames to the child (its output is copied until it ends)."""
+        self._stop.set()
+
+    def join(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        for th in self._threads:
+            th.join(timeout=timeout)
+
+    def _bus_to_proc(self) -> None:
+        assert self._proc is not None and self._proc.stdin is not None
+        try:
+            while not self._stop.is_set():
+                msg = self.bus.recv(0.05)
+                if msg is None or msg.arbitration_id not in self.rx_ids or msg.is_error_frame:
+                    continue
+                data = bytes(msg.data)[:8]
+                self._proc.stdin.write(REC.pack(msg.arbitration_id, len(data), data))
+        except (BrokenPipeError, ValueError, OSError) as e:
+            if not self._stop.is_set():
+                self.error = f"{self.who} bridge: {e}"
+
+    def _proc_to_bus(self) -> None:
+        assert self._proc is not None and self._proc.stdout is not None
+        buf = b""
+        out = self._proc.stdout
+        while True:
+            chunk = out.read(REC.size * 4) if len(buf) < REC.size else b""
+            if not chunk and len(buf) < REC.size:
+                break
+            buf += chunk
+            while len(buf) >= REC.size:
+                fid, n, data = REC.unpack(buf[:REC.size])
+                buf = buf[REC.size:]
+                try:
+                    self.bus.send(can.Message(arbitration_id=fid, is_extended_id=False,
+                                              data=data[:n]))
+                except can.CanError as e:
+                    self.error = f"{self.who} bridge: send failed: {e}"

@@ -42,8 +42,9 @@ PACKAGE_DATA = [("templates", "*.j2"),
                 ("firmware/core", "*"), ("firmware/linux", "*"), ("firmware/cortexm", "*"),
                 ("firmware/bench", "*"),
                 ("codegen/harness", "*.c"), ("codegen/harness", "*.h"),
-                ("hil/sim/scenarios", "*.toml"), ("hil", "_*.c"), ("hil", "_*.h"),
-                ("hil", "plant_*.c"), ("hil", "plant_*.h"),
+                ("hil/sim/scenarios", "*.toml"), ("hil/sim", "*.c"), ("hil/sim", "*.h"),
+                ("hil/native", "*.c"), ("hil/native", "*.h"), ("hil/rig/vm", "*.sh"),
+                ("hil/rig/vm", "init"),
                 ("examples", "*.toml"), ("examples", "*.csv")]
 
 # what the checkout snapshot leaves out: git itself, the dev venv and the caches of the test

@@ -16,7 +16,8 @@ import pytest
 from ehss.codegen import e2e, protocol
 from ehss.config import Config
 from ehss.codegen.cache import generated_dir
-from ehss.hil.rig.controller_nodes import REC, build_native_node, build_python_node
+from ehss.hil.rig.controller_nodes import build_native_node, build_python_node
+from ehss.hil.rig.stdio_bridge import REC
 
 
 class Harness:

@@ -1,7 +1,7 @@
 """The closed loop in C end to end (hil/sim/loop_in_c.c, ehss.hil.sim.loop_in_c) equals the
-Python-stepped loop of ``ehss sim`` (ehss.hil.sim.loop_stepped.simulate_sine with the fixed
-controller) bit for bit: every column, the summary and the controller's flags and faults of
-every step, with the compensator off and on, on the example configs, with a plant unlike the
+Python-stepped loop of ``ehss sim`` (ehss.hil.sim.loop_stepped.simulate_loop with the fixed
+controller) bit for bit: every column, the summary and the controller's flags and latched
+faults of every step, with the compensator off and on, on the example configs, with a plant unlike the
 controller's design, a fixed and a scheduled compensator in warming oil, a table plant, a
 saturating and a faulting load and another plant step; a non-finite plant state is an error
 naming its time; the loop runs clean under UBSan and ASan."""
@@ -20,14 +20,13 @@ from ehss import config
 from ehss.codegen.build import sanitizer_env
 from ehss.config import Config
 from ehss.hil.sim import loop_in_c
-from ehss.hil.sim.loop_stepped import simulate_sine
+from ehss.hil.sim.loop_stepped import simulate_loop
 from ehss.hil.sim.loop_in_c import SineRun, loop_module, simulate_sine_c
 from ehss.hil.sim.controllers import FixedController
 from ehss.hil.sim.plant import Plant, V
-from ehss.hil.sim.records import SINE_COLUMNS
+from ehss.hil.sim.records import LOOP_COLUMNS, MEASURED_COLUMNS
 from ehss.hil.sim.scenarios import Scenario
 from ehss.hil.sim.scenarios import load as load_scenario
-from ehss.hil.sim.sensors import Counts
 
 from .conftest import CONFIGS, EXAMPLES, ROOT
 from .issue10_configs import write_config
@@ -39,43 +38,17 @@ PULLING = dict(relief_extend_pa=0.2e6, relief_retract_pa=6.0e6, force_n=-30000.0
 PUSHING = dict(relief_extend_pa=6.0e6, relief_retract_pa=0.2e6, force_n=30000.0)
 
 
-class FlagRecorder:
-    """The fixed controller of the Python loop, keeping each step's flags and fault."""
-
-    def __init__(self, ctrl: FixedController) -> None:
-        self.ctrl, self.name = ctrl, ctrl.name
-        self.flags: list[int] = []
-        self.faults: list[int] = []
-
-    def set_compensator(self, on: bool) -> None:
-        self.ctrl.set_compensator(on)
-
-    def set_oil_temp(self, temp_c: float) -> None:
-        self.ctrl.set_oil_temp(temp_c)
-
-    def compensate(self, u: float, c: Counts) -> float:
-        return self.ctrl.compensate(u, c)
-
-    def step(self, ref_counts: int, c: Counts) -> tuple[float, float]:
-        out = self.ctrl.step(ref_counts, c)
-        self.flags.append(int(self.ctrl.loop.flags))
-        self.faults.append(int(self.ctrl.loop.fault))
-        return out
-
-
 def _assert_equal(ctrl_cfg: Config, cfg: Config, sc: Scenario, comp: bool,
                   step_s: float | None = None) -> SineRun:
-    ctrl = FlagRecorder(FixedController(ctrl_cfg))
-    ref = simulate_sine(cfg, sc, ctrl, comp, step_s=step_s)
+    ref = simulate_loop(cfg, sc, FixedController(ctrl_cfg), comp, step_s=step_s)
     run = simulate_sine_c(ctrl_cfg, cfg, sc, comp, step_s=step_s)
-    rows = len(ref.columns["t_s"])
-    assert list(run.record.columns) == list(SINE_COLUMNS)
-    for name in SINE_COLUMNS:
+    assert list(run.record.columns) == list(LOOP_COLUMNS)
+    for name in LOOP_COLUMNS:
         np.testing.assert_array_equal(run.record.columns[name], ref.columns[name], err_msg=name)
     assert run.record.summary == ref.summary
     assert (run.record.compensator, run.record.controller) == (comp, "fixed")
-    assert run.flags.tolist() == ctrl.flags[-rows:]
-    assert run.faults.tolist() == ctrl.faults[-rows:]
+    assert run.flags.tolist() == ref.columns["flags"].tolist()
+    assert run.faults.tolist() == ref.columns["fault"].tolist()
     return run
 
 
@@ -90,7 +63,7 @@ def test_equal_to_the_python_loop_on_the_example_configs(any_cfg: Config, comp: 
 
 def test_lib_columns_are_the_records() -> None:
     lib = loop_module(config.load(CONFIGS["bench"])).lib
-    assert lib.EHSS_SINE_NCOLS == len(SINE_COLUMNS)
+    assert lib.EHSS_SINE_NCOLS == len(MEASURED_COLUMNS)
 
 
 @pytest.mark.parametrize("comp", [False, True])

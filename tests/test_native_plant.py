@@ -31,7 +31,7 @@ from ehss.hil.native import build as native_build, params_file, result_file, sta
 from ehss.hil.sim import scenarios
 from ehss.hil.rig.controller_nodes import build_native_node
 from ehss.hil.sim.plant_layout import PARAMS, STATE
-from ehss.hil.sim.records import SINE_COLUMNS
+from ehss.hil.sim.records import LOOP_COLUMNS
 
 from .conftest import EXAMPLES, run_until_a_peer_dies
 
@@ -81,7 +81,7 @@ def test_lockstep_native_plant_is_the_python_plant_bit_for_bit(
         runs[plant] = (out, r)
     (po, pr), (no, nr) = runs["python"], runs["native"]
     assert (po / "run.csv").read_bytes() == (no / "run.csv").read_bytes()
-    for k in SINE_COLUMNS:
+    for k in LOOP_COLUMNS:
         assert np.array_equal(pr.record.columns[k], nr.record.columns[k], equal_nan=True), k
     assert pr.plant["state"] == nr.plant["state"]          # floats compared exactly
     assert nr.plant["plant"] == "native" and pr.plant["plant"] == "python"

@@ -14,7 +14,8 @@ clock_nanosleep; docs/realtime.md); --plant-cpu N pins it to CPU N. --inject inj
 (ehss.hil.rig.inject; docs/bench.md).
 
 Exit status: 0 for a complete run without a fault; 1 for a run that ended in a fault of a node
-(faults in the summary not empty) or whose peer died, or that is incomplete (its summary says
+(faults in the summary not empty; one line on stderr names each with its first period) or whose
+peer died, or that is incomplete (its summary says
 why: complete false, peer_lost); 2 for bad input; 130/143 (128 + the signal) when SIGINT/SIGTERM
 ended it: the plant and node are ended at once, the log flushed and the runs so far written with
 "complete": false, "interrupted": "SIGTERM".
@@ -37,7 +38,8 @@ from ehss.hil.rig.plant_peer import PLANTS
 from .console import ui_of
 from .options import (add_compensator_option, add_config_option, bounded_int,
                       compensator_runs, load_config, positive_float, writable_out)
-from .runs import plots_written, runs_table, write_partial_provenance, write_run_provenance
+from .runs import (fault_lines, plots_written, runs_table, write_partial_provenance,
+                   write_run_provenance)
 
 # bounds of the numeric options (NaN and inf fail them too): a run of at most 1000 sine periods,
 # a peer silent for at most 10 minutes
@@ -49,7 +51,8 @@ def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser("hil", help="closed loop over a CAN bus (plant, node, host)",
                               description=__doc__.splitlines()[0] if __doc__ else None)
     p.add_argument("scenario", metavar="SCENARIO",
-                   help="a sine scenario of hil/sim/scenarios (sine-heavy-load) or a .toml file")
+                   help="a position-loop scenario (sine, step, move, profile) of "
+                        "hil/sim/scenarios (ehss scenarios lists them) or a .toml file")
     add_config_option(p)
     p.add_argument("--bus", default=None,
                    help="INTERFACE:CHANNEL[,key=value...], any python-can interface (e.g. "
@@ -97,6 +100,9 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args)
     sc = load_scenario(args.scenario, cfg.cylinder.stroke)
     if args.periods is not None:
+        if sc.kind != "sine":
+            raise EhssError(f"--periods: scenario {sc.name} is of kind {sc.kind!r}; allowed: "
+                            "only with a sine scenario")
         sc = sc.with_(periods=args.periods)
     out = writable_out(Path(args.out) if args.out else Path("build") / "hil" / sc.name)
     ui_of(args).begin(f"running {sc.name} over {bus} ({args.mode}, {args.compensator})")
@@ -135,10 +141,11 @@ def _report(args: argparse.Namespace, cfg: Any, out: Path, sc: Any, results: Any
     ui.emit({"command": "hil", "scenario": sc.name, "out": str(out),
              "runs": summaries,
              "files": [str(p) for p in written]})
-    bad = [s for s in summaries if s["faults"] or not s["complete"]]
-    for s in bad:
-        print(f"ehss: the run with the compensator {'on' if s['compensator'] else 'off'} "
-              + ("ended in a fault: " + ", ".join(f"{f['node']} {f['name']}" for f in s["faults"])
-                 if s["faults"] else "is incomplete"), file=sys.stderr)
-    return 1 if bad else 0
+    for line in fault_lines(summaries):
+        print(f"ehss: {line}", file=sys.stderr)
+    short = [s for s in summaries if not s["faults"] and not s["complete"]]
+    for s in short:
+        print(f"ehss: the run with the compensator {'on' if s['compensator'] else 'off'} is "
+              "incomplete", file=sys.stderr)
+    return 1 if short or any(s["faults"] for s in summaries) else 0
 

@@ -4,19 +4,26 @@ Runs a scenario of hil/sim/scenarios (or a scenario TOML file) against the simul
 writes run.csv, summary.json and the PNG plots into DIR (default build/sim/SCENARIO); with
 both, each run goes into comp-on/ and comp-off/ and the plots overlay them. Every folder also
 gets config.toml and provenance.json. A sine run's table gives the max error after the
-start-up (the first quarter period, ehss.hil.sim.records.startup_s) beside the max.
+start-up (the first quarter period, ehss.hil.sim.records.startup_s) beside the max; a step's
+its overshoot, rise, settling and steady-state error, a move's its errors while moving and at
+the end of the moves (docs/scenarios.md).
+
+Exit status: 0; 1 when the controller faulted in a run (the fault latches as in the control
+task: the command is 0 from then on; one line on stderr names the fault and its first period,
+the outputs are written all the same); 2 for bad input.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
 from .console import ui_of
 from .options import (add_compensator_option, add_config_option, compensator_runs,
                       load_config, writable_out)
-from .runs import runs_table, write_run_provenance
+from .runs import fault_lines, runs_table, write_run_provenance
 
 
 def add_parser(subparsers: Any) -> None:
@@ -59,4 +66,7 @@ def run(args: argparse.Namespace) -> int:
     ui.files(written)
     ui.emit({"command": "sim", "scenario": sc.name, "out": str(out),
              "runs": info["summaries"], "files": [str(p) for p in written]})
-    return 0
+    lines = fault_lines(info["summaries"])
+    for line in lines:
+        print(f"ehss: {line}", file=sys.stderr)
+    return 1 if lines else 0

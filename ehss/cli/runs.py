@@ -50,8 +50,16 @@ COLUMNS: dict[str, tuple[str, Callable[[dict[str, Any]], str]]] = {
     "sent": ("frames_sent", _key("frames_sent", str)),
     "received": ("frames_received", _key("frames_received", str)),
     "rejected": ("frames_rejected", _key("frames_rejected", str)),
-    "faults": ("faults", lambda s: ", ".join(f"{f['node']} {f['name']}" for f in s["faults"])
-               or "-"),
+    "faults": ("faults", lambda s: ", ".join(f"{f['node']} {f['name']} from period "
+                                            f"{f['period']}" for f in s["faults"]) or "-"),
+    "fault share": ("fault_share", _key("fault_share", lambda v: f"{v:.1%}")),
+    "overshoot %": ("overshoot_pct", _key("overshoot_pct", lambda v: f"{v:.1f}")),
+    "rise s": ("rise_time_s", _key("rise_time_s")),
+    "settling s": ("settling_time_s", _key("settling_time_s")),
+    "steady err mm": ("steady_state_error_mm", _key("steady_state_error_mm")),
+    "max err moving mm": ("max_abs_error_moving_mm", _key("max_abs_error_moving_mm")),
+    "max err end of move mm": ("max_abs_error_end_of_move_mm",
+                               _key("max_abs_error_end_of_move_mm")),
     "misses": ("deadline_misses", _key("deadline_misses", str)),
     "lat p50": ("latency_us_p50", _key("latency_us_p50")),
     "lat p99": ("latency_us_p99", _key("latency_us_p99")),
@@ -59,6 +67,16 @@ COLUMNS: dict[str, tuple[str, Callable[[dict[str, Any]], str]]] = {
     "wake p99": ("wakeup_late_us_p99", _key("wakeup_late_us_p99")),
     "overruns": ("overruns", _key("overruns", str)),
 }
+
+
+def fault_lines(summaries: Sequence[dict[str, Any]]) -> list[str]:
+    """One line for each run that faulted: the run, then each fault with its node, name and
+    the first period it was seen in (counted from the run's first, settling included)."""
+    return [f"the run with the compensator {'on' if s['compensator'] else 'off'} ended in a "
+            "fault: " + ", ".join(f"{f['node']} {f['name']}"
+                                  + ("" if f.get("code") is None else f" (code {f['code']})")
+                                  + f" from period {f['period']}" for f in s["faults"])
+            for s in summaries if s.get("faults")]
 
 
 def shown(summary: dict[str, Any]) -> dict[str, Any]:

@@ -4,7 +4,8 @@ A case is the base config and scenario with its sampled values put in; its confi
 :func:`ehss.config.from_dict`, so a value outside a key's limits is that case's error.
 The case runs the closed loop in C end to end (:func:`ehss.hil.sim.loop_in_c.simulate_sine_c`,
 bit for bit the loop of ``ehss sim``) with the compensator off, then on, with the fixed-point
-controller generated from the base config: that C is built once per process (its cffi module
+controller generated from the base config with the case's controller keys (the base config's
+own where none vary): that C is built once per process and distinct controller (its cffi module
 is cached by the config's hash, and the build on disk by :mod:`ehss.codegen.build`), and every
 run starts from a fresh loop state.
 
@@ -13,8 +14,8 @@ tracking error after the start-up (the first quarter period of the recorded run 
 :func:`ehss.hil.sim.records.startup_s`: the transient of the step onto the sine), ``dp_min_mpa`` the
 smallest drop across
 the active metering edge, ``sat_share`` the share of recorded control steps whose P loop or
-compensator output was at its limit, ``fault_steps`` the recorded steps with a sensor fault,
-``diverged`` (a non-finite plant state, or the plant raised), ``wall_s``. A case's ``status``
+compensator output was at its limit, ``fault_steps`` the recorded steps with a latched fault
+(the record's ``fault`` column, as ``ehss sim`` writes it), ``diverged`` (a non-finite plant state, or the plant raised), ``wall_s``. A case's ``status``
 is ``failed`` (its values were rejected), ``diverged``, ``faulted`` or ``ok``; ``error`` says
 why for the first three.
 """
@@ -45,7 +46,7 @@ FIGURES = (("err_max_mm", "mm", "max |error| after the start-up"),
            ("err_rms_mm", "mm", "rms error after the start-up"),
            ("dp_min_mpa", "MPa", "min drop across the active edge"),
            ("sat_share", "", "share of steps at an output limit"),
-           ("fault_steps", "", "steps with a sensor fault"),
+           ("fault_steps", "", "steps with a latched fault"),
            ("wall_s", "s", "wall time of the run"))
 STATUSES = ("ok", "faulted", "diverged", "failed")
 
@@ -75,6 +76,19 @@ def _with_source(cfg: Config, source_dir: str | None) -> Config:
 def base_config(job: Job) -> Config:
     """The base config of a job (built once per process)."""
     cfg = _with_source(from_dict(job.config), job.source_dir)
+    return _BASE.setdefault(config_sha256(cfg), cfg)
+
+
+def controller_config(job: Job, values: dict[str, Value]) -> Config:
+    """The config the case's controller is generated from: the base config with the case's
+    controller keys (built once per process and distinct set of them)."""
+    ctrl = {k: v for k, v in values.items() if k.startswith("controller.")}
+    if not ctrl:
+        return base_config(job)
+    data = copy.deepcopy(job.config)
+    for key, v in ctrl.items():
+        data["controller"][key.split(".", 1)[1]] = v
+    cfg = _with_source(from_dict(data), job.source_dir)
     return _BASE.setdefault(config_sha256(cfg), cfg)
 
 
@@ -111,7 +125,7 @@ def _figures(run: SineRun, sat_mask: int) -> dict[str, Any]:
             "err_rms_mm": _nan_for_none(summ["rms_error_after_startup_mm"]),
             "dp_min_mpa": float(cols["dp_pa"].min()) / 1e6,
             "sat_share": float(np.mean((run.flags & sat_mask) != 0)),
-            "fault_steps": int(np.count_nonzero(run.faults))}
+            "fault_steps": int(np.count_nonzero(cols["fault"]))}
 
 
 def _blank(mode: str) -> dict[str, Any]:
@@ -129,11 +143,11 @@ def run_case(job: Job, index: int, values: dict[str, Value]) -> dict[str, Any]:
         if sc.periods <= STARTUP_PERIODS:
             raise EhssError(f"scenario.periods = {sc.periods:g}; allowed: more than the "
                             f"{STARTUP_PERIODS:g} period of start-up the figures leave out")
+        base = controller_config(job, values)
+        lib = loop_module(base).lib
     except EhssError as e:
         row.update(status="failed", error=str(e))
         return row
-    base = base_config(job)
-    lib = loop_module(base).lib
     sat_mask = int(lib.EHSS_FLAG_P_SAT) | int(lib.EHSS_FLAG_COMP_SAT)
     errors = []
     for mode in MODES:

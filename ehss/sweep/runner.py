@@ -41,9 +41,11 @@ class Sweep:
     @classmethod
     def plan(cls, cfg: Config, sc: Scenario, vary: Sequence[str], n: int, seed: int
              ) -> "Sweep":
-        if sc.kind != "sine":
-            raise EhssError(f"scenario {sc.name}: kind {sc.kind!r}; allowed: a sine scenario "
-                            "(the sweep's figures are tracking errors)")
+        if sc.kind != "sine" or sc.varying_load:
+            raise EhssError(f"scenario {sc.name}: kind {sc.kind!r}"
+                            + (" with a spring or force profile" if sc.varying_load else "")
+                            + "; allowed: a sine scenario with a constant load (the sweep runs "
+                            "the closed loop in C; ehss sim runs the others)")
         varies = parse_all(vary, cfg, sc, n)
         cases = draw_cases(varies, n, seed)
         return cls(cfg, sc, varies, n, seed, cases, list(range(len(cases))))

@@ -22,9 +22,12 @@ Grid keys form a product (the first ``--vary`` varies slowest); at each grid poi
 cases draw the random keys, so a sweep has (product of the grid sizes) x n cases. The random
 keys are drawn from one ``numpy.random.Generator`` seeded by ``--seed``, key after key in the
 order of the ``--vary`` options, all cases at once: the same command draws the same cases.
-Integer keys take the nearest whole number of their draw. A key the generated controller
-depends on (valve, supply, sensors, controller, cylinder, can, firmware) cannot vary: the
-controller is generated once from the config and is the same in every case. Limits are checked
+Integer keys take the nearest whole number of their draw. The controller keys that only change
+its constants (:data:`CONTROLLER_KEYS`: ``controller.k_p_per_m``, ...) may vary with
+``grid`` or ``choice``: one controller is generated for each distinct value (and cached). Any
+other key the generated controller depends on (valve, supply, sensors, the controller's
+timing and tables, cylinder, can, firmware) cannot vary: the controller is generated from the
+config and is the same in every case. Limits are checked
 per case when its config is built (:func:`ehss.config.from_dict`): a value outside them
 is that case's error, not the sweep's.
 """
@@ -49,6 +52,9 @@ from ehss.hil.sim.scenarios import Scenario
 
 SECTIONS = ("plant", "oil")        # the config sections a case may change
 SCENARIO = "scenario"
+# the controller's keys a case may change (grid or choice: a controller per distinct value)
+CONTROLLER_KEYS = ("k_p_per_m", "delta_min", "u_limit", "p1_margin_pa")
+CONTROLLER_DISTRIBUTIONS = ("grid", "choice")
 DISTRIBUTIONS = {"normal": "normal(mu,sigma)", "uniform": "uniform(a,b)", "pct": "pct(p)",
                  "grid": "grid(a,b,n)", "choice": "choice(x,y,...)"}
 GRID_MAX = 100_000                 # values of one grid
@@ -168,11 +174,19 @@ def _key_type(cfg: Config, sc: Scenario, key: str, text: str) -> tuple[str, type
             raise _bad(text, f"unknown scenario key {key!r}; allowed: "
                        + ", ".join(f"scenario.{k}" for k in SCENARIO_KEYS))
         return f"{SCENARIO}.{name}", float, getattr(sc, name)
+    if section == "controller":
+        name = _match(CONTROLLER_KEYS, parts[1]) if len(parts) == 2 else None
+        if name is None:
+            raise _bad(text, f"controller key {key!r} may not vary (it changes more than the "
+                       "generated controller's constants); allowed: "
+                       + ", ".join(f"controller.{k}" for k in CONTROLLER_KEYS))
+        return _config_field(cfg, [section, name], text)
     if section not in SECTIONS:
         names = {toml_name(f) for f in dataclasses.fields(cfg)}
         why = (f"{section}.* may not vary: the controller is generated once from the config "
                "and is the same in every case" if section in names else f"unknown key {key!r}")
-        raise _bad(text, f"{why}; allowed: plant.KEY, oil.KEY or scenario.KEY")
+        raise _bad(text, f"{why}; allowed: plant.KEY, oil.KEY, scenario.KEY or "
+                   + ", ".join(f"controller.{k}" for k in CONTROLLER_KEYS))
     if section == "plant" and len(parts) > 2 and parts[1].lower() == "edges":
         parts = parts[:1] + parts[2:]
     return _config_field(cfg, [section, *parts[1:]], text)
@@ -201,6 +215,9 @@ def parse_vary(text: str, cfg: Config, sc: Scenario) -> Vary:
         raise _bad(text, f"unknown distribution {dist_text!r}; allowed: "
                    + ", ".join(DISTRIBUTIONS.values()))
     dist = m.group(1)
+    if key.startswith("controller.") and dist not in CONTROLLER_DISTRIBUTIONS:
+        raise _bad(text, f"{key} is the generated controller's: allowed "
+                   "grid(a,b,n) or choice(x,y,...) (one controller per distinct value)")
     raw = [a.strip() for a in m.group(2).split(",")] if m.group(2).strip() else []
     if dist == "choice":
         if not raw or any(not a for a in raw):

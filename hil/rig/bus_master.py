@@ -1,8 +1,9 @@
 """The HIL host's side of the bus: setpoints out; sensors, commands and status in.
 
-:class:`Host` drives a sine scenario with EHSS_Setpoint frames and turns the frames it hears
-into the rows of the run (the columns of :data:`ehss.hil.sim.records.SINE_COLUMNS`; the velocity,
-which no frame carries, is NaN):
+:class:`Host` drives a position-loop scenario (sine, step, move, profile) with EHSS_Setpoint
+frames and turns the frames it hears into the rows of the run (the columns of
+:data:`ehss.hil.sim.records.LOOP_COLUMNS`; the velocity, which no frame carries, is NaN; the
+fault column is the command's Fault bit, which the runner turns into the latched code):
 
 * lockstep (:meth:`Host.run_lockstep`): setpoint of period k out; EHSS_Sensor/EHSS_Position and
   the EHSS_Command answering them in, paired by alive counter whatever order they arrive in
@@ -41,9 +42,7 @@ from ehss.config import Config
 from ehss.codegen.dbc import oil_temp_c
 from ehss.codegen.e2e import (ALIVE_MAX, E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH,
                               E2E_BAD_RANGE, E2E_REPEATED)
-from ehss.codegen.golden import FAULT_P1_IMPLAUSIBLE, FAULT_POSITION_RANGE, FAULT_PRESSURE_RANGE
-from ehss.codegen.protocol import (FAULT_SENSOR_TIMEOUT, FAULT_SETPOINT_TIMEOUT, Codec,
-                                   E2EReceiver)
+from ehss.codegen.protocol import Codec, E2EReceiver
 from ehss.codegen.qformat import Q15_ONE
 
 from .inject import HostInjector
@@ -59,11 +58,6 @@ REJECT_REASONS = ("length", "crc", "sequence", "range", "unknown_id")
 _REASON_OF = {E2E_BAD_LENGTH: "length", E2E_BAD_CRC: "crc", E2E_BAD_COUNTER: "sequence",
               E2E_REPEATED: "sequence", E2E_BAD_RANGE: "range"}
 COUNTERS = ALIVE_MAX + 1
-# the controller's fault codes (status FaultCode); 6: P_S below controller.supply_min_pa
-FAULT_SUPPLY_LOSS = 6
-FAULT_NAMES = {FAULT_PRESSURE_RANGE: "pressure range", FAULT_POSITION_RANGE: "position range",
-               FAULT_P1_IMPLAUSIBLE: "P_1 implausible", FAULT_SENSOR_TIMEOUT: "sensor timeout",
-               FAULT_SETPOINT_TIMEOUT: "setpoint timeout", FAULT_SUPPLY_LOSS: "supply loss"}
 RX_KEYS = ("sensor", "position", "command", "status")
 Mark = tuple[int, float]        # (lockstep period, bus time): see Host.period_of
 
@@ -249,7 +243,8 @@ class Host:
         x = pos["Position"] * self.xlsb
         u_cmd = cmd["UCmd"] / Q15_ONE
         return (t, ref, x, ref - x, cmd["UDemand"] / Q15_ONE, u_cmd, p1, p2, ps, pr,
-                (ps - p1) if u_cmd >= 0 else (p1 - pr), float("nan"), oil_temp_c(pos["OilTemp"]))
+                (ps - p1) if u_cmd >= 0 else (p1 - pr), float("nan"), oil_temp_c(pos["OilTemp"]),
+                float(cmd["LoopFlags"]), float(cmd["Fault"]))
 
     # -- real time ------------------------------------------------------------------------
     def run_realtime(self, n_settle: int, n: int) -> list[tuple[float, ...]]:

@@ -35,11 +35,12 @@ from typing import Any, Sequence
 
 import can
 
+from ehss.codegen.protocol import FAULT_SENSOR_TIMEOUT, FAULT_SETPOINT_TIMEOUT, FAULT_SUPPLY_LOSS
 from ehss.config import Config
 
 from .can_bus import parse_bus
 from .hil_run import HilResult, run_hil
-from .bus_master import FAULT_NAMES, FAULT_SENSOR_TIMEOUT, FAULT_SETPOINT_TIMEOUT, FAULT_SUPPLY_LOSS
+from ..sim.control_task import FAULT_NAMES
 from .inject import FAULT_KINDS
 from ..sim.outputs import write_outputs
 from ..native.plant_faults import Injection

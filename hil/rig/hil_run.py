@@ -56,15 +56,16 @@ from ehss.codegen.protocol import Codec
 
 from .can_bus import open_bus, parse_bus, with_bitrate
 from .can_log import CanLog
-from .bus_master import FAULT_NAMES, Host
+from .bus_master import Host
 from .inject import HostInjector, check_injections, kill_node, plant_share
 from .controller_nodes import NODES, make_node
 from ..sim.outputs import run_dir_name, write_outputs
 from ..native.plant_faults import Injection, unanswered
 from .plant_on_bus import PeerLost
 from .plant_peer import PLANTS, PlantPeer
-from ..sim.records import (REALTIME_TIMING_KEYS, SINE_COLUMNS, Record, lockstep_summary,
-                      sine_summary)
+from ..sim.control_task import FAULT_NAMES
+from ..sim.records import (FAULT_CODE_UNHEARD, LOOP_COLUMNS, REALTIME_TIMING_KEYS, Record,
+                           lockstep_summary, loop_summary)
 from ..sim.scenarios import Scenario
 
 MODES = ("lockstep", "realtime")
@@ -189,10 +190,13 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
     A peer lost (:class:`PeerLost`) or a signal (:class:`Interrupted`) ends the run: the
     peers are stopped, the log is flushed and the exception carries the run so far in its
     ``result`` (summary ``complete`` false), then propagates."""
-    if sc.kind != "sine":
-        raise EhssError(f"hil: scenario {sc.name!r} is {sc.kind!r}; allowed: sine scenarios "
-                        "(sine-heavy-load); steady flow maps have no position loop to run "
-                        "over CAN")
+    if not sc.loop:
+        raise EhssError(f"hil: scenario {sc.name!r} is {sc.kind!r}; allowed: position-loop "
+                        "scenarios (sine, step, move, profile); steady flow maps have no "
+                        "position loop to run over CAN")
+    if plant == "native" and sc.varying_load:
+        raise EhssError(f"hil: scenario {sc.name!r} has a spring or a force profile; allowed "
+                        "with --plant python (the native plant holds a constant load)")
     if mode not in MODES:
         raise EhssError(f"--mode: got {mode!r}; allowed: {', '.join(MODES)}")
     if node not in NODES:
@@ -325,10 +329,11 @@ def _record(sc: Scenario, compensator: bool, bus: str, node: str, mode: str, tot
             rows: list[tuple[float, ...]], host: Host, plant_res: dict[str, Any],
             node_res: dict[str, Any], plant: str = "python",
             inject: Sequence[Injection] = (), ended: BaseException | None = None) -> Record:
-    """The run's record: the host's rows as columns, the sine summary plus the CAN counters
-    of host, plant and node, its completeness and its faults."""
+    """The run's record: the host's rows as columns (the fault column the latched code where
+    the command's Fault bit is set), the loop summary plus the CAN counters of host, plant and
+    node, its completeness and its faults."""
     cols = {k: np.asarray([r[i] for r in rows], dtype=float)
-            for i, k in enumerate(SINE_COLUMNS)}
+            for i, k in enumerate(LOOP_COLUMNS)}
     inj = host.injector
     sent = (host.sent + inj.bad_sent + int(plant_res.get("frames_sent", 0))
             + int(node_res.get("tx_ok", 0)))
@@ -337,10 +342,13 @@ def _record(sc: Scenario, compensator: bool, bus: str, node: str, mode: str, tot
     rejected = (int(node_res.get("rx_rejected", 0))
                 + int(plant_res.get("commands_rejected", 0)) + host.rx["status"].rejected)
     faults = _faults(host, plant_res, node_res, ended, total)
+    code = next((f["code"] for f in faults if f["node"] == "controller"
+                 and f["code"] is not None), FAULT_CODE_UNHEARD)
+    cols["fault"] = np.where(cols["fault"] != 0, float(code), 0.0)
     # the periods an injected fault leaves unanswered in lockstep have no row to expect
     expected = total - int(round(sc.settle_s / host.T)) - host.skipped
     lat50, lat99 = plant_res.get("latency_us_p50"), plant_res.get("latency_us_p99")
-    summ = sine_summary(
+    summ = loop_summary(
         sc, compensator, "fixed", cols, bus=bus, node=node,
         frames_sent=sent, frames_received=received, frames_rejected=rejected,
         frames_lost=sent - received - rejected,

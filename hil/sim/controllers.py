@@ -9,6 +9,11 @@ as fractions of the full opening L:
   u = clip(K_p (r - y), +-u_limit), then ``ehss.codegen.model.compensate_pressures`` when on
   (each edge with its own parameters: P->A for u >= 0, A->T for u < 0).
 
+After each step both say what limited it and why it was refused, as the C's loop state does
+(``flags``: EHSS_FLAG_* of ``ehss_ctrl.h``; ``fault``: EHSS_FAULT_*, 0 none); the double model
+takes its fault checks from the golden model (:func:`ehss.codegen.golden.fault_code`), the one
+Python statement of the C's.
+
 With ``controller.oil_temp_schedule`` both follow :meth:`Controller.set_oil_temp` (the C through
 ``ehss_loop_set_oil_temp``, the double model at that temperature exactly).
 """
@@ -17,7 +22,9 @@ from __future__ import annotations
 
 from typing import Any, Protocol
 
+from ehss.codegen import golden
 from ehss.codegen.build import build_for_config
+from ehss.codegen.design import design
 from ehss.config import Config, config_sha256
 from ehss.config.errors import EhssError
 from ehss.codegen.model import (COMPENSATED_EDGES, CompensatorParams, compensate_pressures,
@@ -33,6 +40,8 @@ class Controller(Protocol):
     """The controller side of the loop; inputs are quantised sensor counts."""
 
     name: str
+    flags: int      # EHSS_FLAG_* of the last step
+    fault: int      # EHSS_FAULT_* of the last step (0: none)
 
     def set_compensator(self, on: bool) -> None: ...
 
@@ -64,6 +73,9 @@ class DoubleController:
         self.ulim = cfg.controller.u_limit
         self.plsb = cfg.sensors.pressure.lsb_pa
         self.xlsb = cfg.sensors.position.lsb_m
+        self.design = design(cfg)
+        self.flags = 0
+        self.fault = 0
 
     def _edges(self, temp_c: float | None) -> tuple[CompensatorParams, ...]:
         return tuple(compensator_from_config(self.cfg, edge=e, temp_c=temp_c)
@@ -84,8 +96,25 @@ class DoubleController:
                                           c.pr * self.plsb))
 
     def step(self, ref_counts: int, c: Counts) -> tuple[float, float]:
-        u = min(max(self.kp * (ref_counts - c.position) * self.xlsb, -self.ulim), self.ulim)
-        return u, self.compensate(u, c)
+        self.fault = int(golden.fault_code(self.design, ref_counts, c.position, c.p1, c.ps,
+                                           c.pr))
+        if self.fault:
+            self.flags = golden.FLAG_FAULT
+            return 0.0, 0.0
+        raw = self.kp * (ref_counts - c.position) * self.xlsb
+        u = min(max(raw, -self.ulim), self.ulim)
+        flags = golden.FLAG_P_SAT if abs(raw) > self.ulim else 0
+        u_cmd = self.compensate(u, c)
+        if self.on:
+            p1, ps, pr = c.p1 * self.plsb, c.ps * self.plsb, c.pr * self.plsb
+            edge = self.cp[1] if u < 0 else self.cp[0]
+            drop = (p1 - pr) if u < 0 else (ps - p1)
+            if drop < edge.delta_min * edge.dp_nominal:
+                flags |= golden.FLAG_DP_CLAMPED
+            if abs(u_cmd) >= 1.0:
+                flags |= golden.FLAG_COMP_SAT
+        self.flags = flags
+        return u, u_cmd
 
 
 _FIXED: dict[str, Any] = {}
@@ -112,6 +141,8 @@ class FixedController:
         self.on = bool(self.loop.compensator_on)
         self.schedule = cfg.controller.oil_temp_schedule
         self.comp: Any = None   # the set of the last temperature (None: ehss_compensate's)
+        self.flags = 0
+        self.fault = 0
 
     def set_compensator(self, on: bool) -> None:
         self.on = on
@@ -133,6 +164,7 @@ class FixedController:
 
     def step(self, ref_counts: int, c: Counts) -> tuple[float, float]:
         out = int(self.lib.ehss_loop_step(self.loop, ref_counts, c.position, c.p1, c.ps, c.pr))
+        self.flags, self.fault = int(self.loop.flags), int(self.loop.fault)
         return int(self.loop.u_demand_q15) / Q15_ONE, out / Q15_ONE
 
 

@@ -1,4 +1,4 @@
-/* The closed loop of a sine run in C; see loop_in_c.h and ehss.hil.sim.loop_stepped.simulate_sine. */
+/* The closed loop of a sine run in C; see loop_in_c.h and ehss.hil.sim.loop_stepped.simulate_loop. */
 #include "loop_in_c.h"
 
 #include <math.h>
@@ -46,21 +46,24 @@ static double reference(const ehss_sine_run_t *run, double t)
     return run->center_m + run->amplitude_m * sin(2.0 * PI_DOUBLE * run->frequency_hz * t);
 }
 
-int ehss_sine_run(const ehss_sine_run_t *run, const double *params, const double *table,
+int ehss_sine_run(ehss_sine_run_t *run, const double *params, const double *table,
                   double *state, double *cols, unsigned char *flags, unsigned char *faults,
                   double *t_fail)
 {
     const size_t rows = (size_t)run->n_steps + 1u;
     ehss_loop_t loop;
     int k;
+    unsigned char latched = 0u;   /* the latched fault code, 0: none */
+    unsigned char last_flags = 0u;  /* the flags of the loop's last step */
     ehss_loop_init(&loop);
+    run->fault_period = -1;
     loop.compensator_on = run->compensator_on ? 1u : 0u;
     for (k = -run->n_settle; k <= run->n_steps; ++k) {
         double t = (double)k * run->period_s;
         double ref = reference(run, t);
         double m[4], pos = state[ST_Y], temp = state[ST_TEMP_C];
-        double u_cmd;
-        int16_t out;
+        double u_cmd, u_dem, p_s;
+        int16_t out = 0;
         ehss_plant_measure(params, state, m);
         if (!(isfinite(m[0]) && isfinite(m[1]) && isfinite(pos) && isfinite(state[ST_V])
               && isfinite(temp))) {
@@ -70,13 +73,27 @@ int ehss_sine_run(const ehss_sine_run_t *run, const double *params, const double
         if (run->follow_oil_temp) {
             ehss_loop_set_oil_temp(&loop, oil_temp_dc(temp));
         }
-        /* the counts lie in 0..max, which the config keeps within each argument's type */
-        out = ehss_loop_step(
-            &loop, (int32_t)quantise(ref, run->pos_lsb_m, run->pos_max_counts),
-            (int32_t)quantise(pos, run->pos_lsb_m, run->pos_max_counts),
-            (uint16_t)quantise(m[0], run->p_lsb_pa, run->p_max_counts),
-            (uint16_t)quantise(m[2], run->p_lsb_pa, run->p_max_counts),
-            (uint16_t)quantise(m[3], run->p_lsb_pa, run->p_max_counts));
+        p_s = quantise(m[2], run->p_lsb_pa, run->p_max_counts);
+        if ((latched == 0u) && (p_s < run->supply_min_counts)) {
+            latched = (unsigned char)run->fault_supply_loss;
+            run->fault_period = k + run->n_settle;
+        }
+        u_dem = 0.0;
+        if (latched == 0u) {
+            /* the counts lie in 0..max, which the config keeps within each argument's type */
+            out = ehss_loop_step(
+                &loop, (int32_t)quantise(ref, run->pos_lsb_m, run->pos_max_counts),
+                (int32_t)quantise(pos, run->pos_lsb_m, run->pos_max_counts),
+                (uint16_t)quantise(m[0], run->p_lsb_pa, run->p_max_counts), (uint16_t)p_s,
+                (uint16_t)quantise(m[3], run->p_lsb_pa, run->p_max_counts));
+            last_flags = loop.flags;
+            u_dem = (double)loop.u_demand_q15 / (double)EHSS_Q15_ONE;
+            if (loop.fault != 0u) {
+                latched = loop.fault;
+                run->fault_period = k + run->n_settle;
+                out = 0;
+            }
+        }
         u_cmd = (double)out / (double)EHSS_Q15_ONE;
         if (k >= 0) {
             size_t i = (size_t)k;
@@ -84,7 +101,7 @@ int ehss_sine_run(const ehss_sine_run_t *run, const double *params, const double
             cols[(size_t)REF_M * rows + i] = ref;
             cols[(size_t)POS_M * rows + i] = pos;
             cols[(size_t)ERR_M * rows + i] = ref - pos;
-            cols[(size_t)U_DEMAND * rows + i] = (double)loop.u_demand_q15 / (double)EHSS_Q15_ONE;
+            cols[(size_t)U_DEMAND * rows + i] = u_dem;
             cols[(size_t)U_CMD * rows + i] = u_cmd;
             cols[(size_t)P1_PA * rows + i] = m[0];
             cols[(size_t)P2_PA * rows + i] = m[1];
@@ -93,8 +110,9 @@ int ehss_sine_run(const ehss_sine_run_t *run, const double *params, const double
             cols[(size_t)DP_PA * rows + i] = u_cmd >= 0.0 ? m[2] - m[0] : m[0] - m[3];
             cols[(size_t)V_M_S * rows + i] = state[ST_V];
             cols[(size_t)OIL_TEMP_C * rows + i] = temp;
-            flags[i] = loop.flags;
-            faults[i] = loop.fault;
+            flags[i] = (unsigned char)(latched != 0u ? (last_flags | EHSS_FLAG_FAULT)
+                                                     : last_flags);
+            faults[i] = latched;
         }
         if (k < run->n_steps) {
             ehss_plant_advance(params, table, state, u_cmd, run->step_s, run->substeps);

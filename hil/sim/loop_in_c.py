@@ -1,8 +1,8 @@
 """The closed loop of a sine run in C end to end: the generated fixed-point controller and the
 plant's C inner loop stepping together, one C call per run (hil/sim/loop_in_c.c).
 
-It is :func:`ehss.hil.sim.loop_stepped.simulate_sine` with the ``"fixed"`` controller, step for
-step and bit for bit (tests/test_closed_loop_c.py holds the two equal), without a Python call
+It is :func:`ehss.hil.sim.loop_stepped.simulate_loop` with the ``"fixed"`` controller on a sine
+scenario with a constant load, step for step and bit for bit (tests/test_closed_loop_c.py holds the two equal), without a Python call
 per control period: what ``ehss sweep`` runs for each case. The controller is generated from
 one config (``ctrl_cfg``), the plant, the sensors and the timing come from the run's config
 (``cfg``); for a sweep the two differ in the plant only.
@@ -24,8 +24,13 @@ from ehss.codegen.cache import generated_dir
 from ehss.config import Config, config_sha256
 from ehss.config.resources import package_dir
 
+from ehss.codegen.dbc import supply_min_counts
+from ehss.codegen.protocol import FAULT_SUPPLY_LOSS
+from ehss.config.errors import EhssError
+
+from .control_task import controller_fault
 from .plant import Plant
-from .records import SINE_COLUMNS, Record, sine_summary
+from .records import MEASURED_COLUMNS, Record, loop_summary
 from .scenarios import Scenario
 
 CONTROLLER = "fixed"    # the controller kind this loop is (ehss.hil.sim.controllers.KINDS)
@@ -59,7 +64,12 @@ class SineRun:
 def simulate_sine_c(ctrl_cfg: Config, cfg: Config, sc: Scenario, comp: bool, *,
                     step_s: float | None = None, flavor: Flavor = Flavor()) -> SineRun:
     """The sine scenario's closed loop with the compensator on or off. A plant state that is
-    not finite raises FloatingPointError naming the time."""
+    not finite raises FloatingPointError naming the time; a scenario of another kind, or with
+    a load that changes during the run (a spring, a force profile), is an EhssError."""
+    if sc.kind != "sine" or sc.varying_load:
+        raise EhssError(f"scenario {sc.name}: the closed loop in C runs sine scenarios with a "
+                        "constant load; allowed: kind 'sine' without spring_n_m and "
+                        "force_profile (ehss sim runs the others)")
     mod = loop_module(ctrl_cfg, flavor)
     ffi, lib = mod.ffi, mod.lib
     T = cfg.controller.sample_period_s
@@ -75,9 +85,11 @@ def simulate_sine_c(ctrl_cfg: Config, cfg: Config, sc: Scenario, comp: bool, *,
         "frequency_hz": sc.frequency_hz, "pos_lsb_m": xz.lsb_m,
         "pos_max_counts": float(xz.max_counts), "p_lsb_pa": pz.lsb_pa,
         "p_max_counts": float(pz.max_counts), "compensator_on": 1 if comp else 0,
-        "follow_oil_temp": 1 if ctrl_cfg.controller.oil_temp_schedule else 0})
+        "follow_oil_temp": 1 if ctrl_cfg.controller.oil_temp_schedule else 0,
+        "supply_min_counts": float(supply_min_counts(ctrl_cfg)),
+        "fault_supply_loss": FAULT_SUPPLY_LOSS, "fault_period": -1})
     rows = n + 1
-    cols = np.empty((len(SINE_COLUMNS), rows))
+    cols = np.empty((len(MEASURED_COLUMNS), rows))
     flags = np.zeros(rows, dtype=np.uint8)
     faults = np.zeros(rows, dtype=np.uint8)
     t_fail = ffi.new("double *")
@@ -85,6 +97,10 @@ def simulate_sine_c(ctrl_cfg: Config, cfg: Config, sc: Scenario, comp: bool, *,
                          ffi.from_buffer("unsigned char[]", flags),
                          ffi.from_buffer("unsigned char[]", faults), t_fail):
         raise FloatingPointError(f"non-finite plant state at t = {t_fail[0]:.4g} s")
-    columns = dict(zip(SINE_COLUMNS, cols))
-    rec = Record(sc, comp, CONTROLLER, columns, sine_summary(sc, comp, CONTROLLER, columns))
+    columns = {**dict(zip(MEASURED_COLUMNS, cols)), "flags": flags.astype(np.float64),
+               "fault": faults.astype(np.float64)}
+    latched = [] if run.fault_period < 0 else [
+        controller_fault(int(faults[-1]), int(run.fault_period))]
+    rec = Record(sc, comp, CONTROLLER, columns,
+                 loop_summary(sc, comp, CONTROLLER, columns, faults=latched))
     return SineRun(rec, flags, faults)

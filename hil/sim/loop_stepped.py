@@ -2,12 +2,14 @@
 
 Every control period T (``controller.sample_period_s``) the plant's sensors are read and
 quantised (:func:`ehss.hil.sim.sensors.sense`), the controller (:mod:`ehss.hil.sim.controllers`)
-computes the valve command, and the plant integrates T with that command held. Both kinds of
-controller see the same quantised sensors.
+computes the valve command inside the control task's fault latch
+(:mod:`ehss.hil.sim.control_task`), and the plant integrates T with that command held. Both
+kinds of controller see the same quantised sensors.
 
 :func:`simulate` runs one scenario with one compensator setting and returns its
-:class:`~ehss.hil.sim.records.Record`; nothing is written. A ``sine`` scenario is the P position
-loop (:func:`simulate_sine`); a ``steady`` one the paper's valve test (:func:`simulate_steady`).
+:class:`~ehss.hil.sim.records.Record`; nothing is written. A ``sine``, ``step``, ``move`` or
+``profile`` scenario is the P position loop (:func:`simulate_loop`); a ``steady`` one the
+paper's valve test (:func:`simulate_steady`).
 """
 
 from __future__ import annotations
@@ -21,39 +23,42 @@ from ehss.codegen.model import (compensate, compensator_from_config, discharge_c
                                 expected_flow, orifice_flow, orifice_from_config,
                                 plant_orifice)
 
+from .control_task import ControlTask
 from .controllers import Controller, make_controller
 from .plant import Y, Plant
-from .records import SINE_COLUMNS, STEADY_COLUMNS, Record, sine_summary, steady_summary
+from .records import LOOP_COLUMNS, STEADY_COLUMNS, Record, loop_summary, steady_summary
 from .scenarios import Scenario
 from .sensors import quantise, sense
 
 
-def simulate_sine(cfg: Config, sc: Scenario, ctrl: Controller, comp: bool, *,
+def simulate_loop(cfg: Config, sc: Scenario, ctrl: Controller, comp: bool, *,
                   backend: str | None = None, step_s: float | None = None) -> Record:
-    """Lockstep P loop against the plant for a sine scenario."""
+    """Lockstep P loop against the plant for a position-loop scenario."""
     T = cfg.controller.sample_period_s
     plant = Plant(cfg, sc, backend=backend, step_s=step_s)
     ctrl.set_compensator(comp)
+    task = ControlTask(cfg, ctrl)
     lsb = cfg.sensors.position.lsb_m
     xmax = cfg.sensors.position.max_counts
     n_settle = int(round(sc.settle_s / T))
     n = int(round(sc.duration_s / T))
-    cols = {k: np.empty(n + 1) for k in SINE_COLUMNS}
+    cols = {k: np.empty(n + 1) for k in LOOP_COLUMNS}
     for k in range(-n_settle, n + 1):
         t = k * T
         ref = sc.reference(t)
         m = plant.measure()
         c = sense(cfg, m.p1, m.p2, m.ps, m.pr, m.position)
         ctrl.set_oil_temp(m.temp_c)   # followed only where controller.oil_temp_schedule
-        u, u_cmd = ctrl.step(quantise(ref, lsb, xmax), c)
+        u, u_cmd, flags, fault = task.step(quantise(ref, lsb, xmax), c)
         if k >= 0:
             row = (t, ref, m.position, ref - m.position, u, u_cmd, m.p1, m.p2, m.ps, m.pr,
-                   (m.ps - m.p1) if u_cmd >= 0 else (m.p1 - m.pr), m.velocity, m.temp_c)
-            for name, val in zip(SINE_COLUMNS, row):
+                   (m.ps - m.p1) if u_cmd >= 0 else (m.p1 - m.pr), m.velocity, m.temp_c,
+                   flags, fault)
+            for name, val in zip(LOOP_COLUMNS, row):
                 cols[name][k] = val
         if k < n:
             plant.step(u_cmd, T)
-    summ = sine_summary(sc, comp, ctrl.name, cols)
+    summ = loop_summary(sc, comp, ctrl.name, cols, faults=task.faults())
     return Record(sc, comp, ctrl.name, cols, summ)
 
 
@@ -154,6 +159,6 @@ def simulate(cfg: Config, sc: Scenario, *, controller: str = "fixed", compensato
     controller made by :func:`~ehss.hil.sim.controllers.make_controller` (``controller`` is then
     ignored)."""
     ctrl = ctrl or make_controller(cfg, controller)
-    if sc.kind == "sine":
-        return simulate_sine(cfg, sc, ctrl, compensator, backend=backend, step_s=step_s)
+    if sc.loop:
+        return simulate_loop(cfg, sc, ctrl, compensator, backend=backend, step_s=step_s)
     return simulate_steady(cfg, sc, ctrl, compensator, backend=backend, step_s=step_s)

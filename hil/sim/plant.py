@@ -77,7 +77,9 @@ valve from a charge pressure P_c::
     m_Lk' = K_ck max(P_c - P_Lk, 0) - K_rv max(P_Lk - P_set,k, 0)
 
 Piston and load, one moving mass M with viscous and tanh-smoothed Coulomb friction, and an
-optional force F_ext from the scenario (positive opposes extension)::
+optional force F_ext from the scenario (positive opposes extension; a spring's or a force
+profile's is set at the start of each ``Plant.step`` from the position and the recorded time,
+:meth:`ehss.hil.sim.scenarios.Scenario.force_at`, and held over the step)::
 
     M y'' = A_1 P_1 - A_2 P_2 - (A_L1 P_L1 - A_L2 P_L2) - F_ext - b y' - F_c tanh(y' / v_c)
 
@@ -395,6 +397,13 @@ class Plant:
             self._x = np.zeros(NSTATE)
         y0 = self.params.stroke / 2.0
         self.temp_start_c = cfg.oil.temperature_c
+        # a load that changes during the run: the scenario, and the plant time of its t = 0
+        self._load: Scenario | None = None
+        self._t_record = 0.0
+        if scenario is not None and scenario.varying_load:
+            self._load = scenario
+            T = cfg.controller.sample_period_s
+            self._t_record = round(scenario.settle_s / T) * T
         if scenario is not None:
             self.set_load(relief_extend_pa=scenario.relief_extend_pa,
                           relief_retract_pa=scenario.relief_retract_pa,
@@ -464,6 +473,9 @@ class Plant:
         if not dt > 0.0:
             raise EhssError(f"plant step: got dt = {dt!r} s; allowed: dt > 0")
         u = min(max(float(u_cmd), -1.0), 1.0)
+        if self._load is not None:
+            self.params.F_ext = self._load.force_at(self.t - self._t_record,
+                                                    float(self._x[Y]))
         n = self.substeps(dt)
         h = dt / n
         if self._lib is not None:

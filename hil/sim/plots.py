@@ -7,7 +7,7 @@ matplotlib with the Agg backend (no display). One function per figure builds it
 * steady runs: flow against input per dp (Fig. 3), C_d against input (Fig. 4), compensated
   against expected flow (Fig. 5) and its % error (Fig. 6), and for a single input the flow,
   command and drop against dp (Figs. 7-9);
-* sine runs: reference and actual position (Figs. 9/12), the error (Figs. 10/13) and both
+* position-loop runs (sine, step, move, profile): reference and actual position (Figs. 9/12), the error (Figs. 10/13) and both
   chamber pressures (Figs. 8/11).
 
 Legibility with many curves: a curve's colour says its group (a valve drop, a chamber), its
@@ -192,7 +192,7 @@ def figures(records: Sequence[Record]) -> dict[str, Builder]:
     """The figures of these runs: PNG file name -> the function that builds it."""
     if not records:
         return {}
-    if records[0].scenario.kind == "sine":
+    if records[0].scenario.loop:
         return {"position.png": position_figure, "error.png": error_figure,
                 "pressures.png": pressures_figure}
     if len(set(records[0].columns["u_demand"].tolist())) == 1:

@@ -1,8 +1,8 @@
 """The closed loop in C end to end (hil/sim/loop_in_c.c, ehss.hil.sim.loop_in_c) equals the
 Python-stepped loop of ``ehss sim`` (ehss.hil.sim.loop_stepped.simulate_loop with the fixed
 controller) bit for bit: every column, the summary and the controller's flags and latched
-faults of every step, with the compensator off and on, on the example configs, with a plant unlike the
-controller's design, a fixed and a scheduled compensator in warming oil, a table plant, a
+faults of every step, with the compensator off and on, on the example configs, with a plant
+unlike the controller's design, a fixed and a scheduled compensator in warming oil, a table plant, a
 saturating and a faulting load and another plant step; a non-finite plant state is an error
 naming its time; the loop runs clean under UBSan and ASan."""
 

@@ -8,8 +8,8 @@ rule K_v <= w_0 / 3 recommends, then a table of candidate gains (the recommended
 at the worst position (overshoot, rise, settling, steady-state error) and the scenario S if
 given (its max error after the start-up). The chosen gain is the largest within the rule that
 passes (the step settles with at most 10 % overshoot, no fault), refined by bisection towards
-the next larger gain that fails; it runs once more with the generated fixed-point C. -o writes CONFIG with the chosen gain (an existing file only with
---force).
+the next larger gain that fails; it runs once more with the generated fixed-point C. -o
+writes CONFIG with the chosen gain (an existing file only with --force).
 
 Exit status: 0; 1 when no candidate within the rule passes (nothing is written); 2 for bad
 input.

@@ -15,7 +15,8 @@ tracking error after the start-up (the first quarter period of the recorded run 
 smallest drop across
 the active metering edge, ``sat_share`` the share of recorded control steps whose P loop or
 compensator output was at its limit, ``fault_steps`` the recorded steps with a latched fault
-(the record's ``fault`` column, as ``ehss sim`` writes it), ``diverged`` (a non-finite plant state, or the plant raised), ``wall_s``. A case's ``status``
+(the record's ``fault`` column, as ``ehss sim`` writes it), ``diverged`` (a non-finite plant
+state, or the plant raised), ``wall_s``. A case's ``status``
 is ``failed`` (its values were rejected), ``diverged``, ``faulted`` or ``ok``; ``error`` says
 why for the first three.
 """

@@ -11,9 +11,9 @@ Each candidate K_p runs two scenarios in ``ehss sim``'s loop (:func:`ehss.hil.si
 A candidate passes when its step settles into the 2 % band within the run with an overshoot
 of at most :data:`MAX_OVERSHOOT_PCT` and neither run faults. Between the largest passing gain
 within the rule and the next larger one that fails, :data:`REFINE_STEPS` bisections (each gain
-rounded to two significant digits) look for a larger passing one (:func:`refine`). The candidates run with the
-double-precision model of the controller (no C build per gain); the chosen gain runs again
-with the generated fixed-point C, the controller that ships.
+rounded to two significant digits) look for a larger passing one (:func:`refine`). The
+candidates run with the double-precision model of the controller (no C build per gain);
+the chosen gain runs again with the generated fixed-point C, the controller that ships.
 """
 
 from __future__ import annotations

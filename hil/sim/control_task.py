@@ -7,9 +7,9 @@ Each period, while no fault is latched: a measured P_S below the supply-loss thr
 the loop does not run; else the loop steps, and a fault it reports latches. The first fault
 wins. From the period it latches in to the end of the run the command and the demand are 0
 and the flags those of the loop's last step with EHSS_FLAG_FAULT added (as the task's
-EHSS_Command carries them). Nothing in a run re-arms the latch (a setpoint with Enable = 0 would, and no scenario
-sends one). The timeouts of the task (codes 4 and 5) are about frames, which a run without CAN
-has not.
+EHSS_Command carries them). Nothing in a run re-arms the latch (a setpoint with Enable = 0
+would, and no scenario sends one). The timeouts of the task (codes 4 and 5) are about
+frames, which a run without CAN has not.
 """
 
 from __future__ import annotations

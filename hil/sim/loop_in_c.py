@@ -2,10 +2,11 @@
 plant's C inner loop stepping together, one C call per run (hil/sim/loop_in_c.c).
 
 It is :func:`ehss.hil.sim.loop_stepped.simulate_loop` with the ``"fixed"`` controller on a sine
-scenario with a constant load, step for step and bit for bit (tests/test_closed_loop_c.py holds the two equal), without a Python call
-per control period: what ``ehss sweep`` runs for each case. The controller is generated from
-one config (``ctrl_cfg``), the plant, the sensors and the timing come from the run's config
-(``cfg``); for a sweep the two differ in the plant only.
+scenario with a constant load, step for step and bit for bit (tests/test_closed_loop_c.py
+holds the two equal), without a Python call per control period: what ``ehss sweep`` runs
+for each case. The controller is generated from one config (``ctrl_cfg``), the plant, the
+sensors and the timing come from the run's config (``cfg``); for a sweep the two differ in
+the plant (and the controller keys a sweep varies) only.
 
 The controller's C, the plant's C and the loop are built into one cffi module per controller
 config, once per process (:func:`loop_module`; the build on disk by :mod:`ehss.codegen.build`).

@@ -7,8 +7,8 @@ matplotlib with the Agg backend (no display). One function per figure builds it
 * steady runs: flow against input per dp (Fig. 3), C_d against input (Fig. 4), compensated
   against expected flow (Fig. 5) and its % error (Fig. 6), and for a single input the flow,
   command and drop against dp (Figs. 7-9);
-* position-loop runs (sine, step, move, profile): reference and actual position (Figs. 9/12), the error (Figs. 10/13) and both
-  chamber pressures (Figs. 8/11).
+* position-loop runs (sine, step, move, profile): reference and actual position (Figs.
+  9/12), the error (Figs. 10/13) and both chamber pressures (Figs. 8/11).
 
 Legibility with many curves: a curve's colour says its group (a valve drop, a chamber), its
 line style whether the compensator was on (solid off, dashed on); past ten groups the colours

@@ -3,8 +3,8 @@
 The simulation without CAN and the CAN runner both record a position-loop run (sine, step,
 move, profile) with the columns of :data:`LOOP_COLUMNS` and summarise it with
 :func:`loop_summary`, so their ``summary.json`` files have the same keys (the CAN runner adds
-its counters); a steady valve test is summarised by :func:`steady_summary` (the compensator alone, open loop: no fault checks, so its ``faults``
-is empty and its ``fault_share`` null).
+its counters); a steady valve test is summarised by :func:`steady_summary` (the compensator
+alone, open loop: no fault checks, so its ``faults`` is empty and its ``fault_share`` null).
 
 Every loop run's summary has ``faults`` (each fault of a node: ``{"node", "code", "name",
 "period"}``, the period the run's control period it was first seen in, counted from the first
@@ -120,7 +120,7 @@ def fault_share(cols: dict[str, Array]) -> float | None:
     return float(np.mean(f != 0)) if f is not None and len(f) else None
 
 
-def _first_at(t: Array, mask: Array) -> float | None:
+def _first_at(t: Array, mask: NDArray[np.bool_]) -> float | None:
     idx = np.flatnonzero(mask)
     return float(t[idx[0]]) if len(idx) else None
 

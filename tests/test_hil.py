@@ -294,7 +294,7 @@ def test_cli_bad_arguments(capsys: pytest.CaptureFixture[str], args: list[str],
 
 def test_cli_steady_scenario_refused(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["hil", "flow-map", "--bus", "virtual:cli"]) == 2
-    assert "allowed: sine scenarios" in capsys.readouterr().err
+    assert "allowed: position-loop scenarios" in capsys.readouterr().err
 
 
 def _children(pid: int) -> set[int]:
@@ -354,7 +354,8 @@ def test_signal_ends_children_at_once_and_marks_outputs_incomplete(tmp_path: Pat
 def test_both_plants_send_the_oil_temperature_rounded_half_to_even(
         bench_cfg: Config, short: scenarios.Scenario, plant: str, tmp_path: Path) -> None:
     """20.25 degC is 202.5 deci-degrees exactly: both plants send 202 (20.2 degC, half to
-    even), and run.csv records it in oil_temp_c, a column after the others."""
+    even), and run.csv records it in oil_temp_c, the last measured column (the controller's
+    flags and fault follow)."""
     d = to_dict(bench_cfg)
     d["oil"]["temperature_c"] = 20.25
     cfg = from_dict(d)
@@ -365,7 +366,8 @@ def test_both_plants_send_the_oil_temperature_rounded_half_to_even(
     assert set(r.record.columns["oil_temp_c"].tolist()) == {20.2}
     with (tmp_path / "run.csv").open() as fh:
         header = next(csv.reader(fh))
-    assert header[-1] == "oil_temp_c" and header[:3] == ["t_s", "ref_m", "pos_m"]
+    assert header[-3:] == ["oil_temp_c", "flags", "fault"]
+    assert header[:3] == ["t_s", "ref_m", "pos_m"]
 
 
 @pytest.mark.parametrize("plant", ["python", "native"])

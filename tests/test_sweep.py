@@ -254,7 +254,9 @@ def test_keys_in_other_spellings_and_pct_about_the_value_in_effect(
 @pytest.mark.parametrize("vary,fragment", [
     ("plant.bogus=uniform(0,1)", "unknown key 'plant.bogus'"),
     ("valve.c_dt=pct(10)", "valve.* may not vary: the controller is generated once"),
-    ("controller.k_p_per_m=uniform(1,2)", "controller.* may not vary"),
+    ("controller.k_p_per_m=uniform(1,2)", "allowed grid(a,b,n) or choice(x,y,...)"),
+    ("controller.sample_period_s=choice(1e-3)", "controller key 'controller.sample_period_s' "
+     "may not vary"),
     ("scenario.inputs=uniform(0,1)", "unknown scenario key 'scenario.inputs'"),
     ("plant.c_dt=gauss(0.6,0.1)", "unknown distribution 'gauss(0.6,0.1)'"),
     ("plant.c_dt=normal(0.6)", "normal(mu,sigma) takes 2 numbers; got 1"),

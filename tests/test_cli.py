@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from ehss.cli.main import SUBCOMMANDS
+from ehss.cli.main import COMMANDS
 
 from .conftest import CONFIGS, ROOT
 
@@ -19,8 +19,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
                           text=True, cwd=ROOT)
 
 
-@pytest.mark.parametrize("cmd", [m.__name__.rsplit(".", 1)[1].removeprefix("cmd_")
-                                 for m in SUBCOMMANDS])
+@pytest.mark.parametrize("cmd", list(COMMANDS))
 def test_every_subcommand_has_help(cmd: str) -> None:
     r = _cli(cmd, "--help")
     assert r.returncode == 0 and f"ehss {cmd}" in r.stdout

@@ -1,24 +1,21 @@
 """ehss bench [--config CONFIG] [--only NAME ...] [-o DIR]: print the benchmark tables.
 
-Benchmarks measure; they are never asserted in tests. Each area (ctrl, plant, realtime, can,
-firmware, compare: the compensator against plants that are not its model, and sweep)
-contributes a bench function returning its numbers and its tables; this command runs
-them in turn, prints the tables and writes bench.txt (the tables), bench.json (the numbers),
+Benchmarks measure; they are never asserted in tests. Each area (startup: the time a command
+takes to start, ctrl, plant, realtime, can, firmware, compare: the compensator against plants
+that are not its model, and sweep) contributes a bench function returning its numbers and its
+tables (its module, ehss.bench.NAME, is imported when it runs); this command runs them in turn, prints the tables and writes bench.txt (the tables), bench.json (the numbers),
 config.toml and provenance.json into DIR (default build/bench).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
-from rich.text import Text
-
-from ehss.bench import can, compare, ctrl, firmware, plant, realtime, sweep
-from ehss.bench.result import Result
 from ehss.config import Config
 from ehss.config.errors import EhssError
 from ehss.config.tables import plain
@@ -26,18 +23,28 @@ from ehss.config.tables import plain
 from .console import jsonable, ui_of
 from .options import add_config_option, config_path, load_config, provenance, writable_out
 
+if TYPE_CHECKING:
+    from ehss.bench.result import Result
+
 DEFAULT_OUT = "build/bench"
 
-# name -> the benchmark, called with the config and the path it came from (the CAN benchmark
-# hands the path to a run in the VM)
+
+def _bench(name: str) -> Any:
+    """The module of a benchmark, imported now."""
+    return importlib.import_module(f"ehss.bench.{name}")
+
+
+# name -> the benchmark, called with the config and the path it came from (the start-up and
+# CAN benchmarks hand the path to the processes they start)
 BENCHES: dict[str, Callable[[Config, str], Result]] = {
-    "ctrl": lambda cfg, _path: ctrl.bench(cfg),
-    "plant": lambda cfg, _path: plant.bench(cfg),
-    "realtime": lambda cfg, _path: realtime.bench(cfg),
-    "can": lambda cfg, path: can.bench(cfg, config_path=path),
-    "firmware": lambda cfg, _path: firmware.bench(cfg),
-    "compare": lambda cfg, _path: compare.bench(cfg),
-    "sweep": lambda cfg, _path: sweep.bench(cfg),
+    "startup": lambda cfg, path: _bench("startup").bench(cfg, config_path=path),
+    "ctrl": lambda cfg, _path: _bench("ctrl").bench(cfg),
+    "plant": lambda cfg, _path: _bench("plant").bench(cfg),
+    "realtime": lambda cfg, _path: _bench("realtime").bench(cfg),
+    "can": lambda cfg, path: _bench("can").bench(cfg, config_path=path),
+    "firmware": lambda cfg, _path: _bench("firmware").bench(cfg),
+    "compare": lambda cfg, _path: _bench("compare").bench(cfg),
+    "sweep": lambda cfg, _path: _bench("sweep").bench(cfg),
 }
 
 
@@ -53,6 +60,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 
 def run(args: argparse.Namespace) -> int:
+    from rich.text import Text
+
     ui = ui_of(args)
     path = config_path(args)
     cfg = load_config(args)

@@ -14,11 +14,7 @@ import argparse
 import json
 from typing import Any
 
-import tomli_w
-
 from ehss.config import load, to_dict
-from ehss.codegen.design import design
-from ehss.codegen.reference import json_schema
 
 
 def add_parser(sub: Any) -> None:
@@ -34,6 +30,11 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import tomli_w
+
+    from ehss.codegen.design import design
+    from ehss.codegen.reference import json_schema
+
     if args.schema:
         print(json.dumps(json_schema(), indent=2))
         return 0

@@ -14,9 +14,7 @@ import hashlib
 from pathlib import Path
 from typing import Any, Iterator
 
-from ehss.codegen.dbc import load_dbc_file
 from ehss.config.errors import EhssError
-from ehss.codegen.provenance import PROVENANCE_FILE, read_provenance
 from ehss.config.tables import table
 
 from .console import ui_of
@@ -51,6 +49,9 @@ def _log_file(run_dir: Path, prov: dict[str, Any]) -> Path:
 
 
 def _dbc(run_dir: Path, prov: dict[str, Any]) -> Any:
+    from ehss.codegen.dbc import load_dbc_file
+    from ehss.codegen.provenance import PROVENANCE_FILE
+
     name = prov.get("dbc_file")
     if not name:
         raise EhssError(f"RUN_DIR {run_dir}: its {PROVENANCE_FILE} names no DBC (not a run "
@@ -105,6 +106,8 @@ def _signals_text(f: dict[str, Any], units: dict[tuple[str, str], str]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ehss.codegen.provenance import read_provenance
+
     ui = ui_of(args)
     run_dir = Path(args.run_dir)
     prov = read_provenance(run_dir)

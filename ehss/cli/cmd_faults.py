@@ -18,8 +18,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ehss.hil.rig.inject import FAULT_KINDS
-
 from .console import ui_of
 from .options import add_config_option, load_config, writable_out
 
@@ -27,6 +25,8 @@ NODE_CHOICES = {"python": ("python",), "native": ("native",), "both": ("python",
 
 
 def _kinds(text: str) -> tuple[str, ...]:
+    from ehss.hil.rig.inject import FAULT_KINDS
+
     kinds = tuple(k.strip() for k in text.split(","))
     bad = [k for k in kinds if k not in FAULT_KINDS]
     if bad:
@@ -35,6 +35,8 @@ def _kinds(text: str) -> tuple[str, ...]:
 
 
 def add_parser(subparsers: Any) -> None:
+    from ehss.hil.rig.inject import FAULT_KINDS
+
     p = subparsers.add_parser("faults", help="fault campaign: every injection kind, each node",
                               description=__doc__.splitlines()[0] if __doc__ else None)
     add_config_option(p)

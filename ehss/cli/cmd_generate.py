@@ -12,8 +12,6 @@ import argparse
 from pathlib import Path
 
 from ehss.config import load
-from ehss.codegen.generate import generate
-from ehss.codegen.writer import write_files
 
 from .console import ui_of
 from .options import provenance, writable_out
@@ -29,6 +27,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 
 def run(args: argparse.Namespace) -> int:
+    from ehss.codegen.generate import generate
+    from ehss.codegen.writer import write_files
+
     ui = ui_of(args)
     cfg = load(args.config)
     files = generate(cfg)  # every check runs before anything is written

@@ -28,11 +28,6 @@ from pathlib import Path
 from typing import Any
 
 from ehss.config.errors import EhssError
-from ehss.hil.rig.can_log import LOG_FORMATS
-from ehss.hil.rig.hil_run import MODES
-from ehss.hil.rig.inject import FAULT_KINDS, parse_injections
-from ehss.hil.rig.controller_nodes import NODES
-from ehss.hil.rig.plant_peer import PLANTS
 
 from .console import ui_of
 from .options import (add_compensator_option, add_config_option, bounded_int,
@@ -46,6 +41,12 @@ MAX_PEER_TIMEOUT_S = 600
 
 
 def add_parser(subparsers: Any) -> None:
+    from ehss.hil.rig.can_log import LOG_FORMATS
+    from ehss.hil.rig.controller_nodes import NODES
+    from ehss.hil.rig.hil_run import MODES
+    from ehss.hil.rig.inject import FAULT_KINDS, parse_injections
+    from ehss.hil.rig.plant_peer import PLANTS
+
     p = subparsers.add_parser("hil", help="closed loop over a CAN bus (plant, node, host)",
                               description=__doc__.splitlines()[0] if __doc__ else None)
     p.add_argument("scenario", metavar="SCENARIO",

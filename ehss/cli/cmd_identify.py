@@ -13,19 +13,17 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from ehss.codegen.design import design
 from ehss.config.errors import EhssError
 from ehss.config.flowtest import read
 from ehss.config.tables import table
-from ehss.identify.fit import identify, misfits
-from ehss.identify.fitted import write_fitted
-from ehss.identify.plots import write_figures
-from ehss.identify.results import Identification
 
 from .console import log, ui_of
 from .options import add_config_option, config_path, load_config, writable_out
+
+if TYPE_CHECKING:
+    from ehss.identify.results import Identification
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -70,6 +68,8 @@ def residuals_table(ident: Identification) -> Any:
 
 def _document(ident: Identification, args: argparse.Namespace, written: list[Path],
               sha256: str) -> dict[str, Any]:
+    from ehss.identify.fit import misfits
+
     return {"command": "identify", "flowtest": str(args.flowtest), "flowtest_sha256": sha256,
             "config": config_path(args), "out": str(args.out),
             "misfits": misfits(ident),
@@ -85,6 +85,11 @@ def _document(ident: Identification, args: argparse.Namespace, written: list[Pat
 
 
 def run(args: argparse.Namespace) -> int:
+    from ehss.codegen.design import design
+    from ehss.identify.fit import identify, misfits
+    from ehss.identify.fitted import write_fitted
+    from ehss.identify.plots import write_figures
+
     ui = ui_of(args)
     out = _out_path(args.out)
     test = read(args.flowtest)

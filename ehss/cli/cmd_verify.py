@@ -5,14 +5,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from typing import TYPE_CHECKING
 
-from ehss.codegen.build import Flavor
 from ehss.config import Config, load
-from ehss.codegen.design import design
-from ehss.codegen.host import HostController
-from ehss.codegen.verify import Report, envelope
 
 from .console import UI, log, ui_of
+
+if TYPE_CHECKING:
+    from ehss.codegen.verify import Report
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -26,6 +26,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 def prove(ui: UI, cfg: Config, cc: str = "gcc") -> Report:
     """Build cfg's C with cc and sweep the envelope, a progress bar for each."""
+    from ehss.codegen.build import Flavor
+    from ehss.codegen.design import design
+    from ehss.codegen.host import HostController
+    from ehss.codegen.verify import envelope
+
     with ui.progress(f"building the generated C with {cc}"):
         ctrl = HostController(cfg, Flavor(cc=cc))
     with ui.progress("sweeping the envelope (vectors)", total=0) as advance:

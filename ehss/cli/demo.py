@@ -5,8 +5,9 @@
 3. run the paper's heavy-load sine in closed loop without CAN, compensator off and on;
 4. run the same over the CAN bus (the default bus) with the plant as its own node.
 
-DIR defaults to build/demo; without --config the bundled paper bench is used. Every folder
-written holds config.toml and provenance.json.
+DIR defaults to build/demo; without --config the bundled paper bench is used, and its tables
+set the paper's numbers beside the runs (another bench is shown with its own figures alone).
+Every folder written holds config.toml and provenance.json.
 """
 
 from __future__ import annotations
@@ -15,32 +16,37 @@ import argparse
 import dataclasses
 import time
 from pathlib import Path
-from typing import Any
-
-from rich.console import Group, RenderableType
-from rich.text import Text
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 from ehss.config import Config
-from ehss.codegen.generate import generate
-from ehss.codegen.writer import write_files
-from ehss.hil.rig import hil_run as hil
-from ehss.hil.rig.can_bus import default_bus
-from ehss.hil.sim.paper import PAPER_DP_MPA, PAPER_MAX_ERROR_MM, PAPER_P1_MPA
-from ehss.hil.sim.scenarios import load as load_scenario
-from ehss.hil.sim.run_scenario import run_many
 
 from .cmd_verify import prove
 from .console import ui_of
 from .options import add_config_option, config_path, load_config, provenance, writable_out
 from .runs import plots_written, runs_table, write_run_provenance
 
+if TYPE_CHECKING:
+    from rich.console import RenderableType
+
+    from ehss.hil.rig.hil_run import HilResult
+
 DEFAULT_OUT = "build/demo"
 SCENARIO = "sine-heavy-load"
 RUNS = (False, True)    # compensator off, then on: the paper's comparison
 PAPER = ("ratio on/off {ratio:.2f} (paper {on:g}/{off:g} = {paper:.2f}); paper P_1 "
          "{p1[0]}-{p1[1]} MPa, valve drop {dp[0]}-{dp[1]} MPa")
-# the paper's number beside each run
-PAPER_COLUMN = ("paper max err mm", lambda s: f"{PAPER_MAX_ERROR_MM[s['compensator']]:.1f}")
+OWN = "ratio on/off {ratio:.2f} (this bench; the paper's numbers are for its own bench only)"
+
+Column = tuple[str, Callable[[dict[str, Any]], str]]
+
+
+def paper_columns(cfg: Config) -> Sequence[Column]:
+    """The paper's number beside each run, on the paper's bench; nothing on another."""
+    from ehss.hil.sim.paper import PAPER_MAX_ERROR_MM, is_papers_bench
+
+    if not is_papers_bench(cfg):
+        return ()
+    return (("paper max err mm", lambda s: f"{PAPER_MAX_ERROR_MM[s['compensator']]:.1f}"),)
 
 
 def add_parser(sub: Any) -> None:
@@ -54,41 +60,59 @@ def add_parser(sub: Any) -> None:
 
 def sim_step(cfg: Config, out_dir: str | Path) -> tuple[RenderableType, list[dict[str, Any]],
                                                          list[str]]:
-    """sine-heavy-load with and without the compensator, no CAN: the table beside the paper,
-    the summaries and the plots."""
+    """sine-heavy-load with and without the compensator, no CAN: the table (beside the paper
+    on the paper's bench), the summaries and the plots."""
+    from rich.console import Group
+    from rich.text import Text
+
+    from ehss.hil.sim.paper import PAPER_DP_MPA, PAPER_MAX_ERROR_MM, PAPER_P1_MPA
+    from ehss.hil.sim.run_scenario import run_many
+    from ehss.hil.sim.scenarios import load as load_scenario
+
     sc = load_scenario(SCENARIO, cfg.cylinder.stroke)
     t0 = time.perf_counter()
     recs, info = run_many(cfg, sc, RUNS, controller="fixed", out_dir=out_dir)
     wall = time.perf_counter() - t0
     err = {r.compensator: r.summary["max_abs_error_mm"] for r in recs}
     on, off = PAPER_MAX_ERROR_MM[True], PAPER_MAX_ERROR_MM[False]
+    paper = paper_columns(cfg)
+    ratio = err[True] / err[False]
     view = Group(
-        runs_table(info["summaries"], extra=[PAPER_COLUMN],
+        runs_table(info["summaries"], extra=paper,
                    title=f"{sc.name}: {sc.description}; {sc.periods:g} periods, "
                          f"{wall:.1f} s wall"),
-        Text(PAPER.format(ratio=err[True] / err[False], on=on, off=off, paper=on / off,
-                          p1=PAPER_P1_MPA, dp=PAPER_DP_MPA)),
+        Text(PAPER.format(ratio=ratio, on=on, off=off, paper=on / off, p1=PAPER_P1_MPA,
+                          dp=PAPER_DP_MPA) if paper else OWN.format(ratio=ratio)),
         Text("plots: " + ", ".join(info["plots"])))
     return view, info["summaries"], info["plots"]
 
 
 def hil_step(cfg: Config, out_dir: str | Path, bus: str | None = None,
-             node: str = "python") -> tuple[RenderableType, list[hil.HilResult]]:
+             node: str = "python") -> tuple[RenderableType, list[HilResult]]:
     """sine-heavy-load with and without the compensator over the default bus: the table and
     the runs."""
+    from ehss.hil.rig import hil_run as hil
+    from ehss.hil.rig.can_bus import default_bus
+    from ehss.hil.sim.scenarios import load as load_scenario
+
     sc = load_scenario(SCENARIO, cfg.cylinder.stroke)
     bus = bus or default_bus()
     results = hil.run_many(cfg, sc, RUNS, bus=bus, node=node, out_dir=out_dir)
-    view = runs_table([r.record.summary for r in results], extra=[PAPER_COLUMN],
+    view = runs_table([r.record.summary for r in results], extra=paper_columns(cfg),
                       title=f"HIL {sc.name}, lockstep: {sc.description}")
     return view, results
 
 
-def _step(title: str) -> Text:
+def _step(title: str) -> Any:
+    from rich.text import Text
+
     return Text(f"\n=== {title} ===", style="bold")
 
 
 def run(args: argparse.Namespace) -> int:
+    from ehss.codegen.generate import generate
+    from ehss.codegen.writer import write_files
+
     ui = ui_of(args)
     t0 = time.perf_counter()
     path = config_path(args)

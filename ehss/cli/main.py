@@ -1,8 +1,11 @@
 """The ehss command line (also python -m ehss): one module per subcommand, this file only
 dispatches.
 
-Each subcommand module exposes ``add_parser(subparsers)`` (registering its parser, with
-``set_defaults(run=...)``) and a ``run(args) -> int``. The global options (-v, -q, --json,
+Each subcommand module (:data:`COMMANDS`) exposes ``add_parser(subparsers)`` (registering its
+parser, with ``set_defaults(run=...)``) and a ``run(args) -> int``. Only the module of the
+command given is imported (every one for ``ehss --help`` or an unknown command), and a command
+imports what its work needs when it runs: ``ehss --version`` loads no subcommand at all. The
+global options (-v, -q, --json,
 --debug) are accepted before or after the subcommand; ``main`` makes the invocation's
 :class:`~ehss.cli.console.UI` from them (``args.ui``) and keeps the command line
 (``args.argv``) for the provenance of the output folders. A user error (:class:`EhssError`, or
@@ -12,22 +15,32 @@ a bad argument) is one line on stderr and exit code 2; a traceback only with ``-
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 import warnings
-from typing import Any, Sequence
+from typing import Any, Iterable, Sequence
 
 from ehss import __version__
 from ehss.config.errors import EhssError
 
-from . import (cmd_bench, cmd_config, cmd_decode, cmd_faults, cmd_firmware, cmd_generate,
-               cmd_hil, cmd_identify, cmd_init, cmd_report, cmd_sim, cmd_sweep, cmd_verify,
-               demo)
-from .console import UI
-
-# the subcommands in the order --help lists them
-SUBCOMMANDS = (cmd_init, cmd_config, cmd_generate, cmd_verify, cmd_sim, cmd_sweep, cmd_hil,
-               cmd_decode, cmd_faults, cmd_firmware, cmd_identify, cmd_bench, cmd_report, demo)
+# command name -> the module that defines it, in the order --help lists them
+COMMANDS = {
+    "init": "ehss.cli.cmd_init",
+    "config": "ehss.cli.cmd_config",
+    "generate": "ehss.cli.cmd_generate",
+    "verify": "ehss.cli.cmd_verify",
+    "sim": "ehss.cli.cmd_sim",
+    "sweep": "ehss.cli.cmd_sweep",
+    "hil": "ehss.cli.cmd_hil",
+    "decode": "ehss.cli.cmd_decode",
+    "faults": "ehss.cli.cmd_faults",
+    "firmware": "ehss.cli.cmd_firmware",
+    "identify": "ehss.cli.cmd_identify",
+    "bench": "ehss.cli.cmd_bench",
+    "report": "ehss.cli.cmd_report",
+    "demo": "ehss.cli.demo",
+}
 
 
 DESCRIPTION = ("Generate, prove, run in the loop and ship the laminar-flow compensator and P "
@@ -64,13 +77,39 @@ def _add_global_options(p: argparse.ArgumentParser, *, top: bool) -> None:
                    help="show tracebacks on errors")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def command_of(argv: Sequence[str]) -> str | None:
+    """The subcommand ``argv`` names: its first word that is not an option (no global option
+    takes a value), if that is a command; None otherwise (no command, --version, --help, a
+    misspelt command)."""
+    word = next((a for a in argv if not a.startswith("-")), None)
+    return word if word in COMMANDS else None
+
+
+def _asks_version(argv: Sequence[str]) -> bool:
+    """Whether argparse would print the version and stop: --version before any help option or
+    command word."""
+    first = next((a for a in argv if a in ("--version", "-h", "--help") or not a.startswith("-")),
+                 None)
+    return first == "--version"
+
+
+def commands_to_load(argv: Sequence[str]) -> list[str]:
+    """The commands whose modules ``argv`` needs: the one it names; none where it asks for the
+    version; else every one (for --help, and so that a misspelt command lists the choices)."""
+    command = command_of(argv)
+    if command:
+        return [command]
+    return [] if _asks_version(argv) else list(COMMANDS)
+
+
+def build_parser(commands: Iterable[str] = COMMANDS) -> argparse.ArgumentParser:
+    """The parser with the subcommands ``commands`` (only their modules are imported)."""
     parser = _Parser(prog="ehss", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"ehss {__version__}")
     _add_global_options(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for command in SUBCOMMANDS:
-        command.add_parser(sub)
+    for name in commands:
+        importlib.import_module(COMMANDS[name]).add_parser(sub)
     for p in sub.choices.values():
         _add_global_options(p, top=False)
     return parser
@@ -82,11 +121,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not debug:
         warnings.showwarning = _show_warning
     try:
-        parser = build_parser()
+        parser = build_parser(commands_to_load(argv))
         args = parser.parse_args(argv)
         if not getattr(args, "run", None):
             parser.print_help()
             return 2
+        from .console import UI
+
         ui = args.ui = UI(verbosity=args.verbose, quiet=args.quiet and not args.json,
                           json_mode=args.json)
         args.argv = ["ehss", *argv]

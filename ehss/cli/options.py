@@ -11,7 +11,6 @@ from typing import Any, Callable, Iterable
 
 from ehss.config import Config, load
 from ehss.config.errors import EhssError
-from ehss.codegen.provenance import write_provenance
 from ehss.config.resources import example_config
 
 from .console import log
@@ -92,6 +91,8 @@ def provenance(args: argparse.Namespace, out: Path, cfg: Config,
                files: Iterable[str | Path], *, can: bool = False) -> list[Path]:
     """The provenance files of an output folder (:mod:`ehss.codegen.provenance`), with this
     invocation's command line; returns the paths written."""
+    from ehss.codegen.provenance import write_provenance
+
     command = getattr(args, "argv", None) or ["ehss", str(getattr(args, "command", ""))]
     written = write_provenance(out, cfg, files, command=command, can=can)
     log.debug("provenance of %s: %s", out, ", ".join(p.name for p in written))

@@ -1,4 +1,4 @@
-"""Any python-can interface (issue 12): bus specs with options, python-can's own configuration
+"""Any python-can interface: bus specs with options, python-can's own configuration
 when --bus is not given, a missing driver in one line; the CAN log in python-can's formats with
 each frame's direction as the host sees it."""
 

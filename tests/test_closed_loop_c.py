@@ -30,7 +30,7 @@ from ehss.hil.sim.scenarios import load as load_scenario
 from ehss.hil.sim.sensors import Counts
 
 from .conftest import CONFIGS, EXAMPLES, ROOT
-from .issue10_configs import write_config
+from .per_edge_and_schedule_configs import write_config
 
 # a fast, wide sine: a pulling load drives the P loop into its limit; a pushing one drives the
 # chamber pressure past the supply's plausibility bound (EHSS_FAULT_P1_IMPLAUSIBLE)

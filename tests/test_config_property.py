@@ -1,5 +1,5 @@
 """Every config is refused with one line naming its key, or designed; the accepted ones
-generate C that compiles, proves and runs (issue 9 item 2).
+generate C that compiles, proves and runs.
 
 The bulk: ``EHSS_CONFIG_FUZZ_N`` (10,000 in `make test`) configs mutated from the two examples
 by a seeded generator (values scaled by powers of ten, limits and their neighbours, extremes,

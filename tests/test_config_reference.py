@@ -1,4 +1,4 @@
-"""The config reference (issue 12 item 1): docs/config.md and `ehss config --schema` generated
+"""The config reference: docs/config.md and `ehss config --schema` generated
 from the field metadata, up to date, valid, and agreeing with what the loader accepts."""
 
 from __future__ import annotations

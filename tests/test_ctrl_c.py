@@ -16,7 +16,7 @@ from ehss.codegen.cache import generated_dir
 from ehss.codegen.qformat import Q15_ONE, TOL_BACK_TO_BACK_LSB
 
 from .conftest import host_for
-from .issue10_configs import write_config
+from .per_edge_and_schedule_configs import write_config
 from .san_check import ForcedHost
 
 COMPILERS = ["gcc", "clang"]
@@ -320,7 +320,7 @@ def test_narrow_path_is_the_default_only_for_thumb1(any_cfg: config.Config,
 
 
 # --------------------------------------------------------------------------------------------
-# Issue 10: per-edge constants and the oil-temperature schedule
+# Per-edge constants and the oil-temperature schedule
 
 
 @pytest.fixture(scope="module")

@@ -36,10 +36,21 @@ def test_demo_runs_end_to_end(tmp_path: Path) -> None:
 
 def test_sim_table(bench_cfg: Config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     short = scenarios.load("sine-heavy-load").with_(periods=1.0)
-    monkeypatch.setattr(demo, "load_scenario", lambda name, stroke=None: short)
+    monkeypatch.setattr(scenarios, "load", lambda name, stroke=None: short)
     view, summaries, plots = demo.sim_step(bench_cfg, tmp_path)
     table = plain(view)
-    assert "0.8" in table and "0.4" in table  # the paper's numbers beside ours
+    assert "paper max err mm" in table and "paper 0.4/0.8" in table  # the paper's beside ours
     assert str(tmp_path / "error.png") in table and str(tmp_path / "error.png") in plots
     assert [s["compensator"] for s in summaries] == [False, True]
     assert (tmp_path / "comp-on" / "summary.json").exists()
+
+
+def test_another_bench_is_shown_without_the_papers_numbers(
+        alt_cfg: Config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    short = scenarios.load("sine-heavy-load").with_(periods=1.0)
+    monkeypatch.setattr(scenarios, "load", lambda name, stroke=None: short)
+    view, summaries, _plots = demo.sim_step(alt_cfg, tmp_path)
+    table = plain(view)
+    assert "paper max err mm" not in table and "0.4/0.8" not in table and "MPa, valve drop" \
+        not in table
+    assert "ratio on/off" in table and len(summaries) == 2

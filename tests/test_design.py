@@ -301,12 +301,12 @@ def test_a_constant_needing_an_impossible_shift_is_refused(value: float) -> None
 
 
 # --------------------------------------------------------------------------------------------
-# Issue 10: the proof over every constant set (both edges, every temperature of the table)
+# The proof over every constant set (both edges, every temperature of the table)
 
 
 @pytest.fixture(scope="module")
 def sched_design(tmp_path_factory: pytest.TempPathFactory) -> design.Design:
-    from .issue10_configs import write_config
+    from .per_edge_and_schedule_configs import write_config
     return design.design(write_config(tmp_path_factory.mktemp("cfg"), "scheduled",
                                       scheduled=True, per_edge=True))
 

@@ -1,4 +1,4 @@
-"""Cortex-M firmware (issue 5): every target builds under the strict flags with no output at all,
+"""Cortex-M firmware: every target builds under the strict flags with no output at all,
 its sizes and stack are reported, the ARM code run instruction by instruction in Unicorn gives
 the host's and the golden model's result on every vector, and the mps2 images boot in QEMU and
 print what the host computes."""
@@ -39,7 +39,7 @@ from .conftest import CONFIGS, host_for
 # (tests/install_system_packages.sh), so a missing tool fails with the FirmwareError that names it.
 
 N_VECTORS = 100_000  # per target, compensator and loop step each
-M0PLUS_COMP_BOUND = 250  # issue 13: instructions per ehss_compensate on Cortex-M0+, worst case
+M0PLUS_COMP_BOUND = 250  # instructions per ehss_compensate on Cortex-M0+, worst case
 
 _builds: dict[tuple[str, str], BuildResult] = {}
 
@@ -263,7 +263,7 @@ def test_arm_compensate_equals_host_and_golden(built: BuildResult,
 @pytest.mark.slow
 def test_m0plus_compensate_worst_case_within_the_bound(any_cfg: config.Config,
                                                        fw_root: Path) -> None:
-    """Issue 13, for each example config: on Cortex-M0+ the static worst case of
+    """For each example config: on Cortex-M0+ the static worst case of
     ehss_compensate (the longest path through its machine code) is at most 250 instructions,
     and every call measured in Unicorn (the edge table, then seeded random vectors), with the
     golden model's result, stays within it. Instruction counts are deterministic: exact, not

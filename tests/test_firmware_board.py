@@ -1,4 +1,4 @@
-"""The flash image itself, run from its reset vector on an emulated STM32F4 (Unicorn, issue 5).
+"""The flash image itself, run from its reset vector on an emulated STM32F4 (Unicorn).
 
 Nothing else executes the product image: QEMU has no STM32F4 board with bxCAN. Here the image
 boots as on the part (SP and PC from the vector table, RAM full of garbage), so the startup code

@@ -32,7 +32,7 @@ from ehss.hil.sim.sensors import quantise
 from ehss.codegen.cache import generated_dir
 
 from .conftest import missing_tool, run_until_a_peer_dies
-from .issue10_configs import write_config
+from .per_edge_and_schedule_configs import write_config
 
 EXAMPLES = package_dir("ehss.examples")
 

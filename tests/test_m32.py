@@ -1,4 +1,4 @@
-"""32-bit portability (issue 5): the generated C built with gcc -m32 (PLC runtimes are often
+"""32-bit portability: the generated C built with gcc -m32 (PLC runtimes are often
 32-bit x86 or ARM) passes the back-to-back test against the double model and gives the 64-bit
 host build's and the golden model's result on every vector. A 32-bit object cannot be loaded
 into this 64-bit Python, so it runs as a small executable (firmware/bench/vecrun.c) fed
@@ -158,9 +158,9 @@ def test_a32_arm_state_equals_host_and_golden(bench_cfg: config.Config, tmp_path
 
 def test_m32_per_edge_scheduled_compensate_equals_golden(
         tmp_path_factory: pytest.TempPathFactory) -> None:
-    """Issue 10's config (two different edges, 81 constant sets) at 32 bits: ehss_compensate
+    """The per-edge, scheduled config (two different edges, 81 constant sets) at 32 bits: ehss_compensate
     (the design set, each edge its own constants from the table) equals the golden model."""
-    from .issue10_configs import write_config
+    from .per_edge_and_schedule_configs import write_config
     tmp = tmp_path_factory.mktemp("m32sched")
     if not _can_build_m32(tmp):
         missing_tool("gcc -m32 cannot link (install Debian's gcc-multilib)")

@@ -1,4 +1,4 @@
-"""Plots that stay legible with many curves (issue 12): no two curves alike in colour and line
+"""Plots that stay legible with many curves: no two curves alike in colour and line
 style, legends outside the axes, the bench and its config hash on every figure. Checked on the
 matplotlib objects, not on pixels."""
 

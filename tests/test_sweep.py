@@ -24,7 +24,7 @@ from ehss.sweep.runner import Sweep
 from ehss.sweep.spec import NoEffectWarning, draw_cases, parse_all
 
 from .conftest import CONFIGS, EXAMPLES
-from .issue10_configs import write_config
+from .per_edge_and_schedule_configs import write_config
 
 # a short sine: 1 period of 1 Hz after 0.2 s of settling (the figures leave out 0.5 s)
 SHORT_SINE = """kind = "sine"

@@ -43,17 +43,18 @@ from ehss.firmware.wcet import static_worst_case
 from .result import Result
 
 OUT = cache_dir("bench") / "firmware"
-AIM_M3_COMP = 80  # the issue's aim: instructions per ehss_compensate on Cortex-M3
-AIM_M3_SCHEDULE = 1.25  # issue 10: the per-edge / scheduled compensator within 1.25 x 80
-AIM_M0PLUS_COMP = 250  # issue 13: instructions per ehss_compensate on Cortex-M0+, worst case
-AIM_M3_CYCLES = 1.25  # issue 13: M3 cycles at most this times the code before it
-AIM_M4F_VS_FLOAT = 1.5  # issue 13: M4F cycles at most this times the hard-float formula
-# ehss_compensate on Cortex-M3 before issue 13 (commit e81449f), estimated with the same table:
-# the most cycles any call takes (the worst-case path, which the edge table reaches), lo-hi.
-# The M3 machine code is unchanged since (the narrow path is for Thumb-1 only).
-BASELINE_M3_WORST_CYCLES = (119.0, 165.0)
-AIM_CORE_FLASH = 2048
-# the oil-temperature update functions of issue 10, whose cost is reported beside the calls
+# The firmware aims, each judged by goals() from what was measured:
+AIM_M3_COMP = 80  # instructions per ehss_compensate on Cortex-M3, worst case
+AIM_M3_SCHEDULE = 1.25  # ehss_compensate_with (a per-edge or scheduled set) within 1.25 x 80
+AIM_M0PLUS_COMP = 250  # instructions per ehss_compensate on Cortex-M0+, worst case
+AIM_M3_CYCLES = 1.25  # Cortex-M3 worst call at most this times the reference cycles below
+AIM_M4F_VS_FLOAT = 1.5  # Cortex-M4F cycles at most this times the hard-float formula
+# The reference for the Cortex-M3 cycles: the worst ehss_compensate call of the 32-bit
+# arithmetic path (the one every core but the M0+ runs; the M0+ has a narrow path of its own),
+# estimated with the same cycle table, lo-hi. The M3 aim holds that path to it.
+REFERENCE_M3_WORST_CYCLES = (119.0, 165.0)
+AIM_CORE_FLASH = 2048  # bytes of flash for the controller core (ehss_ctrl.o)
+# the oil-temperature update functions, whose cost is reported beside the calls
 UPDATE_FUNCTIONS = ("ehss_comp_for_temp", "ehss_loop_set_oil_temp", "ehss_compensate_with")
 TASK_ROOT = "ehss_task_poll"  # the control task's entry whose worst-case stack is reported
 
@@ -172,7 +173,8 @@ def _fmt_cyc(c: dict[str, tuple[float, float]]) -> str:
 
 
 def goals(rows: list[dict[str, Any]]) -> list[str]:
-    """Whether the issues' aims are met, from the rows measured (a target not measured: said)."""
+    """Whether the firmware aims are met, one line each named by what it holds, from the rows
+    measured (a target not measured: said)."""
     by = {r["target"]: r for r in rows}
     out = []
     m3 = by.get("cortex-m3")
@@ -180,7 +182,7 @@ def goals(rows: list[dict[str, Any]]) -> list[str]:
         worst = m3["static"]["ehss_compensate"]
         w = worst if worst is not None else m3["comp"][2]
         ok = "met" if w <= AIM_M3_COMP else "NOT met"
-        out.append(f"aim <= {AIM_M3_COMP} instructions per ehss_compensate on Cortex-M3: {ok} "
+        out.append(f"M3 static bound <= {AIM_M3_COMP} instructions per ehss_compensate: {ok} "
                    f"(worst case from the code {worst}, seen {m3['comp'][2]}, mean "
                    f"{m3['comp'][1]:.1f})")
     if m3:
@@ -188,8 +190,9 @@ def goals(rows: list[dict[str, Any]]) -> list[str]:
                                                           "ehss_compensate_with")) if w)
         limit = AIM_M3_SCHEDULE * AIM_M3_COMP
         ok = "met" if worst <= limit else "NOT met"
-        out.append(f"aim (issue 10): ehss_compensate and ehss_compensate_with on Cortex-M3 at "
-                   f"most {AIM_M3_SCHEDULE} x {AIM_M3_COMP} = {limit:g} instructions: {ok} "
+        out.append(f"M3 static bound with per-edge or scheduled constant sets <= "
+                   f"{AIM_M3_SCHEDULE} x {AIM_M3_COMP} = {limit:g} instructions "
+                   f"(ehss_compensate and ehss_compensate_with): {ok} "
                    f"(worst case from the code {m3['static']['ehss_compensate']} and "
                    f"{m3['static']['ehss_compensate_with']}; the updates "
                    f"ehss_comp_for_temp {m3['static']['ehss_comp_for_temp']}, "
@@ -198,21 +201,21 @@ def goals(rows: list[dict[str, Any]]) -> list[str]:
     if m0:
         worst = m0["static"]["ehss_compensate"]
         ok = "met" if worst is not None and worst <= AIM_M0PLUS_COMP else "NOT met"
-        out.append(f"aim <= {AIM_M0PLUS_COMP} instructions per ehss_compensate on Cortex-M0+, "
-                   f"worst case: {ok} (worst case from the code {worst if worst else '-'}, seen "
+        out.append(f"M0+ static bound <= {AIM_M0PLUS_COMP} instructions per ehss_compensate: "
+                   f"{ok} (worst case from the code {worst if worst else '-'}, seen "
                    f"{m0['comp'][2]}, mean {m0['comp'][1]:.1f})")
     else:
-        out.append(f"aim <= {AIM_M0PLUS_COMP} instructions on Cortex-M0+: not measured")
+        out.append(f"M0+ static bound <= {AIM_M0PLUS_COMP} instructions: not measured")
     if m3:
         lo, hi = m3["cycles"]["comp"]["max"]
-        b_lo, b_hi = BASELINE_M3_WORST_CYCLES
+        b_lo, b_hi = REFERENCE_M3_WORST_CYCLES
         ratio = max(lo / b_lo, hi / b_hi)
         ok = "met" if ratio <= AIM_M3_CYCLES else "NOT met"
-        out.append(f"aim: Cortex-M3 cycles within {AIM_M3_CYCLES}x of the code before issue 13: "
-                   f"{ok} (worst call {lo:.0f}-{hi:.0f} cycles against {b_lo:.0f}-{b_hi:.0f}: "
+        out.append(f"M3 worst call <= {AIM_M3_CYCLES} x the reference {b_lo:.0f}-{b_hi:.0f} "
+                   f"cycles (the 32-bit path): {ok} (worst call {lo:.0f}-{hi:.0f} cycles: "
                    f"{ratio:.2f}x)")
     else:
-        out.append(f"aim: Cortex-M3 cycles within {AIM_M3_CYCLES}x: not measured")
+        out.append(f"M3 worst call <= {AIM_M3_CYCLES} x the reference cycles: not measured")
     m4 = by.get("cortex-m4f")
     if m4:
         cy = m4["cycles"]
@@ -223,12 +226,12 @@ def goals(rows: list[dict[str, Any]]) -> list[str]:
             worst_ratio = max(worst_ratio, ratio)
             parts.append(f"{k} {flo:.0f}-{fhi:.0f} against {glo:.0f}-{ghi:.0f}: {ratio:.2f}x")
         ok = "met" if worst_ratio <= AIM_M4F_VS_FLOAT else "NOT met"
-        out.append(f"aim: Cortex-M4F cycles at most {AIM_M4F_VS_FLOAT}x the hard-float formula: "
-                   f"{ok} ({'; '.join(parts)}; the ratio of the low ends and of the high ends, "
+        out.append(f"M4F cycles <= {AIM_M4F_VS_FLOAT} x the hard-float formula: {ok} "
+                   f"({'; '.join(parts)}; the ratio of the low ends and of the high ends, "
                    "the larger)")
     else:
-        out.append(f"aim: Cortex-M4F at most {AIM_M4F_VS_FLOAT}x the float formula: "
-                   "not measured")
+        out.append(f"M4F cycles <= {AIM_M4F_VS_FLOAT} x the hard-float formula: not "
+                   "measured")
     return out
 
 
@@ -275,7 +278,7 @@ def tables(rows: list[dict[str, Any]]) -> list[RenderableType]:
         table(("target", *UPDATE_FUNCTIONS),
               [(r["target"], *(f"{_fmt(r['updates'][f])} (worst {cell(r['static'], f)})"
                                for f in UPDATE_FUNCTIONS)) for r in rows],
-              title="Oil-temperature updates (issue 10): instructions per call, min / mean / "
+              title="Oil-temperature updates: instructions per call, min / mean / "
                     "max over temperatures across and beyond the table (ehss_compensate_with: "
                     "the coldest set, the compensator vectors), and the worst case from the "
                     "code"),
@@ -300,7 +303,7 @@ def tables(rows: list[dict[str, Any]]) -> list[RenderableType]:
                for r in rows], right=range(1, 7),
               title="Flash and RAM (bytes; controller core = ehss_ctrl.o, + the libgcc helpers "
                     "it needs; image = the whole flash image, bss includes the reserved stack)"),
-        Text(f"aim: controller core under {AIM_CORE_FLASH} B of flash: "
+        Text(f"controller core < {AIM_CORE_FLASH} B of flash: "
              + ", ".join(f"{r['target']} "
                          f"{'met' if r['core_flash'] < AIM_CORE_FLASH else 'NOT met'}"
                          f"{'' if r['core_flash'] < AIM_CORE_FLASH else ' with helpers'}"

@@ -1,5 +1,6 @@
-"""Configs of issue 10 for the compensator's tests: the bench with two different compensated
-edges, and the bench with a Walther oil and the oil-temperature schedule (20..60 degC)."""
+"""Configs with more than one constant set, for the compensator's tests: the bench with two
+different compensated edges, and the bench with a Walther oil and the oil-temperature schedule
+(20..60 degC)."""
 
 from __future__ import annotations
 

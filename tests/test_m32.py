@@ -158,8 +158,9 @@ def test_a32_arm_state_equals_host_and_golden(bench_cfg: config.Config, tmp_path
 
 def test_m32_per_edge_scheduled_compensate_equals_golden(
         tmp_path_factory: pytest.TempPathFactory) -> None:
-    """The per-edge, scheduled config (two different edges, 81 constant sets) at 32 bits: ehss_compensate
-    (the design set, each edge its own constants from the table) equals the golden model."""
+    """The per-edge, scheduled config (two different edges, 81 constant sets) at 32 bits:
+    ehss_compensate (the design set, each edge its own constants from the table) equals the
+    golden model."""
     from .per_edge_and_schedule_configs import write_config
     tmp = tmp_path_factory.mktemp("m32sched")
     if not _can_build_m32(tmp):

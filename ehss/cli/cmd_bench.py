@@ -3,7 +3,8 @@
 Benchmarks measure; they are never asserted in tests. Each area (startup: the time a command
 takes to start, ctrl, plant, realtime, can, firmware, compare: the compensator against plants
 that are not its model, and sweep) contributes a bench function returning its numbers and its
-tables (its module, ehss.bench.NAME, is imported when it runs); this command runs them in turn, prints the tables and writes bench.txt (the tables), bench.json (the numbers),
+tables (its module, ehss.bench.NAME, is imported when it runs); this command runs them in
+turn, prints the tables and writes bench.txt (the tables), bench.json (the numbers),
 config.toml and provenance.json into DIR (default build/bench).
 """
 

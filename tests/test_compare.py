@@ -1,8 +1,8 @@
 """The compensator against plants that are not its model (ehss.bench.compare): on every plant
 case, the paper's law with Table 1 and with other parameters, the critical-pressure law, the
-flow map of examples/flowtest.csv and the warm-up, the compensator identified from the plant's own flow
-test is at least as good as the Table 1 compensator (short runs: one sine period, 4 inputs x
-2 drops). Recovering a paper-law plant's parameters within their intervals is
+flow map of examples/flowtest.csv and the warm-up, the compensator identified from the plant's
+own flow test is at least as good as the Table 1 compensator (short runs: one sine period, 4
+inputs x 2 drops). Recovering a paper-law plant's parameters within their intervals is
 tests/test_identify.py's.
 
 "At least as good" is the compensated flow error on every case (what a compensator is for), and

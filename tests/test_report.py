@@ -107,6 +107,12 @@ def test_config_report_has_every_section_with_its_data(config_report: Path) -> N
     assert "8,388,608" in page.text["verify"]        # the vectors of the envelope
     for key in ("max_abs_error_mm", "rms_error_mm", "compensator on", "compensator off"):
         assert key in page.text["closed-loop"]
+    top = page.text["verdict"]            # what the reader decides on comes first
+    assert "verdict-PASS" in page.classes["verdict"]
+    for words in ("generated C against the double model", "closed loop", "firmware aims",
+                  "laminar flow (Re < R_c)", "paper max error", "P_S 5 MPa"):
+        assert words in top, words
+    assert "{" not in config_report.read_text().split("<body>", 1)[1], "a raw dictionary"
     for frame_id in ("0x101", "0x102", "0x111", "0x201", "0x301"):
         assert frame_id in page.text["can"]
     assert "Pa" in page.text["can"] and "UCmd" in page.text["can"]
@@ -220,10 +226,10 @@ def test_run_dir_report_shows_what_is_there_and_escapes_it(tmp_path: Path) -> No
     page = Page(html)
     assert not page.attrs("script")
     assert "not-run" in page.classes["verify"] and "not-run" in page.classes["firmware"]
-    for sid in ("files", "quantities", "can", "closed-loop"):
+    for sid in ("files", "quantities", "can", "closed-loop", "verdict"):
         assert "not-run" not in page.classes[sid], sid
     assert "0.9" in page.text["closed-loop"] and "fake.png is not a PNG" in page.text[
-        "closed-loop"]
+        "verdict"]
     assert [a["alt"] for a in page.attrs("img")] == ["sim: line.png"]
     manifest = (run / "gen" / "manifest.json").read_bytes()
     assert hashlib.sha256(manifest).hexdigest() in page.text["files"]

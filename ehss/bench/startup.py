@@ -20,7 +20,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 from rich.text import Text
 
@@ -92,7 +92,7 @@ def bench(cfg: Config, config_path: str | None = None) -> Result:
                     ("ehss --version", [*_ehss(), "--version"], ["--version"]),
                     (f"ehss generate {Path(path).name}", [*_ehss(), "generate", path, "-o", tmp],
                      ["generate", path, "-o", tmp])]
-        rows = []
+        rows: list[dict[str, Any]] = []
         for name, argv, probe in commands:
             ts = _seconds(argv)
             rows.append({"command": name, "median_s": statistics.median(ts), "min_s": min(ts),

@@ -4,8 +4,12 @@ For a CONFIG (TOML) everything is run now: the generated files with their sizes 
 Q format and proven range of every quantity, ``verify``, the paper's sine-heavy-load in closed
 loop with the compensator off and on (plots embedded), the CAN message set, and the firmware
 size, stack and cost tables (``--firmware-target``, default cortex-m3; ``--no-firmware`` skips
-them). ``--runs DIR`` shows the closed-loop runs already in DIR (e.g. ``ehss demo``'s, over CAN
-too) instead of a simulation run now. For a RUN_DIR (an output folder of ``ehss demo``,
+them; without the ARM cross toolchain on PATH the page says so there and a warning line on
+stderr names what to install, the rest of the page is made). ``--runs DIR`` shows the
+closed-loop runs already in DIR (e.g. ``ehss demo``'s, over CAN too) instead of a simulation
+run now. The page opens with the verdict, the bench's figures, what the compensator does on
+this bench and the plots; the paper's numbers are beside the runs only on the paper's bench
+and scenario. For a RUN_DIR (an output folder of ``ehss demo``,
 ``generate``, ``sim``, ``hil`` or ``firmware``) the page shows what the folder holds; what it
 lacks says "not run".
 """
@@ -14,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+import sys
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -87,6 +92,9 @@ def run(args: argparse.Namespace) -> int:
     write_page(render_page(report), out)
     not_run = [s.title for s in report.sections if s.not_run]
     ui = ui_of(args)
+    for line in report.lacking:     # what this machine lacks for the rest of the page
+        if not ui.quiet:
+            print(f"ehss: warning: {line}", file=sys.stderr)
     if ui.people:     # one line, unwrapped: the path to open and what the page lacks
         print(f"wrote {out}" + (f" (not run: {'; '.join(not_run)})" if not_run else ""))
     ui.emit({"command": "report", "out": str(out), "not_run": not_run})

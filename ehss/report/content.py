@@ -1,8 +1,10 @@
 """What the report page shows: its sections as tables and plots, formatted here (the template only
 substitutes), and the builders both sources share (a config run now, or a run folder read).
 
-Every section of :data:`SECTIONS` is on every page: one without data says why (``not_run``)
-rather than vanishing.
+Every section of :data:`SECTIONS` is on every page, in that order: first what the reader decides
+on (the verdict, the bench's figures, the plots: :mod:`ehss.report.verdict`), then the details,
+the provenance last. A section without data says why (``not_run``) rather than vanishing. Every
+value is a formatted cell (:func:`cell`): no raw dictionary reaches the page.
 """
 
 from __future__ import annotations
@@ -15,17 +17,18 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 from ehss.config.errors import EhssError
-from ehss.hil.sim.paper import PAPER_MAX_ERROR_MM
+from ehss.hil.sim.paper import PAPER_MAX_ERROR_MM, PAPER_SCENARIO
 
 # id -> title, in page order
 SECTIONS = {
-    "overview": "Overview",
-    "files": "Generated files",
-    "quantities": "Quantities: Q format and proven range",
-    "verify": "Verification against the double model",
+    "verdict": "Verdict and the bench's figures",
     "closed-loop": "Closed-loop results",
-    "can": "CAN message set",
+    "verify": "Verification against the double model",
+    "quantities": "Quantities: Q format and proven range",
     "firmware": "Firmware size and cost",
+    "can": "CAN message set",
+    "files": "Generated files",
+    "overview": "About this report",
 }
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -62,17 +65,32 @@ class Section:
     verdict: str = ""          # "PASS" / "FAIL" where the section has one
     note: str = ""             # what part of the section was not run, and why
     not_run: str = ""          # why the section has no data at all ("" when it has)
+    lead: list[str] = field(default_factory=list)   # sentences above the tables
 
 
 @dataclass
 class Report:
-    """The page: a title and one :class:`Section` per entry of :data:`SECTIONS`, in order."""
+    """The page: a title and one :class:`Section` per entry of :data:`SECTIONS`, in order;
+    ``lacking``: what this machine lacks for a section (one line each, for stderr too)."""
 
     title: str
     sections: list[Section]
+    lacking: list[str] = field(default_factory=list)
 
 
-def assemble(title: str, found: Mapping[str, Section], missing: Mapping[str, str]) -> Report:
+@dataclass
+class RunGroup:
+    """The runs of one summary.json: where they are, their summaries, their PNG plots, and
+    whether they are the paper's experiment (its numbers are shown beside them only then)."""
+
+    title: str
+    summaries: Sequence[Mapping[str, Any]]
+    plots: Sequence[Path] = ()
+    papers: bool = False
+
+
+def assemble(title: str, found: Mapping[str, Section], missing: Mapping[str, str],
+             lacking: Sequence[str] = ()) -> Report:
     """Every section of :data:`SECTIONS` in order: the one ``found`` or, for a section not
     found, a "not run" section with its reason from ``missing``."""
     secs = []
@@ -81,12 +99,13 @@ def assemble(title: str, found: Mapping[str, Section], missing: Mapping[str, str
             secs.append(found[sid])
         else:
             secs.append(Section(sid, stitle, not_run=missing.get(sid, "no data")))
-    return Report(title, secs)
+    return Report(title, secs, list(lacking))
 
 
 def cell(v: Any) -> str:
     """A value as a table cell: floats to 6 significant digits, ints with thousands separators,
-    lists and mappings as JSON, None as a dash."""
+    None as a dash; a mapping as "key value, ..." and a list as its cells joined (mappings in
+    a list by "; "), never as a dictionary's text."""
     if v is None:
         return "-"
     if isinstance(v, bool):
@@ -95,8 +114,11 @@ def cell(v: Any) -> str:
         return f"{v:,}"
     if isinstance(v, float):
         return f"{v:.6g}"
-    if isinstance(v, (list, tuple, dict)):
-        return json.dumps(v, sort_keys=isinstance(v, dict))
+    if isinstance(v, dict):
+        return ", ".join(f"{k} {cell(x)}" for k, x in v.items()) or "-"
+    if isinstance(v, (list, tuple)):
+        sep = "; " if any(isinstance(x, dict) for x in v) else ", "
+        return sep.join(cell(x) for x in v) or "none"
     return str(v)
 
 
@@ -121,6 +143,64 @@ def _flatten(prefix: str, v: Any) -> Iterable[tuple[str, Any]]:
         yield prefix, v
 
 
+def _key_values(caption: str, values: Mapping[str, Any]) -> Table:
+    """A what/value table of a mapping, nested mappings as dotted keys."""
+    return Table(caption, ("key", "value"), [(k, cell(v)) for k, v in _flatten("", dict(values))])
+
+
+def _per_row(caption: str, first: str, rows: Mapping[str, Any]) -> Table:
+    """One row per entry of ``rows`` (name -> mapping), one column per key any entry has."""
+    flat = {name: dict(_flatten("", _mapping(r))) for name, r in rows.items()}
+    keys = list(dict.fromkeys(k for r in flat.values() for k in r))
+    return Table(caption, (first, *keys),
+                 [(name, *(cell(r.get(k)) for k in keys)) for name, r in flat.items()])
+
+
+# the manifest's top-level constants, by what they are about (what no group names, and no
+# section shows elsewhere, goes into "other design constants")
+CONSTANT_GROUPS = (
+    ("Sensors and the control period", ("pressure_lsb_pa", "pressure_max_counts",
+                                        "position_lsb_m", "position_max_counts",
+                                        "sample_period_s", "q15_one")),
+    ("The compensator's law (docs/math.md)", ("nominal_supply_drop_pa", "delta_min", "lambda",
+                                              "mu", "error_bound_lsb")),
+)
+SHOWN_ELSEWHERE = ("proof", "can", "name", "generator_version", "config_sha256", "compensator",
+                   "loop")
+
+
+def constants_tables(manifest: Mapping[str, Any]) -> list[Table]:
+    """The design constants of manifest.json grouped for reading: the sensors, the law, the
+    compensator in fixed point (a row per edge, a row per oil-temperature set), the loop."""
+    tables = [_key_values(f"{caption} (manifest.json)",
+                          {k: manifest[k] for k in keys if k in manifest})
+              for caption, keys in CONSTANT_GROUPS]
+    comp = _mapping(manifest.get("compensator"))
+    edges = _mapping(comp.get("edges"))
+    sched = _mapping(comp.get("oil_temp_schedule"))
+    tables.append(_key_values("The compensator in fixed point (manifest.json \"compensator\")",
+                              {k: v for k, v in comp.items()
+                               if k not in ("edges", "oil_temp_schedule")}))
+    if edges:
+        tables.append(_per_row("Each compensated edge's constants (P->A for u >= 0, A->T for "
+                               "u < 0)", "edge", {k.upper(): v for k, v in edges.items()}))
+    if sched:
+        tables.append(_key_values("The oil-temperature schedule",
+                                  {k: v for k, v in sched.items() if k != "sets"}))
+        sets = [s for s in sched.get("sets") or [] if isinstance(s, dict)]
+        if sets:
+            tables.append(_per_row("Its constant sets, one a row", "set",
+                                   {str(i): s for i, s in enumerate(sets)}))
+    if "loop" in manifest:
+        tables.append(_key_values("The position loop (manifest.json \"loop\")",
+                                  _mapping(manifest["loop"])))
+    grouped = {k for _c, keys in CONSTANT_GROUPS for k in keys} | set(SHOWN_ELSEWHERE)
+    other = {k: v for k, v in manifest.items() if k not in grouped}
+    if other:
+        tables.append(_key_values("Other design constants (manifest.json)", other))
+    return tables
+
+
 def quantities_section(manifest: Mapping[str, Any]) -> Section:
     """The proof table of manifest.json (every intermediate's C type, Q format and proven
     range) and the design constants beside it."""
@@ -133,14 +213,12 @@ def quantities_section(manifest: Mapping[str, Any]) -> Section:
         if not isinstance(r, dict):
             raise EhssError(f"manifest.json: a \"proof\" entry is not an object: {r!r:.60}")
         rows.append(tuple(cell(r.get(k)) for k in keys))
-    constants = [(k, cell(v)) for k, v in _flatten("", {k: v for k, v in manifest.items()
-                                                       if k not in ("proof", "can")})]
     return Section("quantities", SECTIONS["quantities"], tables=[
         Table("Every quantity of the generated arithmetic (manifest.json \"proof\"): range "
               "proven over the whole input envelope", ("quantity", "C type", "Q format", "LSB",
                                                        "proven min", "proven max", "type limit",
                                                        "spare bits", "what it is"), rows),
-        Table("Design constants (manifest.json)", ("key", "value"), constants)])
+        *constants_tables(manifest)])
 
 
 def verify_section(rows: Sequence[tuple[str, str]], ok: bool, note: str) -> Section:
@@ -162,32 +240,39 @@ def _run_label(s: Mapping[str, Any]) -> str:
     return label + (f" ({cell(s['controller'])})" if "controller" in s else "")
 
 
-def run_group_table(title: str, summaries: Sequence[Mapping[str, Any]]) -> Table:
-    """One group of runs (a summary.json): one column per run, one row per summary key."""
+PAPER_NOTE = (f"paper (Zeng, Tan, Yang 2021, sec. 6.3), {PAPER_SCENARIO} on its bench: max error "
+              f"{PAPER_MAX_ERROR_MM[False]:g} mm without, {PAPER_MAX_ERROR_MM[True]:g} mm with "
+              "the compensator")
+
+
+def run_group_table(group: RunGroup) -> Table:
+    """One group of runs (a summary.json): one column per run, one row per summary key; the
+    paper's numbers in its note where the runs are the paper's experiment."""
+    summaries = group.summaries
     keys = list(dict.fromkeys([*(k for k in SUMMARY_KEYS if any(k in s for s in summaries)),
                                *(k for s in summaries for k in s)]))
     rows = [(k, *(cell(s.get(k)) for s in summaries)) for k in keys]
-    note = ""
-    if any(s.get("scenario") == "sine-heavy-load" for s in summaries):
-        note = (f"paper (Zeng, Tan, Yang 2021, sec. 6.3), sine-heavy-load: max error "
-                f"{PAPER_MAX_ERROR_MM[False]:g} mm without, {PAPER_MAX_ERROR_MM[True]:g} mm "
-                "with the compensator")
-    return Table(title, ("summary key", *(_run_label(s) for s in summaries)), rows, note)
+    return Table(group.title, ("summary key", *(_run_label(s) for s in summaries)), rows,
+                 PAPER_NOTE if group.papers else "")
 
 
-def closed_loop_section(groups: Sequence[tuple[str, Sequence[Mapping[str, Any]],
-                                               Sequence[Path]]]) -> Section:
-    """(title, summaries, PNG files) per group of runs."""
-    sec = Section("closed-loop", SECTIONS["closed-loop"])
-    for title, summaries, pngs in groups:
-        sec.tables.append(run_group_table(title, summaries))
-        for p in pngs:
+def plots_of(groups: Sequence[RunGroup]) -> tuple[list[Plot], str]:
+    """The PNG plots of every group, embedded, and a note naming the files left out."""
+    plots, note = [], ""
+    for g in groups:
+        for p in g.plots:
             plot = embed_png(p)
             if plot is None:
-                sec.note += f"{title}: {p.name} is not a PNG, left out. "
+                note += f"{g.title}: {p.name} is not a PNG, left out. "
             else:
-                sec.plots.append(Plot(f"{title}: {plot.name}", plot.data_uri))
-    return sec
+                plots.append(Plot(f"{g.title}: {plot.name}", plot.data_uri))
+    return plots, note
+
+
+def closed_loop_section(groups: Sequence[RunGroup]) -> Section:
+    """Every summary key of every run, a table per group (the plots are the verdict's)."""
+    return Section("closed-loop", SECTIONS["closed-loop"],
+                   tables=[run_group_table(g) for g in groups])
 
 
 def can_section(db: Any, manifest_can: Mapping[str, Any], where: str) -> Section:

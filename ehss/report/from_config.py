@@ -4,7 +4,10 @@ sine-heavy-load in closed loop without CAN with the compensator off and on
 (:func:`ehss.hil.sim.run_scenario.run_many`, its plots embedded), the CAN set from the generated
 DBC, and for each firmware target the size and stack reports and the cost tables of the firmware
 benchmark (:func:`ehss.bench.firmware.measure`). With a folder of runs already made (``--runs``,
-e.g. ``ehss demo``'s output with its runs over CAN) the closed-loop section shows those instead."""
+e.g. ``ehss demo``'s output with its runs over CAN) the closed-loop section shows those instead.
+
+Without the ARM cross toolchain on PATH the firmware section says what is missing and the rest
+of the page is made as usual (``Report.lacking`` names it for the command's warning line)."""
 
 from __future__ import annotations
 
@@ -23,13 +26,16 @@ from ehss.codegen.design import design
 from ehss.codegen.generate import generate
 from ehss.codegen.host import HostController
 from ehss.codegen.verify import envelope
-from ehss.hil.sim.scenarios import load as load_scenario
+from ehss.firmware.toolchain import FirmwareError, check_toolchain
+from ehss.hil.sim.paper import is_papers_run
 from ehss.hil.sim.run_scenario import run_many
+from ehss.hil.sim.scenarios import load as load_scenario
 
-from .content import (SECTIONS, Report, Section, Table, assemble, can_section,
+from .content import (SECTIONS, Report, RunGroup, Section, Table, assemble, can_section,
                       closed_loop_section, files_section, firmware_size_tables, overview,
                       quantities_section, read_json, verify_section)
 from .from_run_dir import found_files, run_groups
+from .verdict import Check, aims_check, run_check, verdict_section
 
 SCENARIO = "sine-heavy-load"     # the paper's closed-loop comparison
 FIRMWARE_VECTORS = 5000          # compensator vectors (edge table + random) per target
@@ -70,20 +76,31 @@ def cost_tables(rows: Sequence[dict[str, Any]]) -> list[Table]:
         Table("Full control period through the control task (ehss_task_poll: unpack, E2E, loop "
               "step, command packed; instructions min / mean / max)", ("target", "period"),
               [(r["target"], _mmm(r["task_step"])) for r in rows]),
-        Table("The firmware aims of the issues (ehss bench's verdicts)", ("aim",),
+        Table("The firmware aims (as ehss bench judges them)", ("aim",),
               [(line,) for line in goals(list(rows))]),
     ]
 
 
-def firmware_section(cfg: Config, targets: Sequence[str]) -> Section:
+def firmware_section(cfg: Config, targets: Sequence[str]) -> tuple[Section, list[str]]:
+    """The firmware section of ``targets`` and the aims' lines."""
     out_root = cache_dir("report") / "firmware"
     rows = [measure(cfg, t, FIRMWARE_VECTORS, out_root) for t in targets]
     tables = [t for name in targets
               for t in firmware_size_tables(read_json(out_root / name / "size.json"))]
-    return Section("firmware", SECTIONS["firmware"], tables=[*tables, *cost_tables(rows)])
+    return (Section("firmware", SECTIONS["firmware"], tables=[*tables, *cost_tables(rows)]),
+            goals(list(rows)))
 
 
-def closed_loop_of_runs(cfg: Config, runs: Path) -> Section:
+def missing_toolchain() -> str:
+    """What the firmware section lacks on this machine ("" when the cross toolchain is there)."""
+    try:
+        check_toolchain()
+    except FirmwareError as e:
+        return f"{e} (make system installs them)"
+    return ""
+
+
+def closed_loop_of_runs(cfg: Config, runs: Path) -> list[RunGroup]:
     """The closed-loop runs already in ``runs`` (e.g. ``ehss demo``'s sim/ and hil/), once the
     generated C there, if any, is seen to be from ``cfg``."""
     sha = config_sha256(cfg)
@@ -93,27 +110,26 @@ def closed_loop_of_runs(cfg: Config, runs: Path) -> Section:
         if made_from != sha:
             raise EhssError(f"--runs {runs}: {m} is from another config (sha256 {made_from}), "
                             f"not this one ({sha})")
-    groups = run_groups(runs)
+    groups = run_groups(runs, cfg)
     if not groups:
         raise EhssError(f"--runs {runs}: no summary.json of ehss sim or hil there")
-    return closed_loop_section(groups)
+    return groups
 
 
-def own_sim(cfg: Config) -> Section:
-    """The paper's closed-loop comparison run now, its plots embedded."""
+def own_sim(cfg: Config, tmp: Path) -> list[RunGroup]:
+    """The paper's closed-loop scenario run now (compensator off and on), its plots in ``tmp``."""
     sc = load_scenario(SCENARIO, cfg.cylinder.stroke)
-    with tempfile.TemporaryDirectory(prefix="ehss-report-") as tmp:
-        _recs, info = run_many(cfg, sc, (False, True), controller="fixed", out_dir=tmp)
-        return closed_loop_section([(
-            f"ehss sim {SCENARIO}: {sc.description}, controller fixed (the generated C), "
-            "no CAN", info["summaries"], [Path(p) for p in info["plots"]])])
+    _recs, info = run_many(cfg, sc, (False, True), controller="fixed", out_dir=tmp)
+    return [RunGroup(f"ehss sim {SCENARIO}: {sc.description}, controller fixed (the generated "
+                     "C), no CAN", info["summaries"], [Path(p) for p in info["plots"]],
+                     papers=is_papers_run(cfg, sc))]
 
 
 def report_for_config(path: str, cfg: Config, *, command: str, date: str,
                       firmware_targets: Sequence[str], runs: Path | None = None) -> Report:
     """Run what the page needs for ``cfg`` (loaded from ``path``) and return the page; with
     ``runs``, the closed-loop results are those in that folder instead of a run made now."""
-    closed_loop = None if runs is None else closed_loop_of_runs(cfg, runs)  # checked first
+    given = None if runs is None else closed_loop_of_runs(cfg, runs)  # checked first
     files = generate(cfg)
     manifest = json.loads(files["manifest.json"])
     found = {
@@ -129,12 +145,28 @@ def report_for_config(path: str, cfg: Config, *, command: str, date: str,
     found["verify"] = verify_section(result.rows(), result.ok,
                                      "the generated C (gcc -O2, strict warnings) against the "
                                      "double model and the golden integer model")
-    found["closed-loop"] = own_sim(cfg) if closed_loop is None else closed_loop
+    checks = [Check("generated C against the double model", "PASS" if result.ok else "FAIL",
+                    f"max |C - double| {result.max_err_lsb:.4f} LSB (bound "
+                    f"{result.bound_lsb:.4f} LSB) over {result.vectors:,} vectors; "
+                    f"{result.golden_mismatches} differences from the golden integer model")]
     found["can"] = can_section(load_dbc(files["ehss.dbc"]), manifest.get("can", {}),
                                "the generated ehss.dbc")
-    missing = {}
-    if firmware_targets:
-        found["firmware"] = firmware_section(cfg, firmware_targets)
+    missing, lacking, goal_lines = {}, [], None
+    toolchain = missing_toolchain() if firmware_targets else ""
+    if not firmware_targets:
+        missing["firmware"] = why = "not run: --no-firmware"
+    elif toolchain:
+        missing["firmware"] = why = f"not run: {toolchain}"
+        lacking.append(f"the firmware section was not run: {toolchain}")
     else:
-        missing["firmware"] = "not run: --no-firmware"
-    return assemble(f"ehss report: {cfg.name}", found, missing)
+        found["firmware"], goal_lines = firmware_section(cfg, firmware_targets)
+        why = ""
+    with tempfile.TemporaryDirectory(prefix="ehss-report-") as tmp:
+        groups = own_sim(cfg, Path(tmp)) if given is None else given
+        found["closed-loop"] = closed_loop_section(groups)
+        checks += [run_check(g) for g in groups]
+        checks.append(aims_check(goal_lines, "no ARM cross toolchain on this machine (see "
+                                 f"{SECTIONS['firmware']})" if toolchain
+                                 else why.removeprefix("not run: ")))
+        found["verdict"] = verdict_section(checks=checks, groups=groups, cfg=cfg)
+    return assemble(f"ehss report: {cfg.name}", found, missing, lacking)

@@ -6,7 +6,11 @@
 * closed-loop runs: each ``summary.json`` (``{"runs": [...]}`` or one run's summary; the
   per-run copies in ``comp-on/``/``comp-off/`` beside a top-level one are not repeated) with
   the PNG plots of its folder;
-* firmware: each ``size.json`` of ``ehss firmware``.
+* firmware: each ``size.json`` of ``ehss firmware``;
+* the bench: the ``config.toml`` a command wrote beside its files (the shallowest one that
+  loads), for the bench's figures and what the compensator does on it; a summary's runs are set
+  beside the paper's numbers only where the config.toml of their folder is the paper's bench
+  and their scenario the paper's.
 
 A run folder holds no ``verify`` result nor firmware cost figures: those say "not run".
 """
@@ -17,12 +21,15 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from ehss.codegen.dbc import load_dbc_file
+from ehss.config import Config, load
 from ehss.config.errors import EhssError
 from ehss.hil.sim.outputs import run_dir_name
+from ehss.hil.sim.paper import is_papers_run
 
-from .content import (SECTIONS, Report, Section, assemble, can_section, closed_loop_section,
-                      files_section, firmware_size_tables, overview, quantities_section,
-                      read_json)
+from .content import (SECTIONS, Report, RunGroup, Section, assemble, can_section,
+                      closed_loop_section, files_section, firmware_size_tables, overview,
+                      quantities_section, read_json)
+from .verdict import Check, run_check, verdict_section
 
 PER_RUN_FOLDERS = {run_dir_name(True), run_dir_name(False)}
 NOT_RUN_VERIFY = ("not run: a run folder holds no verify result (`ehss report CONFIG` runs it, "
@@ -42,8 +49,22 @@ def _where(folder: Path, p: Path) -> str:
     return rel if rel != "." else folder.name
 
 
-def run_groups(folder: Path) -> list[tuple[str, list[dict[str, Any]], list[Path]]]:
-    """(where, summaries, PNG plots) of every summary.json under ``folder``."""
+def _config_in(folder: Path) -> Config | None:
+    """The config.toml a command wrote into ``folder``, or None (none there, or one that does
+    not load: a run folder is input)."""
+    path = folder / "config.toml"
+    if not path.is_file():
+        return None
+    try:
+        return load(path)
+    except EhssError:
+        return None
+
+
+def run_groups(folder: Path, cfg: Config | None = None) -> list[RunGroup]:
+    """The runs of every summary.json under ``folder``, each with the PNG plots of its folder;
+    the paper's experiment where the runs' config (``cfg``, else their folder's config.toml)
+    is the paper's bench and their scenario the paper's."""
     groups = []
     for path in found_files(folder, "summary.json"):
         if path.parent.name in PER_RUN_FOLDERS and (path.parent.parent / "summary.json").is_file():
@@ -53,8 +74,21 @@ def run_groups(folder: Path) -> list[tuple[str, list[dict[str, Any]], list[Path]
         if not isinstance(runs, list) or not all(isinstance(r, dict) for r in runs) or not runs:
             raise EhssError(f"{path}: not a summary of ehss sim or hil (expected an object, "
                             "or {\"runs\": [objects]})")
-        groups.append((_where(folder, path.parent), runs, sorted(path.parent.glob("*.png"))))
+        bench = cfg or _config_in(path.parent)
+        papers = bench is not None and all(is_papers_run(bench, str(r.get("scenario")))
+                                           for r in runs)
+        groups.append(RunGroup(_where(folder, path.parent), runs,
+                               sorted(path.parent.glob("*.png")), papers=papers))
     return groups
+
+
+def bench_config(folder: Path) -> Config | None:
+    """The shallowest config.toml under ``folder`` that loads, or None."""
+    for path in found_files(folder, "config.toml"):
+        cfg = _config_in(path.parent)
+        if cfg is not None:
+            return cfg
+    return None
 
 
 def _firmware(folder: Path) -> Section | None:
@@ -118,6 +152,18 @@ def report_for_run_dir(folder: Path, *, command: str, date: str) -> Report:
         found["firmware"] = fw
     else:
         missing["firmware"] = "not run: no size.json of ehss firmware in this folder"
+    checks = [Check("generated C against the double model", "not run",
+                    "a run folder holds no verify result")]
+    checks += [run_check(g) for g in groups]
+    cfg = bench_config(folder)
+    if groups or cfg is not None:
+        found["verdict"] = verdict_section(
+            checks=checks, groups=groups, cfg=cfg,
+            why_no_config="no config.toml in this folder that loads: the bench's data and what "
+                          "the compensator does on it are not shown")
+    else:
+        missing["verdict"] = ("not run: no runs and no config.toml in this folder (ehss report "
+                              "CONFIG runs everything)")
     name = manifest.get("name")
     return assemble(f"ehss report: {name if isinstance(name, str) else folder.name}", found,
                     missing)

@@ -1,8 +1,9 @@
 """The config reference, generated from the field metadata of :mod:`ehss.config`: a JSON
-Schema (draft 2020-12, ``ehss config --schema``) and the Markdown of docs/config.md.
+Schema (draft 2020-12, ``ehss config --schema``), the Markdown of docs/config.md and the
+commented config ``ehss init`` writes (:func:`starter`).
 
 One walk over the dataclasses (:func:`keys`) gives every TOML key with its type, unit,
-default, limits, meaning and deprecated old name; both renderings read it, so the two never
+default, limits, meaning and deprecated old name; every rendering reads it, so they never
 disagree with each other or with what :func:`ehss.config.load` checks. Regenerate the page
 with ``python -m ehss.codegen.reference docs/config.md``; tests/test_config_reference.py
 fails when it is out of date.
@@ -13,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import sys
+import textwrap
 from dataclasses import dataclass
 from typing import Any, Iterator
 
@@ -220,6 +222,117 @@ def markdown() -> str:
                    f"{_md(k.doc)} | {old} |")
     out += ["", "## Cross-checks", ""]
     out += [f"- {c}" for c in CROSS_CHECKS]
+    return "\n".join(out) + "\n"
+
+
+# the sections of a starter config left commented out: their defaults fit a new bench, and
+# each is documented in docs/config.md
+OPTIONAL_SECTIONS = ("oil.viscosity", "valve.pa", "valve.at", "plant.pa", "plant.at",
+                     "plant.pb", "plant.bt", "can", "firmware")
+# what each section of a starter config describes (a comment above its header)
+SECTION_DOCS = {
+    "oil": "The oil: density, viscosity, stiffness, temperature.",
+    "valve": "The servo valve as the compensator models it: its metering edges' law.",
+    "supply": "The nominal supply and tank pressures.",
+    "cylinder": "The controlled cylinder.",
+    "sensors.pressure": "The pressure sensors (P_1, P_2, P_S, P_R): the scale of their counts.",
+    "sensors.position": "The position sensor: the scale of its counts.",
+    "controller": "The generated controller: the P position loop and the compensator.",
+    "plant": "The simulated plant of ehss sim / hil: the valve's dynamics, the moving mass, "
+             "friction, and the default load cylinder. 0 means \"as the controller's "
+             "config\" where the comment says so.",
+    "oil.viscosity": "Optional: a viscosity-temperature law instead of one oil.nu_m2_s.",
+    "valve.pa": "Optional: constants of one compensated edge of its own (0: as [valve]).",
+    "valve.at": "Optional: as [valve.pa], for the edge A->T.",
+    "plant.pa": "Optional: the plant's edge P->A of its own (law, coefficients, underlap, "
+                "leakage; 0 or \"\": as [plant]).",
+    "plant.at": "Optional: as [plant.pa], for the edge A->T.",
+    "plant.pb": "Optional: as [plant.pa], for the edge P->B.",
+    "plant.bt": "Optional: as [plant.pa], for the edge B->T.",
+    "can": "Optional: the CAN message set; the defaults follow the control period.",
+    "firmware": "Optional: the Cortex-M build (memory, clocks, CAN bit rate).",
+}
+# a comment before a key, for the group of keys it starts
+KEY_GROUPS = {
+    "plant.load_bore_m": "The default load cylinder, coupled to the piston; its relief valves' "
+                         "settings are the scenario's (docs/scenarios.md).",
+}
+STARTER_WIDTH = 96   # the comments' width
+STARTER_HEADER = """\
+# ehss bench config for a new axis: {name}.
+# It starts from the paper's bench (Zeng, Tan, Yang 2021, Table 1): change every value to your
+# own valve, oil, supply, cylinder, sensors and loop. Above each key: what it is [its unit];
+# the limits it must keep. Sections commented out are optional, their defaults fit a new bench.
+# Every key: docs/config.md (or ehss config --schema); check this file with
+#   ehss config --check {file}
+# What a run applies to the axis (its motion and its load) is a scenario, a file of its own:
+# docs/scenarios.md.
+"""
+
+
+def _toml_value(v: Any) -> str:
+    """A scalar as TOML, floats in their shortest form that reads back the same."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        if v != 0 and not 1e-3 <= abs(v) < 1e5:     # 5e6, 6e-5: mantissa and exponent
+            mantissa, exp = f"{v:.12e}".split("e")
+            text = f"{mantissa.rstrip('0').rstrip('.')}e{int(exp)}"
+            if float(text) == v:
+                return text
+        text = repr(v)
+        return text if any(c in text for c in ".enix") else text + ".0"
+    if isinstance(v, str):
+        return json.dumps(v)
+    return str(v)
+
+
+def starter(cfg: Config, file: str = "bench.toml") -> str:
+    """The commented config of ``cfg`` for a new bench: every section, each key with its
+    meaning, unit and limits in a comment above it; the :data:`OPTIONAL_SECTIONS` commented
+    out with their defaults. It loads back equal to ``cfg`` where ``cfg`` keeps the optional
+    sections at their defaults."""
+    values = config.to_dict(cfg)
+    sections: dict[str, list[Key]] = {"": []}
+    for k in keys():
+        sections.setdefault(k.key.rsplit(".", 1)[0] if "." in k.key else "", []).append(k)
+    def comment(text: str) -> list[str]:
+        return textwrap.wrap(text, STARTER_WIDTH, initial_indent="# ", subsequent_indent="#   ",
+                             break_on_hyphens=False)
+
+    order: list[str] = []
+    for sec in sections:      # a table before its sub-tables ([can] before [can.sensor])
+        parts = sec.split(".") if sec else []
+        for i in range(1, len(parts) + 1):
+            parent = ".".join(parts[:i])
+            if parent in sections and parent not in order:
+                order.append(parent)
+    out = [STARTER_HEADER.format(name=cfg.name, file=file)]
+    for sec in ["", *order]:
+        ks = sections[sec]
+        optional = any(sec == o or sec.startswith(o + ".") for o in OPTIONAL_SECTIONS)
+        mark = "# " if optional else ""
+        if sec:
+            doc = SECTION_DOCS.get(sec, f"Optional: part of [{sec.rsplit('.', 1)[0]}]."
+                                   if "." in sec else "")
+            out += ["", *comment(doc), f"{mark}[{sec}]"]
+        for k in ks:
+            if k.key in KEY_GROUPS:
+                out += ["", *comment(KEY_GROUPS[k.key])]
+            unit = f" [{k.unit}]" if k.unit else ""
+            limits = f"; {k.limits}" if k.limits else ""
+            leaf = k.key.rsplit(".", 1)[-1]
+            if optional:     # the default, where it is a value; else what it follows
+                hex_id = k.default_text.startswith("0x")
+                value = k.default_text if hex_id else _toml_value(k.default)
+                if not hex_id and k.default_text != _default_text(k.default, {}):
+                    limits += f"; default {k.default_text}"     # what it follows
+            else:
+                v: Any = values
+                for part in k.key.split("."):
+                    v = v[part]
+                value = _toml_value(v)
+            out += [*comment(f"{k.doc}{unit}{limits}"), f"{mark}{leaf} = {value}"]
     return "\n".join(out) + "\n"
 
 

@@ -414,8 +414,8 @@ def test_init_generate_verify(rig: Rig) -> None:
     assert r.returncode == 0, _describe(r)
     bench = rig.work / "proj" / "bench.toml"
     assert bench.is_file(), _describe(r)
-    bundled = rig.site_ehss / "examples" / "bench.toml"
-    assert bench.read_text(encoding="utf-8") == bundled.read_text(encoding="utf-8")
+    text = bench.read_text(encoding="utf-8")
+    assert "[plant]" in text and "load_bore_m = " in text and "docs/scenarios.md" in text
 
     r = rig.run("generate", "proj/bench.toml", "-o", "gen", creates=("gen",))
     assert r.returncode == 0, _describe(r)

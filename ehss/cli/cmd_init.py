@@ -1,6 +1,10 @@
 """ehss init DIR: start a new bench from the bundled example.
 
-Writes DIR/bench.toml, the paper's bench with a comment on every value, to edit for the
+Writes DIR/bench.toml: every section a bench has, the paper's values in the ones a new bench
+needs (the oil, valve, supply, cylinder, sensors, controller, and the simulated plant with its
+default load cylinder), the optional ones commented out with their defaults, and above every
+key what it is, its unit and its limits (from the config's own metadata, as docs/config.md);
+its header points at docs/scenarios.md for what a run applies to the axis. To edit for the
 user's own valve, cylinder, sensors and bus. An existing file is never overwritten.
 """
 
@@ -11,11 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from ehss.config.errors import EhssError
-from ehss.config.resources import example_config
 
 from .console import ui_of
 
-FILES = ("bench.toml",)   # what init writes, from the bundled examples
+FILES = ("bench.toml",)   # what init writes
 
 
 def add_parser(sub: Any) -> None:
@@ -33,11 +36,15 @@ def run(args: argparse.Namespace) -> int:
     if taken:
         raise EhssError(f"DIR {out}: {', '.join(taken)} already there; init never overwrites "
                         "(choose another folder or remove the file)")
+    from ehss.codegen.reference import starter
+    from ehss.config import load
+    from ehss.config.resources import example_config
+
+    text = starter(load(example_config()), FILES[0])
     try:
         out.mkdir(parents=True, exist_ok=True)
-        for n in FILES:
-            with open(out / n, "x", encoding="utf-8") as f:
-                f.write(example_config(n).read_text(encoding="utf-8"))
+        with open(out / FILES[0], "x", encoding="utf-8") as f:
+            f.write(text)
     except OSError as e:
         raise EhssError(f"DIR {out}: cannot write: {e.strerror or e}") from None
     ui = ui_of(args)

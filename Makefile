@@ -21,6 +21,8 @@ $(VENV)/.stamp: pyproject.toml
 
 venv: $(VENV)/.stamp
 
+# The main job end to end, then its report; needs no system package beyond a C compiler: without
+# the ARM cross toolchain the report's firmware section names what to install (make system).
 demo: venv
 	$(EHSS) demo --config $(CONFIG)
 	$(EHSS) report $(CONFIG) --runs build/demo -o build/demo/report.html

@@ -16,9 +16,11 @@ from .model import COMPENSATED_EDGES
 from .narrow import (RECIP_BITS, RECIP_EXTRA, RECIP_MAX_DEFICIENCY, RECIP_T_BITS, NarrowPlan,
                      recip_table)
 from .qformat import Q15_ONE
+from .st_view import SECTIONS, pou_list, st_view
 from .templating import banner_lines, environment
 
 CONTROLLER_FILES = ("ehss_ctrl.h", "ehss_ctrl.c")
+PLC_FILES = ("ehss_ctrl.st", "ehss_ctrl.xml")
 CTRL_API_VERSION = 2    # bump when ehss_ctrl.h's API changes; firmware/core/ehss_task.c checks it
 
 
@@ -214,12 +216,29 @@ def _schedule_entry(d: Design) -> dict[str, Any]:
                      for k in d.sets]}
 
 
+def render_plc(d: Design) -> dict[str, str]:
+    """The controller for a PLC: ehss_ctrl.st (Structured Text) and ehss_ctrl.xml (the same
+    POUs as PLCopen XML), from the same design as the C; each POU's statements are rendered
+    once and printed into both."""
+    env = environment()
+    pous = pou_list(d)
+    v = st_view(d)
+    bodies = {p.name: env.get_template(p.body).render(v=v).rstrip("\n") for p in pous}
+    banner = banner_lines(d.generator_version, d.config_sha256)
+    return {name: env.get_template(f"{name}.j2").render(
+                v=v, banner=banner, pous=pous, bodies=bodies, xml_sections=SECTIONS,
+                version=d.generator_version, config_id=f"0x{d.config_sha256[:8]}")
+            for name in PLC_FILES}
+
+
 def render(d: Design, can: dict[str, Any] | None = None) -> dict[str, str]:
-    """The controller's files: ehss_ctrl.h, ehss_ctrl.c and manifest.json."""
+    """The controller's files: ehss_ctrl.h, ehss_ctrl.c, manifest.json, and for a PLC
+    ehss_ctrl.st and ehss_ctrl.xml."""
     env = environment()
     v = view(d)
     banner = banner_lines(d.generator_version, d.config_sha256)
     files = {name: env.get_template(f"{name}.j2").render(v=v, banner=banner)
              for name in CONTROLLER_FILES}
+    files.update(render_plc(d))
     files["manifest.json"] = json.dumps(manifest(d, can), indent=2, sort_keys=True) + "\n"
     return files

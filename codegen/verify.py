@@ -49,6 +49,29 @@ def pressure_grid(d: Design, n_p1: int = 64) -> Grid:
     return Grid(p1=p1, ps=ps, pr=pr, text=text)
 
 
+def edge_table(d: Design) -> list[tuple[str, int, int, int, int]]:
+    """The labelled edge cases of the compensator, (label, u, p1, ps, pr): demands 0, +-1,
+    +-2 LSB, half and full scale and -32768, each at half supply, zero drop, an inversion,
+    a drop of D_min, the sensors at 0 and at full scale, and the full drop."""
+    pmax = d.p_max_counts
+    ps = min(pmax, round(d.supply_pa / d.pressure_lsb_pa))
+    pr = min(pmax, round(d.tank_pa / d.pressure_lsb_pa))
+    mid = (ps + pr) // 2
+    rows = []
+    for u in (0, 1, -1, 2, -2, 16384, -16384, 32766, -32766, 32767, -32767, -32768):
+        rows += [
+            (f"u={u} at half supply", u, mid, ps, pr),
+            (f"u={u} dp=0", u, ps if u >= 0 else pr, ps, pr),
+            (f"u={u} dp<0 (inversion)", u, min(pmax, ps + 40) if u >= 0 else 0, ps,
+             min(pmax, pr + 40)),
+            (f"u={u} dp=D_min", u, ps - d.d_min if u >= 0 else pr + d.d_min, ps, pr),
+            (f"u={u} sensors at 0", u, 0, 0, 0),
+            (f"u={u} sensors at full scale", u, pmax, pmax, pmax),
+            (f"u={u} full drop", u, 0 if u >= 0 else pmax, pmax, 0),
+        ]
+    return rows
+
+
 def double_reference(d: Design, u: NDArray[np.int64], p1: NDArray[np.int64],
                      ps: NDArray[np.int64], pr: NDArray[np.int64],
                      k: CompSet | None = None) -> NDArray[np.float64]:

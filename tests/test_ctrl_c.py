@@ -38,30 +38,10 @@ def test_back_to_back_over_the_whole_envelope(any_cfg: config.Config, cc: str) -
     assert r.golden_mismatches == 0
 
 
-def _edge_table(d: design.Design) -> list[tuple[str, int, int, int, int]]:
-    pmax = d.p_max_counts
-    ps = min(pmax, round(d.supply_pa / d.pressure_lsb_pa))
-    pr = min(pmax, round(d.tank_pa / d.pressure_lsb_pa))
-    mid = (ps + pr) // 2
-    rows = []
-    for u in (0, 1, -1, 2, -2, 16384, -16384, 32766, -32766, 32767, -32767, -32768):
-        rows += [
-            (f"u={u} at half supply", u, mid, ps, pr),
-            (f"u={u} dp=0", u, ps if u >= 0 else pr, ps, pr),
-            (f"u={u} dp<0 (inversion)", u, min(pmax, ps + 40) if u >= 0 else 0, ps,
-             min(pmax, pr + 40)),
-            (f"u={u} dp=D_min", u, ps - d.d_min if u >= 0 else pr + d.d_min, ps, pr),
-            (f"u={u} sensors at 0", u, 0, 0, 0),
-            (f"u={u} sensors at full scale", u, pmax, pmax, pmax),
-            (f"u={u} full drop", u, 0 if u >= 0 else pmax, pmax, 0),
-        ]
-    return rows
-
-
 def test_edge_table(any_cfg: config.Config) -> None:
     d = design.design(any_cfg)
     h = host_for(any_cfg)
-    rows = _edge_table(d)
+    rows = verify.edge_table(d)
     u, p1, ps, pr = (np.array([r[i] for r in rows]) for i in range(1, 5))
     c = h.compensate(u, p1, ps, pr)
     g = golden.compensate(d, u, p1, ps, pr)
@@ -256,7 +236,7 @@ def test_narrow_path_equals_golden_on_a_million_vectors(any_cfg: config.Config,
     h = forced_for(any_cfg, cc)
     u, p1, ps, pr = _random_vectors(1_000_000, 11)
     assert np.array_equal(h.compensate(u, p1, ps, pr), golden.compensate(d, u, p1, ps, pr))
-    rows = _edge_table(d)
+    rows = verify.edge_table(d)
     u, p1, ps, pr = (np.array([r[i] for r in rows]) for i in range(1, 5))
     got, want = h.compensate(u, p1, ps, pr), host_for(any_cfg).compensate(u, p1, ps, pr)
     for (label, *_), gi, wi in zip(rows, got, want):

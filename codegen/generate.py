@@ -1,7 +1,8 @@
 """Generation: config -> {file name: text}. Pure: no file is read or written here.
 
 :func:`generate` returns every generated file: the controller (ehss_ctrl.[ch], manifest.json),
-the CAN database and its C pack/unpack (ehss.dbc, ehss_can.[ch]).
+the same controller for a PLC (ehss_ctrl.st, ehss_ctrl.xml), the CAN database and its C
+pack/unpack (ehss.dbc, ehss_can.[ch]).
 :func:`ehss.codegen.writer.write_files` is the one place that writes them.
 """
 

@@ -185,7 +185,7 @@ class _Compiler:
                 raise StSubsetError(f"{_where(self.pou.name, node)}: the literal {v.const} "
                                     f"does not fit {t} ({lo}..{hi})")
             return Val(v.fn, t, v.ops, v.const, v.line)
-        raise StSubsetError(f"{_where(self.pou.name, node)}: a {v.type} where a {t} is "
+        raise StSubsetError(f"{_where(self.pou.name, node)}: {v.type} where {t} is "
                             "expected (IEC has no implicit conversion: use <A>_TO_<B>)")
 
     def unify(self, a: Val, b: Val, node: Any) -> tuple[Val, Val, str]:

@@ -70,6 +70,10 @@ class StVar:
     per_row: int = 6
     row_notes: tuple[str, ...] = ()   # a comment after each row of the array
 
+    def __post_init__(self) -> None:
+        if any("(*" in t or "*)" in t for t in (self.doc, *self.row_notes)):
+            raise ValueError(f"{self.name}: a comment may not open or close a comment")
+
     @property
     def is_array(self) -> bool:
         return bool(self.values)
@@ -121,6 +125,10 @@ class StPou:
     sections: tuple[tuple[str, tuple[StVar, ...]], ...]
     body: str                          # the template of its statements
     return_type: str = ""              # a FUNCTION's
+
+    def __post_init__(self) -> None:
+        if any("(*" in t or "*)" in t for t in self.doc):
+            raise ValueError(f"{self.name}: a comment may not open or close a comment")
 
     @property
     def xml_type(self) -> str:

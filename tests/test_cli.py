@@ -50,7 +50,8 @@ def test_generate_writes_the_files(tmp_path: Path) -> None:
     r = _cli("generate", str(CONFIGS["alt"]), "-o", str(out))
     assert r.returncode == 0, r.stderr
     names = {p.name for p in out.iterdir()}
-    assert {"ehss_ctrl.c", "ehss_ctrl.h", "manifest.json", "ehss.dbc"} <= names
+    assert {"ehss_ctrl.c", "ehss_ctrl.h", "ehss_ctrl.st", "ehss_ctrl.xml", "manifest.json",
+            "ehss.dbc"} <= names
     assert not any(n.startswith(".ehss-") for n in names)  # no temporary folder left behind
     assert json.loads((out / "manifest.json").read_text())["name"] == "alt-21mpa"
 
@@ -63,9 +64,12 @@ def test_generate_into_an_unwritable_place_is_a_clear_error(tmp_path: Path) -> N
 
 
 def test_verify_passes_and_prints_the_table() -> None:
-    r = _cli("verify", str(CONFIGS["bench"]))
+    """With --st, the Structured Text's table follows the C's (docs/plc.md)."""
+    r = _cli("verify", str(CONFIGS["bench"]), "--st")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "max |C - double|" in r.stdout and "PASS" in r.stdout
+    assert "EHSS_LOOP = C" in r.stdout and "PLCopen XML read back" in r.stdout
+    assert r.stdout.count("PASS") == 2
 
 
 @pytest.mark.parametrize("cmd", [["sim", "dp-sweep", "--no-plots"],

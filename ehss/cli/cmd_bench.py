@@ -1,8 +1,9 @@
 """ehss bench [--config CONFIG] [--only NAME ...] [-o DIR]: print the benchmark tables.
 
-Benchmarks measure; they are never asserted in tests. Each area (ctrl, plant, realtime, can,
-firmware, compare: the compensator against plants that are not its model, and sweep)
-contributes a bench function returning its numbers and its tables; this command runs
+Benchmarks measure; they are never asserted in tests. Each area (ctrl, plc: the Structured
+Text's operations per call, plant, realtime, can, firmware, compare: the compensator against
+plants that are not its model, and sweep) contributes a bench function returning its numbers
+and its tables; this command runs
 them in turn, prints the tables and writes bench.txt (the tables), bench.json (the numbers),
 config.toml and provenance.json into DIR (default build/bench).
 """
@@ -17,7 +18,7 @@ from typing import Any, Callable
 
 from rich.text import Text
 
-from ehss.bench import can, compare, ctrl, firmware, plant, realtime, sweep
+from ehss.bench import can, compare, ctrl, firmware, plant, plc, realtime, sweep
 from ehss.bench.result import Result
 from ehss.config import Config
 from ehss.config.errors import EhssError
@@ -32,6 +33,7 @@ DEFAULT_OUT = "build/bench"
 # hands the path to a run in the VM)
 BENCHES: dict[str, Callable[[Config, str], Result]] = {
     "ctrl": lambda cfg, _path: ctrl.bench(cfg),
+    "plc": lambda cfg, _path: plc.bench(cfg),
     "plant": lambda cfg, _path: plant.bench(cfg),
     "realtime": lambda cfg, _path: realtime.bench(cfg),
     "can": lambda cfg, path: can.bench(cfg, config_path=path),

@@ -1,9 +1,10 @@
 """ehss generate CONFIG [-o DIR]: write the generated files for a bench config.
 
-Writes the controller C (ehss_ctrl.c, ehss_ctrl.h), the CAN database ehss.dbc with its C
-pack and unpack (ehss_can.c, ehss_can.h) and manifest.json into DIR, then the provenance of
-the folder: config.toml (the validated config) and provenance.json (its sha256, the generator
-version, the command line and every file written).
+Writes the controller C (ehss_ctrl.c, ehss_ctrl.h), the same controller for a PLC in
+Structured Text (ehss_ctrl.st) and as PLCopen XML (ehss_ctrl.xml), the CAN database ehss.dbc
+with its C pack and unpack (ehss_can.c, ehss_can.h) and manifest.json into DIR, then the
+provenance of the folder: config.toml (the validated config) and provenance.json (its sha256,
+the generator version, the command line and every file written).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from .options import provenance, writable_out
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser("generate", help="write the generated C, DBC and manifest",
+    p = sub.add_parser("generate", help="write the generated C, ST, PLCopen XML, DBC and manifest",
                        description=__doc__)
     p.add_argument("config", metavar="CONFIG", help="bench config (TOML)")
     p.add_argument("-o", "--out", metavar="DIR", default="build/gen",

@@ -5,7 +5,7 @@
   The POUs of ehss_ctrl.st as PLCopen XML (TC6 2.01) for IDEs that import it (docs/plc.md).
   creationDateTime is fixed: the file carries no timestamp, so it is byte-stable.
 -->
-<project xmlns="http://www.plcopen.org/xml/tc6_0201" xmlns:xhtml="http://www.w3.org/1999/xhtml">
+<project xmlns="http://www.plcopen.org/xml/tc6_0201">
   <fileHeader companyName="ehss" productName="ehss" productVersion="0.1.0" creationDateTime="1970-01-01T00:00:00"/>
   <contentHeader name="alt-21mpa" version="0xce4bfc59">
     <coordinateInfo>
@@ -34,7 +34,7 @@
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>UQ56.8, LSB 2^-8 count^2, 28979210212..1946256589676623056: A W, the radicand; &lt; 2^62 so the root&#39;s normalising shift k &gt;= 2</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">UQ56.8, LSB 2^-8 count^2, 28979210212..1946256589676623056: A W, the radicand; &lt; 2^62 so the root&#39;s normalising shift k &gt;= 2</xhtml>
               </documentation>
             </variable>
           </inputVars>
@@ -44,7 +44,7 @@
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>y / 2^32 (y &gt;&gt; 32), 0..453148174, &gt;= 1: y &gt;= 28979210212 (the proof)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">y / 2^32 (y &gt;&gt; 32), 0..453148174, &gt;= 1: y &gt;= 28979210212 (the proof)</xhtml>
               </documentation>
             </variable>
             <variable name="lo">
@@ -52,7 +52,7 @@
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>y MOD 2^32 (the low word), 0..2^32 - 1</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">y MOD 2^32 (the low word), 0..2^32 - 1</xhtml>
               </documentation>
             </variable>
             <variable name="h">
@@ -60,7 +60,7 @@
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>the word whose leading zeros are counted, below 2^32</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">the word whose leading zeros are counted, below 2^32</xhtml>
               </documentation>
             </variable>
             <variable name="k">
@@ -68,7 +68,7 @@
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>the even normalising shift: (y 2^k) in [2^62, 2^64), 2..62</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">the even normalising shift: (y 2^k) in [2^62, 2^64), 2..62</xhtml>
               </documentation>
             </variable>
             <variable name="x">
@@ -76,7 +76,7 @@
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>UQ0.32 of X = the top 32 bits of y 2^k, in [2^30, 2^32)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">UQ0.32 of X = the top 32 bits of y 2^k, in [2^30, 2^32)</xhtml>
               </documentation>
             </variable>
             <variable name="seed">
@@ -84,7 +84,7 @@
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>the seed line of X&#39;s interval, (T 2^16) + S</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">the seed line of X&#39;s interval, (T 2^16) + S</xhtml>
               </documentation>
             </variable>
             <variable name="slope">
@@ -92,7 +92,7 @@
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>S, the line&#39;s fall per step of f, 0..65535</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">S, the line&#39;s fall per step of f, 0..65535</xhtml>
               </documentation>
             </variable>
             <variable name="rinv">
@@ -100,7 +100,7 @@
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>r = 1/sqrt(X), UQ2.30, at most 2^31</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">r = 1/sqrt(X), UQ2.30, at most 2^31</xhtml>
               </documentation>
             </variable>
             <variable name="rinv2">
@@ -108,7 +108,7 @@
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>r^2 / 2^32, UQ4.28, below 2^30 (1 + 2^-25)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">r^2 / 2^32, UQ4.28, below 2^30 (1 + 2^-25)</xhtml>
               </documentation>
             </variable>
             <variable name="newton">
@@ -116,7 +116,7 @@
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>3 - X r^2, UQ4.28, in (2^29, 3 2^28]</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">3 - X r^2, UQ4.28, in (2^29, 3 2^28]</xhtml>
               </documentation>
             </variable>
             <variable name="root">
@@ -124,7 +124,7 @@
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>sqrt(X), UQ2.30, at most 2^30 (1 + 6.48e-08)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">sqrt(X), UQ2.30, at most 2^30 (1 + 6.48e-08)</xhtml>
               </documentation>
             </variable>
           </localVars>
@@ -287,7 +287,7 @@
                 </arrayValue>
               </initialValue>
               <documentation>
-                <xhtml:p>1/sqrt seeds, one line per interval X in [(16 + i)/64, (17 + i)/64): (T &lt;&lt; 16) | S, T the start in UQ2.14, S the fall per step of f in UQ2.30; r0 = (T 2^16) - S f is UQ2.30 with f = (x / 2^10) MOD 2^16; relative error of the seeds &lt;= 0.000183 (checked by the generator)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">1/sqrt seeds, one line per interval X in [(16 + i)/64, (17 + i)/64): (T &lt;&lt; 16) | S, T the start in UQ2.14, S the fall per step of f in UQ2.30; r0 = (T 2^16) - S f is UQ2.30 with f = (x / 2^10) MOD 2^16; relative error of the seeds &lt;= 0.000183 (checked by the generator)</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_POW2">
@@ -403,57 +403,57 @@
                 </arrayValue>
               </initialValue>
               <documentation>
-                <xhtml:p>2^i for i = 0..32: the variable shifts</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">2^i for i = 0..32: the variable shifts</xhtml>
               </documentation>
             </variable>
           </localVars>
         </interface>
         <body>
           <ST>
-            <xhtml:p><![CDATA[(* y >= 2^32 (the proof): the high word is not 0 *)
+            <xhtml xmlns="http://www.w3.org/1999/xhtml">(* y &gt;= 2^32 (the proof): the high word is not 0 *)
 hi := y / 16#100000000;
 lo := y MOD 16#100000000;
 h := hi;
 (* k: the leading zeros of h rounded down to even (h 2^k in [2^30, 2^32)) *)
 k := 0;
-IF h <= 16#FFFF THEN
+IF h &lt;= 16#FFFF THEN
     k := k + 16;
     h := h * 16#10000;
 END_IF;
-IF h <= 16#FFFFFF THEN
+IF h &lt;= 16#FFFFFF THEN
     k := k + 8;
     h := h * 16#100;
 END_IF;
-IF h <= 16#FFFFFFF THEN
+IF h &lt;= 16#FFFFFFF THEN
     k := k + 4;
     h := h * 16#10;
 END_IF;
-IF h <= 16#3FFFFFFF THEN
+IF h &lt;= 16#3FFFFFFF THEN
     k := k + 2;
 END_IF;
-(* (hi << k) | (lo >> (32 - k)), k = 2..30 *)
+(* (hi &lt;&lt; k) | (lo &gt;&gt; (32 - k)), k = 2..30 *)
 x := hi * EHSS_POW2[k] + lo / EHSS_POW2[32 - k];
-(* the seed: the line of X's interval, index (x >> 26) - 16 *)
+(* the seed: the line of X&#39;s interval, index (x &gt;&gt; 26) - 16 *)
 seed := EHSS_RSQRT_SEED[x / 16#04000000 - 16];
 slope := seed MOD 16#10000;
-rinv := (seed - slope) - slope * ((x / 16#400) MOD 16#10000);  (* S f < 2^26 < T 2^16 *)
-(* one Newton step: r' = r (3 - X r^2) / 2, the products floored as the C's >> 32 and >> 29 *)
+rinv := (seed - slope) - slope * ((x / 16#400) MOD 16#10000);  (* S f &lt; 2^26 &lt; T 2^16 *)
+(* one Newton step: r&#39; = r (3 - X r^2) / 2, the products floored as the C&#39;s &gt;&gt; 32 and &gt;&gt; 29 *)
 rinv2 := (rinv * rinv) / 16#100000000;
 newton := 16#30000000 - (x * rinv2) / 16#100000000;  (* 3 in UQ4.28 *)
 rinv := (rinv * newton) / 16#20000000;
 root := (x * rinv) / 16#100000000;
-(* (root << 1) >> (k/2 - 1): back to the scale of y; k >= 2 *)
-EHSS_ISQRT := (root * 2) / EHSS_POW2[k / 2 - 1];]]></xhtml:p>
+(* (root &lt;&lt; 1) &gt;&gt; (k/2 - 1): back to the scale of y; k &gt;= 2 *)
+EHSS_ISQRT := (root * 2) / EHSS_POW2[k / 2 - 1];</xhtml>
           </ST>
         </body>
         <documentation>
-          <xhtml:p><![CDATA[sqrt(y) for 2^32 <= y < 2^62: the C's ehss_isqrt_u64, step by step. Normalise by an even shift k
+          <xhtml xmlns="http://www.w3.org/1999/xhtml">sqrt(y) for 2^32 &lt;= y &lt; 2^62: the C&#39;s ehss_isqrt_u64, step by step. Normalise by an even shift k
 (the leading zeros, counted by comparisons), seed 1/sqrt from a table of lines, one Newton step
-r' = r (3 - X r^2) / 2, multiply back. Fixed cost: no loop, and no division but by powers of two.
-Scaling and overflow: every product is of two values below 2^32 (rinv^2 < 2^62, x rinv2 < 2^62,
-rinv newton < 2^61, x rinv < 2^63), so LINT holds it; every division is of a value that is not
-negative by a power of two, the floor that the C's right shift is. The result is sqrt(y) within a
-relative 6.48e-08 (and the final floor).]]></xhtml:p>
+r&#39; = r (3 - X r^2) / 2, multiply back. Fixed cost: no loop, and no division but by powers of two.
+Scaling and overflow: every product is of two values below 2^32 (rinv^2 &lt; 2^62, x rinv2 &lt; 2^62,
+rinv newton &lt; 2^61, x rinv &lt; 2^63), so LINT holds it; every division is of a value that is not
+negative by a power of two, the floor that the C&#39;s right shift is. The result is sqrt(y) within a
+relative 6.48e-08 (and the final floor).</xhtml>
         </documentation>
       </pou>
       <pou name="EHSS_COMP_INDEX" pouType="function">
@@ -467,7 +467,7 @@ relative 6.48e-08 (and the final floor).]]></xhtml:p>
                 <INT/>
               </type>
               <documentation>
-                <xhtml:p>oil temperature, LSB 0.1 degC, -32768..32767</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">oil temperature, LSB 0.1 degC, -32768..32767</xhtml>
               </documentation>
             </variable>
           </inputVars>
@@ -480,19 +480,19 @@ relative 6.48e-08 (and the final floor).]]></xhtml:p>
                 <simpleValue value="0"/>
               </initialValue>
               <documentation>
-                <xhtml:p>the fixed design&#39;s set (40 degC)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">the fixed design&#39;s set (40 degC)</xhtml>
               </documentation>
             </variable>
           </localVars>
         </interface>
         <body>
           <ST>
-            <xhtml:p><![CDATA[EHSS_COMP_INDEX := EHSS_COMP_DESIGN;]]></xhtml:p>
+            <xhtml xmlns="http://www.w3.org/1999/xhtml">EHSS_COMP_INDEX := EHSS_COMP_DESIGN;</xhtml>
           </ST>
         </body>
         <documentation>
-          <xhtml:p><![CDATA[No oil-temperature schedule in this config: one constant set, the design's, whatever the
-temperature (the C's ehss_comp_index).]]></xhtml:p>
+          <xhtml xmlns="http://www.w3.org/1999/xhtml">No oil-temperature schedule in this config: one constant set, the design&#39;s, whatever the
+temperature (the C&#39;s ehss_comp_index).</xhtml>
         </documentation>
       </pou>
       <pou name="EHSS_COMPENSATE" pouType="functionBlock">
@@ -503,7 +503,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <INT/>
               </type>
               <documentation>
-                <xhtml:p>demanded opening, Q15, LSB 1/32767 of full opening, -32768..32767 (-32768 reads as -32767)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">demanded opening, Q15, LSB 1/32767 of full opening, -32768..32767 (-32768 reads as -32767)</xhtml>
               </documentation>
             </variable>
             <variable name="p1">
@@ -511,7 +511,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <UINT/>
               </type>
               <documentation>
-                <xhtml:p>rodless-chamber pressure, counts, LSB 6105 Pa, 0..4095</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">rodless-chamber pressure, counts, LSB 6105 Pa, 0..4095</xhtml>
               </documentation>
             </variable>
             <variable name="ps">
@@ -519,7 +519,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <UINT/>
               </type>
               <documentation>
-                <xhtml:p>supply pressure, counts, 0..4095</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">supply pressure, counts, 0..4095</xhtml>
               </documentation>
             </variable>
             <variable name="pr">
@@ -527,7 +527,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <UINT/>
               </type>
               <documentation>
-                <xhtml:p>tank pressure, counts, 0..4095</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">tank pressure, counts, 0..4095</xhtml>
               </documentation>
             </variable>
             <variable name="use_oil_temp">
@@ -538,7 +538,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <simpleValue value="FALSE"/>
               </initialValue>
               <documentation>
-                <xhtml:p>FALSE: the design&#39;s constant set (the C&#39;s ehss_compensate); TRUE: the set for oil_temp_dc (ehss_compensate_with(ehss_comp_for_temp(oil_temp_dc)))</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">FALSE: the design&#39;s constant set (the C&#39;s ehss_compensate); TRUE: the set for oil_temp_dc (ehss_compensate_with(ehss_comp_for_temp(oil_temp_dc)))</xhtml>
               </documentation>
             </variable>
             <variable name="oil_temp_dc">
@@ -549,7 +549,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <simpleValue value="400"/>
               </initialValue>
               <documentation>
-                <xhtml:p>oil temperature, LSB 0.1 degC (used with use_oil_temp)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">oil temperature, LSB 0.1 degC (used with use_oil_temp)</xhtml>
               </documentation>
             </variable>
           </inputVars>
@@ -559,7 +559,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <INT/>
               </type>
               <documentation>
-                <xhtml:p>commanded opening, Q15, -32767..32767</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">commanded opening, Q15, -32767..32767</xhtml>
               </documentation>
             </variable>
             <variable name="flags">
@@ -567,7 +567,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <BYTE/>
               </type>
               <documentation>
-                <xhtml:p>EHSS_FLAG_COMP_SAT, EHSS_FLAG_DP_CLAMPED</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">EHSS_FLAG_COMP_SAT, EHSS_FLAG_DP_CLAMPED</xhtml>
               </documentation>
             </variable>
             <variable name="dp_counts">
@@ -575,7 +575,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <UINT/>
               </type>
               <documentation>
-                <xhtml:p>drop across the active edge, counts, clamped to 102..4095</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">drop across the active edge, counts, clamped to 102..4095</xhtml>
               </documentation>
             </variable>
             <variable name="comp_set">
@@ -583,7 +583,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <INT/>
               </type>
               <documentation>
-                <xhtml:p>the constant set used, 0..0</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">the constant set used, 0..0</xhtml>
               </documentation>
             </variable>
           </outputVars>
@@ -593,7 +593,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <DINT/>
               </type>
               <documentation>
-                <xhtml:p>u_q15, -32768..32767</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">u_q15, -32768..32767</xhtml>
               </documentation>
             </variable>
             <variable name="j">
@@ -601,7 +601,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <INT/>
               </type>
               <documentation>
-                <xhtml:p>the active edge&#39;s entry in the tables, 0..1</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">the active edge&#39;s entry in the tables, 0..1</xhtml>
               </documentation>
             </variable>
             <variable name="raw">
@@ -609,7 +609,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <DINT/>
               </type>
               <documentation>
-                <xhtml:p>the drop across the active edge, not yet clamped, -65535..65535</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">the drop across the active edge, not yet clamped, -65535..65535</xhtml>
               </documentation>
             </variable>
             <variable name="u_abs">
@@ -617,7 +617,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <DINT/>
               </type>
               <documentation>
-                <xhtml:p>|u| in Q15, 0..32767</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">|u| in Q15, 0..32767</xhtml>
               </documentation>
             </variable>
             <variable name="dp">
@@ -625,7 +625,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <DINT/>
               </type>
               <documentation>
-                <xhtml:p>D, the drop clamped to 102..4095</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">D, the drop clamped to 102..4095</xhtml>
               </documentation>
             </variable>
             <variable name="a64">
@@ -633,7 +633,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>A, Q15, LSB 1/32767 of full opening, 1..32767: |u_q15|; -32768 reads as 32767</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">A, Q15, LSB 1/32767 of full opening, 1..32767: |u_q15|; -32768 reads as 32767</xhtml>
               </documentation>
             </variable>
             <variable name="d64">
@@ -641,7 +641,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>D, integer, LSB 1 pressure count, 102..4095: active drop ps-p1 (u&gt;0) or p1-pr (u&lt;0), clamped to [D_min, D_cap]</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">D, integer, LSB 1 pressure count, 102..4095: active drop ps-p1 (u&gt;0) or p1-pr (u&lt;0), clamped to [D_min, D_cap]</xhtml>
               </documentation>
             </variable>
             <variable name="p64">
@@ -649,7 +649,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>P, UQ28.4, LSB 2^-4 pressure count, 36..1181982: kP A, floored: the linear term</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">P, UQ28.4, LSB 2^-4 pressure count, 36..1181982: kP A, floored: the linear term</xhtml>
               </documentation>
             </variable>
             <variable name="ad64">
@@ -657,7 +657,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>A D, integer, LSB count, 102..134180865: exact product</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">A D, integer, LSB count, 102..134180865: exact product</xhtml>
               </documentation>
             </variable>
             <variable name="w64">
@@ -665,7 +665,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>W, UQ56.8, LSB 2^-8 count^2, 28979210212..59396850174768: sum of the three floored terms</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">W, UQ56.8, LSB 2^-8 count^2, 28979210212..59396850174768: sum of the three floored terms</xhtml>
               </documentation>
             </variable>
             <variable name="y64">
@@ -673,7 +673,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>Y, UQ56.8, LSB 2^-8 count^2, 28979210212..1946256589676623056: A W, the radicand; &lt; 2^62 so the root&#39;s normalising shift k &gt;= 2</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">Y, UQ56.8, LSB 2^-8 count^2, 28979210212..1946256589676623056: A W, the radicand; &lt; 2^62 so the root&#39;s normalising shift k &gt;= 2</xhtml>
               </documentation>
             </variable>
             <variable name="s64">
@@ -681,7 +681,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>S, UQ28.4, LSB 2^-4 count, 170232..1395083004: sqrt(Y) (1 +- eta), from (s &lt;&lt; 2) &gt;&gt; k/2, k &gt;= 2</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">S, UQ28.4, LSB 2^-4 count, 170232..1395083004: sqrt(Y) (1 +- eta), from (s &lt;&lt; 2) &gt;&gt; k/2, k &gt;= 2</xhtml>
               </documentation>
             </variable>
             <variable name="den64">
@@ -689,7 +689,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>den, UQ28.4, LSB 2^-4 count, 1632..65520: D &lt;&lt; F</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">den, UQ28.4, LSB 2^-4 count, 1632..65520: D &lt;&lt; F</xhtml>
               </documentation>
             </variable>
             <variable name="m64">
@@ -697,7 +697,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>M, UQ28.4, LSB 2^-4 count, 53475744..2146893840: N den: P + S &gt;= M saturates</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">M, UQ28.4, LSB 2^-4 count, 53475744..2146893840: N den: P + S &gt;= M saturates</xhtml>
               </documentation>
             </variable>
             <variable name="mag">
@@ -705,7 +705,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>|u&#39;| in Q15, 0..32767: (P + S + den/2) / den, or 32767 (saturated: P + S &gt;= M)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">|u&#39;| in Q15, 0..32767: (P + S + den/2) / den, or 32767 (saturated: P + S &gt;= M)</xhtml>
               </documentation>
             </variable>
           </localVars>
@@ -718,7 +718,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <simpleValue value="0"/>
               </initialValue>
               <documentation>
-                <xhtml:p>the fixed design&#39;s set (40 degC)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">the fixed design&#39;s set (40 degC)</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_D_MIN">
@@ -729,7 +729,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <simpleValue value="102"/>
               </initialValue>
               <documentation>
-                <xhtml:p>the drop&#39;s lower clamp, counts: ceil(delta_min Dn), Dn = 3390.66</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">the drop&#39;s lower clamp, counts: ceil(delta_min Dn), Dn = 3390.66</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_D_CAP">
@@ -740,7 +740,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <simpleValue value="4095"/>
               </initialValue>
               <documentation>
-                <xhtml:p>the drop&#39;s upper clamp, counts (the sensor&#39;s full scale)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">the drop&#39;s upper clamp, counts (the sensor&#39;s full scale)</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_F_SCALE">
@@ -751,7 +751,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <simpleValue value="16"/>
               </initialValue>
               <documentation>
-                <xhtml:p>2^F, F = 4: fraction bits of P and S</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">2^F, F = 4: fraction bits of P and S</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_KP_DIV">
@@ -762,7 +762,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <simpleValue value="67108864"/>
               </initialValue>
               <documentation>
-                <xhtml:p>2^KP_SHIFT, KP_SHIFT = 26</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">2^KP_SHIFT, KP_SHIFT = 26</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_K0_DIV">
@@ -773,7 +773,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <simpleValue value="8"/>
               </initialValue>
               <documentation>
-                <xhtml:p>2^K0_SHIFT, K0_SHIFT = 3</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">2^K0_SHIFT, K0_SHIFT = 3</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_K3_Q">
@@ -784,7 +784,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <simpleValue value="3555368256"/>
               </initialValue>
               <documentation>
-                <xhtml:p>Dn/2 2^(2F + K3_SHIFT) = 3555368255.53</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">Dn/2 2^(2F + K3_SHIFT) = 3555368255.53</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_K3_DIV">
@@ -795,7 +795,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <simpleValue value="8192"/>
               </initialValue>
               <documentation>
-                <xhtml:p>2^K3_SHIFT, K3_SHIFT = 13</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">2^K3_SHIFT, K3_SHIFT = 13</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_KP_Q">
@@ -818,7 +818,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 </arrayValue>
               </initialValue>
               <documentation>
-                <xhtml:p>kP 2^(F + KP_SHIFT); entry 2 i + j: set i, edge j (0 P-&gt;A, 1 A-&gt;T); 2420774773..2420774773</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">kP 2^(F + KP_SHIFT); entry 2 i + j: set i, edge j (0 P-&gt;A, 1 A-&gt;T); 2420774773..2420774773</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_K2_Q">
@@ -841,7 +841,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 </arrayValue>
               </initialValue>
               <documentation>
-                <xhtml:p>kP^2 2^(2F + K3_SHIFT); entry 2 i + j: set i, edge j (0 P-&gt;A, 1 A-&gt;T); 10659552..10659552</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">kP^2 2^(2F + K3_SHIFT); entry 2 i + j: set i, edge j (0 P-&gt;A, 1 A-&gt;T); 10659552..10659552</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_K0_Q">
@@ -864,7 +864,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 </arrayValue>
               </initialValue>
               <documentation>
-                <xhtml:p>kP 2 mu N 2^(2F + K0_SHIFT); entry 2 i + j: set i, edge j (0 P-&gt;A, 1 A-&gt;T); 2269407091..2269407091</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">kP 2 mu N 2^(2F + K0_SHIFT); entry 2 i + j: set i, edge j (0 P-&gt;A, 1 A-&gt;T); 2269407091..2269407091</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_FLAG_COMP_SAT">
@@ -875,7 +875,7 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <simpleValue value="16#02"/>
               </initialValue>
               <documentation>
-                <xhtml:p>flags: the output is at its limit, +-32767</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">flags: the output is at its limit, +-32767</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_FLAG_DP_CLAMPED">
@@ -886,22 +886,22 @@ temperature (the C's ehss_comp_index).]]></xhtml:p>
                 <simpleValue value="16#04"/>
               </initialValue>
               <documentation>
-                <xhtml:p>flags: the drop was below D_MIN (or inverted) and was clamped</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">flags: the drop was below D_MIN (or inverted) and was clamped</xhtml>
               </documentation>
             </variable>
           </localVars>
         </interface>
         <body>
           <ST>
-            <xhtml:p><![CDATA[(* the constant set: the design's, or the table's entry for the oil temperature *)
+            <xhtml xmlns="http://www.w3.org/1999/xhtml">(* the constant set: the design&#39;s, or the table&#39;s entry for the oil temperature *)
 IF use_oil_temp THEN
     comp_set := EHSS_COMP_INDEX(oil_temp_dc);
 ELSE
     comp_set := EHSS_COMP_DESIGN;
 END_IF;
-(* the active edge: P->A (ps - p1) for u >= 0, A->T (p1 - pr) for u < 0 *)
+(* the active edge: P-&gt;A (ps - p1) for u &gt;= 0, A-&gt;T (p1 - pr) for u &lt; 0 *)
 u := INT_TO_DINT(u_q15);
-IF u < 0 THEN
+IF u &lt; 0 THEN
     j := 2 * comp_set + 1;
     raw := UINT_TO_DINT(p1) - UINT_TO_DINT(pr);
     u_abs := -u;
@@ -910,15 +910,15 @@ ELSE
     raw := UINT_TO_DINT(ps) - UINT_TO_DINT(p1);
     u_abs := u;
 END_IF;
-IF u_abs > 32767 THEN
+IF u_abs &gt; 32767 THEN
     u_abs := 32767;  (* u = -32768 reads as -32767 *)
 END_IF;
 (* the drop clamped to [D_MIN, D_CAP] *)
 flags := 16#00;
-IF raw < EHSS_D_MIN THEN
+IF raw &lt; EHSS_D_MIN THEN
     dp := EHSS_D_MIN;
     flags := EHSS_FLAG_DP_CLAMPED;
-ELSIF raw > EHSS_D_CAP THEN
+ELSIF raw &gt; EHSS_D_CAP THEN
     dp := EHSS_D_CAP;
 ELSE
     dp := raw;
@@ -937,7 +937,7 @@ ELSE
     s64 := EHSS_ISQRT(y64);
     den64 := d64 * EHSS_F_SCALE;
     m64 := 32767 * den64;
-    IF (p64 >= m64) OR (s64 >= m64 - p64) THEN
+    IF (p64 &gt;= m64) OR (s64 &gt;= m64 - p64) THEN
         mag := 32767;
     ELSE
         mag := (p64 + s64 + den64 / 2) / den64;
@@ -946,29 +946,29 @@ END_IF;
 IF mag = 32767 THEN
     flags := flags OR EHSS_FLAG_COMP_SAT;
 END_IF;
-IF u < 0 THEN
+IF u &lt; 0 THEN
     u_cmd_q15 := -LINT_TO_INT(mag);
 ELSE
     u_cmd_q15 := LINT_TO_INT(mag);
-END_IF;]]></xhtml:p>
+END_IF;</xhtml>
           </ST>
         </body>
         <documentation>
-          <xhtml:p><![CDATA[Laminar-flow compensator: the C's ehss_compensate (use_oil_temp FALSE) and ehss_compensate_with
+          <xhtml xmlns="http://www.w3.org/1999/xhtml">Laminar-flow compensator: the C&#39;s ehss_compensate (use_oil_temp FALSE) and ehss_compensate_with
 the set of ehss_comp_for_temp(oil_temp_dc) (TRUE), bit for bit. In integers, division last
 (docs/math.md):
     U = (P + sqrt(Y)) / D,  P = kP A,  Y = A W,
     W = kP^2 A + (kP 2 mu N) D + (Dn/2) (A D),
 A = |u| in Q15 (a64), D the active drop in counts (d64), Dn = 3390.66 counts, kP = Dn / lambda of
-the active edge (P->A for u >= 0, A->T for u < 0) at the set's temperature. P and S carry F = 4
+the active edge (P-&gt;A for u &gt;= 0, A-&gt;T for u &lt; 0) at the set&#39;s temperature. P and S carry F = 4
 fraction bits, W and Y 2F:
-    W = ((k2_q A + K3_Q (A D)) >> K3_SHIFT) + ((k0_q D) >> K0_SHIFT)
-with each >> k written / 2^k.
-Scaling and overflow: each quantity's range is proven over the inputs and every set
-(manifest.json, "proof"; the comments below): all fit LINT, and none that is divided is negative,
-so each division by 2^k is the C's floor. The last division rounds to nearest (+ den/2) and is by
-den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB of the exact u''
-(0.5 is correct rounding).]]></xhtml:p>
+    W = ((k2_q A + K3_Q (A D)) &gt;&gt; K3_SHIFT) + ((k0_q D) &gt;&gt; K0_SHIFT)
+with each &gt;&gt; k written / 2^k.
+Scaling and overflow: each quantity&#39;s range is proven over the inputs and every set
+(manifest.json, &#34;proof&#34;; the comments below): all fit LINT, and none that is divided is negative,
+so each division by 2^k is the C&#39;s floor. The last division rounds to nearest (+ den/2) and is by
+den &gt;= 1632; P + S &gt;= M = 32767 den saturates. The result is within 0.5034 LSB of the exact u&#39;&#39;
+(0.5 is correct rounding).</xhtml>
         </documentation>
       </pou>
       <pou name="EHSS_LOOP" pouType="functionBlock">
@@ -979,7 +979,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <DINT/>
               </type>
               <documentation>
-                <xhtml:p>position reference, counts, LSB 5e-06 m, 0..65535</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">position reference, counts, LSB 5e-06 m, 0..65535</xhtml>
               </documentation>
             </variable>
             <variable name="pos_counts">
@@ -987,7 +987,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <DINT/>
               </type>
               <documentation>
-                <xhtml:p>measured position, counts, 0..65535</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">measured position, counts, 0..65535</xhtml>
               </documentation>
             </variable>
             <variable name="p1">
@@ -995,7 +995,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <UINT/>
               </type>
               <documentation>
-                <xhtml:p>rodless-chamber pressure, counts, LSB 6105 Pa, 0..4095</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">rodless-chamber pressure, counts, LSB 6105 Pa, 0..4095</xhtml>
               </documentation>
             </variable>
             <variable name="ps">
@@ -1003,7 +1003,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <UINT/>
               </type>
               <documentation>
-                <xhtml:p>supply pressure, counts, 0..4095</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">supply pressure, counts, 0..4095</xhtml>
               </documentation>
             </variable>
             <variable name="pr">
@@ -1011,7 +1011,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <UINT/>
               </type>
               <documentation>
-                <xhtml:p>tank pressure, counts, 0..4095</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">tank pressure, counts, 0..4095</xhtml>
               </documentation>
             </variable>
             <variable name="compensator_on">
@@ -1022,7 +1022,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="TRUE"/>
               </initialValue>
               <documentation>
-                <xhtml:p>TRUE: the compensator after the P loop; FALSE: the P loop only (may change between calls)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">TRUE: the compensator after the P loop; FALSE: the P loop only (may change between calls)</xhtml>
               </documentation>
             </variable>
             <variable name="set_oil_temp">
@@ -1033,7 +1033,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="FALSE"/>
               </initialValue>
               <documentation>
-                <xhtml:p>TRUE: from this call on, the constant set for oil_temp_dc (the C&#39;s ehss_loop_set_oil_temp)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">TRUE: from this call on, the constant set for oil_temp_dc (the C&#39;s ehss_loop_set_oil_temp)</xhtml>
               </documentation>
             </variable>
             <variable name="oil_temp_dc">
@@ -1044,7 +1044,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="400"/>
               </initialValue>
               <documentation>
-                <xhtml:p>oil temperature, LSB 0.1 degC (read when set_oil_temp)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">oil temperature, LSB 0.1 degC (read when set_oil_temp)</xhtml>
               </documentation>
             </variable>
           </inputVars>
@@ -1054,7 +1054,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <INT/>
               </type>
               <documentation>
-                <xhtml:p>commanded opening, Q15, -32767..32767 (0 on a fault)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">commanded opening, Q15, -32767..32767 (0 on a fault)</xhtml>
               </documentation>
             </variable>
             <variable name="u_demand_q15">
@@ -1062,7 +1062,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <INT/>
               </type>
               <documentation>
-                <xhtml:p>P-loop output, Q15, -26214..26214</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">P-loop output, Q15, -26214..26214</xhtml>
               </documentation>
             </variable>
             <variable name="flags">
@@ -1070,7 +1070,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <BYTE/>
               </type>
               <documentation>
-                <xhtml:p>EHSS_FLAG_* of this call</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">EHSS_FLAG_* of this call</xhtml>
               </documentation>
             </variable>
             <variable name="fault">
@@ -1078,7 +1078,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <USINT/>
               </type>
               <documentation>
-                <xhtml:p>EHSS_FAULT_* of this call (0: none)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">EHSS_FAULT_* of this call (0: none)</xhtml>
               </documentation>
             </variable>
             <variable name="dp_counts">
@@ -1086,7 +1086,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <UINT/>
               </type>
               <documentation>
-                <xhtml:p>drop across the active edge, counts, clamped to 102..4095 (0 with the compensator off or a fault)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">drop across the active edge, counts, clamped to 102..4095 (0 with the compensator off or a fault)</xhtml>
               </documentation>
             </variable>
             <variable name="comp_set">
@@ -1097,7 +1097,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="0"/>
               </initialValue>
               <documentation>
-                <xhtml:p>the constant set in use, 0..0: the design&#39;s until set_oil_temp</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">the constant set in use, 0..0: the design&#39;s until set_oil_temp</xhtml>
               </documentation>
             </variable>
             <variable name="steps">
@@ -1105,7 +1105,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <UDINT/>
               </type>
               <documentation>
-                <xhtml:p>calls since the start (wraps at 2^32, as the C&#39;s)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">calls since the start (wraps at 2^32, as the C&#39;s)</xhtml>
               </documentation>
             </variable>
           </outputVars>
@@ -1115,7 +1115,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <derived name="EHSS_COMPENSATE"/>
               </type>
               <documentation>
-                <xhtml:p>the compensator</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">the compensator</xhtml>
               </documentation>
             </variable>
             <variable name="oil_temp_held">
@@ -1123,7 +1123,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <INT/>
               </type>
               <documentation>
-                <xhtml:p>the last oil_temp_dc given with set_oil_temp</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">the last oil_temp_dc given with set_oil_temp</xhtml>
               </documentation>
             </variable>
             <variable name="oil_temp_valid">
@@ -1134,7 +1134,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="FALSE"/>
               </initialValue>
               <documentation>
-                <xhtml:p>set_oil_temp was given at least once</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">set_oil_temp was given at least once</xhtml>
               </documentation>
             </variable>
             <variable name="e">
@@ -1142,7 +1142,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>ref - pos, counts, -65535..65535 (&lt; 2^16)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">ref - pos, counts, -65535..65535 (&lt; 2^16)</xhtml>
               </documentation>
             </variable>
             <variable name="mag">
@@ -1150,7 +1150,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>|e|, 0..65535</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">|e|, 0..65535</xhtml>
               </documentation>
             </variable>
             <variable name="v">
@@ -1158,7 +1158,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <LINT/>
               </type>
               <documentation>
-                <xhtml:p>|u| = round(|e| KQ_Q / 2^KQ_SHIFT), Q15, saturated to 0..26214</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">|u| = round(|e| KQ_Q / 2^KQ_SHIFT), Q15, saturated to 0..26214</xhtml>
               </documentation>
             </variable>
           </localVars>
@@ -1171,7 +1171,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="3078538605"/>
               </initialValue>
               <documentation>
-                <xhtml:p>K_p x_lsb 32767 2^KQ_SHIFT: 5.73423 Q15 LSB per position count (K_p = 35 1/m)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">K_p x_lsb 32767 2^KQ_SHIFT: 5.73423 Q15 LSB per position count (K_p = 35 1/m)</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_KQ_HALF">
@@ -1182,7 +1182,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="268435456"/>
               </initialValue>
               <documentation>
-                <xhtml:p>2^(KQ_SHIFT - 1), KQ_SHIFT = 29</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">2^(KQ_SHIFT - 1), KQ_SHIFT = 29</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_U_LIMIT">
@@ -1193,7 +1193,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="26214"/>
               </initialValue>
               <documentation>
-                <xhtml:p>the P loop&#39;s output limit, Q15 (80 % of full opening)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">the P loop&#39;s output limit, Q15 (80 % of full opening)</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_POSITION_MAX_COUNTS">
@@ -1204,7 +1204,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="65535"/>
               </initialValue>
               <documentation>
-                <xhtml:p>position sensor&#39;s full scale, counts</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">position sensor&#39;s full scale, counts</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_P1_MARGIN">
@@ -1215,7 +1215,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="164"/>
               </initialValue>
               <documentation>
-                <xhtml:p>p1 above ps by more than this is a fault, counts (1.00122e+06 Pa)</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">p1 above ps by more than this is a fault, counts (1.00122e+06 Pa)</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_PRESSURE_MAX_COUNTS">
@@ -1226,7 +1226,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="4095"/>
               </initialValue>
               <documentation>
-                <xhtml:p>pressure sensor&#39;s full scale, counts</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">pressure sensor&#39;s full scale, counts</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_FLAG_P_SAT">
@@ -1237,7 +1237,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="16#01"/>
               </initialValue>
               <documentation>
-                <xhtml:p>flags: the P loop&#39;s output hit u_limit</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">flags: the P loop&#39;s output hit u_limit</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_FLAG_FAULT">
@@ -1248,7 +1248,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="16#08"/>
               </initialValue>
               <documentation>
-                <xhtml:p>flags: a sensor fault, the command is 0</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">flags: a sensor fault, the command is 0</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_FAULT_NONE">
@@ -1259,7 +1259,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="0"/>
               </initialValue>
               <documentation>
-                <xhtml:p>fault: none</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">fault: none</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_FAULT_PRESSURE_RANGE">
@@ -1270,7 +1270,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="1"/>
               </initialValue>
               <documentation>
-                <xhtml:p>fault: p1, ps or pr above full scale</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">fault: p1, ps or pr above full scale</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_FAULT_POSITION_RANGE">
@@ -1281,7 +1281,7 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="2"/>
               </initialValue>
               <documentation>
-                <xhtml:p>fault: ref or pos outside 0..EHSS_POSITION_MAX_COUNTS</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">fault: ref or pos outside 0..EHSS_POSITION_MAX_COUNTS</xhtml>
               </documentation>
             </variable>
             <variable name="EHSS_FAULT_P1_IMPLAUSIBLE">
@@ -1292,14 +1292,14 @@ den >= 1632; P + S >= M = 32767 den saturates. The result is within 0.5034 LSB o
                 <simpleValue value="3"/>
               </initialValue>
               <documentation>
-                <xhtml:p>fault: p1 &gt; ps + EHSS_P1_MARGIN</xhtml:p>
+                <xhtml xmlns="http://www.w3.org/1999/xhtml">fault: p1 &gt; ps + EHSS_P1_MARGIN</xhtml>
               </documentation>
             </variable>
           </localVars>
         </interface>
         <body>
           <ST>
-            <xhtml:p><![CDATA[IF set_oil_temp THEN
+            <xhtml xmlns="http://www.w3.org/1999/xhtml">IF set_oil_temp THEN
     oil_temp_held := oil_temp_dc;
     oil_temp_valid := TRUE;
     comp_set := EHSS_COMP_INDEX(oil_temp_dc);
@@ -1309,31 +1309,31 @@ fault := EHSS_FAULT_NONE;
 dp_counts := 0;
 u_demand_q15 := 0;
 u_cmd_q15 := 0;
-IF (p1 > EHSS_PRESSURE_MAX_COUNTS) OR (ps > EHSS_PRESSURE_MAX_COUNTS)
-        OR (pr > EHSS_PRESSURE_MAX_COUNTS) THEN
+IF (p1 &gt; EHSS_PRESSURE_MAX_COUNTS) OR (ps &gt; EHSS_PRESSURE_MAX_COUNTS)
+        OR (pr &gt; EHSS_PRESSURE_MAX_COUNTS) THEN
     fault := EHSS_FAULT_PRESSURE_RANGE;
-ELSIF (ref_counts < 0) OR (ref_counts > EHSS_POSITION_MAX_COUNTS)
-        OR (pos_counts < 0) OR (pos_counts > EHSS_POSITION_MAX_COUNTS) THEN
+ELSIF (ref_counts &lt; 0) OR (ref_counts &gt; EHSS_POSITION_MAX_COUNTS)
+        OR (pos_counts &lt; 0) OR (pos_counts &gt; EHSS_POSITION_MAX_COUNTS) THEN
     fault := EHSS_FAULT_POSITION_RANGE;
-ELSIF UINT_TO_DINT(p1) > UINT_TO_DINT(ps) + EHSS_P1_MARGIN THEN
+ELSIF UINT_TO_DINT(p1) &gt; UINT_TO_DINT(ps) + EHSS_P1_MARGIN THEN
     fault := EHSS_FAULT_P1_IMPLAUSIBLE;
 END_IF;
-IF fault <> EHSS_FAULT_NONE THEN
+IF fault &lt;&gt; EHSS_FAULT_NONE THEN
     flags := EHSS_FLAG_FAULT;
 ELSE
     (* u = sat(K_p (ref - pos)), rounded half away from zero on the magnitude *)
     e := DINT_TO_LINT(ref_counts - pos_counts);
-    IF e < 0 THEN
+    IF e &lt; 0 THEN
         mag := -e;
     ELSE
         mag := e;
     END_IF;
     v := ((mag * EHSS_KQ_Q) / EHSS_KQ_HALF + 1) / 2;
-    IF v > EHSS_U_LIMIT THEN
+    IF v &gt; EHSS_U_LIMIT THEN
         v := EHSS_U_LIMIT;
         flags := EHSS_FLAG_P_SAT;
     END_IF;
-    IF e < 0 THEN
+    IF e &lt; 0 THEN
         u_demand_q15 := -LINT_TO_INT(v);
     ELSE
         u_demand_q15 := LINT_TO_INT(v);
@@ -1349,21 +1349,21 @@ ELSE
     END_IF;
 END_IF;
 IF steps = 16#FFFFFFFF THEN
-    steps := 0;  (* wraps, as the C's uint32_t *)
+    steps := 0;  (* wraps, as the C&#39;s uint32_t *)
 ELSE
     steps := steps + 1;
-END_IF;]]></xhtml:p>
+END_IF;</xhtml>
           </ST>
         </body>
         <documentation>
-          <xhtml:p><![CDATA[Position loop: the C's ehss_loop_t with ehss_loop_init (the instance's initial values),
+          <xhtml xmlns="http://www.w3.org/1999/xhtml">Position loop: the C&#39;s ehss_loop_t with ehss_loop_init (the instance&#39;s initial values),
 ehss_loop_set_oil_temp (set_oil_temp) and ehss_loop_step (one call), bit for bit: u = sat(K_p
 (ref - pos)) in Q15, then the compensator. A sensor out of range or p1 implausible is a fault:
 the command is 0, fault says which.
-Scaling and overflow: ref and pos are checked to 0..65535 first, so |e| < 2^16 and |e| KQ_Q <=
-201752027478675 fits LINT; the rounding (+ 2^(KQ_SHIFT - 1), then >> KQ_SHIFT in the C) is
+Scaling and overflow: ref and pos are checked to 0..65535 first, so |e| &lt; 2^16 and |e| KQ_Q &lt;=
+201752027478675 fits LINT; the rounding (+ 2^(KQ_SHIFT - 1), then &gt;&gt; KQ_SHIFT in the C) is
 written (|e| KQ_Q / 2^(KQ_SHIFT - 1) + 1) / 2, the same floor without forming the sum. The result
-saturates to +-26214 before it is narrowed to INT.]]></xhtml:p>
+saturates to +-26214 before it is narrowed to INT.</xhtml>
         </documentation>
       </pou>
     </pous>

@@ -251,6 +251,16 @@ class Design:
     def lam(self) -> float:
         return self.params.lam
 
+    @property
+    def x_bits(self) -> int:
+        """Bits of the largest position error, |ref - pos| <= x_max_counts."""
+        return max(1, math.ceil(math.log2(self.x_max_counts + 1)))
+
+    @property
+    def design_temp_dc(self) -> int:
+        """The design's oil temperature in 0.1 degC (the C's EHSS_OIL_TEMP_DESIGN_DC)."""
+        return round(self.design.temp_c * 10.0)
+
     def constants(self, edge: EdgeConstants) -> dict[str, Any]:
         """The integer constants of one edge with the common shifts (for :func:`w_terms`)."""
         return dict(frac=self.frac, kp_q=edge.kp_q, kp_shift=self.kp_shift, k2_q=edge.k2_q,
@@ -617,7 +627,7 @@ def _dominant_key(kP: float, w2: float, dn: float, d_cap: int,
 def check_literals(d: Design) -> None:
     """Every integer the templates print, against the C type it is used in (ehss_ctrl.[ch]):
     refused with the config key it comes from when it does not fit."""
-    x_bits = max(1, math.ceil(math.log2(d.x_max_counts + 1)))
+    x_bits = d.x_bits
     rows = (
         # (value, lo, hi, key, what and where)
         (d.frac, 0, 31, "sensors.pressure.max_counts", "EHSS_F, a uint32_t shift"),

@@ -8,7 +8,6 @@ templates in ``templates/`` only substitute.
 from __future__ import annotations
 
 import json
-import math
 from typing import Any
 
 from .design import Design, EdgeConstants, seed_rel_error
@@ -37,7 +36,7 @@ def view(d: Design) -> dict[str, Any]:
     for r in d.intermediates:
         proof.append(f"{r.name:<7} {r.ctype:<8} {r.fmt:<8} {r.lo}..{r.hi} "
                      f"(limit {r.limit}, {r.headroom_bits:.2f} bits spare)")
-    x_bits = max(1, math.ceil(math.log2(d.x_max_counts + 1)))
+    x_bits = d.x_bits
     y_min = next(r.lo for r in d.intermediates if r.name == "Y")
     pa, at = d.design.edges
     return dict(
@@ -103,7 +102,7 @@ def _schedule_view(d: Design) -> dict[str, Any]:
     lams = [e.lam for k in d.sets for e in k.edges]
     return dict(
         table_rows=rows, set_ranges=ranges, design_set=d.design_set,
-        design_temp=_g(d.design.temp_c), design_dc=_dc(round(d.design.temp_c * 10.0)),
+        design_temp=_g(d.design.temp_c), design_dc=_dc(d.design_temp_dc),
         design_on_table=d.design_set < sch.count,
         sched_on=sch.on, sched_count=sch.count, sched_min=_g(sch.min_dc / 10.0),
         sched_max=_g(sch.max_dc / 10.0), sched_step=_g(sch.step_dc / 10.0),

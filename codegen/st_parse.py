@@ -68,13 +68,15 @@ def _cache_file(text: str) -> Path:
     return cache_dir("st") / f"{h.hexdigest()[:24]}.pickle"
 
 
-def parse(text: str, name: str = "ehss_ctrl.st", *, cache: bool = True) -> Any:
+def parse(text: str, name: str = "ehss_ctrl.st", *, cache: bool = True,
+          reuse: bool = True) -> Any:
     """The blark tree (``blark.transform.SourceCode``) of ``text``; a syntax error raises
-    :class:`StSyntaxError` naming the line and column."""
+    :class:`StSyntaxError` naming the line and column. ``cache``: keep a successful parse;
+    ``reuse``: take a kept one (False: parse with blark whatever the cache holds)."""
     from blark.parse import parse_source_code
 
     path = _cache_file(text)
-    if cache and path.is_file():
+    if cache and reuse and path.is_file():
         try:
             return pickle.loads(path.read_bytes())
         except (OSError, pickle.UnpicklingError, EOFError, AttributeError):

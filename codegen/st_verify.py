@@ -126,7 +126,7 @@ def schedule_temperatures(d: Design) -> list[int]:
         return []
     mid = s.min_dc + (s.count // 2) * s.step_dc
     return sorted({-32768, s.min_dc - 1, s.min_dc, s.min_dc + s.step_dc // 2, mid + 1,
-                   round(d.design.temp_c * 10.0), s.max_dc, s.max_dc + 7, 32767})
+                   d.design_temp_dc, s.max_dc, s.max_dc + 7, 32767})
 
 
 def _program(tree: Any, lanes: int) -> Program:

@@ -19,7 +19,6 @@ text, ehss_ctrl.xml.j2 as PLCopen TC6 XML. A new input, constant or term of a bl
 
 from __future__ import annotations
 
-import math
 import textwrap
 from dataclasses import dataclass
 from typing import Any
@@ -342,7 +341,7 @@ def _compensate(d: Design) -> StPou:
               "ehss_compensate); TRUE: the set for oil_temp_dc (ehss_compensate_with("
               "ehss_comp_for_temp(oil_temp_dc)))", init="FALSE"),
         StVar("oil_temp_dc", "INT", "oil temperature, LSB 0.1 degC (used with use_oil_temp)",
-              init=str(round(d.design.temp_c * 10.0))),
+              init=str(d.design_temp_dc)),
     )
     outputs = (
         StVar("u_cmd_q15", "INT", "commanded opening, Q15, -32767..32767"),
@@ -399,7 +398,7 @@ def _compensate(d: Design) -> StPou:
 
 
 def _loop(d: Design) -> StPou:
-    x_bits = max(1, math.ceil(math.log2(d.x_max_counts + 1)))
+    x_bits = d.x_bits
     inputs = [
         StVar("ref_counts", "DINT", f"position reference, counts, LSB {d.position_lsb_m:g} m, "
               f"0..{d.x_max_counts}"),
@@ -414,7 +413,7 @@ def _loop(d: Design) -> StPou:
         StVar("set_oil_temp", "BOOL", "TRUE: from this call on, the constant set for "
               "oil_temp_dc (the C's ehss_loop_set_oil_temp)", init="FALSE"),
         StVar("oil_temp_dc", "INT", "oil temperature, LSB 0.1 degC (read when set_oil_temp)",
-              init=str(round(d.design.temp_c * 10.0))),
+              init=str(d.design_temp_dc)),
     ]
     outputs = [
         StVar("u_cmd_q15", "INT", "commanded opening, Q15, -32767..32767 (0 on a fault)"),

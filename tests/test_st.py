@@ -79,7 +79,8 @@ def test_a_width_no_iec_type_has_is_refused_naming_the_quantity(
 
 
 def test_the_st_parses_with_blark(any_cfg: config.Config) -> None:
-    tree = parse(_files(any_cfg)["ehss_ctrl.st"])
+    """blark itself, not the cache (the parse is kept for the tests below)."""
+    tree = parse(_files(any_cfg)["ehss_ctrl.st"], reuse=False)
     assert [type(i).__name__ for i in tree.items] == ["Function", "Function", "FunctionBlock",
                                                        "FunctionBlock"]
 

@@ -20,7 +20,7 @@ from ehss.codegen.st_parse import StSyntaxError, parse
 from ehss.codegen.st_view import check_widths
 from ehss.config.errors import DesignError
 
-from .conftest import host_for
+from .conftest import CONFIGS, host_for
 from .issue10_configs import write_config
 
 N_VECTORS = 100_000
@@ -152,6 +152,41 @@ def test_scheduled_st_equals_golden_and_c(small_schedule_cfg: config.Config) -> 
     assert r.ok, r.table()
     temps = [c.vectors for c in r.checks if c.block == "EHSS_COMPENSATE" and c.against == "C"]
     assert len(temps) == 1 + len(st_verify.schedule_temperatures(d)) >= 8
+
+
+@pytest.fixture(scope="module")
+def coarse_cfg(tmp_path_factory: pytest.TempPathFactory) -> config.Config:
+    """The bench with 1 kPa pressure counts, a 0.5 % delta_min and a 2 mm port: the design
+    pairs kP^2 A with the D term (w_pair "d") and the radicand can be below 2^32 (the root's
+    general normalisation): the forms the example configs do not take."""
+    text = re.sub(r"(?m)^lsb_pa = 200\.0", "lsb_pa = 1000.0",
+                  Path(CONFIGS["bench"]).read_text(), count=1)
+    text = re.sub(r"(?m)^delta_min = 0\.02", "delta_min = 0.005", text, count=1)
+    text = re.sub(r"(?m)^w_m = 9\.23e-3", "w_m = 2e-3", text, count=1)
+    path = tmp_path_factory.mktemp("cfg") / "coarse.toml"
+    path.write_text(text)
+    return config.load(path)
+
+
+def test_the_other_forms_of_the_arithmetic_equal_golden_and_c(coarse_cfg: config.Config) -> None:
+    d = design.design(coarse_cfg)
+    y = next(r for r in d.intermediates if r.name == "Y")
+    assert d.w_pair == "d" and y.lo < (1 << 32)
+    r = _check(d, coarse_cfg, 20_000)
+    assert r.ok, r.table()
+
+
+def test_the_unpaired_w_form_equals_golden(bench_cfg: config.Config) -> None:
+    """W's three terms each floored on their own (w_pair ""), as the C's template also has it:
+    the bench's constants with kP^2 A given K3_SHIFT as its own shift."""
+    from ehss.codegen.render import render_plc
+
+    d = design.design(bench_cfg)
+    d3 = dataclasses.replace(d, w_pair="", k2_shift=d.k3_shift)
+    st = render_plc(d3)["ehss_ctrl.st"]
+    assert "(EHSS_K2_Q[j] * a64) / EHSS_K2_DIV" in st
+    checks, _ops = st_verify.check_compensator(d3, parse(st), None, 20_000, 5)
+    assert checks and all(c.ok for c in checks), checks
 
 
 def test_a_wrong_constant_in_the_st_is_found(bench_cfg: config.Config) -> None:

@@ -8,7 +8,6 @@ templates in ``templates/`` only substitute.
 from __future__ import annotations
 
 import json
-import math
 from typing import Any
 
 from .design import Design, EdgeConstants, seed_rel_error
@@ -16,9 +15,11 @@ from .model import COMPENSATED_EDGES
 from .narrow import (RECIP_BITS, RECIP_EXTRA, RECIP_MAX_DEFICIENCY, RECIP_T_BITS, NarrowPlan,
                      recip_table)
 from .qformat import Q15_ONE
+from .st_view import SECTIONS, pou_list, st_view
 from .templating import banner_lines, environment
 
 CONTROLLER_FILES = ("ehss_ctrl.h", "ehss_ctrl.c")
+PLC_FILES = ("ehss_ctrl.st", "ehss_ctrl.xml")
 CTRL_API_VERSION = 2    # bump when ehss_ctrl.h's API changes; firmware/core/ehss_task.c checks it
 
 
@@ -35,7 +36,7 @@ def view(d: Design) -> dict[str, Any]:
     for r in d.intermediates:
         proof.append(f"{r.name:<7} {r.ctype:<8} {r.fmt:<8} {r.lo}..{r.hi} "
                      f"(limit {r.limit}, {r.headroom_bits:.2f} bits spare)")
-    x_bits = max(1, math.ceil(math.log2(d.x_max_counts + 1)))
+    x_bits = d.x_bits
     y_min = next(r.lo for r in d.intermediates if r.name == "Y")
     pa, at = d.design.edges
     return dict(
@@ -101,7 +102,7 @@ def _schedule_view(d: Design) -> dict[str, Any]:
     lams = [e.lam for k in d.sets for e in k.edges]
     return dict(
         table_rows=rows, set_ranges=ranges, design_set=d.design_set,
-        design_temp=_g(d.design.temp_c), design_dc=_dc(round(d.design.temp_c * 10.0)),
+        design_temp=_g(d.design.temp_c), design_dc=_dc(d.design_temp_dc),
         design_on_table=d.design_set < sch.count,
         sched_on=sch.on, sched_count=sch.count, sched_min=_g(sch.min_dc / 10.0),
         sched_max=_g(sch.max_dc / 10.0), sched_step=_g(sch.step_dc / 10.0),
@@ -214,12 +215,29 @@ def _schedule_entry(d: Design) -> dict[str, Any]:
                      for k in d.sets]}
 
 
+def render_plc(d: Design) -> dict[str, str]:
+    """The controller for a PLC: ehss_ctrl.st (Structured Text) and ehss_ctrl.xml (the same
+    POUs as PLCopen XML), from the same design as the C; each POU's statements are rendered
+    once and printed into both."""
+    env = environment()
+    pous = pou_list(d)
+    v = st_view(d)
+    bodies = {p.name: env.get_template(p.body).render(v=v).rstrip("\n") for p in pous}
+    banner = banner_lines(d.generator_version, d.config_sha256)
+    return {name: env.get_template(f"{name}.j2").render(
+                v=v, banner=banner, pous=pous, bodies=bodies, xml_sections=SECTIONS,
+                version=d.generator_version, config_id=f"0x{d.config_sha256[:8]}")
+            for name in PLC_FILES}
+
+
 def render(d: Design, can: dict[str, Any] | None = None) -> dict[str, str]:
-    """The controller's files: ehss_ctrl.h, ehss_ctrl.c and manifest.json."""
+    """The controller's files: ehss_ctrl.h, ehss_ctrl.c, manifest.json, and for a PLC
+    ehss_ctrl.st and ehss_ctrl.xml."""
     env = environment()
     v = view(d)
     banner = banner_lines(d.generator_version, d.config_sha256)
     files = {name: env.get_template(f"{name}.j2").render(v=v, banner=banner)
              for name in CONTROLLER_FILES}
+    files.update(render_plc(d))
     files["manifest.json"] = json.dumps(manifest(d, can), indent=2, sort_keys=True) + "\n"
     return files

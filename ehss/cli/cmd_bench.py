@@ -1,10 +1,11 @@
 """ehss bench [--config CONFIG] [--only NAME ...] [-o DIR]: print the benchmark tables.
 
 Benchmarks measure; they are never asserted in tests. Each area (startup: the time a command
-takes to start, ctrl, plant, realtime, can, firmware, compare: the compensator against plants
-that are not its model, and sweep) contributes a bench function returning its numbers and its
-tables (its module, ehss.bench.NAME, is imported when it runs); this command runs them in
-turn, prints the tables and writes bench.txt (the tables), bench.json (the numbers),
+takes to start, ctrl, plc: the Structured Text's operations per call, plant, realtime, can,
+firmware, compare: the compensator against plants that are not its model, and sweep)
+contributes a bench function returning its numbers and its tables (its module,
+ehss.bench.NAME, is imported when it runs); this command runs them in turn, prints the tables
+and writes bench.txt (the tables), bench.json (the numbers),
 config.toml and provenance.json into DIR (default build/bench).
 """
 
@@ -40,6 +41,7 @@ def _bench(name: str) -> Any:
 BENCHES: dict[str, Callable[[Config, str], Result]] = {
     "startup": lambda cfg, path: _bench("startup").bench(cfg, config_path=path),
     "ctrl": lambda cfg, _path: _bench("ctrl").bench(cfg),
+    "plc": lambda cfg, _path: _bench("plc").bench(cfg),
     "plant": lambda cfg, _path: _bench("plant").bench(cfg),
     "realtime": lambda cfg, _path: _bench("realtime").bench(cfg),
     "can": lambda cfg, path: _bench("can").bench(cfg, config_path=path),

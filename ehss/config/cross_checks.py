@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 
+from .canopen import (PDO_DEFAULTS, PDO_FRAME_BITS, PDO_MAP_MAX, PROCESS_BY_NAME,
+                      TRANSMISSION_TYPES, transmission_type_ok)
 from .errors import ConfigError
 from .schema import (OIL_TEMP_STEPS_MAX, PERIODIC_MESSAGES, PLANT_EDGES, STATUS_EVERY_MAX,
                      Config, key)
@@ -21,6 +23,7 @@ def check(cfg: Config) -> None:
     _check_geometry(cfg)
     _check_timing(cfg)
     _check_can(cfg)
+    _check_canopen(cfg)
     _check_firmware(cfg)
     _check_plant_step(cfg)
 
@@ -157,6 +160,61 @@ def _check_can(cfg: Config) -> None:
                 raise ConfigError(f"can.{n}.{attr}", f"got {i:#x}, already used by "
                                   f"can.{seen[i]}; allowed: distinct {what}")
             seen[i] = n
+
+
+def pdo_cob_id(cfg: Config, key: str) -> int:
+    """The COB-ID of PDO ``key`` (rpdo1, ..., tpdo2) as the device boots: the config's, or the
+    pre-defined connection set's base + node ID."""
+    base = next(d[4] for d in PDO_DEFAULTS if d[0] == key)
+    return getattr(cfg.can.pdo, key).cob_id or base + cfg.can.node_id
+
+
+def pdo_map(cfg: Config, key: str) -> list[str]:
+    """The object names PDO ``key`` maps, in frame order (the config's, or the default)."""
+    default = next(d[2] for d in PDO_DEFAULTS if d[0] == key)
+    return (getattr(cfg.can.pdo, key).map or default).split()
+
+
+def _check_canopen(cfg: Config) -> None:
+    """The CANopen device's identifiers and PDOs (checked whatever the profile, so that a
+    config switched to cia408 is already sound)."""
+    c = cfg.can
+    if c.master_node_id == c.node_id:
+        raise ConfigError("can.master_node_id", f"got {c.master_node_id}, the device's own "
+                          "can.node_id; allowed: another node ID (1..127)")
+    # (a PDO's COB-ID is in 0x181..0x57F, where no other object of CiA 301 is: only two PDOs
+    # can collide)
+    seen: dict[int, str] = {}
+    for key, rx, _, _, _ in PDO_DEFAULTS:
+        where = f"can.pdo.{key}"
+        cob = pdo_cob_id(cfg, key)
+        if cob in seen:
+            raise ConfigError(f"{where}.cob_id", f"got 0x{cob:03X}, already used by "
+                              f"can.pdo.{seen[cob]}; allowed: a COB-ID no other PDO uses")
+        seen[cob] = key
+        t = getattr(c.pdo, key).transmission_type
+        if not transmission_type_ok(t):
+            raise ConfigError(f"{where}.transmission_type", f"got {t}; allowed: "
+                              f"{TRANSMISSION_TYPES}")
+        names = pdo_map(cfg, key)
+        if len(names) > PDO_MAP_MAX:
+            raise ConfigError(f"{where}.map", f"got {len(names)} objects; allowed: at most "
+                              f"{PDO_MAP_MAX}")
+        bits = 0
+        for n in names:
+            obj = PROCESS_BY_NAME.get(n)
+            if obj is None:
+                raise ConfigError(f"{where}.map", f"unknown object {n[:40]!r}; allowed: "
+                                  + ", ".join(o for o, v in PROCESS_BY_NAME.items()
+                                              if v.rx == rx))
+            if obj.rx != rx:
+                raise ConfigError(f"{where}.map", f"{n} is an {'output' if rx else 'input'} "
+                                  f"of the device; a {'receive' if rx else 'transmit'} PDO "
+                                  "maps only " + ("inputs" if rx else "outputs"))
+            bits += obj.bits
+        if bits > PDO_FRAME_BITS:
+            raise ConfigError(f"{where}.map", f"maps {bits} bits; allowed: at most "
+                              f"{PDO_FRAME_BITS} (8 data bytes)")
 
 
 # SysTick (firmware/cortexm/systick.c): a 24-bit reload of at least 2 clocks per period, from

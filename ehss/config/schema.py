@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .canopen import PDO_DEFAULTS
+
 
 # Config text that reaches the generated C (comments) and the manifest: a safe character set
 # only, so that no config can close a comment, start a preprocessor line or smuggle bytes in.
@@ -311,6 +313,57 @@ STATUS_EVERY_MAX = 100_000     # control periods per status frame
 
 
 @dataclass(frozen=True)
+class CanIdentity:
+    """The CANopen identity object 0x1018 (can.profile = "cia408"): each a 32-bit value."""
+
+    vendor_id: int = _f("CiA-assigned vendor ID (0x1018 sub 1)", "", ge=0, le=0xFFFFFFFF,
+                        default=0, as_hex=True)
+    product_code: int = _f("product code (0x1018 sub 2)", "", ge=0, le=0xFFFFFFFF, default=0,
+                           as_hex=True)
+    revision: int = _f("revision number (0x1018 sub 3): major << 16 | minor", "", ge=0,
+                       le=0xFFFFFFFF, default=0x00010000, as_hex=True)
+    serial: int = _f("serial number (0x1018 sub 4)", "", ge=0, le=0xFFFFFFFF, default=0,
+                     as_hex=True)
+
+
+@dataclass(frozen=True)
+class CanPdo:
+    """One PDO of the CANopen device: identifier, transmission type and mapping."""
+
+    cob_id: int = _f("11-bit COB-ID", "", ge=0x181, le=0x57F, default=0, as_hex=True,
+                     zero="the pre-defined connection set's, base + can.node_id")
+    transmission_type: int = _f("transmission type: 0..240 synchronous (every n-th SYNC; an "
+                                "RPDO acts at the next SYNC), 254/255 event-driven", "", ge=0,
+                                le=255, default=1)
+    map: str = _f("the mapped objects, by name, in frame order (docs/canopen.md)", "",
+                  default="", pattern=(r"[a-z_ ]{0,400}", "object names separated by spaces "
+                                       "(docs/canopen.md lists them); \"\": the default"))
+
+
+def _pdo(key: str) -> Any:
+    _, rx, mapping, ttype, base = next(d for d in PDO_DEFAULTS if d[0] == key)
+    doc = (f"{'R' if rx else 'T'}PDO{key[-1]}: {mapping.replace(' ', ', ')} (pre-defined "
+           f"COB-ID 0x{base:03X} + node ID)")
+    return field(default_factory=lambda: CanPdo(transmission_type=ttype, map=mapping),
+                 metadata={"doc": doc, "unit": ""})
+
+
+@dataclass(frozen=True)
+class CanPdos:
+    """The PDOs of the CANopen device (can.profile = "cia408"), as the device boots; a master
+    may remap them by SDO in pre-operational."""
+
+    rpdo1: CanPdo = _pdo("rpdo1")
+    rpdo2: CanPdo = _pdo("rpdo2")
+    rpdo3: CanPdo = _pdo("rpdo3")
+    tpdo1: CanPdo = _pdo("tpdo1")
+    tpdo2: CanPdo = _pdo("tpdo2")
+
+
+CAN_PROFILES = ("ehss", "cia408")
+
+
+@dataclass(frozen=True)
 class Can:
     sensor: CanMessage = _msg(0x101, 1e-3, 0x0101, "EHSS_Sensor: P_1, P_2, P_S (plant to "
                               "controller)")
@@ -326,6 +379,23 @@ class Can:
                               ge=1, le=1000, default=20)
     max_delta_counter: int = _f("largest alive-counter step accepted (AUTOSAR MaxDeltaCounter; "
                                 "1: no frame may be lost)", "", ge=1, le=14, default=3)
+    profile: str = _f("the controller's frames: ehss (the EHSS_* set with E2E) or cia408 (a "
+                      "CANopen device, CiA 408 fluid power profile; docs/canopen.md)", "",
+                      choices=CAN_PROFILES, default="ehss")
+    node_id: int = _f("CANopen node ID (cia408)", "", ge=1, le=127, default=16)
+    heartbeat_ms: int = _f("heartbeat producer time 0x1017 (cia408)", "ms", ge=1, le=65535,
+                           default=100, zero="no heartbeat")
+    master_node_id: int = _f("node ID of the CANopen master whose heartbeat is consumed "
+                             "(cia408)", "", ge=1, le=127, default=127)
+    master_heartbeat_ms: int = _f("consumer heartbeat time of the master, 0x1016 (cia408); "
+                                  "its heartbeat missing this long is a fault", "ms", ge=1,
+                                  le=65535, default=0,
+                                  zero="not monitored until a master sets 0x1016")
+    identity: CanIdentity = field(default_factory=CanIdentity,
+                                  metadata={"doc": "identity object 0x1018 (cia408)",
+                                            "unit": ""})
+    pdo: CanPdos = field(default_factory=CanPdos,
+                         metadata={"doc": "PDO communication and mapping (cia408)", "unit": ""})
 
 
 @dataclass(frozen=True)
@@ -398,7 +468,8 @@ def input_path(cfg: Config, written: str) -> Path:
 
 SECTIONS: dict[str, type] = {c.__name__: c for c in (
     Viscosity, Oil, ValveEdge, Valve, PlantEdge, Supply, Cylinder, PressureSensor,
-    PositionSensor, Sensors, Controller, Plant, CanMessage, Can, Firmware, Config)}
+    PositionSensor, Sensors, Controller, Plant, CanMessage, CanIdentity, CanPdo, CanPdos, Can,
+    Firmware, Config)}
 SCALARS: dict[str, type] = {"float": float, "int": int, "bool": bool, "str": str}
 
 

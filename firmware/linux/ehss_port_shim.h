@@ -8,7 +8,7 @@
 
 #include <stdint.h>
 
-#include "ehss_task.h"
+#include "ehss_port.h"
 
 #define EHSS_SHIM_QUEUE 64
 

@@ -11,6 +11,7 @@ names a config's PDO mappings use). docs/canopen.md describes every object.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import struct
 from dataclasses import dataclass
@@ -32,6 +33,7 @@ OD_API_VERSION = 1      # bump when ehss_od.h's API changes; firmware/core/co_no
 DEVICE_PROFILE = 408
 DEVICE_MODE_BUS = 1             # 0x6042: set-point input via the bus
 CONTROL_MODE_AXIS_POSITION = 8  # 0x6043: drive (axis) position control, closed loop
+STATUS_INIT = 0x8               # 0x6041 after boot: state INIT (R M H D = 1000)
 TAG_BYTES = 32                  # 0x2130 application tag, bytes
 ERROR_HISTORY = 8               # sub-indices of 0x1003
 
@@ -201,7 +203,7 @@ def object_dictionary(cfg: Config, d: Design) -> tuple[Obj, ...]:
                for i, (label, v) in enumerate(_constants(d))])),
         _var(0x2130, "Application tag", "VISIBLE_STRING", "rw", "", "tag"),
         _var(0x6040, "Device control word", "UNSIGNED16", "rw", 0, "", pdo="rx"),
-        _var(0x6041, "Device status word", "UNSIGNED16", "ro", 0, "", pdo="tx"),
+        _var(0x6041, "Device status word", "UNSIGNED16", "ro", STATUS_INIT, "", pdo="tx"),
         _var(0x6042, "Device mode", "INTEGER8", "rw", DEVICE_MODE_BUS, "device_mode",
              lo=DEVICE_MODE_BUS, hi=DEVICE_MODE_BUS),
         _var(0x6043, "Device control mode", "INTEGER8", "rw", CONTROL_MODE_AXIS_POSITION,
@@ -217,13 +219,15 @@ def object_dictionary(cfg: Config, d: Design) -> tuple[Obj, ...]:
 
 
 def _with_members(o: Obj) -> Obj:
-    """Process objects and plain VARs get their member from their process name."""
+    """Process objects get their member from their process name, constant counts one of
+    their own."""
     by_place = {(p.index, p.sub): p for p in PROCESS_BY_NAME.values()}
     subs = []
     for s in o.subs:
         if not s.member and (o.index, s.sub) in by_place:
-            s = Sub(s.sub, s.name, s.dtype, s.access, s.default,
-                    by_place[(o.index, s.sub)].name, s.pdo, s.lo, s.hi, s.comm)
+            s = dataclasses.replace(s, member=by_place[(o.index, s.sub)].name)
+        elif not s.member and s.sub == 0 and o.kind != "VAR":
+            s = dataclasses.replace(s, member=f"count_{o.index:04x}")   # a constant count
         subs.append(s)
     return Obj(o.index, o.name, o.kind, tuple(subs))
 

@@ -28,6 +28,18 @@ def task_sources(gen: Path) -> tuple[list[Path], list[Path]]:
              CORE / "ehss_task.h"])
 
 
+CANOPEN_SERVICES = ("co_od", "co_nmt", "co_hb_consumer", "co_sdo_server", "co_pdo", "co_sync",
+                    "co_emcy", "co_node", "ehss_cia408")
+
+
+def canopen_sources(gen: Path) -> tuple[list[Path], list[Path]]:
+    """(C sources, headers) of the CANopen device (``can.profile = "cia408"``): the generated
+    controller and object dictionary, and the services of firmware/core."""
+    return ([gen / "ehss_ctrl.c", gen / "ehss_od.c", *(CORE / f"{n}.c" for n in CANOPEN_SERVICES)],
+            [gen / "ehss_ctrl.h", gen / "ehss_od.h", CORE / "ehss_port.h",
+             *(CORE / f"{n}.h" for n in CANOPEN_SERVICES)])
+
+
 def linux_sources() -> tuple[list[Path], list[Path]]:
     """(C sources, headers) shared by the two native Linux programs: the CAN transport
     (``ehss_linux_can``) and the real-time set-up (``ehss_linux_rt``)."""

@@ -25,7 +25,6 @@
 #include "co_emcy.h"
 #include "ehss_cia408.h"
 
-/* cffi-begin */
 typedef struct co_node {
     ehss_od_t od;                   /* the object dictionary's values */
     co_nmt_t nmt;
@@ -54,7 +53,6 @@ void co_node_process(co_node_t *n, uint32_t now_us);
 
 /* The state of the NMT slave (CO_NMT_*) and of the CiA 408 device (EHSS_CIA408_*). */
 uint8_t co_node_nmt_state(const co_node_t *n);
-/* cffi-end */
 
 /* NMT reset node (all = 1: every value) or reset communication (all = 0: 0x1000..0x1FFF). */
 void co_node_reset(co_node_t *n, uint8_t all, uint32_t now_us);

@@ -21,13 +21,13 @@ from ehss import __version__
 from ehss.config.errors import EhssError
 
 from . import (cmd_bench, cmd_config, cmd_decode, cmd_faults, cmd_firmware, cmd_generate,
-               cmd_hil, cmd_identify, cmd_init, cmd_report, cmd_sim, cmd_sweep, cmd_verify,
-               demo)
+               cmd_hil, cmd_identify, cmd_init, cmd_node, cmd_report, cmd_sim, cmd_sweep,
+               cmd_verify, demo)
 from .console import UI
 
 # the subcommands in the order --help lists them
 SUBCOMMANDS = (cmd_init, cmd_config, cmd_generate, cmd_verify, cmd_sim, cmd_sweep, cmd_hil,
-               cmd_decode, cmd_faults, cmd_firmware, cmd_identify, cmd_bench, cmd_report, demo)
+               cmd_node, cmd_decode, cmd_faults, cmd_firmware, cmd_identify, cmd_bench, cmd_report, demo)
 
 
 DESCRIPTION = ("Generate, prove, run in the loop and ship the laminar-flow compensator and P "

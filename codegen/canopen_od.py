@@ -281,7 +281,10 @@ def _attr(s: Sub) -> int:
 
 def c_view(cfg: Config, d: Design, objs: tuple[Obj, ...]) -> dict[str, Any]:
     """Every C fact of ehss_od.[ch]."""
-    entries, limits, defaults_comm, defaults_app = [], [], [], []
+    entries: list[dict[str, Any]] = []
+    limits: list[dict[str, Any]] = []
+    defaults_comm: list[str] = []
+    defaults_app: list[str] = []
     members: dict[str, tuple[str, int]] = {}      # top-level plain member -> (ctype, chars)
     for o in objs:
         for s in o.subs:

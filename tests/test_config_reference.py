@@ -24,7 +24,7 @@ DOC = ROOT / "docs" / "config.md"
 SUFFIX = {"m": "_m", "Pa": "_pa", "s": "_s", "Hz": "_hz", "kg": "_kg", "m^2/s": "_m2_s",
           "kg/m^3": "_kg_m3", "1/m": "_per_m", "m^3": "_m3", "m^3/(s Pa)": "_m3_s_pa",
           "N s/m": "_n_s_m", "N": "_n", "m/s": "_m_s", "counts": "_counts", "KiB": "_kb",
-          "bytes": "_bytes", "bit/s": "_bitrate", "degC": "_c"}
+          "bytes": "_bytes", "bit/s": "_bitrate", "degC": "_c", "ms": "_ms"}
 
 
 def test_docs_config_md_is_up_to_date() -> None:

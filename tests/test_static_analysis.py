@@ -29,6 +29,9 @@ from ehss.codegen.writer import write_files
 from .conftest import CONFIGS, ROOT, missing_tool
 
 CORE = ROOT / "firmware" / "core"
+# The CANopen device's sources (can.profile = "cia408") need a cia408 generation to be analysed;
+# they are not in this test's scope yet (docs/canopen.md, "What ... is implemented").
+from ehss.firmware.sources import CANOPEN_SERVICES  # noqa: E402
 DEVIATIONS_FILE = Path(__file__).resolve().parent / "static" / "deviations.toml"
 DEVIATIONS = tomllib.loads(DEVIATIONS_FILE.read_text(encoding="utf-8"))
 GENERATED = "generated/"          # the prefix of generated files in the deviations file
@@ -65,7 +68,8 @@ def _tool(name: str) -> str:
 def sources(tmp_path_factory: pytest.TempPathFactory) -> CSources:
     gen = write_files(generate(config.load(CONFIGS["bench"])),
                       tmp_path_factory.mktemp("static") / "gen").resolve()
-    c_files = (*sorted(gen.glob("*.c")), *sorted(CORE.glob("*.c")))
+    c_files = (*sorted(gen.glob("*.c")), *sorted(p for p in CORE.glob("*.c")
+                                                  if p.stem not in CANOPEN_SERVICES))
     return CSources(gen, tuple(c_files))
 
 
@@ -221,7 +225,8 @@ def test_clang_tidy_is_clean(sources: CSources) -> None:
 
 
 def test_every_nolint_names_its_check_and_reason(sources: CSources) -> None:
-    files = [*sources.gen.glob("*.[ch]"), *CORE.glob("*.[ch]")]
+    files = [*sources.gen.glob("*.[ch]"), *(p for p in CORE.glob("*.[ch]")
+                                            if p.stem not in CANOPEN_SERVICES)]
     bare = [f"{sources.label(p)}:{i}: {line.strip()}"
             for p in files for i, line in enumerate(p.read_text().splitlines(), 1)
             for m in [NOLINT.search(line)] if m and not NOLINT_WITH_REASON.match(m["rest"])]

@@ -27,7 +27,8 @@ from .console import UI
 
 # the subcommands in the order --help lists them
 SUBCOMMANDS = (cmd_init, cmd_config, cmd_generate, cmd_verify, cmd_sim, cmd_sweep, cmd_hil,
-               cmd_node, cmd_decode, cmd_faults, cmd_firmware, cmd_identify, cmd_bench, cmd_report, demo)
+               cmd_node, cmd_decode, cmd_faults, cmd_firmware, cmd_identify, cmd_bench,
+               cmd_report, demo)
 
 
 DESCRIPTION = ("Generate, prove, run in the loop and ship the laminar-flow compensator and P "

@@ -185,18 +185,18 @@ def _check_canopen(cfg: Config) -> None:
     # (a PDO's COB-ID is in 0x181..0x57F, where no other object of CiA 301 is: only two PDOs
     # can collide)
     seen: dict[int, str] = {}
-    for key, rx, _, _, _ in PDO_DEFAULTS:
-        where = f"can.pdo.{key}"
-        cob = pdo_cob_id(cfg, key)
+    for pdo, rx, _, _, _ in PDO_DEFAULTS:
+        where = f"can.pdo.{pdo}"
+        cob = pdo_cob_id(cfg, pdo)
         if cob in seen:
             raise ConfigError(f"{where}.cob_id", f"got 0x{cob:03X}, already used by "
                               f"can.pdo.{seen[cob]}; allowed: a COB-ID no other PDO uses")
-        seen[cob] = key
-        t = getattr(c.pdo, key).transmission_type
+        seen[cob] = pdo
+        t = getattr(c.pdo, pdo).transmission_type
         if not transmission_type_ok(t):
             raise ConfigError(f"{where}.transmission_type", f"got {t}; allowed: "
                               f"{TRANSMISSION_TYPES}")
-        names = pdo_map(cfg, key)
+        names = pdo_map(cfg, pdo)
         if len(names) > PDO_MAP_MAX:
             raise ConfigError(f"{where}.map", f"got {len(names)} objects; allowed: at most "
                               f"{PDO_MAP_MAX}")

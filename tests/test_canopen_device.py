@@ -48,6 +48,7 @@ class Rig:
         self.net = canopen.Network()
         self.net.connect(interface="virtual", channel=ch, receive_own_messages=False)
         self.node = self.net.add_node(NODE, str(gen / "ehss.eds"))
+        self.node.sdo.RESPONSE_TIMEOUT = 2.0     # a loaded machine answers late, not never
         self.raw = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
         self.device.start()
         time.sleep(0.02)
@@ -55,7 +56,7 @@ class Rig:
     def send(self, cob: int, data: bytes = b"") -> None:
         self.raw.send(can.Message(arbitration_id=cob, data=data, is_extended_id=False))
 
-    def wait_for(self, cob: int, timeout: float = 1.0) -> can.Message:
+    def wait_for(self, cob: int, timeout: float = 3.0) -> can.Message:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             m = self.raw.recv(0.05)

@@ -35,6 +35,7 @@ COMMANDS = {
     "tune": "ehss.cli.cmd_tune",
     "sweep": "ehss.cli.cmd_sweep",
     "hil": "ehss.cli.cmd_hil",
+    "node": "ehss.cli.cmd_node",
     "decode": "ehss.cli.cmd_decode",
     "faults": "ehss.cli.cmd_faults",
     "firmware": "ehss.cli.cmd_firmware",

@@ -8,6 +8,11 @@ A header row, then one row per point, with the columns (in any order; others are
     q_m3s    the flow through that edge, m^3/s, >= 0
     temp_c   optional: the oil temperature, degC (without it the config's viscosity holds)
 
+A datasheet's points (``datasheet=True``, read by ``ehss identify`` only) may also name, in
+the edge column, a path through two edges in series with dp_pa the total valve drop
+(``PA-BT``: P->A, the load ports joined, B->T; ``PB-AT``) or the null leakage (``PT``: P->T
+at spool 0 with the ports A and B blocked, dp_pa the supply drop); docs/flowtest.md.
+
 :func:`read` checks every cell and refuses a file with one :class:`~ehss.config.errors.EhssError`
 naming the file, the line and the column of the first bad cell and what is allowed there.
 ``ehss identify`` fits the valve to it; the plant's law ``table`` interpolates it.
@@ -18,6 +23,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import math
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +33,9 @@ from numpy.typing import NDArray
 from .errors import EhssError
 
 EDGES = ("PA", "AT", "PB", "BT")
+PATHS = {"PA-BT": ("PA", "BT"), "PB-AT": ("PB", "AT")}   # two edges in series
+LEAK = "PT"                                              # the null leakage, P->T at spool 0
+DATASHEET = (*PATHS, LEAK)
 REQUIRED = ("edge", "spool", "dp_pa", "q_m3s")
 OPTIONAL = ("temp_c",)
 COLUMNS = REQUIRED + OPTIONAL
@@ -47,6 +56,14 @@ class EdgePoints:
     q_m3s: NDArray[np.float64]
     temp_c: NDArray[np.float64] | None   # None: the file has no temp_c column
     lines: NDArray[np.int64]             # the CSV line of each point (1 is the header)
+    # where each point came from when not from a row of its own edge: the datasheet row's
+    # path or PT (ehss.identify.datasheet); None: every point is its edge's own row
+    source: NDArray[np.str_] | None = None
+
+    @property
+    def sources(self) -> NDArray[np.str_]:
+        """``source``, with "" for the edge's own rows."""
+        return np.full(len(self.lines), "") if self.source is None else self.source
 
 
 @dataclass(frozen=True)
@@ -54,6 +71,9 @@ class FlowTest:
     path: Path
     sha256: str
     edges: dict[str, EdgePoints]         # only the edges the file has points for
+    # a datasheet's rows of a path (PA-BT, PB-AT: dp_pa the total valve drop) or of the null
+    # leakage (PT), only those the file has
+    datasheet: dict[str, EdgePoints] = dataclasses.field(default_factory=dict)
 
     @property
     def has_temperature(self) -> bool:
@@ -65,8 +85,9 @@ def _fail(path: Path, line: int, column: str, what: str) -> EhssError:
     return EhssError(f"{where}: {what}")
 
 
-def read(path: str | Path) -> FlowTest:
-    """Read and check a flow-test CSV."""
+def read(path: str | Path, *, datasheet: bool = False) -> FlowTest:
+    """Read and check a flow-test CSV; with ``datasheet``, a datasheet's path and leakage
+    rows are read too (else they are refused)."""
     p = Path(path)
     try:
         raw = p.read_bytes()
@@ -98,16 +119,19 @@ def read(path: str | Path) -> FlowTest:
     if len(rows) - 1 > MAX_ROWS:
         raise _fail(p, MAX_ROWS + 2, "", f"more than {MAX_ROWS} points")
     col = {h: i for i, h in enumerate(header)}
-    points: dict[str, list[tuple[float, ...]]] = {e: [] for e in EDGES}
+    kinds = EDGES + DATASHEET if datasheet else EDGES
+    points: dict[str, list[tuple[float, ...]]] = {e: [] for e in kinds}
     for n, row in enumerate(rows[1:], start=2):
         if not row or all(not c.strip() for c in row):
             continue                                     # blank line
         if len(row) != len(header):
             raise _fail(p, n, "", f"{len(row)} cells; expected {len(header)} (as the header)")
         edge = row[col["edge"]].strip().upper()
-        if edge not in EDGES:
-            raise _fail(p, n, "edge", f"got {row[col['edge']][:20]!r}; allowed: "
-                        + ", ".join(EDGES))
+        if edge not in kinds:
+            why = (" (a datasheet's row, read by ehss identify only)" if edge in DATASHEET
+                   else "")
+            raise _fail(p, n, "edge", f"got {row[col['edge']][:20]!r}{why}; allowed: "
+                        + ", ".join(kinds))
         vals = []
         for name in ("spool", "dp_pa", "q_m3s", "temp_c"):
             if name not in col:
@@ -122,6 +146,9 @@ def read(path: str | Path) -> FlowTest:
             if not (math.isfinite(v) and lo <= v <= hi):
                 raise _fail(p, n, name, f"got {cell[:20]!r}; allowed: {allowed}")
             vals.append(v)
+        if edge == LEAK and vals[0] != 0.0:
+            raise _fail(p, n, "spool", f"got {row[col['spool']][:20]!r}; allowed: 0 (the "
+                        "null leakage PT is measured at null)")
         points[edge].append((*vals, float(n)))
     if not any(points.values()):
         raise _fail(p, len(rows) + 1, "", "no points; expected one row per measured point")
@@ -131,9 +158,11 @@ def read(path: str | Path) -> FlowTest:
             continue
         a = np.asarray(pts, dtype=np.float64)
         edges[name] = EdgePoints(spool=a[:, 0], dp_pa=a[:, 1], q_m3s=a[:, 2],
-                              temp_c=a[:, 3] if "temp_c" in col else None,
-                              lines=a[:, 4].astype(np.int64))
-    return FlowTest(path=p, sha256=hashlib.sha256(raw).hexdigest(), edges=edges)
+                                 temp_c=a[:, 3] if "temp_c" in col else None,
+                                 lines=a[:, 4].astype(np.int64))
+    return FlowTest(path=p, sha256=hashlib.sha256(raw).hexdigest(),
+                    edges={k: v for k, v in edges.items() if k in EDGES},
+                    datasheet={k: v for k, v in edges.items() if k in DATASHEET})
 
 
 def write(path: str | Path, rows: list[tuple[str, float, float, float, float | None]]) -> None:

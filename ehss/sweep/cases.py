@@ -37,6 +37,7 @@ from ehss.hil.records import STARTUP_PERIODS
 from ehss.hil.scenarios import Scenario
 from ehss.hil.scenarios import from_dict as scenario_from_dict
 
+from . import edge_keys
 from .spec import SCENARIO, SCENARIO_KEYS, Value
 
 MODES = ("off", "on")
@@ -91,6 +92,7 @@ def case_inputs(job: Job, values: dict[str, Value]) -> tuple[Config, Scenario]:
         for p in parts[:-1]:
             table = table[p]
         table[parts[-1]] = v
+        edge_keys.scale(data, base_config(job), key, v)
     cfg = _with_source(from_dict(data), job.source_dir)
     sc = job.scenario
     if sc_values:

@@ -24,6 +24,7 @@ from . import store
 from .cases import Job, base_config, run_batch
 from .engine import run_on_dask
 from .plots import plot_sweep
+from . import edge_keys
 from .spec import Value, Vary, definition, draw_cases, parse_all
 from .summary import summarise
 
@@ -45,6 +46,8 @@ class Sweep:
             raise EhssError(f"scenario {sc.name}: kind {sc.kind!r}; allowed: a sine scenario "
                             "(the sweep's figures are tracking errors)")
         varies = parse_all(vary, cfg, sc, n)
+        for v in varies:
+            edge_keys.check(cfg, v)
         cases = draw_cases(varies, n, seed)
         return cls(cfg, sc, varies, n, seed, cases, list(range(len(cases))))
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import shutil
 import subprocess
 import sys
 import warnings
@@ -25,6 +26,9 @@ from ehss.config.errors import DeprecatedKeyWarning, EhssError
 from ehss.codegen.model import plant_edges
 from ehss.identify import edge_law, fit, holds, synthetic
 from ehss.identify.fitted import fitted_text, head_lines, write_text
+from ehss.report.content import Section, assemble
+from ehss.report.identification import identification_section
+from ehss.report.page import render_page
 
 from .conftest import CONFIGS, ROOT
 
@@ -389,6 +393,18 @@ def test_cli_writes_the_fit_its_record_and_its_plots(tmp_path: Path, bench_cfg: 
     for f in files[2:]:
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert config.load(out).valve.pa.C_dt == c_dt["value"]
+    # ehss report of FITTED.toml: the identification section, from the record
+    sec = identification_section(out, config.load(out))
+    assert isinstance(sec, Section) and len(sec.plots) == 2
+    html = render_page(assemble("t", {"identification": sec}, {}))
+    for word in (doc["data"]["sha256"], "paper", "rounded", "FITTED.residuals.png", "95 % CI",
+                 f"{c_dt['value']:.6g}"):
+        assert word in html
+    edited = out.with_name("EDITED.toml")
+    edited.write_text(out.read_text().replace("k_p_per_m = 450.0", "k_p_per_m = 440.0"))
+    shutil.copy(files[1], edited.with_name("EDITED.identify.json"))
+    why = identification_section(edited, config.load(edited))
+    assert isinstance(why, str) and "the config was changed after the fit" in why
     people = _cli("identify", str(csv_path), "-o", str(out), "--law", "paper", "--edges",
                   "rounded")
     assert people.returncode == 0

@@ -93,8 +93,11 @@ def _run_dir(tmp: Path, summary: object) -> Path:
 def test_config_report_has_every_section_with_its_data(config_report: Path) -> None:
     page = Page(config_report.read_text())
     assert list(page.text) == list(SECTIONS)
-    assert all("not-run" not in page.classes[s] for s in SECTIONS), \
+    assert all("not-run" not in page.classes[s] for s in SECTIONS if s != "identification"), \
         "a config's report runs every section"
+    # the bench config was not fitted: its identification section says so
+    assert "not-run" in page.classes["identification"]
+    assert "not fitted: no bench.identify.json beside the config" in page.text["identification"]
     cfg = load(CONFIGS["bench"])
     files = generate(cfg)
     for name, text in files.items():       # every generated file with its size and hash

@@ -24,6 +24,7 @@ SECTIONS = {
     "quantities": "Quantities: Q format and proven range",
     "verify": "Verification against the double model",
     "closed-loop": "Closed-loop results",
+    "identification": "Identification of the valve",
     "can": "CAN message set",
     "firmware": "Firmware size and cost",
 }

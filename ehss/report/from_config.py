@@ -3,7 +3,8 @@ files (:func:`ehss.codegen.generate.generate`), ``verify`` over the whole envelo
 sine-heavy-load in closed loop without CAN with the compensator off and on
 (:func:`ehss.hil.sim.run_many`, its plots embedded), the CAN set from the generated DBC, and for
 each firmware target the size and stack reports and the cost tables of the firmware benchmark
-(:func:`ehss.bench.firmware.measure`). With a folder of runs already made (``--runs``, e.g.
+(:func:`ehss.bench.firmware.measure`), and for a config ``ehss identify`` fitted its
+identification (:mod:`.identification`). With a folder of runs already made (``--runs``, e.g.
 ``ehss demo``'s output with its runs over CAN) the closed-loop section shows those instead."""
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from .content import (SECTIONS, Report, Section, Table, assemble, can_section,
                       closed_loop_section, files_section, firmware_size_tables, overview,
                       quantities_section, read_json, verify_section)
 from .from_run_dir import found_files, run_groups
+from .identification import identification_section
 
 SCENARIO = "sine-heavy-load"     # the paper's closed-loop comparison
 FIRMWARE_VECTORS = 5000          # compensator vectors (edge table + random) per target
@@ -133,6 +135,11 @@ def report_for_config(path: str, cfg: Config, *, command: str, date: str,
     found["can"] = can_section(load_dbc(files["ehss.dbc"]), manifest.get("can", {}),
                                "the generated ehss.dbc")
     missing = {}
+    ident = identification_section(Path(path), cfg)
+    if isinstance(ident, str):
+        missing["identification"] = ident
+    else:
+        found["identification"] = ident
     if firmware_targets:
         found["firmware"] = firmware_section(cfg, firmware_targets)
     else:

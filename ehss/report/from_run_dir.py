@@ -74,7 +74,9 @@ def _firmware(folder: Path) -> Section | None:
 def report_for_run_dir(folder: Path, *, command: str, date: str) -> Report:
     """The page for what ``folder`` holds."""
     found: dict[str, Section] = {}
-    missing = {"verify": NOT_RUN_VERIFY}
+    missing = {"verify": NOT_RUN_VERIFY,
+               "identification": "not run: a run folder's report (ehss report FITTED.toml "
+                                 "shows the identification of a fitted config)"}
     manifests = list(found_files(folder, "manifest.json"))
     manifest: dict[str, Any] = {}
     if manifests:

@@ -14,7 +14,7 @@ from ehss.cli.main import main
 from ehss.config import Config, PlantEdge, to_dict
 from ehss.codegen.model import plant_edges
 from ehss.config.errors import EhssError
-from ehss.hil.scenarios import load as load_scenario
+from ehss.hil.sim.scenarios import load as load_scenario
 from ehss.sweep.cases import Job, case_inputs, run_case
 from ehss.sweep.runner import Sweep
 

@@ -1,4 +1,4 @@
-"""The identification's figures (PNG, matplotlib Agg, the house style of :mod:`ehss.hil.plots`):
+"""The identification's figures (PNG, matplotlib Agg, the house style of :mod:`ehss.hil.sim.plots`):
 the relative residuals against the edge's opening, the flagged points labelled with their CSV
 lines, and the flow map: per edge the measured flows against the drop on log-log axes, one
 colour per opening, and the chosen law through them, so that the laminar region (slope 1)
@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from ehss.hil.plots import LPM, curve_style, footer_text  # noqa: E402
+from ehss.hil.sim.plots import LPM, curve_style, footer_text  # noqa: E402
 
 from . import edge_law  # noqa: E402
 from .results import EdgeFit, Identification  # noqa: E402

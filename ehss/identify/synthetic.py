@@ -2,8 +2,8 @@
 identification's tests, docs/identify.md's examples).
 
 :func:`sample`: every edge of ``cfg``'s plant (its law, parameters and leakage,
-:func:`ehss.hil.plant.edge_flow`) at a grid of openings, drops and oil temperatures, with
-relative normal noise on the flow. Unlike :func:`ehss.hil.flow_sample.sample_flowtest` it
+:func:`ehss.hil.sim.plant.edge_flow`) at a grid of openings, drops and oil temperatures, with
+relative normal noise on the flow. Unlike :func:`ehss.hil.sim.flow_sample.sample_flowtest` it
 samples every point of the grid, a closed edge's (its leakage) too. :func:`datasheet`: what a
 valve's datasheet gives of the same plant."""
 
@@ -16,7 +16,7 @@ from scipy import optimize
 
 from ehss.config import Config
 from ehss.codegen.oil import nu_at
-from ehss.hil.plant import PlantParams, edge_flow
+from ehss.hil.sim.plant import PlantParams, edge_flow
 
 from .edge_law import SPOOL_SIGN
 

@@ -32,9 +32,10 @@ from ehss.identify.holds import parse as parse_holds
 from ehss.identify.plots import FIGURES, write_figures
 from ehss.identify.record import document, flagged, models_doc, sidecar_path
 from ehss.identify.results import Identification
+from ehss.identify.run_fit import WINDOW
 
 from .console import log, ui_of
-from .options import add_config_option, config_path, load_config, writable_out
+from .options import add_config_option, bounded_int, config_path, load_config, writable_out
 
 AUTO = "auto"
 MAX_FLAGGED_SHOWN = 10     # flagged rows listed per edge under the residual table
@@ -45,9 +46,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                        "a run of the axis", description=__doc__)
     p.add_argument("flowtest", metavar="FLOWTEST.csv", nargs="?", default=None,
                    help="flow test or datasheet (docs/flowtest.md)")
-    p.add_argument("--run", metavar="RUN_DIR", default=None, dest="run_dir",
-                   help="fit to a closed-loop record instead: an ehss sim or hil run folder, "
-                        "or a folder with a CAN log (can.log) and its ehss.dbc")
+    p.add_argument("--run", metavar="RUN_DIR", action="append", default=None, dest="run_dir",
+                   help="fit to closed-loop records instead: an ehss sim or hil run folder "
+                        "(or its run.csv), or a CAN log (can.log) with its ehss.dbc; "
+                        "repeatable (runs under different loads identify more)")
+    p.add_argument("--scenario", metavar="SCENARIO", default=None,
+                   help="with --run: the scenario (its load) the axis ran, for the replay "
+                        "(default: the one the run folder's provenance.json names)")
+    p.add_argument("--window", metavar="PERIODS", type=bounded_int(2, 1000), default=WINDOW,
+                   help=f"with --run: control periods per window of the chambers' oil "
+                        f"balance (default {WINDOW})")
     add_config_option(p)
     p.add_argument("--fix", metavar="KEY=VALUE", action="append", default=[],
                    help="hold a parameter at a known value: c_dt, r_c, p_cr_pa, underlap, "
@@ -105,13 +113,13 @@ def estimates_table(ident: Identification) -> Any:
                  right=(2, 3))
 
 
-def residuals_table(ident: Identification) -> Any:
+def residuals_table(ident: Identification, title: str | None = None) -> Any:
     rows = [(edge, f.data.model, f.n, f"{f.rms * 100:.3g}", f"{f.max_abs * 100:.3g}",
              int(f.outliers.sum()), f"{f.sigma * 100:.3g}") for edge, f in ident.edges.items()]
     return table(("edge", "model", "points", "rms %", "max %", "flagged", "noise sigma %"),
                  rows, right=(2, 3, 4, 5, 6),
-                 title="relative residuals (fit - measured) / measured; rms without the "
-                       f"flagged points (beyond {OUTLIER_SIGMAS:g} sigma)")
+                 title=title or "relative residuals (fit - measured) / measured; rms without "
+                                f"the flagged points (beyond {OUTLIER_SIGMAS:g} sigma)")
 
 
 def flagged_table(ident: Identification) -> Any | None:
@@ -169,6 +177,8 @@ def run(args: argparse.Namespace) -> int:
     ui = ui_of(args)
     if (args.flowtest is None) == (args.run_dir is None):
         raise EhssError("give a flow test (FLOWTEST.csv) or --run RUN_DIR, one of them")
+    if args.run_dir is None and (args.scenario or args.window != WINDOW):
+        raise EhssError("--scenario and --window go with --run RUN_DIR")
     out = _out_path(args.out)
     opts = _options(args)
     if args.run_dir is not None:

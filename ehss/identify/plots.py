@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import matplotlib
 
@@ -63,7 +63,10 @@ def z_of(fit: EdgeFit) -> np.ndarray:
                          e["underlap"].value, e["leakage"].value)
 
 
-def residual_figure(ident: Identification, name: str) -> Figure:
+RELATIVE = "(fit - measured) / measured, %"
+
+
+def residual_figure(ident: Identification, name: str, ylabel: str = RELATIVE) -> Figure:
     fig, axs = _panels(ident, 3.2)
     for ax, (edge, fit) in zip(axs, ident.edges.items()):
         opening = edge_law.opening(fit.data, fit.estimates["underlap"].value)
@@ -83,7 +86,7 @@ def residual_figure(ident: Identification, name: str) -> Figure:
         ax.axhspan(-300 * fit.sigma, 300 * fit.sigma, color="g", alpha=0.08,
                    label=f"+-3 sigma ({fit.sigma * 100:.2g} %)")
         ax.axhline(0.0, color="k", lw=0.8)
-        ax.set(ylabel="(fit - measured) / measured, %",
+        ax.set(ylabel=ylabel,
                title=f"{name}, edge {edge} ({fit.data.model}): residuals (n {fit.n}, rms "
                      f"{fit.rms * 100:.2g} %)")
         _legend(ax)
@@ -160,6 +163,31 @@ def flow_map_figure(ident: Identification, name: str) -> Figure:
                title=f"{name}, edge {edge}: flow map (log-log; laminar: slope 1, turbulent: "
                      "slope 1/2)")
         _legend(ax)
+    return fig
+
+
+def compare_figure(ident: Identification, records: Sequence[tuple[str, Any, Any, Any]]
+                   ) -> Figure:
+    """The replay (:mod:`.replay`): per record (label, RunData, the fitted plant's and the
+    config's Prediction) the position and the chamber pressures, measured and predicted."""
+    fig, axs = plt.subplots(3, len(records), figsize=(6 * len(records), 8),
+                            layout="constrained", squeeze=False, sharex="col")
+    fig.text(0.0, 0.0, footer_text(ident.config), fontsize=7, color="0.35", ha="left",
+             va="top")
+    for j, (label, r, fitted, unfitted) in enumerate(records):
+        for i, (what, scale, unit) in enumerate((("y", 1e3, "position, mm"),
+                                                 ("p1", 1e-6, "P_1, MPa"),
+                                                 ("p2", 1e-6, "P_2, MPa"))):
+            ax = axs[i, j]
+            ax.plot(r.t, getattr(r, what) * scale, color="k", lw=1.2, label="logged")
+            ax.plot(r.t, getattr(fitted, what) * scale, color="C0", lw=1.0, label="fitted plant")
+            ax.plot(r.t, getattr(unfitted, what) * scale, color="C3", lw=1.0, ls="--",
+                    label="config's plant")
+            ax.set(ylabel=unit)
+            ax.grid(True, alpha=0.3)
+        axs[0, j].set_title(f"{label}: the logged command replayed open loop", fontsize=9)
+        axs[0, j].legend(fontsize=7)
+        axs[-1, j].set(xlabel="time, s")
     return fig
 
 

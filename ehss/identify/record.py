@@ -10,7 +10,8 @@ FITTED.toml), ``shape`` (the valve's edge shape written), ``models`` (per edge e
 ``outliers``, ``sigma``, ``f_scale``, ``bic``, ``estimates``: NAME -> ``value``, ``low``,
 ``high``, ``unit``, ``significant``, ``held`` (why it was held, "" when fitted), ``moves``
 (held: how far the free estimates would move were it off); ``flagged``: the points beyond 3
-sigma with their CSV ``line``, ``source``, ``spool``, ``dp_pa``, ``q_m3s``, ``q_fit_m3s``, ``residual``),
+sigma with their CSV ``line``, ``source``, ``spool``, ``dp_pa``, ``q_m3s``, ``q_fit_m3s``,
+``residual``),
 ``misfits``, ``notes``, ``files``, and for a run ``run`` (:mod:`.run_fit`).
 """
 

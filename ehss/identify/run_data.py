@@ -1,0 +1,202 @@
+"""The closed-loop records ``ehss identify --run`` fits: the axis's command, pressures and
+position, period by period (docs/identify.md, "From the axis's own logs").
+
+A run folder is read as
+
+* ``run.csv`` of ``ehss sim`` or ``ehss hil`` (the columns of
+  :data:`ehss.hil.sim.records.SINE_COLUMNS`; ``t_s``, ``u_cmd``, ``p1_pa``, ``p2_pa``,
+  ``ps_pa``, ``pr_pa``, ``pos_m`` are used, ``oil_temp_c`` where present), or in
+  ``comp-off/`` and ``comp-on/`` each, when the folder holds several runs;
+* else a CAN log (``can.log``, candump -L; ``can.asc``; ``can.blf``) decoded with a DBC: the
+  folder's ``ehss.dbc`` (what ``ehss hil`` writes beside its log), or the one generated from
+  the config. Per control period the plant sends EHSS_Sensor (P_1, P_2, P_S) and then
+  EHSS_Position (position, P_R, oil temperature); the controller answers with EHSS_Command
+  (UCmd). A period is one EHSS_Sensor frame, the EHSS_Position frame after it and the
+  command after those; the time is the period's index times ``controller.sample_period_s``
+  (in lockstep the frames' own times are wall-clock times, not the plant's). A period whose
+  command is missing holds the last one.
+
+Every file is checked: a missing column, a value that is not a finite number, a frame that
+does not decode, too few periods, are one :class:`~ehss.config.errors.EhssError` naming the
+file.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ehss.codegen.dbc import load_dbc
+from ehss.config import Config
+from ehss.config.errors import EhssError
+
+Array = NDArray[np.float64]
+
+RUN_CSV = "run.csv"
+LOGS = ("can.log", "can.asc", "can.blf")
+DBC = "ehss.dbc"
+SUBRUNS = ("comp-off", "comp-on")
+COLUMNS = ("t_s", "u_cmd", "p1_pa", "p2_pa", "ps_pa", "pr_pa", "pos_m")
+MIN_PERIODS = 100
+Q15 = 32767.0
+TO_SI = {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "bar": 1e5, "m": 1.0, "mm": 1e-3, "um": 1e-6}
+
+
+@dataclass(frozen=True)
+class RunData:
+    """One closed-loop record, one row per control period (SI units; u_cmd a fraction of
+    the maximum opening, the command held over the period from t)."""
+
+    source: Path              # the file read
+    sha256: str
+    t: Array
+    u_cmd: Array
+    p1: Array
+    p2: Array
+    ps: Array
+    pr: Array
+    y: Array                  # piston position, m
+    temp_c: Array | None      # oil temperature, degC (None: not recorded)
+
+    @property
+    def n(self) -> int:
+        return len(self.t)
+
+
+def _sha256(path: Path) -> str:
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as e:
+        raise EhssError(f"{path}: cannot read: {e.strerror or e}") from None
+
+
+def read_run_csv(path: Path) -> RunData:
+    """A run.csv of ehss sim or hil."""
+    sha = _sha256(path)
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh, strict=True))
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise EhssError(f"{path}: not a run.csv: {e}") from None
+    if not rows:
+        raise EhssError(f"{path}: empty; expected the run.csv of ehss sim or hil")
+    header = [h.strip() for h in rows[0]]
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        raise EhssError(f"{path}: line 1: missing column {missing[0]}; a sine run's run.csv "
+                        f"has {', '.join(COLUMNS)} (a steady flow map is no closed loop)")
+    col = {h: i for i, h in enumerate(header)}
+    names = [*COLUMNS, *(["oil_temp_c"] if "oil_temp_c" in col else [])]
+    data = np.empty((len(rows) - 1, len(names)))
+    for n, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise EhssError(f"{path}: line {n}: {len(row)} cells; expected {len(header)}")
+        for j, name in enumerate(names):
+            try:
+                v = float(row[col[name]])
+            except ValueError:
+                v = math.nan
+            if not math.isfinite(v):
+                raise EhssError(f"{path}: line {n}, column {name}: got "
+                                f"{row[col[name]][:20]!r}; allowed: a finite number")
+            data[n - 2, j] = v
+    return _checked(RunData(source=path, sha256=sha, t=data[:, 0], u_cmd=data[:, 1],
+                            p1=data[:, 2], p2=data[:, 3], ps=data[:, 4], pr=data[:, 5],
+                            y=data[:, 6], temp_c=data[:, 7] if len(names) > 7 else None))
+
+
+def _checked(r: RunData) -> RunData:
+    if r.n < MIN_PERIODS:
+        raise EhssError(f"{r.source}: {r.n} periods; at least {MIN_PERIODS} are needed")
+    if not np.all(np.abs(r.u_cmd) <= 1.0 + 1e-9):
+        raise EhssError(f"{r.source}: u_cmd outside -1..1: not a valve command")
+    return r
+
+
+def read_can_log(path: Path, dbc_text: str, period_s: float) -> RunData:
+    """A CAN log decoded with the DBC ``dbc_text`` (module docstring)."""
+    import can
+
+    sha = _sha256(path)
+    try:
+        db = load_dbc(dbc_text)
+        sensor = db.get_message_by_name("EHSS_Sensor")
+        position = db.get_message_by_name("EHSS_Position")
+        command = db.get_message_by_name("EHSS_Command")
+        si = {n: TO_SI[m.get_signal_by_name(n).unit or ""] for m, names in
+              ((sensor, ("P_1", "P_2", "P_S")), (position, ("P_R", "Position")))
+              for n in names}
+    except Exception as e:  # noqa: BLE001 - cantools raises many kinds for a bad database
+        raise EhssError(f"{DBC}: not the DBC of an ehss axis (EHSS_Sensor with P_1, P_2, P_S "
+                        "in Pa, kPa, MPa or bar, EHSS_Position with P_R and Position in m, mm "
+                        f"or um, EHSS_Command with UCmd): {str(e)[:80]}") from None
+    rows: list[list[float]] = []
+    cur: list[float] | None = None
+    last_cmd = 0.0
+    try:
+        for msg in can.LogReader(str(path)):
+            fid = msg.arbitration_id
+            if fid == sensor.frame_id:
+                if cur is not None:
+                    rows.append(cur + [last_cmd])
+                v = _decoded(sensor, msg.data)
+                cur = [v[n] * si[n] for n in ("P_1", "P_2", "P_S")]
+                cur += [math.nan, math.nan, math.nan]
+            elif fid == position.frame_id and cur is not None:
+                v = _decoded(position, msg.data)
+                cur[3:6] = [v["P_R"] * si["P_R"], v["Position"] * si["Position"],
+                            v["OilTemp"]]
+            elif fid == command.frame_id and cur is not None:
+                last_cmd = _decoded(command, msg.data)["UCmd"] / Q15
+                rows.append(cur + [last_cmd])
+                cur = None
+    except EhssError:
+        raise
+    except Exception as e:  # noqa: BLE001 - a damaged log: python-can and cantools errors
+        raise EhssError(f"{path}: not a readable CAN log of an ehss axis: "
+                        f"{type(e).__name__}: {str(e)[:100]}") from None
+    a = np.asarray([r for r in rows if all(math.isfinite(x) for x in r)], dtype=np.float64)
+    if a.size == 0:
+        raise EhssError(f"{path}: no period with EHSS_Sensor, EHSS_Position and EHSS_Command "
+                        "frames")
+    t = np.arange(len(a), dtype=np.float64) * period_s
+    return _checked(RunData(source=path, sha256=sha, t=t, u_cmd=a[:, 6], p1=a[:, 0],
+                            p2=a[:, 1], ps=a[:, 2], pr=a[:, 3], y=a[:, 4], temp_c=a[:, 5]))
+
+
+def _decoded(message: Any, data: bytearray) -> dict[str, float]:
+    """A frame's signals as numbers (their physical values)."""
+    return {k: float(v) for k, v in message.decode(bytes(data), decode_choices=False).items()}
+
+
+def read_run(run: Path, cfg: Config, dbc_text: str) -> list[RunData]:
+    """The records of a run folder (module docstring); ``dbc_text``: the DBC to decode a CAN
+    log with where the folder has no ehss.dbc. ``run`` may also name run.csv or a CAN log."""
+    if run.is_file():
+        if run.name == RUN_CSV:
+            return [read_run_csv(run)]
+        if run.suffix in (".log", ".asc", ".blf"):
+            dbc = run.with_name(DBC)
+            return [read_can_log(run, dbc.read_text() if dbc.is_file() else dbc_text,
+                                 cfg.controller.sample_period_s)]
+        raise EhssError(f"--run {run}: expected a run folder, its run.csv or a CAN log "
+                        "(.log, .asc, .blf)")
+    if not run.is_dir():
+        raise EhssError(f"--run {run}: no such folder")
+    if (run / RUN_CSV).is_file():
+        return [read_run_csv(run / RUN_CSV)]
+    subs = [run / s / RUN_CSV for s in SUBRUNS if (run / s / RUN_CSV).is_file()]
+    if subs:
+        return [read_run_csv(p) for p in subs]
+    for name in LOGS:
+        if (run / name).is_file():
+            return read_run(run / name, cfg, dbc_text)
+    raise EhssError(f"--run {run}: neither run.csv (ehss sim, hil) nor a CAN log "
+                    f"({', '.join(LOGS)}) there")

@@ -496,12 +496,14 @@ def test_fix_holds_a_value_and_the_rest_is_fitted_around_it(tmp_path: Path,
 def test_a_datasheet_is_fitted_with_the_laminar_parameter_held(tmp_path: Path,
                                                                bench_cfg: Config) -> None:
     """Rated flows at 3.5 MPa, the flow-against-signal curves at a 7 MPa valve drop, the null
-    leakage: R_c is held (a note says why), the law is the config's; with the true R_c held
-    by --fix, C_dt and the underlap come out at the truth."""
+    leakage: R_c is held (a note says why), the law is the config's, and no numpy warning
+    escapes; with the true R_c held by --fix, C_dt and the underlap come out at the truth."""
     truth = _valve(bench_cfg, SHARP, "sharp")
     test = _test(tmp_path, synthetic.datasheet(truth, seed=1), "datasheet.csv")
     assert set(test.datasheet) == {"PA-BT", "PB-AT", "PT"}
-    ident = fit.identify(test, bench_cfg, shapes=("sharp",))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")        # no numpy warning, an overflow least of all
+        ident = fit.identify(test, bench_cfg, shapes=("sharp",))
     for edge, f in ident.edges.items():
         r_c = f.estimates["R_c"]
         assert r_c.value == bench_cfg.valve.R_c and r_c.held.startswith("not identified")

@@ -141,7 +141,7 @@ def flagged_table(ident: Identification) -> Any | None:
                  rows, title=title, right=(1, 3, 4, 5, 6, 7))
 
 
-def _warn_bundled(args: argparse.Namespace) -> None:
+def warn_bundled(args: argparse.Namespace) -> None:
     if not args.config:
         log.warning("no --config: the starting point is the bundled paper bench (%s: its "
                     "valve's port width, maximum opening and oil); give your valve's config "
@@ -154,7 +154,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
             "shapes": SHAPES if args.edges == AUTO else (args.edges,)}
 
 
-def _write(out: Path, ident: Identification, head: list[str], source_path: str,
+def write_outputs(out: Path, ident: Identification, head: list[str], source_path: str,
            data: dict[str, Any], figures: Sequence[str],
            draw: Callable[[Path], list[Path]], **extra: Any) -> tuple[list[Path], dict[str, Any]]:
     """FITTED.toml, its record and its figures (``figures``: their suffixes, ``draw`` writes
@@ -188,14 +188,14 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args)
     with ui.progress("fitting the edges of " + Path(args.flowtest).name):
         ident = identify(test, cfg, **opts)
-    _warn_bundled(args)
+    warn_bundled(args)
     for line in ident.notes:
         log.warning("%s", line)
     for line in misfits(ident):
         log.warning("%s", line)
     head = head_lines(f"the flow test {test.path.name}", test.sha256, "flowtest_sha256",
                       ident.edges, __version__)
-    written, doc = _write(out, ident, head, config_path(args),
+    written, doc = write_outputs(out, ident, head, config_path(args),
                           {"kind": "flowtest", "path": str(args.flowtest),
                            "sha256": test.sha256}, FIGURES,
                           lambda o: write_figures(ident, test.path.name, o))

@@ -4,7 +4,8 @@ fit replayed against the config's plant (docs/identify.md, "From the axis's own 
 The config: ``--config``, else the first run folder's ``config.toml`` (the config the run was
 made with, as ``ehss sim``/``ehss hil`` write it), else the bundled paper bench (a warning
 says so). The load of the replay: ``--scenario``, else the scenario the run folder's
-``provenance.json`` names (its command line), else an error asking for ``--scenario``.
+``provenance.json`` names (its command line; a relative path from where the run was made, or
+from the folder above the run folder), else an error asking for ``--scenario``.
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ def _config(args: argparse.Namespace, runs: list[Path]) -> tuple[Config, str]:
         log.warning("no --config: the run's own config (%s) is the starting point", own)
         return load(own), str(own)
     from ehss.config.resources import example_config
-    ci._warn_bundled(args)
+    ci.warn_bundled(args)
     return load(example_config()), str(example_config())
 
 
@@ -65,10 +66,15 @@ def _scenario(args: argparse.Namespace, run: Path, cfg: Config) -> Scenario:
         except (OSError, ValueError, AttributeError):
             continue
         if isinstance(cmd, list) and len(cmd) > 2 and cmd[1] in ("sim", "hil"):
-            try:
-                return load_scenario(str(cmd[2]), cfg.cylinder.stroke)
-            except EhssError:
-                break
+            name = str(cmd[2])
+            # a bundled name or a file: as given (from where the run was made), else beside
+            # the run folder
+            for cand in (name, str(_folder(run).parent / name)):
+                try:
+                    return load_scenario(cand, cfg.cylinder.stroke)
+                except EhssError:
+                    continue
+            break
     raise EhssError(f"--run {run}: the replay needs the load the axis ran against, and the "
                     "folder names no scenario that can be found; give --scenario (a bundled "
                     "name or a scenario TOML with the load)")
@@ -128,7 +134,7 @@ def run_identify(args: argparse.Namespace, out: Path, opts: dict[str, Any]) -> i
                      o.with_name(o.stem + RUN_FIGURES[0])),
                 save(compare_figure(ident, replays), o.with_name(o.stem + RUN_FIGURES[1]))]
 
-    written, doc = ci._write(out, ident, head, cfg_path,
+    written, doc = ci.write_outputs(out, ident, head, cfg_path,
                              {"kind": "run", "path": ", ".join(map(str, paths)), "sha256": sha},
                              RUN_FIGURES, draw, run=run_doc)
     ui.show(ci.models_table(ident), ci.estimates_table(ident),

@@ -62,7 +62,7 @@ Array = NDArray[np.float64]
 WINDOW = 20                   # control periods per window of the oil balance
 # a window is flagged only where its residual is beyond this share of the largest chamber
 # flow too: the model's own error (the flows' trapezoidal mean over 1 ms periods, the spool
-# reconstructed), at most 0.03 % on the noise-free simulations of tests/test_identify_run.py
+# reconstructed), below 0.02 % on the noise-free simulations of tests/test_identify_run.py
 FLAG_FLOOR = 1e-3
 P_FLOOR_PA = 0.05e6           # a window with a chamber below this is left out (cavitation)
 OPENING_RESOLUTION = 0.005    # windows closer in opening than this count as one opening

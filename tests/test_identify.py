@@ -317,16 +317,19 @@ HEADER = "edge,spool,dp_pa,q_m3s\n"
     (HEADER + "PT,0.1,5e6,1e-7\n", "line 2, column spool"),
     (HEADER + "PA-BX,0.1,7e6,1e-5\n", "line 2, column edge"),
 ])
-def test_malformed_csv_names_line_and_column(tmp_path: Path, text: str, where: str) -> None:
+def test_malformed_csv_names_line_and_column(tmp_path: Path, text: str, where: str,
+                                             capsys: pytest.CaptureFixture[str],
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
     p = _write_csv(tmp_path, text)
     with pytest.raises(EhssError) as e:
         flowtest.read(p, datasheet=True)
     assert str(e.value).startswith(f"{p}: {where}")
     out = tmp_path / "out" / "FITTED.toml"
-    r = _cli("identify", str(p), "-o", str(out))
-    assert r.returncode == 2 and r.stdout == ""
-    assert r.stderr.count("\n") == 1 and where in r.stderr and "Traceback" not in r.stderr
-    assert not out.exists()
+    monkeypatch.setattr(warnings, "showwarning", warnings.showwarning)   # main() sets it
+    assert main(["identify", str(p), "-o", str(out)]) == 2
+    r = capsys.readouterr()
+    assert r.out == "" and r.err.count("\n") == 1 and where in r.err
+    assert "Traceback" not in r.err and not out.exists()
 
 
 def test_a_datasheet_row_is_for_identify_only(tmp_path: Path) -> None:

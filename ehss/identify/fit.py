@@ -143,7 +143,7 @@ def _laminar_fitted(f: EdgeFit) -> bool:
     return f.estimates[edge_law.LAMINAR[f.law]].fitted
 
 
-def _config_law(cfg: Config, edge: str) -> str:
+def config_law(cfg: Config, edge: str) -> str:
     law = plant_edges(cfg)[edge.lower()].law
     return law if law in LAWS else "paper"
 
@@ -160,7 +160,7 @@ def _choose(cfg: Config, cands: dict[str, list[Candidate]], shapes: Sequence[str
     if not eligible:
         edge = next(e for e in cands if not any(c.fit for c in cands[e]))
         mine = [c for c in cands[edge] if c.shape == cfg.plant.underlap_edges
-                and c.law == _config_law(cfg, edge)] or cands[edge]
+                and c.law == config_law(cfg, edge)] or cands[edge]
         raise EhssError(mine[0].error)
     total = {s: sum(min(f.bic for f in ok(e, s)) for e in cands) for s in eligible}
     shape = min(eligible, key=lambda s: total[s])
@@ -176,7 +176,7 @@ def _choose(cfg: Config, cands: dict[str, list[Candidate]], shapes: Sequence[str
         fits = ok(edge, shape)
         best = min(fits, key=lambda f: f.bic)
         if len(laws) > 1 and not any(_laminar_fitted(f) for f in fits):
-            kept = [f for f in fits if f.law == _config_law(cfg, edge)]
+            kept = [f for f in fits if f.law == config_law(cfg, edge)]
             if kept:
                 best = kept[0]
                 notes.append(f"edge {edge}: the data identify the laminar parameter of no law "

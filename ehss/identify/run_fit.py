@@ -49,7 +49,7 @@ from ehss.codegen.oil import design_nu, nu_at
 
 from . import edge_law
 from .edge_law import LAWS, SHAPES, EdgeData
-from .fit import OUTLIER_SIGMAS, _config_law, config_values, fixed_entries, starts
+from .fit import OUTLIER_SIGMAS, config_law, config_values, fixed_entries, starts
 from .fitted import fitted_config
 from .holds import NONE, Holds
 from .problem import MAD_TO_SIGMA, NZ, Problem, Term, bic
@@ -268,7 +268,7 @@ def identify_run(runs: Sequence[RunData], cfg: Config, *, holds: Holds = NONE,
                 f.estimates[edge_law.LAMINAR[f.law]].fitted
                 for (lw, sh), v in cands[chamber].items() if sh == shape
                 and not isinstance(v, str) for f in v):
-            kept = cands[chamber].get((_config_law(cfg, a_edge[0]), shape))
+            kept = cands[chamber].get((config_law(cfg, a_edge[0]), shape))
             if kept is not None and not isinstance(kept, str):
                 pair = kept
                 notes.append(f"chamber {chamber}: the data identify the laminar parameter of "

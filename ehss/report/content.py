@@ -25,6 +25,7 @@ SECTIONS = {
     "closed-loop": "Closed-loop results",
     "verify": "Verification against the double model",
     "quantities": "Quantities: Q format and proven range",
+    "identification": "Identification of the valve",
     "firmware": "Firmware size and cost",
     "can": "CAN message set",
     "files": "Generated files",

@@ -2,9 +2,10 @@
 files (:func:`ehss.codegen.generate.generate`), ``verify`` over the whole envelope, the paper's
 sine-heavy-load in closed loop without CAN with the compensator off and on
 (:func:`ehss.hil.sim.run_scenario.run_many`, its plots embedded), the CAN set from the generated
-DBC, and for each firmware target the size and stack reports and the cost tables of the firmware
-benchmark (:func:`ehss.bench.firmware.measure`). With a folder of runs already made (``--runs``,
-e.g. ``ehss demo``'s output with its runs over CAN) the closed-loop section shows those instead.
+DBC, for each firmware target the size and stack reports and the cost tables of the firmware
+benchmark (:func:`ehss.bench.firmware.measure`), and for a config ``ehss identify`` fitted its
+identification (:mod:`.identification`). With a folder of runs already made (``--runs``, e.g.
+``ehss demo``'s output with its runs over CAN) the closed-loop section shows those instead.
 
 Without the ARM cross toolchain on PATH the firmware section says what is missing and the rest
 of the page is made as usual (``Report.lacking`` names it for the command's warning line)."""
@@ -35,6 +36,7 @@ from .content import (SECTIONS, Report, RunGroup, Section, Table, assemble, can_
                       closed_loop_section, files_section, firmware_size_tables, overview,
                       quantities_section, read_json, verify_section)
 from .from_run_dir import found_files, run_groups
+from .identification import identification_section
 from .verdict import Check, aims_check, run_check, verdict_section
 
 SCENARIO = "sine-heavy-load"     # the paper's closed-loop comparison
@@ -152,6 +154,11 @@ def report_for_config(path: str, cfg: Config, *, command: str, date: str,
     found["can"] = can_section(load_dbc(files["ehss.dbc"]), manifest.get("can", {}),
                                "the generated ehss.dbc")
     missing, lacking, goal_lines = {}, [], None
+    ident = identification_section(Path(path), cfg)
+    if isinstance(ident, str):
+        missing["identification"] = ident
+    else:
+        found["identification"] = ident
     toolchain = missing_toolchain() if firmware_targets else ""
     if not firmware_targets:
         missing["firmware"] = why = "not run: --no-firmware"

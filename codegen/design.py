@@ -47,8 +47,10 @@ from ehss.config import Config, config_sha256, key
 from ehss.config.errors import DesignError
 from .model import COMPENSATED_EDGES, CompensatorParams, compensator_from_config
 from .narrow import NarrowPlan, narrow_plan
-from .qformat import (Q15_ONE, TOL_BACK_TO_BACK_LSB, U32_MAX, U64_MAX, frac_bits_for,
-                      round_half_away)
+from .loop_design import (Feedforward, Plausibility, feedforward, loop_intermediates,
+                          plausibility)
+from .qformat import (Q15_ONE, TOL_BACK_TO_BACK_LSB, U32_MAX, U64_MAX, Intermediate,
+                      frac_bits_for, round_half_away)
 
 N = Q15_ONE
 
@@ -113,24 +115,6 @@ def isqrt_rel_error_bound(table: tuple[int, ...]) -> float:
     for _ in range(NEWTON_STEPS):
         e = 1.5 * e * e + 0.5 * e ** 3 + trunc
     return e + 2.0 ** -29 + 2.0 ** -30  # final product floor, dropped bits of y << k
-
-
-@dataclass(frozen=True)
-class Intermediate:
-    """One quantity of the generated arithmetic, with its proven range."""
-
-    name: str
-    ctype: str
-    fmt: str
-    lsb: str
-    lo: int
-    hi: int
-    limit: int
-    doc: str
-
-    @property
-    def headroom_bits(self) -> float:
-        return math.log2((self.limit + 1) / (self.hi + 1))
 
 
 @dataclass(frozen=True)
@@ -222,20 +206,25 @@ class Design:
     u_limit_q15: int
     p_max_counts: int
     x_max_counts: int
-    p1_margin_counts: int
     compensator_default: bool
     sample_period_s: float
     sample_period_us: int
-    # proof and accuracy
+    # the P_1 check and the velocity feedforward of the loop step (codegen/loop_design.py)
+    plausibility: Plausibility
+    feedforward: Feedforward
+    # proof and accuracy: the compensator's intermediates, and the loop step's
     intermediates: tuple[Intermediate, ...] = field(default=())
+    loop_intermediates: tuple[Intermediate, ...] = field(default=())
     isqrt_rel_error: float = 0.0
     error_bound_lsb: float = 0.0   # the worst over every edge of every set
     # the same arithmetic for cores without a 32x32->64 multiply or a divide (ARMv6-M)
     narrow: NarrowPlan | None = None
 
     def proof(self) -> list[dict[str, Any]]:
-        return [dict(asdict(i), headroom_bits=round(i.headroom_bits, 3))
-                for i in self.intermediates]
+        return _rows(self.intermediates)
+
+    def loop_proof(self) -> list[dict[str, Any]]:
+        return _rows(self.loop_intermediates)
 
     @property
     def design(self) -> CompSet:
@@ -256,6 +245,10 @@ class Design:
         return dict(frac=self.frac, kp_q=edge.kp_q, kp_shift=self.kp_shift, k2_q=edge.k2_q,
                     k2_shift=self.k2_shift, k0_q=edge.k0_q, k0_shift=self.k0_shift,
                     k3_q=self.k3_q, k3_shift=self.k3_shift, w_pair=self.w_pair)
+
+
+def _rows(rows: tuple[Intermediate, ...]) -> list[dict[str, Any]]:
+    return [dict(asdict(i), headroom_bits=round(i.headroom_bits, 3)) for i in rows]
 
 
 def w_terms(d: Any, A: Any, D: Any, AD: Any) -> Any:
@@ -305,12 +298,14 @@ def _loop_constants(cfg: Config) -> dict[str, Any]:
                           f"fixed-point form (uint32 with 16 or more fraction bits) would "
                           f"overflow; allowed: K_p < {kmax:.6g} 1/m")
     kq_q = round_half_away(kq * 2.0 ** shift)
-    return dict(K_p=c.K_p, kq=kq, kq_q=kq_q, kq_shift=shift,
-                u_limit_q15=max(1, round_half_away(c.u_limit * N)),
+    u_limit = max(1, round_half_away(c.u_limit * N))
+    plaus, ff = plausibility(cfg), feedforward(cfg, u_limit)
+    return dict(K_p=c.K_p, kq=kq, kq_q=kq_q, kq_shift=shift, u_limit_q15=u_limit,
                 p_max_counts=cfg.sensors.pressure.max_counts, x_max_counts=pos.max_counts,
-                p1_margin_counts=round_half_away(c.p1_margin_pa / cfg.sensors.pressure.lsb_pa),
                 compensator_default=c.compensator, sample_period_s=c.sample_period_s,
-                sample_period_us=c.sample_period_us)
+                sample_period_us=c.sample_period_us, plausibility=plaus, feedforward=ff,
+                loop_intermediates=tuple(loop_intermediates(kq_q, shift, u_limit,
+                                                            pos.max_counts, plaus, ff)))
 
 
 # The config key each compensator constant answers to: kP = Dn / lambda (lambda from the
@@ -633,8 +628,19 @@ def check_literals(d: Design) -> None:
         (x_bits + 32, 33, SHIFT_MAX_U64, "sensors.position.max_counts",
          "bits of |e| KQ_Q, a uint64_t with 2^(KQ_SHIFT-1) added"),
         (d.u_limit_q15, 1, Q15_ONE, "controller.u_limit", "EHSS_U_LIMIT, Q15"),
-        (d.p1_margin_counts, 0, 65535, "controller.p1_margin_pa",
-         "EHSS_P1_MARGIN, pressure counts added to a uint16_t in int32_t"),
+        (d.plausibility.f_counts, 0, 65536, "cylinder.max_external_force_n",
+         "EHSS_P1_F_COUNTS, pressure counts summed in uint32_t"),
+        (d.plausibility.r_q, 1, 65536, "cylinder.rod_m",
+         "EHSS_P1_R_Q, times a uint16_t plus 0xFFFF in uint32_t"),
+        (d.plausibility.tol_counts, 1, 65536, "controller.p1_margin_pa",
+         "EHSS_P1_TOL_COUNTS, pressure counts summed in uint32_t"),
+        (d.plausibility.periods, 1, 65535, "controller.p1_implausible_periods",
+         "EHSS_P1_PERIODS, a uint16_t count"),
+        *(((q, 1, U32_MAX, "controller.feedforward",
+            "EHSS_FF_Q_*, a uint32_t") for q in (d.feedforward.q_ext, d.feedforward.q_ret))
+          if d.feedforward.on else ()),
+        *(((d.feedforward.shift, 1, SHIFT_MAX_U64, "controller.feedforward",
+            "EHSS_FF_SHIFT, a uint64_t shift"),) if d.feedforward.on else ()),
         (d.d_min, 1, d.d_cap, "controller.delta_min", "EHSS_D_MIN, counts up to D_CAP"),
         (d.d_cap, 1, 65535, "sensors.pressure.max_counts", "EHSS_D_CAP, a uint16_t"),
         (d.sample_period_us, 1, U32_MAX, "controller.sample_period_s",

@@ -22,6 +22,7 @@ FLAG_P_SAT = 0x01
 FLAG_COMP_SAT = 0x02
 FLAG_DP_CLAMPED = 0x04
 FLAG_FAULT = 0x08
+FLAG_P1_HIGH = 0x10
 
 FAULT_NONE = 0
 FAULT_PRESSURE_RANGE = 1
@@ -130,49 +131,99 @@ def comp_for_temp(d: Design, oil_temp_dc: int) -> CompSet:
     return d.sets[d.schedule.index(oil_temp_dc)]
 
 
-def p_loop(d: Design, ref: ArrayLike, pos: ArrayLike) -> tuple[I64, I64]:
-    """u = sat(K_p (r - y)) in Q15, rounded half away from zero; returns (u, FLAG_P_SAT)."""
-    e = np.asarray(ref, dtype=np.int64) - np.asarray(pos, dtype=np.int64)
+def p_term(d: Design, e: ArrayLike) -> I64:
+    """The P term of ``ehss_loop_step``: round(K_p x_lsb N e) in Q15 codes, rounded half away
+    from zero, its magnitude held at 2 u_limit (the sum with the feedforward is exact)."""
+    e = np.asarray(e, dtype=np.int64)
     mag = _u(np.abs(e))
     v = (mag * np.uint64(d.kq_q) + np.uint64(1 << (d.kq_shift - 1))) >> np.uint64(d.kq_shift)
-    lim = np.uint64(d.u_limit_q15)
-    psat = v > lim
-    v = np.minimum(v, lim).astype(np.int64)
-    return np.where(e < 0, -v, v), np.where(psat, FLAG_P_SAT, 0).astype(np.int64)
+    v = np.minimum(v, np.uint64(2 * d.u_limit_q15)).astype(np.int64)
+    return np.where(e < 0, -v, v)
+
+
+def p1_high(d: Design, p1: ArrayLike, ps: ArrayLike) -> NDArray[np.bool_]:
+    """P_1 above the bound the force balance allows (``Plausibility.bound``) at that supply;
+    never where the check cannot fire."""
+    pl = d.plausibility
+    p1 = np.asarray(p1, dtype=np.int64)
+    if not pl.can_fire:
+        return np.zeros(p1.shape, dtype=bool)
+    return p1 > pl.bound(np.asarray(ps, dtype=np.int64))
 
 
 def fault_code(d: Design, ref: ArrayLike, pos: ArrayLike, p1: ArrayLike, ps: ArrayLike,
-               pr: ArrayLike) -> I64:
+               pr: ArrayLike) -> tuple[I64, NDArray[np.bool_]]:
+    """The fault of each step of a sequence from ``ehss_loop_init``, and whether P_1 was above
+    its bound in a step without a fault (EHSS_FLAG_P1_HIGH): P1_IMPLAUSIBLE once P_1 was above
+    it in ``p1_implausible_periods`` consecutive steps without a range fault."""
     ref, pos = np.asarray(ref, dtype=np.int64), np.asarray(pos, dtype=np.int64)
     p1, ps, pr = (np.asarray(v, dtype=np.int64) for v in (p1, ps, pr))
     pmax, xmax = d.p_max_counts, d.x_max_counts
     prange = (p1 > pmax) | (ps > pmax) | (pr > pmax)
     xrange = (pos < 0) | (pos > xmax) | (ref < 0) | (ref > xmax)
-    impl = p1 > ps + d.p1_margin_counts
-    return np.where(prange, FAULT_PRESSURE_RANGE,
+    high = p1_high(d, p1, ps) & ~prange & ~xrange
+    # consecutive high steps up to each one (the C's counter, held at the count that faults)
+    idx = np.arange(high.size)
+    run = idx - np.maximum.accumulate(np.where(high, -1, idx))
+    impl = high & (run >= d.plausibility.periods)
+    code = np.where(prange, FAULT_PRESSURE_RANGE,
                     np.where(xrange, FAULT_POSITION_RANGE,
                              np.where(impl, FAULT_P1_IMPLAUSIBLE, FAULT_NONE))).astype(np.int64)
+    return code, high & ~impl
 
 
 def loop_step_vec(d: Design, comp_on: ArrayLike, ref: ArrayLike, pos: ArrayLike,
                   p1: ArrayLike, ps: ArrayLike, pr: ArrayLike,
                   oil_temp_dc: int | None = None) -> dict[str, I64]:
-    """``ehss_loop_step`` on independent vectors (the step has no memory but the counter),
-    after ``ehss_loop_set_oil_temp(oil_temp_dc)`` when given (else as ``ehss_loop_init``
-    leaves it: the design set)."""
-    fault = fault_code(d, ref, pos, p1, ps, pr)
+    """``ehss_loop_step`` called once per element, in order, on one loop from
+    ``ehss_loop_init`` (the loop remembers the reference of its last good step and how long
+    P_1 has been implausible), after ``ehss_loop_set_oil_temp(oil_temp_dc)`` when given (else
+    the design set)."""
+    ref = np.asarray(ref, dtype=np.int64)
+    n = ref.size
+    fault, high = fault_code(d, ref, pos, p1, ps, pr)
     ok = fault == FAULT_NONE
     refc = np.where(ok, ref, 0)
     posc = np.where(ok, pos, 0)
-    u, pflags = p_loop(d, refc, posc)
+    lim = d.u_limit_q15
+    total = p_term(d, refc - posc)
+    u_ff = np.zeros(n, dtype=np.int64)
+    if d.feedforward.on:
+        # the reference change since the previous step, where that step had no fault
+        prev_ok = np.concatenate([[False], ok[:-1]])
+        prev = np.concatenate([[0], ref[:-1]])
+        u_ff = d.feedforward.u(np.where(ok & prev_ok, ref - prev, 0), lim)
+        total = total + u_ff
+    u = np.clip(total, -lim, lim)
+    pflags = np.where(np.abs(total) > lim, FLAG_P_SAT, 0) | np.where(high, FLAG_P1_HIGH, 0)
     k = None if oil_temp_dc is None else comp_for_temp(d, oil_temp_dc)
     c = compensate_ex(d, u, np.where(ok, p1, 0), np.where(ok, ps, 0), np.where(ok, pr, 0), k)
     on = np.asarray(comp_on, dtype=np.int64) != 0
     cmd = np.where(on, c.u, u)
     flags = pflags | np.where(on, c.flags, 0)
     dp = np.where(on, c.dp, 0)
-    return dict(u_cmd=np.where(ok, cmd, 0), u_demand=np.where(ok, u, 0),
-                flags=np.where(ok, flags, FLAG_FAULT), fault=fault,
-                dp=np.where(ok, dp, 0))
+    out = dict(u_cmd=np.where(ok, cmd, 0), u_demand=np.where(ok, u, 0),
+               flags=np.where(ok, flags, FLAG_FAULT), fault=fault, dp=np.where(ok, dp, 0))
+    if d.feedforward.on:
+        out["u_ff"] = np.where(ok, u_ff, 0)
+    return out
 
 
+def small_drop_facts(d: Design) -> dict[str, dict[str, int | float]]:
+    """What the compensator of the design set commands where the drop is clamped to D_min (a
+    drop below it, zero or reversed), over every demand 1..32767 of each edge: the smallest
+    demand whose command saturates, the command for 1 LSB, and the largest command-to-demand
+    ratio (which is at the smallest demands: the laminar inverse grows like sqrt(u))."""
+    a = np.arange(1, 32768, dtype=np.int64)
+    out: dict[str, dict[str, int | float]] = {}
+    for name, sign in (("pa", 1), ("at", -1)):
+        u = sign * a
+        # the drop D_min on the edge the sign of u opens: ps - p1 (u > 0), p1 - pr (u < 0)
+        p1 = np.full(a.shape, d.d_min if sign < 0 else 0, dtype=np.int64)
+        ps = np.full(a.shape, d.d_min, dtype=np.int64)
+        cmd = np.abs(compensate(d, u, p1, ps, np.zeros(a.shape, dtype=np.int64)))
+        sat = np.flatnonzero(cmd == 32767)
+        out[name] = {"saturating_demand_q15": int(a[sat[0]]) if sat.size else 0,
+                     "command_at_1_lsb_q15": int(cmd[0]),
+                     "largest_gain": float(np.max(cmd / a))}
+    return out

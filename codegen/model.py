@@ -234,3 +234,16 @@ def compensate_eq14(p: CompensatorParams, u: ArrayLike, delta: ArrayLike) -> Arr
     root = np.sqrt(1.0 + 32.0 * alpha ** 2 / gamma ** 2
                    + 16.0 * alpha / (gamma * beta) * (o.w / o.L) / u)
     return beta * gamma / (8.0 * alpha) * (1.0 + root) * u
+
+
+def feedforward_opening(cfg: Config, dref_m: float) -> float:
+    """The velocity feedforward (``controller.feedforward``): the opening whose expected flow
+    K_e u L is the flow A_a v that moves the piston at the reference's velocity
+    v = dref_m / T (the reference's change in one control period), K_e that of the edge the
+    sign of v opens (P->A extending, A->T retracting); held at +-controller.u_limit."""
+    edge = COMPENSATED_EDGES[1] if dref_m < 0 else COMPENSATED_EDGES[0]
+    ke = compensator_from_config(cfg, edge=edge).K_e
+    v = dref_m / cfg.controller.sample_period_s
+    u = cfg.cylinder.area_a * v / (ke * cfg.valve.L)
+    lim = cfg.controller.u_limit
+    return min(max(u, -lim), lim)

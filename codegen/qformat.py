@@ -8,6 +8,7 @@ the tests round the same way.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -45,3 +46,21 @@ def q15_to_frac(code: ArrayLike) -> NDArray[np.float64]:
     return np.clip(c / Q15_ONE, -1.0, 1.0)
 
 
+
+
+@dataclass(frozen=True)
+class Intermediate:
+    """One quantity of the generated arithmetic, with its proven range."""
+
+    name: str
+    ctype: str
+    fmt: str
+    lsb: str
+    lo: int
+    hi: int
+    limit: int
+    doc: str
+
+    @property
+    def headroom_bits(self) -> float:
+        return math.log2((self.limit + 1) / (abs(self.hi) + 1))

@@ -12,6 +12,7 @@ import math
 from typing import Any
 
 from .design import Design, EdgeConstants, seed_rel_error
+from .golden import small_drop_facts
 from .model import COMPENSATED_EDGES
 from .narrow import (RECIP_BITS, RECIP_EXTRA, RECIP_MAX_DEFICIENCY, RECIP_T_BITS, NarrowPlan,
                      recip_table)
@@ -19,7 +20,7 @@ from .qformat import Q15_ONE
 from .templating import banner_lines, environment
 
 CONTROLLER_FILES = ("ehss_ctrl.h", "ehss_ctrl.c")
-CTRL_API_VERSION = 2    # bump when ehss_ctrl.h's API changes; firmware/core/ehss_task.c checks it
+CTRL_API_VERSION = 3    # bump when ehss_ctrl.h's API changes; firmware/core/ehss_task.c checks it
 
 
 def _g(x: float, digits: int = 6) -> str:
@@ -49,7 +50,7 @@ def view(d: Design) -> dict[str, Any]:
         period_us=d.sample_period_us,
         p_lsb_mpa=max(1, round(d.pressure_lsb_pa * 1000.0)),
         x_lsb_nm=max(1, round(d.position_lsb_m * 1e9)),
-        margin=d.p1_margin_counts, margin_pa=_g(d.p1_margin_counts * d.pressure_lsb_pa),
+        **_loop_view(d),
         u_limit=d.u_limit_q15, u_limit_frac=_g(d.u_limit_q15 / Q15_ONE, 4),
         d_min=d.d_min, d_cap=d.d_cap, dn=_g(d.dn_counts), kp=_g(pa.kp_counts),
         frac=d.frac, kp_shift=d.kp_shift,
@@ -74,6 +75,23 @@ def view(d: Design) -> dict[str, Any]:
         y_domain="2^32 <= y < 2^62" if y_min >= (1 << 32) else "0 < y < 2^62",
         **_schedule_view(d),
         **_narrow_view(d),
+    )
+
+
+def _loop_view(d: Design) -> dict[str, Any]:
+    """The P_1 check's and the feedforward's constants and comments, as text."""
+    pl, ff = d.plausibility, d.feedforward
+    held = [g for g in (ff.gain_ext, ff.gain_ret) if g > d.u_limit_q15]
+    return dict(
+        margin_pa=_g(pl.margin_pa), p1_force=_g(pl.force_n),
+        p1_force_from="" if pl.force_declared else " (P_S times the bore area)",
+        p1_r=_g(pl.area_b_m2 / pl.area_a_m2), p1_r_q=pl.r_q, p1_f=pl.f_counts,
+        p1_tol=pl.tol_counts, p1_at_nominal=_g(pl.fires_above_pa / 1e6, 4),
+        p1_check=pl.can_fire, p1_periods=pl.periods, p1_reaction=_g(pl.reaction_time_s),
+        p1_bound_max=pl.bound(65535), area_a=_g(pl.area_a_m2),
+        ff=ff.on, ff_q_ext=ff.q_ext, ff_q_ret=ff.q_ret, ff_shift=ff.shift,
+        ff_gain_ext=_g(ff.gain_ext), ff_gain_ret=_g(ff.gain_ret),
+        ff_held=f", each held at U_LIMIT = {d.u_limit_q15}" if held else "",
     )
 
 
@@ -188,11 +206,46 @@ def manifest(d: Design, can: dict[str, Any] | None = None) -> dict[str, Any]:
             "oil_temp_schedule": _schedule_entry(d),
         },
         "loop": {"kq_q15_per_count": d.kq, "kq_q": d.kq_q, "kq_shift": d.kq_shift,
-                 "u_limit_q15": d.u_limit_q15, "p1_margin_counts": d.p1_margin_counts,
-                 "compensator_default": d.compensator_default},
+                 "u_limit_q15": d.u_limit_q15, "compensator_default": d.compensator_default,
+                 "plausibility": _plausibility_entry(d), "feedforward": _feedforward_entry(d),
+                 "small_drop": _small_drop_entry(d), "proof": d.loop_proof()},
         "proof": d.proof(),
         "can": can if can is not None else {},
     }
+
+
+def _plausibility_entry(d: Design) -> dict[str, Any]:
+    """The P_1 check: the force balance's bounds and the integers of the C's."""
+    pl = d.plausibility
+    return {"max_external_force_n": pl.force_n, "force_declared": pl.force_declared,
+            "area_a_m2": pl.area_a_m2, "area_b_m2": pl.area_b_m2,
+            "p1_max_pa": pl.p1_max_pa, "p2_max_pa": pl.p2_max_pa,
+            "bound": "max(ps, f_counts + ceil(r_q ps / 2^16)) + tol_counts",
+            "f_counts": pl.f_counts, "r_q": pl.r_q, "tol_counts": pl.tol_counts,
+            "margin_pa": pl.margin_pa, "slack_max_counts": pl.slack_max_counts,
+            "checked_ps_counts": min(pl.p_max_counts, 65535) + 1,
+            "fires_above_pa_at_nominal_supply": pl.fires_above_pa,
+            "can_fire": pl.can_fire, "periods": pl.periods,
+            "reaction_time_s": pl.reaction_time_s}
+
+
+def _feedforward_entry(d: Design) -> dict[str, Any]:
+    """The velocity feedforward: its gain per direction, and its integers when it is on."""
+    ff = d.feedforward
+    out: dict[str, Any] = {"on": ff.on, "gain_ext_q15_per_count": ff.gain_ext,
+                           "gain_ret_q15_per_count": ff.gain_ret}
+    if ff.on:
+        out.update(q_ext=ff.q_ext, q_ret=ff.q_ret, shift=ff.shift)
+    return out
+
+
+def _small_drop_entry(d: Design) -> dict[str, Any]:
+    """What the compensator commands where the active drop is below D_min, zero or reversed
+    (every demand evaluated with the golden model, which the C equals bit for bit)."""
+    return {"rule": "a drop below d_min_counts (zero or reversed included) is taken as "
+                    "d_min_counts: the command is the one for delta_min, with the sign of "
+                    "the demand", "d_min_counts": d.d_min, "delta_min": d.delta_min,
+            **small_drop_facts(d)}
 
 
 def _edge_entry(e: EdgeConstants) -> dict[str, Any]:

@@ -113,15 +113,9 @@ def test_monotone_in_u(any_cfg: config.Config) -> None:
 def test_loop_equals_golden_as_a_time_series(any_cfg: config.Config) -> None:
     d = design.design(any_cfg)
     h = host_for(any_cfg)
-    rng = np.random.default_rng(5)
     n = 300_000
-    xmax, pmax = d.x_max_counts, d.p_max_counts
-    ref = rng.integers(-50, xmax + 50, n)
-    pos = np.clip(ref + rng.integers(-20000, 20000, n), -10, xmax + 10)
-    p1 = rng.integers(0, min(65535, pmax + 20) + 1, n)
-    ps = rng.integers(0, min(65535, pmax + 20) + 1, n)
-    pr = rng.integers(0, min(65535, pmax + 20) + 1, n)
-    on = rng.integers(0, 2, n)
+    on, ref, pos, p1, ps, pr = loop_series(d, n, 5)
+    pmax = d.p_max_counts
     loop = h.new_loop()
     got = h.loop_run(loop, on, ref, pos, p1, ps, pr)
     want = golden.loop_step_vec(d, on, ref, pos, p1, ps, pr)
@@ -133,7 +127,8 @@ def test_loop_equals_golden_as_a_time_series(any_cfg: config.Config) -> None:
                                             golden.FAULT_POSITION_RANGE,
                                             golden.FAULT_P1_IMPLAUSIBLE} - (
         {golden.FAULT_PRESSURE_RANGE} if pmax == 65535 else set())
-    for f in (golden.FLAG_P_SAT, golden.FLAG_COMP_SAT, golden.FLAG_DP_CLAMPED, golden.FLAG_FAULT):
+    for f in (golden.FLAG_P_SAT, golden.FLAG_COMP_SAT, golden.FLAG_DP_CLAMPED, golden.FLAG_FAULT,
+              golden.FLAG_P1_HIGH):
         assert np.any(got["flags"] & f), f
 
 
@@ -162,12 +157,40 @@ def test_p_loop_and_runtime_switch(bench_cfg: config.Config) -> None:
     assert loop.u_demand_q15 == d.u_limit_q15 and loop.flags & golden.FLAG_P_SAT
     # sensor faults force 0 and name the fault
     for args, fault in (((x0, x0, d.p_max_counts + 1, ps, pr), golden.FAULT_PRESSURE_RANGE),
-                        ((x0, -1, p1, ps, pr), golden.FAULT_POSITION_RANGE),
-                        ((x0 + 9999, x0, ps + d.p1_margin_counts + 1, ps, pr),
-                         golden.FAULT_P1_IMPLAUSIBLE)):
+                        ((x0, -1, p1, ps, pr), golden.FAULT_POSITION_RANGE)):
         assert lib.ehss_loop_step(loop, *args) == 0
         assert loop.fault == fault and loop.flags == golden.FLAG_FAULT
-    assert loop.steps == 7
+    # P_1 above its bound: the steps before the last of p1_implausible_periods run, flagged
+    high = d.plausibility.bound(ps) + 1
+    for _ in range(d.plausibility.periods - 1):
+        assert lib.ehss_loop_step(loop, x0 + 30, x0, high, ps, pr) != 0
+        assert loop.fault == 0 and loop.flags & golden.FLAG_P1_HIGH
+    assert lib.ehss_loop_step(loop, x0 + 9999, x0, high, ps, pr) == 0
+    assert loop.fault == golden.FAULT_P1_IMPLAUSIBLE and loop.flags == golden.FLAG_FAULT
+    assert loop.steps == 6 + d.plausibility.periods
+
+
+def loop_series(d: design.Design, n: int, seed: int) -> tuple[np.ndarray, ...]:
+    """A loop-step sequence over and beyond the sensors' ranges: the references wander, the
+    pressures hold for 1 to 8 steps at a time (so P_1 above its bound persists, or not, long
+    enough to fault), a tenth of the blocks with P_1 at full scale and a low supply."""
+    rng = np.random.default_rng(seed)
+    xmax, pmax = d.x_max_counts, d.p_max_counts
+    top = min(65535, pmax + 20)
+    ref = np.clip(np.cumsum(rng.integers(-300, 301, n)) + xmax // 2, -50, xmax + 50)
+    jump = rng.random(n) < 0.05
+    ref[jump] = rng.integers(-50, xmax + 50, int(jump.sum()))
+    pos = np.clip(ref + rng.integers(-20000, 20000, n), -10, xmax + 10)
+    pos[rng.random(n) < 0.01] = -1
+    reps = rng.integers(1, 9, n)
+    blocks = int(np.searchsorted(np.cumsum(reps), n)) + 1
+    reps = reps[:blocks]
+    p1, ps, pr = (rng.integers(0, top + 1, blocks) for _ in range(3))
+    hot = rng.random(blocks) < 0.1
+    p1[hot], ps[hot] = pmax, rng.integers(0, pmax // 8 + 1, int(hot.sum()))
+    p1, ps, pr = (np.repeat(a, reps)[:n] for a in (p1, ps, pr))
+    on = rng.integers(0, 2, n)
+    return on, ref, pos, p1, ps, pr
 
 
 @pytest.mark.parametrize("cc", COMPILERS)
@@ -282,13 +305,7 @@ def test_narrow_path_over_every_drop(any_cfg: config.Config) -> None:
 def test_narrow_loop_equals_golden(any_cfg: config.Config) -> None:
     d = design.design(any_cfg)
     h = forced_for(any_cfg, "clang")
-    rng = np.random.default_rng(8)
-    n = 200_000
-    xmax, pmax = d.x_max_counts, d.p_max_counts
-    ref = rng.integers(-50, xmax + 50, n)
-    pos = np.clip(ref + rng.integers(-20000, 20000, n), -10, xmax + 10)
-    p1, ps, pr = (rng.integers(0, min(65535, pmax + 20) + 1, n) for _ in range(3))
-    on = rng.integers(0, 2, n)
+    on, ref, pos, p1, ps, pr = loop_series(d, 200_000, 8)
     got = h.loop_run(h.new_loop(), on, ref, pos, p1, ps, pr)
     want = golden.loop_step_vec(d, on, ref, pos, p1, ps, pr)
     for k in want:

@@ -270,8 +270,7 @@ def test_recip_table_needs_two_steps_for_any_config() -> None:
 @pytest.mark.parametrize("field,value,key", [
     ("k0_shift", 64, "valve.x_max_m"), ("k3_shift", -1, "sensors.pressure.lsb_pa"),
     ("kp_shift", 33, "oil.nu_m2_s"), ("kp_q", 1 << 32, "oil.nu_m2_s"),
-    ("kq_q", 0, "controller.k_p_per_m"), ("p1_margin_counts", 2147483000,
-                                          "controller.p1_margin_pa"),
+    ("kq_q", 0, "controller.k_p_per_m"),
     ("u_limit_q15", 32768, "controller.u_limit"), ("frac", 32, "sensors.pressure.max_counts"),
     ("d_min", 0, "controller.delta_min"),
 ])

@@ -121,6 +121,11 @@ class Cylinder:
                        old="stroke")
     bore_means: str = _f("whether `bore_m` is the diameter or the radius", "",
                          choices=("diameter", "radius"), default="diameter")
+    max_external_force_n: float = _f(
+        "largest force on the rod besides the chamber pressures (load, its inertia, friction), "
+        "either direction; bounds the chamber pressures the P_1 check allows", "N", gt=0.0,
+        le=1e8, default=0.0, zero="the largest load the axis can hold, supply.p_s_pa times "
+        "the bore area")
 
     @property
     def bore_diameter(self) -> float:
@@ -168,8 +173,14 @@ class Controller:
     u_limit: float = _f("output limit, fraction of full opening", "", ge=0.01, le=1.0,
                         default=1.0)
     compensator: bool = _f("compensator on at start-up", "", default=True)
-    p1_margin_pa: float = _f("P_1 above measured P_S by more than this is a sensor fault", "Pa",
-                             ge=0.0, le=70e6, default=0.5e6)
+    p1_margin_pa: float = _f("how far P_1 may read above the highest pressure the cylinder's "
+                             "force balance allows (sensor error, supply ripple) before it is "
+                             "implausible", "Pa", ge=0.0, le=70e6, default=0.5e6)
+    p1_implausible_periods: int = _f("consecutive control periods P_1 must read implausible "
+                                     "before the fault P1_IMPLAUSIBLE", "", ge=1, le=1000,
+                                     default=3)
+    feedforward: bool = _f("add the velocity feedforward of the reference to the P loop's "
+                           "demand (before the compensator)", "", default=False)
     supply_min_pa: float = _f("measured P_S below this is a supply-loss fault", "Pa",
                               ge=1e5, le=70e6, default=0.0,
                               zero="half way from supply.p_r_pa to supply.p_s_pa")

@@ -6,7 +6,7 @@
 #if EHSS_CAN_API_VERSION != 2
 #error "ehss_can.h has another API version than ehss_task.c expects: regenerate"
 #endif
-#if EHSS_CTRL_API_VERSION != 2
+#if EHSS_CTRL_API_VERSION != 3
 #error "ehss_ctrl.h has another API version than ehss_task.c expects: regenerate"
 #endif
 

@@ -6,8 +6,10 @@ as fractions of the full opening L:
 * ``"fixed"``: the generated fixed-point C (``ehss_loop_step`` / ``ehss_compensate``) through
   cffi (:class:`FixedController`), built once per process and config;
 * ``"double"``: the double-precision model (:class:`DoubleController`):
-  u = clip(K_p (r - y), +-u_limit), then ``ehss.codegen.model.compensate_pressures`` when on
-  (each edge with its own parameters: P->A for u >= 0, A->T for u < 0).
+  u = clip(K_p (r - y) + u_ff, +-u_limit), then ``ehss.codegen.model.compensate_pressures``
+  when on (each edge with its own parameters: P->A for u >= 0, A->T for u < 0); u_ff is
+  ``ehss.codegen.model.feedforward_opening`` of the reference's change since the previous
+  step with ``controller.feedforward``, else 0.
 
 With ``controller.oil_temp_schedule`` both follow :meth:`Controller.set_oil_temp` (the C through
 ``ehss_loop_set_oil_temp``, the double model at that temperature exactly).
@@ -21,7 +23,7 @@ from ehss.codegen.build import build_for_config
 from ehss.config import Config, config_sha256
 from ehss.config.errors import EhssError
 from ehss.codegen.model import (COMPENSATED_EDGES, CompensatorParams, compensate_pressures,
-                                compensator_from_config)
+                                compensator_from_config, feedforward_opening)
 from ehss.codegen.qformat import Q15_ONE
 
 from .sensors import Counts
@@ -64,6 +66,7 @@ class DoubleController:
         self.ulim = cfg.controller.u_limit
         self.plsb = cfg.sensors.pressure.lsb_pa
         self.xlsb = cfg.sensors.position.lsb_m
+        self.ref_prev: int | None = None   # the last step's reference (feedforward)
 
     def _edges(self, temp_c: float | None) -> tuple[CompensatorParams, ...]:
         return tuple(compensator_from_config(self.cfg, edge=e, temp_c=temp_c)
@@ -84,7 +87,11 @@ class DoubleController:
                                           c.pr * self.plsb))
 
     def step(self, ref_counts: int, c: Counts) -> tuple[float, float]:
-        u = min(max(self.kp * (ref_counts - c.position) * self.xlsb, -self.ulim), self.ulim)
+        u = self.kp * (ref_counts - c.position) * self.xlsb
+        if self.cfg.controller.feedforward and self.ref_prev is not None:
+            u += feedforward_opening(self.cfg, (ref_counts - self.ref_prev) * self.xlsb)
+        self.ref_prev = ref_counts
+        u = min(max(u, -self.ulim), self.ulim)
         return u, self.compensate(u, c)
 
 

@@ -123,7 +123,8 @@ FAULT_CODES = ((0, "NONE"), (1, "PRESSURE_RANGE"), (2, "POSITION_RANGE"), (3, "P
 
 # EHSS_Command.LoopFlags bits (EHSS_FLAG_* of ehss_ctrl.h; checked by the tests likewise).
 LOOP_FLAGS = ((1, "P loop saturated"), (2, "compensator saturated"),
-              (4, "valve drop clamped to delta_min"), (8, "fault: command forced to 0"))
+              (4, "valve drop clamped to delta_min"), (8, "fault: command forced to 0"),
+              (16, "P_1 above its bound, not yet a fault"))
 
 _PRESSURE_UNITS = (("MPa", 1e6), ("kPa", 1e3), ("Pa", 1.0))
 _LENGTH_UNITS = (("mm", 1e-3), ("um", 1e-6), ("nm", 1e-9))

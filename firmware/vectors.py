@@ -112,10 +112,13 @@ def step_vectors(cfg: Config, n: int, seed: int = 7) -> np.ndarray:
     out["ps"] = ps.astype(np.uint16)
     out["p1"] = p1.astype(np.uint16)
     out["pr"] = pr.astype(np.uint16)
-    # faults: a stretch of P_1 above P_S, and raw uint16 garbage
+    # faults: a stretch of P_1 at full scale under a lost supply (above the bound the
+    # cylinder's force balance allows, where the config's check can fire), and raw uint16
+    # garbage
     j = 4 * k
     f = max(1, min(50, (n - j) // 3))
-    out["p1"][j:j + f] = np.minimum(out["ps"][j:j + f].astype(np.int64) + 5000, 65535)
+    out["p1"][j:j + f] = pmax
+    out["ps"][j:j + f] = 0
     g0 = j + 2 * f
     if g0 < n:
         g = rng.integers(0, 65536, (3, n - g0))

@@ -196,7 +196,7 @@ def test_fault_codes_and_flags_agree_with_the_c_headers(gen: Path, bench_cfg: Co
     want = {f"EHSS_FAULT_{n}" if code < 4 else f"EHSS_TASK_FAULT_{n}": str(code)
             for code, n in dbc.FAULT_CODES}
     assert defines == want
-    flags = {int(v) for v in re.findall(r"#define EHSS_FLAG_[A-Z_]+ (\d+)", text)}
+    flags = {int(v) for v in re.findall(r"#define EHSS_FLAG_[A-Z0-9_]+ (\d+)", text)}
     assert flags == {bit for bit, _ in dbc.LOOP_FLAGS}
     assert protocol.FAULT_SUPPLY_LOSS == 6 and protocol.FAULT_SENSOR_TIMEOUT == 4
 

@@ -14,9 +14,11 @@ from typing import Any
 import pytest
 
 from ehss.codegen import e2e, protocol
+from ehss.codegen.design import design
 from ehss.config import Config
 from ehss.codegen.cache import generated_dir
-from ehss.hil.rig.controller_nodes import REC, build_native_node, build_python_node
+from ehss.hil.rig.controller_nodes import build_native_node, build_python_node
+from ehss.hil.rig.stdio_bridge import REC
 
 
 class Harness:
@@ -152,10 +154,18 @@ def test_sensor_timeout_by_tick(h: Harness, bench_cfg: Config) -> None:
 
 
 def test_loop_fault_latches(h: Harness, bench_cfg: Config) -> None:
+    """P_1 above the force balance's bound: the periods before the loop's count run, flagged;
+    the one that reaches it is the fault, latched by the task."""
+    pl = design(bench_cfg).plausibility
+    high = pl.bound(25000) + 1
+    for _ in range(pl.periods - 1):
+        h.push("setpoint", h.setpoint(100_500))
+        cmd = h.command(h.period(100_000, p1=high, ps=25000))
+        assert cmd["Fault"] == 0 and cmd["UCmd"] != 0 and cmd["LoopFlags"] & 16
     h.push("setpoint", h.setpoint(100_500))
-    margin = int(bench_cfg.controller.p1_margin_pa / bench_cfg.sensors.pressure.lsb_pa)
-    cmd = h.command(h.period(100_000, p1=25000 + margin + 10, ps=25000))
+    cmd = h.command(h.period(100_000, p1=high, ps=25000))
     assert cmd["Fault"] == 1 and cmd["UCmd"] == 0 and h.task.fault == 3
+    h.push("setpoint", h.setpoint(100_500))
     assert h.command(h.period(100_000))["Fault"] == 1      # latched
 
 

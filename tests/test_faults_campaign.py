@@ -114,6 +114,11 @@ def test_plant_kinds(rt_cfg: Config, tmp_path: Path) -> None:
         assert supply.fault_seen == "6 supply loss", supply
         # lockstep: periods are exact, so the goal is no timing here
         assert supply.ok, supply
+        # P_1 at full scale: the loop's fault once its count is full, safe at once
+        high = got[("p1-high", node)]
+        assert high.fault_seen == "3 P_1 implausible" and high.ok, high
+        assert high.detectable_after == rt_cfg.controller.p1_implausible_periods - 1, high
+        assert high.periods_to_safe == high.detectable_after, high
 
 
 def test_cli_faults_prints_the_table_and_writes_it(capsys: pytest.CaptureFixture[str],
@@ -138,3 +143,26 @@ def test_cli_faults_bad_arguments(capsys: pytest.CaptureFixture[str], args: list
     assert main(["faults", *args, "-o", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert msg in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_an_overrunning_load_raises_no_false_fault(tmp_path: Path) -> None:
+    """The 16 MPa axis retracting under 42 kN (examples/axis-16mpa*.toml; P_1 above P_S) in
+    the campaign, both nodes: frame faults are rejected and change nothing, and a P_1 stuck at
+    the sensor's full scale (25 MPa) is no fault there, since the force balance allows up to
+    26.8 MPa at the nominal supply; the runs go on with nothing lost."""
+    from ehss import config
+
+    root = Path(__file__).resolve().parent.parent / "examples"
+    cfg = config.load(root / "axis-16mpa.toml")
+    sc = scenarios.load(str(root / "axis-16mpa-overrun.toml"), cfg.cylinder.stroke)
+    # the campaign's run is 0.4 s: a faster, smaller sine retracts (and is overrun) in it
+    sc = sc.with_(amplitude_m=0.01, frequency_hz=2.0)
+    kinds = ("bad-crc", "p1-high")
+    got = _by_kind(campaign.run_campaign(cfg, sc, bus=None, nodes=NODES, out_dir=tmp_path,
+                                         kinds=kinds))
+    assert campaign.plan_for("p1-high", cfg).expect == (None,)
+    for o in got.values():
+        assert o.ok and o.fault_seen == "none" and o.nothing_lost, o
+    for node in NODES:   # the load did overrun: P_1 above P_S in the runs' records
+        with (tmp_path / "bad-crc" / node / "run.csv").open() as fh:
+            assert max(float(row["p1_pa"]) for row in csv.DictReader(fh)) > cfg.supply.P_S

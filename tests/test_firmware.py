@@ -502,6 +502,33 @@ def test_arm_control_task_equals_host(built: BuildResult, bench_cfg: config.Conf
 
 
 # --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("target", ["cortex-m0plus", "cortex-m3", "cortex-m4f"])
+def test_arm_feedforward_loop_equals_golden(target: str, bench_cfg: config.Config,
+                                            fw_root: Path) -> None:
+    """The loop step with controller.feedforward on, the target's own machine code (the narrow
+    path on M0+), against the golden model step for step, and the P_1 fault after its count."""
+    doc = config.to_dict(bench_cfg)
+    doc["controller"]["feedforward"] = True
+    cfg = config.from_dict(doc)
+    d = design.design(cfg)
+    steps = step_vectors(cfg, 6000)
+    # a reference that moves as a sine does, so the feedforward acts in both directions
+    steps["ref"][:2000] = (100_000 + 4000 * np.sin(np.arange(2000) / 60.0)).astype(np.int32)
+    host = host_for(cfg)
+    layout, size = loop_layout(host.ffi)
+    runner = ArmRunner(build_for(cfg, target, fw_root).test.elf, TARGETS[target])
+    on = np.ones(len(steps), dtype=np.uint8)
+    arm, _counts, f = runner.loop_run(steps, layout, size, on)
+    g = golden.loop_step_vec(d, on.astype(np.int64), steps["ref"], steps["pos"], steps["p1"],
+                             steps["ps"], steps["pr"])
+    _assert_equal(arm, g["u_cmd"], steps, "u_cmd ARM vs golden")
+    for field, key in (("u_demand_q15", "u_demand"), ("u_ff_q15", "u_ff"), ("flags", "flags"),
+                       ("fault", "fault")):
+        _assert_equal(f[field], g[key], steps, f"{field} ARM vs golden")
+    assert np.any(g["u_ff"] > 0) and np.any(g["u_ff"] < 0)
+    assert golden.FAULT_P1_IMPLAUSIBLE in set(g["fault"].tolist())
+
+
 # Whole images in QEMU
 
 

@@ -387,3 +387,21 @@ def test_a_scheduled_compensator_over_can_follows_the_warming_oil_as_in_the_simu
     assert temps[0] < 30.0 and temps[-1] > 55.0   # the profile runs over the settling too
     assert np.array_equal(r.record.columns["u_cmd"], want.columns["u_cmd"])
     assert not np.array_equal(want.columns["u_cmd"], fixed.columns["u_cmd"])
+
+
+@pytest.mark.parametrize("node", ["python", "native"])
+def test_an_overrunning_load_with_feedforward_over_can_equals_the_simulation(
+        node: str, tmp_path: Path) -> None:
+    """The 16 MPa axis of examples/axis-16mpa.toml retracting under 42 kN (P_1 above P_S) with
+    controller.feedforward on, lockstep over the virtual bus: no fault on either node, and
+    every command the simulation's (the feedforward from the setpoint stream in the node)."""
+    doc = to_dict(config.load(EXAMPLES / "axis-16mpa.toml"))
+    doc["controller"]["feedforward"] = True
+    cfg = from_dict(doc)
+    sc = scenarios.load(str(EXAMPLES / "axis-16mpa-overrun.toml"), cfg.cylinder.stroke).with_(
+        amplitude_m=0.01, frequency_hz=2.0, periods=0.8, settle_s=0.1)
+    ref = simulate(cfg, sc, controller="fixed", compensator=True)
+    r = hil.run_hil(cfg, sc, bus=f"virtual:test-hil-overrun-{node}", node=node,
+                    compensator=True, out_dir=tmp_path)
+    _same_as_sim(r, ref)
+    assert float(np.max(r.record.columns["p1_pa"])) > cfg.supply.P_S

@@ -164,10 +164,10 @@ def test_each_fault_in_lockstep_on_the_wire_and_the_same_from_both_plants(
     expect = {"bad-crc": (E2E_BAD_CRC, E2E_OK), "short-frame": (E2E_BAD_LENGTH, E2E_OK),
               "out-of-range": (E2E_BAD_RANGE, E2E_OK), "repeated-counter":
               (E2E_REPEATED, E2E_REPEATED), "stale-frame": (E2E_REPEATED, E2E_REPEATED),
-              "supply-loss": (E2E_OK, E2E_OK)}
+              "supply-loss": (E2E_OK, E2E_OK), "p1-high": (E2E_OK, E2E_OK)}
     if kind in expect:
         assert at[1] == expect[kind]
-        assert refused == ([] if kind == "supply-loss" else [P])
+        assert refused == ([] if kind in ("supply-loss", "p1-high") else [P])
     else:   # counter-jump: refused or not as the config's largest accepted counter step says
         assert refused == ([] if at[1] == (E2E_OK, E2E_OK) else [P])
     assert res["command_timeouts"] == 0 and res["failsafe_since_period"] is None
@@ -186,6 +186,12 @@ def test_each_fault_in_lockstep_on_the_wire_and_the_same_from_both_plants(
               for f in frames]
         pr_raw = codec.decode(codec.id("position"), at[0]["position"], scaling=False)["P_R"]
         assert ps[P:] == [pr_raw] * (n - P) and min(ps[:P]) > pr_raw
+    if kind == "p1-high":
+        codec = Codec(cfg)
+        p1 = [codec.decode(codec.id("sensor"), f[0]["sensor"], scaling=False)["P_1"]
+              for f in frames]
+        full = cfg.sensors.pressure.max_counts
+        assert p1[P:] == [full] * (n - P) and max(p1[:P]) < full
 
 
 @pytest.mark.parametrize("kind", PLANT_FAULT_KINDS)
@@ -237,8 +243,10 @@ def test_the_control_task_answers_every_pair_but_the_faulted_ones(
         assert refused == [P] and node["rx_rejected"] == 1
     if kind in ("repeated-counter", "stale-frame"):
         assert refused == [P] and node["rx_rejected"] == 2
-    if kind == "supply-loss":
+    if kind in ("supply-loss", "p1-high"):
         assert refused == []
+    if kind == "p1-high":   # P_1 at full scale is above its bound: the loop's fault, latched
+        assert node["fault"] == 3
     assert res["failsafe_since_period"] == (P + TIMEOUT_PERIODS - 1 if kind == "sensor-stall"
                                             else None)
 

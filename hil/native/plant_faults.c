@@ -12,7 +12,7 @@
 
 static const char *const kind_names[PF_KINDS] = {
     "bad-crc", "repeated-counter", "counter-jump", "short-frame", "out-of-range",
-    "stale-frame", "sensor-stall", "supply-loss"};
+    "stale-frame", "sensor-stall", "supply-loss", "p1-high"};
 static const unsigned once_kinds = (1u << PF_BAD_CRC) | (1u << PF_REPEATED_COUNTER)
     | (1u << PF_SHORT_FRAME) | (1u << PF_OUT_OF_RANGE) | (1u << PF_STALE_FRAME);
 
@@ -30,7 +30,7 @@ static int refuse(const char *item, const char *why)
 {
     fprintf(stderr, EHSS_PLANT_PROG ": --inject: '%.*s': %s; allowed: KIND@PERIOD[,...] with "
             "KIND one of bad-crc, repeated-counter, counter-jump, short-frame, out-of-range, "
-            "stale-frame, sensor-stall, supply-loss and PERIOD 0..1000000000 (1.. for "
+            "stale-frame, sensor-stall, supply-loss, p1-high and PERIOD 0..1000000000 (1.. for "
             "repeated-counter and stale-frame), at most %u\n",
             (int)strcspn(item, ","), item, why, PF_MAX);
     return -1;

@@ -13,7 +13,7 @@
 /* The kinds, in the order of ehss.hil.native.plant_faults.PLANT_FAULT_KINDS. */
 enum {
     PF_BAD_CRC, PF_REPEATED_COUNTER, PF_COUNTER_JUMP, PF_SHORT_FRAME, PF_OUT_OF_RANGE,
-    PF_STALE_FRAME, PF_SENSOR_STALL, PF_SUPPLY_LOSS, PF_KINDS
+    PF_STALE_FRAME, PF_SENSOR_STALL, PF_SUPPLY_LOSS, PF_P1_HIGH, PF_KINDS
 };
 
 #define PF_MAX 64u           /* injections one run takes */

@@ -15,7 +15,9 @@ step count, 0 = its first sensor pair). The kinds (:data:`PLANT_FAULT_KINDS`):
   counter, old values) instead of the new one;
 * ``sensor-stall``: from the period on the plant sends no sensor pair at all;
 * ``supply-loss``: from the period on the plant's supply pressure is the tank pressure (the
-  valve's P port sees P_R, and the P_S it measures drops with it).
+  valve's P port sees P_R, and the P_S it measures drops with it);
+* ``p1-high``: from the period on the P_1 the plant reports is the sensor's full scale (a
+  sensor failed high; the frames stay valid).
 
 The frame-level kinds (:data:`ONCE`) hit one period; the others (:data:`FROM_ON`) last. The
 Python plant (:class:`ehss.hil.rig.plant_on_bus.PlantNode`) and the native plant
@@ -39,9 +41,9 @@ from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec
 
 PLANT_FAULT_KINDS = ("bad-crc", "repeated-counter", "counter-jump", "short-frame",
-                     "out-of-range", "stale-frame", "sensor-stall", "supply-loss")
+                     "out-of-range", "stale-frame", "sensor-stall", "supply-loss", "p1-high")
 ONCE = ("bad-crc", "repeated-counter", "short-frame", "out-of-range", "stale-frame")
-FROM_ON = ("counter-jump", "sensor-stall", "supply-loss")
+FROM_ON = ("counter-jump", "sensor-stall", "supply-loss", "p1-high")
 NEED_PREVIOUS = ("repeated-counter", "stale-frame")   # there is no pair before period 0
 COUNTER_JUMP = 5
 

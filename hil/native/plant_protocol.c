@@ -104,6 +104,7 @@ int plant_send_pair(uint32_t lo, uint32_t k)
     const double *k_ = pf + EHSS_PF_PARAMS;
     const double *state = plant_state;
     int64_t stall = plant_faults_since(PF_SENSOR_STALL);
+    int64_t p1_high = plant_faults_since(PF_P1_HIGH);
     unsigned kinds = plant_faults_at(lo, k);
     int kind;
     if (stall >= 0 && (int64_t)k >= stall) {
@@ -123,6 +124,12 @@ int plant_send_pair(uint32_t lo, uint32_t k)
         s.p_1 = (uint16_t)quantise(chamber(state[ST_M1], v1, k_[K_BETA]), plsb, pmax);
         s.p_2 = (uint16_t)quantise(chamber(state[ST_M2], v2, k_[K_BETA]), plsb, pmax);
         s.p_s = (uint16_t)quantise(k_[K_P_S], plsb, pmax);
+        if (p1_high >= 0 && (int64_t)k >= p1_high) {
+            s.p_1 = (uint16_t)pmax;  /* the sensor failed high: full scale from then on */
+            if ((int64_t)k == p1_high) {
+                plant_faults_applied(PF_P1_HIGH, k);
+            }
+        }
         /* the member is 16 or 32 bits as the config's position range needs; quantise keeps
          * the value within that range, so the narrowing never changes it */
 #pragma GCC diagnostic push

@@ -35,6 +35,8 @@ from typing import Any, Sequence
 
 import can
 
+from ehss.codegen.design import design
+from ehss.codegen.golden import FAULT_P1_IMPLAUSIBLE
 from ehss.config import Config
 
 from .can_bus import parse_bus
@@ -78,8 +80,22 @@ PLANS: dict[str, Plan] = {
     "plant-death": Plan("realtime", (FAULT_SENSOR_TIMEOUT,), "controller", False),
     "setpoint-loss": Plan("realtime", (FAULT_SETPOINT_TIMEOUT,), "controller", False),
     "supply-loss": Plan("lockstep", (FAULT_SUPPLY_LOSS,), "controller", False),
+    # P_1 above the force balance's bound: the loop faults after its persistence count
+    "p1-high": Plan("lockstep", (FAULT_P1_IMPLAUSIBLE,), "controller", False),
     "controller-death": Plan("realtime", (None,), "plant", False),
 }
+
+
+def plan_for(kind: str, cfg: Config) -> Plan:
+    """The kind's plan on this config: a P_1 stuck at full scale is no fault where the
+    cylinder's force balance allows full scale at the nominal supply (the controller's
+    ``loop.plausibility``), and the run must then go on undisturbed."""
+    if kind == "p1-high":
+        pl = design(cfg).plausibility
+        ps = round(cfg.supply.P_S / cfg.sensors.pressure.lsb_pa)
+        if not pl.can_fire or pl.bound(ps) >= cfg.sensors.pressure.max_counts:
+            return _FRAME_FAULT
+    return PLANS[kind]
 
 
 @dataclass
@@ -116,6 +132,10 @@ def _detectable(kind: str, code: int | None, cfg: Config, r: HilResult, at: int,
     if kind == "controller-death":
         n = getattr(cfg.plant, "command_timeout_periods", None)
         return None if n is None else at + int(n)
+    if code == FAULT_P1_IMPLAUSIBLE:
+        # the injected reading is above the bound from ``at`` on: the loop's count is full
+        # with the controller.p1_implausible_periods-th pair
+        return at + cfg.controller.p1_implausible_periods - 1
     if code == FAULT_SUPPLY_LOSS:
         low = [i for i, ps in enumerate(r.record.columns["ps_pa"])
                if i + n_settle >= at and ps < _supply_min_pa(cfg)]
@@ -176,7 +196,7 @@ def _fault_text(summary: dict[str, Any]) -> str:
 def judge(kind: str, node: str, cfg: Config, r: HilResult, at: int, n_settle: int,
           ids: dict[str, int], attempt: int = 1) -> Outcome:
     """The outcome of one run against its plan."""
-    plan = PLANS[kind]
+    plan = plan_for(kind, cfg)
     s = r.record.summary
     at = s["injected_at"].get(kind, at)     # the host's kinds: the period they fired in
     why: list[str] = []
@@ -251,7 +271,7 @@ def run_campaign(cfg: Config, sc: Scenario, *, bus: str | None, nodes: Sequence[
             for attempt in range(1, ATTEMPTS + 1):
                 try:
                     r = run_hil(cfg, short, bus=run_bus, node=node, compensator=True,
-                                mode=PLANS[kind].mode, out_dir=d, plant=plant,
+                                mode=plan_for(kind, cfg).mode, out_dir=d, plant=plant,
                                 peer_timeout_s=peer_timeout_s, inject=(Injection(kind, at),))
                 except PeerLost as e:
                     if getattr(e, "result", None) is None:

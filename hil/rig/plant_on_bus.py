@@ -31,6 +31,7 @@ has the counters. Where the node runs (a thread of the host or its own process) 
 from __future__ import annotations
 
 import collections
+import dataclasses
 import threading
 import time
 import traceback
@@ -161,6 +162,11 @@ class PlantNode:
         else:
             m = self.plant.measure()
             c = sense(self.cfg, m.p1, m.p2, m.ps, m.pr, m.position)
+            high = since(self.inject, "p1-high")
+            if high is not None and k >= high:    # the sensor failed high: full scale
+                c = dataclasses.replace(c, p1=self.cfg.sensors.pressure.max_counts)
+                if k == high:
+                    self.applied.append(Injection("p1-high", k))
             a = self.last_alive if "repeated-counter" in kinds else self.alive
             sensor = self.codec.encode_raw("sensor", {"P_1": c.p1, "P_2": c.p2, "P_S": c.ps},
                                            alive=a)

@@ -8,8 +8,9 @@
  * Asserts, for every step:
  *   - range: the result and u_demand_q15 are in [-32767, 32767], u_cmd_q15 equals the result;
  *   - a fault is reported exactly when the header's conditions hold (a pressure above
- *     EHSS_PRESSURE_MAX_COUNTS, ref or pos outside 0..EHSS_POSITION_MAX_COUNTS, p1 above
- *     ps + the P_1 margin), and a faulted step returns 0 with EHSS_FLAG_FAULT set;
+ *     EHSS_PRESSURE_MAX_COUNTS, ref or pos outside 0..EHSS_POSITION_MAX_COUNTS, p1 above the
+ *     force balance's bound of ps in EHSS_P1_PERIODS steps in a row), and a faulted step
+ *     returns 0 with EHSS_FLAG_FAULT set;
  *   - without the compensator the command is the P-loop demand; zero error gives 0;
  *   - steps counts the calls;
  *   - no undefined behaviour (ASan + UBSan, no recovery) for any int32 / uint16 inputs.
@@ -17,15 +18,29 @@
 #include "fuzz_common.h"
 #include "ehss_ctrl.h"
 
-#ifndef EHSS_FUZZ_P1_MARGIN
-#define EHSS_FUZZ_P1_MARGIN 2500  /* manifest.json loop.p1_margin_counts; run.py passes it */
+/* manifest.json loop.plausibility (run.py passes them): bound(ps) = max(ps, F + ceil(R ps /
+ * 2^16)) + TOL, and whether the check can fire at all */
+#ifndef EHSS_FUZZ_P1_F
+#define EHSS_FUZZ_P1_F 25000
+#define EHSS_FUZZ_P1_R 44984
+#define EHSS_FUZZ_P1_TOL 2501
+#define EHSS_FUZZ_P1_CHECK 1
 #endif
+
+/* The bound as the manifest states it, in 64 bits (not the C's arithmetic). */
+static int64_t fuzz_p1_bound(uint16_t ps)
+{
+    int64_t r = ((int64_t)EHSS_FUZZ_P1_R * ps + 65535) / 65536;
+    int64_t b = (int64_t)EHSS_FUZZ_P1_F + r;
+    return (b < ps ? ps : b) + EHSS_FUZZ_P1_TOL;
+}
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     fuzz_in_t in = {data, size};
     ehss_loop_t loop;
     uint32_t n = 0u;
+    uint32_t high = 0u;  /* steps in a row with p1 above the bound (and no range fault) */
     ehss_loop_init(&loop);
     FUZZ_CHECK(loop.fault == 0u && loop.steps == 0u);
     do {
@@ -50,8 +65,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         expect_fault = p1 > EHSS_PRESSURE_MAX_COUNTS || ps > EHSS_PRESSURE_MAX_COUNTS ||
                        pr > EHSS_PRESSURE_MAX_COUNTS || ref < 0 ||
                        ref > EHSS_POSITION_MAX_COUNTS || pos < 0 ||
-                       pos > EHSS_POSITION_MAX_COUNTS ||
-                       (int32_t)p1 > (int32_t)ps + EHSS_FUZZ_P1_MARGIN;
+                       pos > EHSS_POSITION_MAX_COUNTS;
+        if (!expect_fault && EHSS_FUZZ_P1_CHECK && (int64_t)p1 > fuzz_p1_bound(ps)) {
+            high++;
+            expect_fault = high >= EHSS_P1_PERIODS;
+        } else {
+            high = 0u;
+        }
         r = ehss_loop_step(&loop, ref, pos, p1, ps, pr);
         n++;
         FUZZ_CHECK(r >= -32767 && r <= 32767);

@@ -105,7 +105,10 @@ def sources(name: str, gen: Path) -> list[Path]:
 def manifest_defines(gen: Path) -> list[str]:
     """The design values a harness checks against that the headers do not export."""
     m = json.loads((gen / "manifest.json").read_text(encoding="utf-8"))
-    return [f"-DEHSS_FUZZ_P1_MARGIN={int(m['loop']['p1_margin_counts'])}"]
+    pl = m["loop"]["plausibility"]
+    return [f"-DEHSS_FUZZ_P1_F={int(pl['f_counts'])}", f"-DEHSS_FUZZ_P1_R={int(pl['r_q'])}",
+            f"-DEHSS_FUZZ_P1_TOL={int(pl['tol_counts'])}",
+            f"-DEHSS_FUZZ_P1_CHECK={1 if pl['can_fire'] else 0}"]
 
 
 def build(name: str, gen: Path | None = None, defines: tuple[str, ...] = ()) -> Path:

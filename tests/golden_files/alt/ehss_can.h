@@ -4,7 +4,7 @@
  */
 /*
  * ehss_can.h - CAN frames of the ehss message set: pack, unpack, E2E.
- * Source of truth: ehss.dbc (sha256 5f5f4644be8bc2b4489eebcf7fbe1d8317d2cd8b2f1dfa0d9434bfd10e3b7235).
+ * Source of truth: ehss.dbc (sha256 e6ffc388cda1b94976f69f946bfbe1fc4596c7d11eef35ab3c43fa2c422a5aa5).
  *
  * Every frame is 8 bytes, little-endian signals. Byte 0 is the E2E CRC and the low
  * nibble of byte 1 the alive counter (0..14), AUTOSAR E2E profile 1 (= 11) with data
@@ -85,7 +85,7 @@ typedef struct {
     int16_t udemand; /* UDemand: raw -32767..32767; physical = raw * 1 1/32767 + 0 1/32767; uncompensated demand of the P loop, signed fraction of full opening x 32767 (32767: fully open) */
     uint8_t saturated; /* Saturated: raw 0..1; physical = raw * 1 + 0; P loop or compensator saturated */
     uint8_t fault; /* Fault: raw 0..1; physical = raw * 1 + 0; a fault is latched: UCmd is 0 (EHSS_Status.FaultCode says which) */
-    uint8_t loop_flags; /* LoopFlags: raw 0..255; physical = raw * 1 + 0; bits of the loop (EHSS_FLAG_*): 1 P loop saturated, 2 compensator saturated, 4 valve drop clamped to delta_min, 8 fault: command forced to 0 */
+    uint8_t loop_flags; /* LoopFlags: raw 0..255; physical = raw * 1 + 0; bits of the loop (EHSS_FLAG_*): 1 P loop saturated, 2 compensator saturated, 4 valve drop clamped to delta_min, 8 fault: command forced to 0, 16 P_1 above its bound, not yet a fault */
 } ehss_can_command_t;
 
 /* EHSS_Setpoint (id 0x201), raw signal values. */

@@ -4,7 +4,7 @@
  */
 /*
  * ehss_can.h - CAN frames of the ehss message set: pack, unpack, E2E.
- * Source of truth: ehss.dbc (sha256 21ad8f2faa117675d2f7b9832ce15844deb58cade4cebf776401d5bd52739cc4).
+ * Source of truth: ehss.dbc (sha256 fe6ae67a36d266f8a9b545c18cea59dc42da4b3118ebd152936ee62cdb1dc013).
  *
  * Every frame is 8 bytes, little-endian signals. Byte 0 is the E2E CRC and the low
  * nibble of byte 1 the alive counter (0..14), AUTOSAR E2E profile 1 (= 11) with data
@@ -85,7 +85,7 @@ typedef struct {
     int16_t udemand; /* UDemand: raw -32767..32767; physical = raw * 1 1/32767 + 0 1/32767; uncompensated demand of the P loop, signed fraction of full opening x 32767 (32767: fully open) */
     uint8_t saturated; /* Saturated: raw 0..1; physical = raw * 1 + 0; P loop or compensator saturated */
     uint8_t fault; /* Fault: raw 0..1; physical = raw * 1 + 0; a fault is latched: UCmd is 0 (EHSS_Status.FaultCode says which) */
-    uint8_t loop_flags; /* LoopFlags: raw 0..255; physical = raw * 1 + 0; bits of the loop (EHSS_FLAG_*): 1 P loop saturated, 2 compensator saturated, 4 valve drop clamped to delta_min, 8 fault: command forced to 0 */
+    uint8_t loop_flags; /* LoopFlags: raw 0..255; physical = raw * 1 + 0; bits of the loop (EHSS_FLAG_*): 1 P loop saturated, 2 compensator saturated, 4 valve drop clamped to delta_min, 8 fault: command forced to 0, 16 P_1 above its bound, not yet a fault */
 } ehss_can_command_t;
 
 /* EHSS_Setpoint (id 0x201), raw signal values. */

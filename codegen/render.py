@@ -83,13 +83,16 @@ def _loop_view(d: Design) -> dict[str, Any]:
     pl, ff = d.plausibility, d.feedforward
     held = [g for g in (ff.gain_ext, ff.gain_ret) if g > d.u_limit_q15]
     return dict(
-        margin_pa=_g(pl.margin_pa), p1_force=_g(pl.force_n),
+        p_hold=2 * d.u_limit_q15, margin_pa=_g(pl.margin_pa), p1_force=_g(pl.force_n),
         p1_force_from="" if pl.force_declared else " (P_S times the bore area)",
         p1_r=_g(pl.area_b_m2 / pl.area_a_m2), p1_r_q=pl.r_q, p1_f=pl.f_counts,
         p1_tol=pl.tol_counts, p1_at_nominal=_g(pl.fires_above_pa / 1e6, 4),
         p1_check=pl.can_fire, p1_periods=pl.periods, p1_reaction=_g(pl.reaction_time_s),
         p1_bound_max=pl.bound(65535), area_a=_g(pl.area_a_m2),
         ff=ff.on, ff_q_ext=ff.q_ext, ff_q_ret=ff.q_ret, ff_shift=ff.shift,
+        ff_one_q=ff.q_ext == ff.q_ret,
+        ff_q_expr=("EHSS_FF_Q" if ff.q_ext == ff.q_ret
+                   else "((dr < 0) ? EHSS_FF_Q_RET : EHSS_FF_Q_EXT)"),
         ff_gain_ext=_g(ff.gain_ext), ff_gain_ret=_g(ff.gain_ret),
         ff_held=f", each held at U_LIMIT = {d.u_limit_q15}" if held else "",
     )

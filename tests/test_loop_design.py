@@ -36,11 +36,14 @@ def axis_cfg() -> config.Config:
     return config.load(AXIS)
 
 
-@pytest.fixture(scope="module", params=["bench", "axis"])
+@pytest.fixture(scope="module", params=["bench", "axis", "axis-edges"])
 def ff_cfg(request: pytest.FixtureRequest, bench_cfg: config.Config,
            axis_cfg: config.Config) -> config.Config:
-    """The bench and the 16 MPa axis with the feedforward on."""
+    """The bench and the 16 MPa axis with the feedforward on; the axis once more with an A->T
+    edge of its own C_dt (so each direction has its own gain)."""
     base = bench_cfg if request.param == "bench" else axis_cfg
+    if request.param == "axis-edges":
+        base = variant(base, valve__at={"c_dt": 0.55})
     return variant(base, controller__feedforward=True)
 
 
@@ -152,9 +155,11 @@ def test_feedforward_gain_is_the_flow_law_inverted(ff_cfg: config.Config) -> Non
     assert flow == pytest.approx(ff_cfg.cylinder.area_a * pos_lsb / T, rel=1e-12)
     dr = np.arange(-300, 301)
     got = ff.u(dr, d.u_limit_q15)
-    want = np.clip(np.sign(dr) * np.floor(np.abs(dr) * ff.gain_ext + 0.5), -d.u_limit_q15,
-                   d.u_limit_q15)
+    want = np.clip(np.sign(dr) * np.floor(np.abs(dr) * np.where(dr < 0, ff.gain_ret,
+                                                                ff.gain_ext) + 0.5),
+                   -d.u_limit_q15, d.u_limit_q15)
     assert np.array_equal(got, want)
+    assert (ff.q_ext == ff.q_ret) == (ff.gain_ext == ff.gain_ret)
     # the double model's feedforward is the same law (to the integer's rounding)
     for k in (1, 7, -7, 40, -40):
         u = model.feedforward_opening(ff_cfg, k * pos_lsb) * N
@@ -189,7 +194,7 @@ def test_feedforward_c_at_its_boundaries(ff_cfg: config.Config) -> None:
     assert loop.u_ff_q15 == -lim and loop.u_demand_q15 == -lim
     lib.ehss_loop_step(loop, x, x, 0, 0, 0)                      # dr = +x_max
     assert loop.u_ff_q15 == lim
-    g = int(d.feedforward.u(np.array([1]), lim)[0])
+    g = -int(d.feedforward.u(np.array([-1]), lim)[0])
     lib.ehss_loop_step(loop, x - 1, x, 0, 0, 0)                  # dr = -1, e = -1
     assert g > 0 and loop.u_ff_q15 == -g
     lib.ehss_loop_step(loop, x, -1, 0, 0, 0)                     # a fault

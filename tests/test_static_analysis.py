@@ -220,6 +220,22 @@ def test_clang_tidy_is_clean(sources: CSources) -> None:
     assert not problems, "clang-tidy:\n" + "\n".join(problems)
 
 
+def test_clang_tidy_is_clean_with_the_feedforward(tmp_path: Path) -> None:
+    """The loop step's other shape: the 16 MPa axis with controller.feedforward on (its P_1
+    check and the feedforward's code), both arithmetic paths."""
+    doc = config.to_dict(config.load(CONFIGS["bench"].parent / "axis-16mpa.toml"))
+    doc["controller"]["feedforward"] = True
+    gen = write_files(generate(config.from_dict(doc)), tmp_path / "gen").resolve()
+    checks = CLANG_TIDY_CHECKS + "".join(f",-{c}" for c in DEVIATIONS["clang_tidy_disabled"])
+    for defines in ((), ("-DEHSS_NARROW_ARITH=1",)):
+        cmd = [_tool("clang-tidy"), f"-checks={checks}", "--warnings-as-errors=*",
+               "--header-filter=.*", "--quiet", str(gen / "ehss_ctrl.c"), "--", "-std=c99",
+               f"-I{gen}", *defines]
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+        diags = [m.group(0) for m in CLANG_DIAG.finditer(r.stdout + r.stderr)]
+        assert r.returncode == 0 and not diags, "\n".join(diags or [r.stdout + r.stderr])
+
+
 def test_every_nolint_names_its_check_and_reason(sources: CSources) -> None:
     files = [*sources.gen.glob("*.[ch]"), *CORE.glob("*.[ch]")]
     bare = [f"{sources.label(p)}:{i}: {line.strip()}"

@@ -1,7 +1,9 @@
 """ehss bench [--config CONFIG] [--only NAME ...] [-o DIR]: print the benchmark tables.
 
 Benchmarks measure; they are never asserted in tests. Each area (ctrl, plant, realtime, can,
-firmware, compare: the compensator against plants that are not its model, and sweep)
+firmware, compare: the compensator against plants that are not its model, feedforward: the
+paper's sine with the compensator and the velocity feedforward off and on and its cost on the
+cores, and sweep)
 contributes a bench function returning its numbers and its tables; this command runs
 them in turn, prints the tables and writes bench.txt (the tables), bench.json (the numbers),
 config.toml and provenance.json into DIR (default build/bench).
@@ -17,7 +19,7 @@ from typing import Any, Callable
 
 from rich.text import Text
 
-from ehss.bench import can, compare, ctrl, firmware, plant, realtime, sweep
+from ehss.bench import can, compare, ctrl, feedforward, firmware, plant, realtime, sweep
 from ehss.bench.result import Result
 from ehss.config import Config
 from ehss.config.errors import EhssError
@@ -37,6 +39,7 @@ BENCHES: dict[str, Callable[[Config, str], Result]] = {
     "can": lambda cfg, path: can.bench(cfg, config_path=path),
     "firmware": lambda cfg, _path: firmware.bench(cfg),
     "compare": lambda cfg, _path: compare.bench(cfg),
+    "feedforward": lambda cfg, _path: feedforward.bench(cfg),
     "sweep": lambda cfg, _path: sweep.bench(cfg),
 }
 

@@ -50,6 +50,8 @@
 #define EHSS_KQ_Q 3958121064u
 #define EHSS_KQ_SHIFT 28u
 #define EHSS_U_LIMIT 32767u
+/* |P term| is held at 2 U_LIMIT before the sum: |u_ff| <= U_LIMIT, so the sum saturates alike. */
+#define EHSS_P_HOLD 65534u
 /* P_1 bound (ehss_p1_bound): F1 = ceil(F / (A_a lsb)), R_Q = ceil(A_b / A_a 2^16), TOL = 1 + ceil(margin / lsb). */
 #define EHSS_P1_F_COUNTS 25000u
 #define EHSS_P1_R_Q 44984u
@@ -629,8 +631,8 @@ int16_t ehss_loop_step(ehss_loop_t *loop, int32_t ref_counts, int32_t pos_counts
         uint64_t v = (((uint64_t)mag * EHSS_KQ_Q) + ((uint64_t)1u << (EHSS_KQ_SHIFT - 1u)))
                      >> EHSS_KQ_SHIFT;
         int32_t sum;
-        if (v > (2u * EHSS_U_LIMIT)) {
-            v = 2u * EHSS_U_LIMIT;  /* the sum saturates either way */
+        if (v > EHSS_P_HOLD) {
+            v = EHSS_P_HOLD;  /* the sum saturates either way */
         }
         sum = (e < 0) ? -(int32_t)v : (int32_t)v;  /* v <= 2 U_LIMIT */
         if (sum > (int32_t)EHSS_U_LIMIT) {

@@ -25,8 +25,10 @@ def task_script(cfg: Config, periods: int = 300, seed: int = 17) -> list[ScriptF
     """Frames received per control period by the control task: a setpoint and a sensor pair
     each period along a position trajectory, with the events the task must handle: a corrupted
     setpoint (CRC), a lost pair (alive gap), a frame of another node, a short frame, a sensor
-    timeout that latches a fault, a disable/enable that clears it, an implausible P_1 (loop
-    fault) and the compensator switched off and on again."""
+    timeout that latches a fault, a disable/enable that clears it, a P_1 at the sensor's full
+    scale for controller.p1_implausible_periods pairs (the loop's fault where the force
+    balance's bound lies below full scale), a disable/enable that clears it, and the
+    compensator switched off and on again."""
     codec = Codec(cfg)
     rng = np.random.default_rng(seed)
     lsb = cfg.sensors.pressure.lsb_pa
@@ -38,10 +40,12 @@ def task_script(cfg: Config, periods: int = 300, seed: int = 17) -> list[ScriptF
     alive = 0
     gap0 = periods // 3
     gap1 = gap0 + timeout + 5  # no sensor pair in [gap0, gap1): the sensor timeout latches
+    high0 = 2 * periods // 3   # P_1 at full scale in [high0, high1): the loop's fault latches
+    high1 = high0 + int(cfg.controller.p1_implausible_periods)
     for k in range(periods):
         ref = pos_max // 2 + int((pos_max // 40) * np.sin(2 * np.pi * k / 120.0))
         pos = ref - int(rng.integers(-4000, 4001))
-        enable = 0 if k in (gap1 + 2, 2 * periods // 3 + 6) else 1
+        enable = 0 if k in (gap1 + 2, high1 + 3) else 1
         comp = 0 if periods // 2 <= k < periods // 2 + 20 else 1
         sp = codec.encode_raw("setpoint", {"PositionRef": ref, "Enable": enable,
                                            "CompensatorOn": comp})
@@ -56,8 +60,8 @@ def task_script(cfg: Config, periods: int = 300, seed: int = 17) -> list[ScriptF
             continue
         p_s = int(np.clip(rng.normal(ps_n, 0.01 * ps_n), 0, cfg.sensors.pressure.max_counts))
         p_1 = int(p_s * (0.3 + 0.4 * np.sin(2 * np.pi * k / 90.0) ** 2))
-        if k == 2 * periods // 3:
-            p_1 = min(p_s + ps_n // 4 + 100, cfg.sensors.pressure.max_counts)  # implausible
+        if high0 <= k < high1:
+            p_1 = int(cfg.sensors.pressure.max_counts)
         if k == 40:
             alive = next_alive(alive)  # a lost pair: the counter jumps
         sen = codec.encode_raw("sensor", {"P_1": p_1, "P_2": p_s // 3, "P_S": p_s}, alive=alive)

@@ -33,7 +33,8 @@ from .conftest import CONFIGS, EXAMPLES, ROOT
 from .issue10_configs import write_config
 
 # a fast, wide sine: a pulling load drives the P loop into its limit; a pushing one drives the
-# chamber pressure past the supply's plausibility bound (EHSS_FAULT_P1_IMPLAUSIBLE)
+# chamber pressure past the bound of the force balance (EHSS_FAULT_P1_IMPLAUSIBLE): 30 kN is
+# three times the largest load the bench's axis can hold, P_S times its bore area
 FAST = dict(amplitude_m=20e-3, frequency_hz=4.0, periods=2.0, settle_s=0.2)
 PULLING = dict(relief_extend_pa=0.2e6, relief_retract_pa=6.0e6, force_n=-30000.0)
 PUSHING = dict(relief_extend_pa=6.0e6, relief_retract_pa=0.2e6, force_n=30000.0)

@@ -394,7 +394,8 @@ def test_every_fault_in_real_time(cfg: Config, sc: scenarios.Scenario, plant: st
         peer.kill()
         ctl.bus.shutdown()
     assert res["error"] is None, res["error"]
-    events, supply = [], None
+    events, supply, high = [], None, False
+    full = cfg.sensors.pressure.max_counts
     for (prev, _), (got, codes) in zip(seen, seen[1:]):
         step = ((got["sensor"][1] & 0x0F) - (prev["sensor"][1] & 0x0F)) % 15
         if codes == (E2E_REPEATED, E2E_REPEATED):
@@ -409,6 +410,10 @@ def test_every_fault_in_real_time(cfg: Config, sc: scenarios.Scenario, plant: st
             if supply is not None and ps < supply:
                 events.append("supply-loss")
             supply = ps
+            p1 = codec.decode(codec.id("sensor"), got["sensor"], scaling=False)["P_1"]
+            if p1 == full and not high:
+                events.append("p1-high")
+            high = p1 == full
     assert events == kinds[:-1]
     applied = {d["kind"]: d["period"] for d in res["injections_applied"]}
     assert sorted(applied) == sorted(kinds)
@@ -486,7 +491,7 @@ def run_exe(cfg: Config, args: list[str], tmp_path: Path) -> subprocess.Complete
 def test_native_kinds_are_the_python_kinds() -> None:
     src = (package_dir("ehss.hil.native") / "plant_faults.c").read_text()
     body = src[src.index("kind_names[PF_KINDS] = {"):]
-    assert tuple(re.findall(r'"([a-z-]+)"', body[:body.index("};")])) == PLANT_FAULT_KINDS
+    assert tuple(re.findall(r'"([a-z0-9-]+)"', body[:body.index("};")])) == PLANT_FAULT_KINDS
 
 
 @pytest.mark.parametrize("value", ["melt@3", "bad-crc", "bad-crc@", "bad-crc@-1", "bad-crc@3x",

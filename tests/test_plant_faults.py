@@ -164,10 +164,10 @@ def test_each_fault_in_lockstep_on_the_wire_and_the_same_from_both_plants(
     expect = {"bad-crc": (E2E_BAD_CRC, E2E_OK), "short-frame": (E2E_BAD_LENGTH, E2E_OK),
               "out-of-range": (E2E_BAD_RANGE, E2E_OK), "repeated-counter":
               (E2E_REPEATED, E2E_REPEATED), "stale-frame": (E2E_REPEATED, E2E_REPEATED),
-              "supply-loss": (E2E_OK, E2E_OK)}
+              "supply-loss": (E2E_OK, E2E_OK), "p1-high": (E2E_OK, E2E_OK)}
     if kind in expect:
         assert at[1] == expect[kind]
-        assert refused == ([] if kind == "supply-loss" else [P])
+        assert refused == ([] if kind in ("supply-loss", "p1-high") else [P])
     else:   # counter-jump: refused or not as the config's largest accepted counter step says
         assert refused == ([] if at[1] == (E2E_OK, E2E_OK) else [P])
     assert res["command_timeouts"] == 0 and res["failsafe_since_period"] is None
@@ -186,6 +186,12 @@ def test_each_fault_in_lockstep_on_the_wire_and_the_same_from_both_plants(
               for f in frames]
         pr_raw = codec.decode(codec.id("position"), at[0]["position"], scaling=False)["P_R"]
         assert ps[P:] == [pr_raw] * (n - P) and min(ps[:P]) > pr_raw
+    if kind == "p1-high":
+        codec = Codec(cfg)
+        p1 = [codec.decode(codec.id("sensor"), f[0]["sensor"], scaling=False)["P_1"]
+              for f in frames]
+        full = cfg.sensors.pressure.max_counts
+        assert p1[P:] == [full] * (n - P) and max(p1[:P]) < full
 
 
 @pytest.mark.parametrize("kind", PLANT_FAULT_KINDS)
@@ -237,8 +243,10 @@ def test_the_control_task_answers_every_pair_but_the_faulted_ones(
         assert refused == [P] and node["rx_rejected"] == 1
     if kind in ("repeated-counter", "stale-frame"):
         assert refused == [P] and node["rx_rejected"] == 2
-    if kind == "supply-loss":
+    if kind in ("supply-loss", "p1-high"):
         assert refused == []
+    if kind == "p1-high":   # P_1 at full scale is above its bound: the loop's fault, latched
+        assert node["fault"] == 3
     assert res["failsafe_since_period"] == (P + TIMEOUT_PERIODS - 1 if kind == "sensor-stall"
                                             else None)
 
@@ -386,7 +394,8 @@ def test_every_fault_in_real_time(cfg: Config, sc: scenarios.Scenario, plant: st
         peer.kill()
         ctl.bus.shutdown()
     assert res["error"] is None, res["error"]
-    events, supply = [], None
+    events, supply, high = [], None, False
+    full = cfg.sensors.pressure.max_counts
     for (prev, _), (got, codes) in zip(seen, seen[1:]):
         step = ((got["sensor"][1] & 0x0F) - (prev["sensor"][1] & 0x0F)) % 15
         if codes == (E2E_REPEATED, E2E_REPEATED):
@@ -401,6 +410,10 @@ def test_every_fault_in_real_time(cfg: Config, sc: scenarios.Scenario, plant: st
             if supply is not None and ps < supply:
                 events.append("supply-loss")
             supply = ps
+            p1 = codec.decode(codec.id("sensor"), got["sensor"], scaling=False)["P_1"]
+            if p1 == full and not high:
+                events.append("p1-high")
+            high = p1 == full
     assert events == kinds[:-1]
     applied = {d["kind"]: d["period"] for d in res["injections_applied"]}
     assert sorted(applied) == sorted(kinds)
@@ -478,7 +491,7 @@ def run_exe(cfg: Config, args: list[str], tmp_path: Path) -> subprocess.Complete
 def test_native_kinds_are_the_python_kinds() -> None:
     src = (package_dir("ehss.hil.native") / "plant_faults.c").read_text()
     body = src[src.index("kind_names[PF_KINDS] = {"):]
-    assert tuple(re.findall(r'"([a-z-]+)"', body[:body.index("};")])) == PLANT_FAULT_KINDS
+    assert tuple(re.findall(r'"([a-z0-9-]+)"', body[:body.index("};")])) == PLANT_FAULT_KINDS
 
 
 @pytest.mark.parametrize("value", ["melt@3", "bad-crc", "bad-crc@", "bad-crc@-1", "bad-crc@3x",

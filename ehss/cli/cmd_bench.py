@@ -2,10 +2,11 @@
 
 Benchmarks measure; they are never asserted in tests. Each area (startup: the time a command
 takes to start, ctrl, plc: the Structured Text's operations per call, plant, realtime, can,
-firmware, compare: the compensator against plants that are not its model, and sweep)
-contributes a bench function returning its numbers and its tables (its module,
-ehss.bench.NAME, is imported when it runs); this command runs them in turn, prints the tables
-and writes bench.txt (the tables), bench.json (the numbers),
+firmware, compare: the compensator against plants that are not its model, feedforward: the
+paper's sine with the compensator and the velocity feedforward off and on and its cost on the
+cores, and sweep) contributes a bench function returning its numbers and its tables (its
+module, ehss.bench.NAME, is imported when it runs); this command runs them in turn, prints the
+tables and writes bench.txt (the tables), bench.json (the numbers),
 config.toml and provenance.json into DIR (default build/bench).
 """
 
@@ -47,6 +48,7 @@ BENCHES: dict[str, Callable[[Config, str], Result]] = {
     "can": lambda cfg, path: _bench("can").bench(cfg, config_path=path),
     "firmware": lambda cfg, _path: _bench("firmware").bench(cfg),
     "compare": lambda cfg, _path: _bench("compare").bench(cfg),
+    "feedforward": lambda cfg, _path: _bench("feedforward").bench(cfg),
     "sweep": lambda cfg, _path: _bench("sweep").bench(cfg),
 }
 

@@ -6,8 +6,10 @@ as fractions of the full opening L:
 * ``"fixed"``: the generated fixed-point C (``ehss_loop_step`` / ``ehss_compensate``) through
   cffi (:class:`FixedController`), built once per process and config;
 * ``"double"``: the double-precision model (:class:`DoubleController`):
-  u = clip(K_p (r - y), +-u_limit), then ``ehss.codegen.model.compensate_pressures`` when on
-  (each edge with its own parameters: P->A for u >= 0, A->T for u < 0).
+  u = clip(K_p (r - y) + u_ff, +-u_limit), then ``ehss.codegen.model.compensate_pressures``
+  when on (each edge with its own parameters: P->A for u >= 0, A->T for u < 0); u_ff is
+  ``ehss.codegen.model.feedforward_opening`` of the reference's change since the previous
+  step with ``controller.feedforward``, else 0.
 
 After each step both say what limited it and why it was refused, as the C's loop state does
 (``flags``: EHSS_FLAG_* of ``ehss_ctrl.h``; ``fault``: EHSS_FAULT_*, 0 none); the double model
@@ -28,7 +30,7 @@ from ehss.codegen.design import design
 from ehss.config import Config, config_sha256
 from ehss.config.errors import EhssError
 from ehss.codegen.model import (COMPENSATED_EDGES, CompensatorParams, compensate_pressures,
-                                compensator_from_config)
+                                compensator_from_config, feedforward_opening)
 from ehss.codegen.qformat import Q15_ONE
 
 from .sensors import Counts
@@ -76,6 +78,8 @@ class DoubleController:
         self.design = design(cfg)
         self.flags = 0
         self.fault = 0
+        self.ref_prev: int | None = None   # the last good step's reference (feedforward)
+        self.p1_high_run = 0               # steps in a row with P_1 above its bound
 
     def _edges(self, temp_c: float | None) -> tuple[CompensatorParams, ...]:
         return tuple(compensator_from_config(self.cfg, edge=e, temp_c=temp_c)
@@ -96,14 +100,24 @@ class DoubleController:
                                           c.pr * self.plsb))
 
     def step(self, ref_counts: int, c: Counts) -> tuple[float, float]:
-        self.fault = int(golden.fault_code(self.design, ref_counts, c.position, c.p1, c.ps,
-                                           c.pr))
+        d = self.design
+        code = int(golden.fault_code(d, [ref_counts], [c.position], [c.p1], [c.ps], [c.pr])[0][0])
+        ranged = code in (golden.FAULT_PRESSURE_RANGE, golden.FAULT_POSITION_RANGE)
+        high = not ranged and bool(golden.p1_high(d, c.p1, c.ps))
+        self.p1_high_run = self.p1_high_run + 1 if high else 0
+        self.fault = code if ranged else (golden.FAULT_P1_IMPLAUSIBLE
+                                          if self.p1_high_run >= d.plausibility.periods else 0)
         if self.fault:
             self.flags = golden.FLAG_FAULT
+            self.ref_prev = None
             return 0.0, 0.0
         raw = self.kp * (ref_counts - c.position) * self.xlsb
+        if self.cfg.controller.feedforward and self.ref_prev is not None:
+            raw += feedforward_opening(self.cfg, (ref_counts - self.ref_prev) * self.xlsb)
+        self.ref_prev = ref_counts
         u = min(max(raw, -self.ulim), self.ulim)
-        flags = golden.FLAG_P_SAT if abs(raw) > self.ulim else 0
+        flags = (golden.FLAG_P_SAT if abs(raw) > self.ulim else 0) | (
+            golden.FLAG_P1_HIGH if high else 0)
         u_cmd = self.compensate(u, c)
         if self.on:
             p1, ps, pr = c.p1 * self.plsb, c.ps * self.plsb, c.pr * self.plsb

@@ -39,7 +39,7 @@ def test_every_key_says_what_it_is_and_its_unit(tmp_path: Path) -> None:
     lines = _init(tmp_path).splitlines()
     section, seen = "", set()
     for i, line in enumerate(lines):
-        m = re.match(r"^(?:# )?\[([a-z_.]+)\]$", line)
+        m = re.match(r"^(?:# )?\[([a-z_0-9.]+)\]$", line)
         if m:
             section = m.group(1)
             continue

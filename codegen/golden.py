@@ -153,9 +153,10 @@ def p1_high(d: Design, p1: ArrayLike, ps: ArrayLike) -> NDArray[np.bool_]:
 
 def fault_code(d: Design, ref: ArrayLike, pos: ArrayLike, p1: ArrayLike, ps: ArrayLike,
                pr: ArrayLike) -> tuple[I64, NDArray[np.bool_]]:
-    """The fault of each step of a sequence from ``ehss_loop_init``, and whether P_1 was above
-    its bound in a step without a fault (EHSS_FLAG_P1_HIGH): P1_IMPLAUSIBLE once P_1 was above
-    it in ``p1_implausible_periods`` consecutive steps without a range fault."""
+    """The fault of each step of a sequence from ``ehss_loop_init`` (along the first axis: each
+    column of a 2-D array is a loop of its own), and whether P_1 was above its bound in a step
+    without a fault (EHSS_FLAG_P1_HIGH): P1_IMPLAUSIBLE once P_1 was above it in
+    ``p1_implausible_periods`` consecutive steps without a range fault."""
     ref, pos = np.asarray(ref, dtype=np.int64), np.asarray(pos, dtype=np.int64)
     p1, ps, pr = (np.asarray(v, dtype=np.int64) for v in (p1, ps, pr))
     pmax, xmax = d.p_max_counts, d.x_max_counts
@@ -163,8 +164,9 @@ def fault_code(d: Design, ref: ArrayLike, pos: ArrayLike, p1: ArrayLike, ps: Arr
     xrange = (pos < 0) | (pos > xmax) | (ref < 0) | (ref > xmax)
     high = p1_high(d, p1, ps) & ~prange & ~xrange
     # consecutive high steps up to each one (the C's counter, held at the count that faults)
-    idx = np.arange(high.size)
-    run = idx - np.maximum.accumulate(np.where(high, -1, idx))
+    idx = np.broadcast_to(np.arange(high.shape[0]).reshape((-1,) + (1,) * (high.ndim - 1)),
+                          high.shape)
+    run = idx - np.maximum.accumulate(np.where(high, -1, idx), axis=0)
     impl = high & (run >= d.plausibility.periods)
     code = np.where(prange, FAULT_PRESSURE_RANGE,
                     np.where(xrange, FAULT_POSITION_RANGE,
@@ -178,20 +180,20 @@ def loop_step_vec(d: Design, comp_on: ArrayLike, ref: ArrayLike, pos: ArrayLike,
     """``ehss_loop_step`` called once per element, in order, on one loop from
     ``ehss_loop_init`` (the loop remembers the reference of its last good step and how long
     P_1 has been implausible), after ``ehss_loop_set_oil_temp(oil_temp_dc)`` when given (else
-    the design set)."""
+    the design set). The steps run along the first axis: each column of 2-D inputs is a loop
+    of its own."""
     ref = np.asarray(ref, dtype=np.int64)
-    n = ref.size
     fault, high = fault_code(d, ref, pos, p1, ps, pr)
     ok = fault == FAULT_NONE
     refc = np.where(ok, ref, 0)
     posc = np.where(ok, pos, 0)
     lim = d.u_limit_q15
     total = p_term(d, refc - posc)
-    u_ff = np.zeros(n, dtype=np.int64)
+    u_ff = np.zeros(ref.shape, dtype=np.int64)
     if d.feedforward.on:
         # the reference change since the previous step, where that step had no fault
-        prev_ok = np.concatenate([[False], ok[:-1]])
-        prev = np.concatenate([[0], ref[:-1]])
+        prev_ok = np.concatenate([np.zeros_like(ok[:1]), ok[:-1]], axis=0)
+        prev = np.concatenate([np.zeros_like(ref[:1]), ref[:-1]], axis=0)
         u_ff = d.feedforward.u(np.where(ok & prev_ok, ref - prev, 0), lim)
         total = total + u_ff
     u = np.clip(total, -lim, lim)

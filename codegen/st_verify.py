@@ -7,9 +7,10 @@ the sensor's range included) and the labelled edge table
 (:func:`ehss.codegen.verify.edge_table`) with the design's set, and with an oil-temperature
 schedule ``n // 8`` random ones at each of a few temperatures across and beyond the table;
 for EHSS_LOOP, ``lanes`` instances stepped ``n // lanes`` times each (the state carried from
-call to call), with random references, positions and pressures (faults of every kind
-included), the compensator switched on and off at random and, with a schedule, the oil
-temperature set at random calls. Every output of every call is compared.
+call to call: the P_1 check's persistence count, the feedforward's previous reference), with
+wandering and jumping references, positions near them and pressures held for a few calls
+(faults of every kind included), the compensator switched on and off at random and, with a
+schedule, the oil temperature set at random calls. Every output of every call is compared.
 """
 
 from __future__ import annotations
@@ -184,13 +185,28 @@ class LoopVectors:
 
 
 def loop_vectors(d: Design, lanes: int, steps: int, seed: int) -> LoopVectors:
+    """Each lane a sequence: the reference wanders by steps from 0 to a few hundred counts
+    (so the feedforward is held and not) with jumps anywhere, beyond the sensor's range
+    included; the position near it; the pressures hold for one to several calls (so P_1 above
+    its bound persists long enough to fault, or not), a tenth of the holds with P_1 at full
+    scale and a low supply."""
     rng = np.random.default_rng(seed)
     shape = (steps, lanes)
     xmax, pmax = d.x_max_counts, d.p_max_counts
-    ref = rng.integers(-50, xmax + 51, shape)
+    walk = rng.integers(-300, 301, shape) // rng.integers(1, 101, shape)
+    ref = np.clip(np.cumsum(walk, axis=0) + rng.integers(0, xmax + 1, lanes), -50, xmax + 50)
+    jump = rng.random(shape) < 0.05
+    ref[jump] = rng.integers(-50, xmax + 51, int(jump.sum()))
     pos = np.clip(ref + rng.integers(-20000, 20001, shape), -10, xmax + 10)
     top = min(65535, pmax + 20)
-    p = [rng.integers(0, top + 1, shape) for _ in range(3)]
+    new = rng.random(shape) < 0.3
+    new[0] = True
+    last = np.maximum.accumulate(np.where(new, np.arange(steps)[:, None], 0), axis=0)
+    p1, ps, pr = (rng.integers(0, top + 1, shape) for _ in range(3))
+    hot = rng.random(shape) < 0.1
+    p1[hot], ps[hot] = pmax, rng.integers(0, pmax // 8 + 1, int(hot.sum()))
+    lane = np.arange(lanes)[None, :]
+    p1, ps, pr = (a[last, lane] for a in (p1, ps, pr))
     on = rng.integers(0, 2, shape)
     temps = schedule_temperatures(d)
     if temps:
@@ -199,8 +215,14 @@ def loop_vectors(d: Design, lanes: int, steps: int, seed: int) -> LoopVectors:
     else:
         set_temp = np.zeros(shape, dtype=bool)
         temp = np.zeros(shape, dtype=np.int64)
-    return LoopVectors({"ref_counts": ref, "pos_counts": pos, "p1": p[0], "ps": p[1],
-                        "pr": p[2], "compensator_on": on}, set_temp, temp.astype(np.int64))
+    return LoopVectors({"ref_counts": ref, "pos_counts": pos, "p1": p1, "ps": ps,
+                        "pr": pr, "compensator_on": on}, set_temp, temp.astype(np.int64))
+
+
+def loop_outputs(d: Design) -> dict[str, str]:
+    """EHSS_LOOP's outputs compared with the golden model's (its names): u_ff_q15 with the
+    feedforward."""
+    return {**LOOP_OUTPUTS, **({"u_ff_q15": "u_ff"} if d.feedforward.on else {})}
 
 
 def _held_temperature(v: LoopVectors) -> I64:
@@ -214,21 +236,24 @@ def _held_temperature(v: LoopVectors) -> I64:
     return held
 
 
-def _golden_loop(d: Design, v: LoopVectors) -> dict[str, I64]:
+def golden_loop(d: Design, v: LoopVectors) -> dict[str, I64]:
+    """The golden model of every call ([step, lane] flattened): each lane a loop of its own
+    (its state carried along the steps), the compensator with the set in effect at each call
+    (the whole sequence run once per temperature held somewhere, each call's taken from the
+    run of its own)."""
     held = _held_temperature(v)
-    flat = {k: x.ravel() for k, x in v.inputs.items()}
-    h = held.ravel()
-    out = {k: np.zeros(h.shape, dtype=np.int64) for k in LOOP_OUTPUTS.values()}
-    for t in np.unique(h):
-        sel = h == t
-        r = golden.loop_step_vec(d, flat["compensator_on"][sel], flat["ref_counts"][sel],
-                                 flat["pos_counts"][sel], flat["p1"][sel], flat["ps"][sel],
-                                 flat["pr"][sel], None if t < -32768 else int(t))
-        for k in out:
-            out[k][sel] = r[k]
-    out["comp_set"] = np.where(h < -32768, d.design_set,
-                               d.schedule.index(np.clip(h, -32768, 32767))).astype(np.int64)
-    return out
+    names = loop_outputs(d).values()
+    out = {k: np.zeros(held.shape, dtype=np.int64) for k in names}
+    on, ref, pos, p1, ps, pr = (v.inputs[k] for k in ("compensator_on", "ref_counts",
+                                                      "pos_counts", "p1", "ps", "pr"))
+    for t in np.unique(held):
+        sel = held == t
+        r = golden.loop_step_vec(d, on, ref, pos, p1, ps, pr, None if t < -32768 else int(t))
+        for k in names:
+            out[k][sel] = r[k][sel]
+    out["comp_set"] = np.where(held < -32768, d.design_set,
+                               d.schedule.index(np.clip(held, -32768, 32767))).astype(np.int64)
+    return {k: x.ravel() for k, x in out.items()}
 
 
 def _c_loop(c: HostController, v: LoopVectors) -> tuple[dict[str, I64], I64]:
@@ -261,7 +286,8 @@ def check_loop(d: Design, tree: Any, c: HostController | None, lanes: int, steps
     prog = _program(tree, lanes)
     inst = prog.instance(LOOP)
     what = f"{lanes:,} instances x {steps} calls"
-    got: dict[str, list[I64]] = {k: [] for k in (*LOOP_OUTPUTS, "comp_set", "steps")}
+    outputs = loop_outputs(d)
+    got: dict[str, list[I64]] = {k: [] for k in (*outputs, "comp_set", "steps")}
     ops = []
     try:
         for s in range(steps):
@@ -277,16 +303,17 @@ def check_loop(d: Design, tree: Any, c: HostController | None, lanes: int, steps
             OpsPerCall(LOOP, 0, 0.0, 0)
     flat = {k: np.concatenate(x) for k, x in got.items()}
     inputs = {k: x.ravel() for k, x in v.inputs.items()}
-    want = _golden_loop(d, v)
-    names = {**LOOP_OUTPUTS, "comp_set": "comp_set"}
-    checks = [_compare(LOOP, what, "golden", flat, want, names, inputs)]
+    want = golden_loop(d, v)
+    checks = [_compare(LOOP, what, "golden", flat, want, {**outputs, "comp_set": "comp_set"},
+                       inputs)]
     step_no = np.repeat(np.arange(1, steps + 1, dtype=np.int64), lanes)
     if np.any(flat["steps"] != step_no):
         checks.append(Check(LOOP, what, "the call count", len(step_no),
                             int(np.sum(flat["steps"] != step_no)), "steps"))
     if c is not None:
         cw, final = _c_loop(c, v)
-        checks.append(_compare(LOOP, what, "C", flat, cw, names, inputs))
+        checks.append(_compare(LOOP, what, "C", flat, cw,
+                               {**LOOP_OUTPUTS, "comp_set": "comp_set"}, inputs))
         if np.any(final != steps):
             checks.append(Check(LOOP, what, "C's steps", lanes, int(np.sum(final != steps)),
                                 "ehss_loop_t.steps"))

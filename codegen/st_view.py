@@ -28,14 +28,16 @@ from ehss.config.errors import DesignError
 from .design import K_KEYS, SEED_FIRST, Design, seed_rel_error
 from .golden import (FAULT_NONE, FAULT_P1_IMPLAUSIBLE, FAULT_POSITION_RANGE,
                      FAULT_PRESSURE_RANGE, FLAG_COMP_SAT, FLAG_DP_CLAMPED, FLAG_FAULT,
-                     FLAG_P_SAT)
+                     FLAG_P1_HIGH, FLAG_P_SAT)
 from .iec import ELEMENTARY, fits, literal, value_range
+from .loop_design import R_BITS
 from .qformat import Q15_ONE
 
 # The ST file's POUs, in the order they are printed (each used only after it is declared).
 ISQRT = "EHSS_ISQRT"
 COMP_INDEX = "EHSS_COMP_INDEX"
 COMPENSATE = "EHSS_COMPENSATE"
+P1_BOUND = "EHSS_P1_BOUND"     # only where the P_1 check can fire
 LOOP = "EHSS_LOOP"
 
 # The POUs' variable sections: the ST keyword and the PLCopen XML element (and whether the
@@ -163,15 +165,26 @@ def _range(lo: int, hi: int) -> str:
     return f"{lo}..{hi}"
 
 
+# The config attribute that sets each of the loop step's quantities (its rows in Design's
+# loop_intermediates, the C's proof): the one to change if it does not fit.
+LOOP_KEYS = {"|e|": "sensors.position.max_counts", "|e|*KQ_Q+h": "sensors.position.max_counts",
+             "v_p": "controller.u_limit", "|dr|": "sensors.position.max_counts",
+             "|dr|*FF_Q+h": "controller.feedforward", "v_f": "controller.u_limit",
+             "sum": "controller.u_limit", "R_Q*ps+h": "cylinder.rod",
+             "bound": "cylinder.max_external_force_n"}
+
+
 def quantities(d: Design) -> list[Quantity]:
     """Every quantity of the compensator and the loop that the ST forms in LINT, with its
-    range over the inputs and every constant set (the C's proof, plus the loop's product)."""
+    range over the inputs and every constant set (the C's proof: the compensator's and the
+    loop step's; the ST forms each product of a rounding without the half added, so within
+    that range)."""
     comp_key = {"kp_q*A": K_KEYS["kp"], "P": K_KEYS["kp"], "k2_q*A": K_KEYS["k2"],
                 "k0_q*D": K_KEYS["k0"]}
     out = [Quantity(r.name, "LINT", r.lo, r.hi,
                     key(comp_key.get(r.name, K_KEYS["k3"]))) for r in d.intermediates]
-    kq_key = key("sensors.position.max_counts")
-    out.append(Quantity("|e|*KQ_Q", "LINT", 0, d.x_max_counts * d.kq_q, kq_key))
+    out += [Quantity(r.name, "LINT", r.lo, r.hi, key(LOOP_KEYS[r.name]))
+            for r in d.loop_intermediates]
     return out
 
 
@@ -397,8 +410,47 @@ def _compensate(d: Design) -> StPou:
     ), "_st_compensate.j2")
 
 
+def _p1_bound(d: Design) -> StPou:
+    pl = d.plausibility
+    bound = next(r for r in d.loop_intermediates if r.name == "bound")
+    rps = next(r for r in d.loop_intermediates if r.name == "R_Q*ps+h")
+    consts = (
+        StVar("EHSS_P1_F_COUNTS", "LINT", f"F1 = ceil(F / (A_a lsb)) counts (held at "
+              f"p_max + 1), F = {pl.force_n:.6g} N on the rod"
+              + ("" if pl.force_declared else " (P_S times the bore area)"),
+              init=str(pl.f_counts)),
+        StVar("EHSS_P1_R_Q", "LINT", f"R_Q = ceil(A_b / A_a 2^{R_BITS}), A_b / A_a = "
+              f"{pl.area_b_m2 / pl.area_a_m2:.6g}", init=str(pl.r_q)),
+        StVar("EHSS_P1_R_DIV", "LINT", f"2^{R_BITS}", init=str(1 << R_BITS)),
+        StVar("EHSS_P1_TOL_COUNTS", "LINT", f"TOL = 1 + ceil(margin / lsb), margin = "
+              f"{pl.margin_pa:g} Pa (controller.p1_margin_pa), counts",
+              init=str(pl.tol_counts)),
+    )
+    local = (
+        StVar("r", "LINT", f"ceil(r ps) <= (R_Q ps + 16#FFFF) / 2^{R_BITS}, the sum "
+              f"{_range(rps.lo, rps.hi)}"),
+        StVar("b", "LINT", "max(ps, F1 + ceil(r ps)), counts"),
+    )
+    doc = (
+        "The highest p1 the cylinder's force balance allows at the measured supply ps, with "
+        "the readings' rounding and the margin: max(ps, F1 + ceil(r ps)) + TOL counts, the "
+        "C's ehss_p1_bound (docs/math.md, \"Plausibility of P_1 from the force balance\"; "
+        f"r = A_b / A_a <= R_Q / 2^{R_BITS}).",
+        f"Scaling and overflow: R_Q <= 2^{R_BITS}, so R_Q ps + 16#FFFF <= 2^32 - 1 for every "
+        f"UINT ps, not negative, so the division is the C's shift; the result is "
+        f"{_range(bound.lo, bound.hi)}, in LINT.",
+    )
+    return StPou(P1_BOUND, "FUNCTION", doc, (
+        ("VAR_INPUT", (StVar("ps", "UINT", "supply pressure, counts, 0..65535"),)),
+        ("VAR", local),
+        ("VAR CONSTANT", consts),
+    ), "_st_p1_bound.j2", return_type="LINT")
+
+
 def _loop(d: Design) -> StPou:
     x_bits = d.x_bits
+    pl, ff = d.plausibility, d.feedforward
+    lim = d.u_limit_q15
     inputs = [
         StVar("ref_counts", "DINT", f"position reference, counts, LSB {d.position_lsb_m:g} m, "
               f"0..{d.x_max_counts}"),
@@ -417,7 +469,13 @@ def _loop(d: Design) -> StPou:
     ]
     outputs = [
         StVar("u_cmd_q15", "INT", "commanded opening, Q15, -32767..32767 (0 on a fault)"),
-        StVar("u_demand_q15", "INT", f"P-loop output, Q15, -{d.u_limit_q15}..{d.u_limit_q15}"),
+        StVar("u_demand_q15", "INT", f"P-loop output{' with the feedforward' if ff.on else ''}"
+              f", Q15, -{lim}..{lim}"),
+    ]
+    if ff.on:
+        outputs.append(StVar("u_ff_q15", "INT", f"the feedforward's part of u_demand_q15, "
+                             f"Q15, -{lim}..{lim} (0 in the first call and after a fault)"))
+    outputs += [
         StVar("flags", "BYTE", "EHSS_FLAG_* of this call"),
         StVar("fault", "USINT", "EHSS_FAULT_* of this call (0: none)"),
         StVar("dp_counts", "UINT", f"drop across the active edge, counts, clamped to "
@@ -431,51 +489,120 @@ def _loop(d: Design) -> StPou:
         StVar("oil_temp_held", "INT", "the last oil_temp_dc given with set_oil_temp"),
         StVar("oil_temp_valid", "BOOL", "set_oil_temp was given at least once",
               init="FALSE"),
+    ]
+    if pl.can_fire:
+        local += [
+            StVar("p1_high_steps", "UINT", f"calls in a row with p1 above its bound, "
+                  f"0..{pl.periods}"),
+            StVar("high", "BOOL", "p1 is above its bound in this call (no range fault)",
+                  init="FALSE"),
+        ]
+    if ff.on:
+        local += [
+            StVar("ref_valid", "BOOL", "ref_prev is the reference of the last call, which "
+                  "had no fault", init="FALSE"),
+            StVar("ref_prev", "DINT", f"that reference, counts, 0..{d.x_max_counts}"),
+        ]
+    local += [
         StVar("e", "LINT", f"ref - pos, counts, -{d.x_max_counts}..{d.x_max_counts} "
               f"(< 2^{x_bits})"),
         StVar("mag", "LINT", f"|e|, 0..{d.x_max_counts}"),
-        StVar("v", "LINT", f"|u| = round(|e| KQ_Q / 2^KQ_SHIFT), Q15, saturated to "
-              f"0..{d.u_limit_q15}"),
+        StVar("v", "LINT", f"|P term| = round(|e| KQ_Q / 2^KQ_SHIFT), Q15, held at "
+              f"0..{2 * lim}"),
+        StVar("sum", "LINT", f"P term{' + u_ff' if ff.on else ''}, Q15, "
+              f"-{(3 if ff.on else 2) * lim}..{(3 if ff.on else 2) * lim}, then saturated to "
+              f"-{lim}..{lim}"),
     ]
+    if ff.on:
+        local += [
+            StVar("dr", "LINT", f"ref - ref_prev, counts, -{d.x_max_counts}..{d.x_max_counts}"),
+            StVar("dmag", "LINT", f"|dr|, 0..{d.x_max_counts}"),
+        ]
+        if ff.q_ext != ff.q_ret:
+            local.append(StVar("ffq", "LINT", "the direction's FF_Q: EHSS_FF_Q_RET for "
+                               "dr < 0, else EHSS_FF_Q_EXT"))
+        local.append(StVar("f", "LINT", f"|u_ff| = round(|dr| FF_Q / 2^FF_SHIFT), Q15, held "
+                           f"at 0..{lim}"))
     consts = [
         StVar("EHSS_KQ_Q", "LINT", f"K_p x_lsb 32767 2^KQ_SHIFT: {d.kq:.6g} Q15 LSB per "
               f"position count (K_p = {d.K_p:g} 1/m)", init=str(d.kq_q)),
         StVar("EHSS_KQ_HALF", "LINT", f"2^(KQ_SHIFT - 1), KQ_SHIFT = {d.kq_shift}",
               init=str(1 << (d.kq_shift - 1))),
         StVar("EHSS_U_LIMIT", "LINT", f"the P loop's output limit, Q15 "
-              f"({100.0 * d.u_limit_q15 / Q15_ONE:.4g} % of full opening)",
-              init=str(d.u_limit_q15)),
-        StVar("EHSS_POSITION_MAX_COUNTS", "DINT", "position sensor's full scale, counts",
-              init=str(d.x_max_counts)),
-        StVar("EHSS_P1_MARGIN", "DINT", f"p1 above ps by more than this is a fault, counts "
-              f"({d.p1_margin_counts * d.pressure_lsb_pa:g} Pa)", init=str(d.p1_margin_counts)),
+              f"({100.0 * lim / Q15_ONE:.4g} % of full opening)", init=str(lim)),
+        StVar("EHSS_P_HOLD", "LINT", "|P term| is held at 2 U_LIMIT before the sum"
+              + (": |u_ff| <= U_LIMIT, so the sum saturates alike" if ff.on else ""),
+              init=str(2 * lim)),
     ]
+    if ff.on:
+        held = ", each held at U_LIMIT" if max(ff.gain_ext, ff.gain_ret) > lim else ""
+        gains = (f"G = A_a x_lsb N / (K_e x_vmax T) Q15 LSB per count of reference change in "
+                 f"one period: {ff.gain_ext:.6g} extending (dr > 0, P->A's K_e), "
+                 f"{ff.gain_ret:.6g} retracting (dr < 0, A->T's){held}")
+        if ff.q_ext == ff.q_ret:
+            consts.append(StVar("EHSS_FF_Q", "LINT", f"G 2^FF_SHIFT, {gains} (the two edges' "
+                                "K_e are equal: one constant)", init=str(ff.q_ext)))
+        else:
+            consts += [StVar("EHSS_FF_Q_EXT", "LINT", f"G 2^FF_SHIFT extending; {gains}",
+                             init=str(ff.q_ext)),
+                       StVar("EHSS_FF_Q_RET", "LINT", "G 2^FF_SHIFT retracting",
+                             init=str(ff.q_ret))]
+        consts.append(StVar("EHSS_FF_HALF", "LINT", f"2^(FF_SHIFT - 1), FF_SHIFT = {ff.shift}",
+                            init=str(1 << (ff.shift - 1))))
+    consts.append(StVar("EHSS_POSITION_MAX_COUNTS", "DINT", "position sensor's full scale, "
+                        "counts", init=str(d.x_max_counts)))
     if d.p_max_counts < 65535:
         consts.append(StVar("EHSS_PRESSURE_MAX_COUNTS", "UINT", "pressure sensor's full "
                             "scale, counts", init=str(d.p_max_counts)))
+    if pl.can_fire:
+        consts.append(StVar("EHSS_P1_PERIODS", "UINT", f"calls in a row above the bound "
+                            f"before the fault (controller.p1_implausible_periods): "
+                            f"{pl.reaction_time_s:g} s", init=str(pl.periods)))
     consts += [
         StVar("EHSS_FLAG_P_SAT", "BYTE", "flags: the P loop's output hit u_limit",
               init=literal(FLAG_P_SAT, 2)),
         StVar("EHSS_FLAG_FAULT", "BYTE", "flags: a sensor fault, the command is 0",
               init=literal(FLAG_FAULT, 2)),
+    ]
+    if pl.can_fire:
+        consts.append(StVar("EHSS_FLAG_P1_HIGH", "BYTE", "flags: p1 above its bound, fewer "
+                            "than EHSS_P1_PERIODS calls so far", init=literal(FLAG_P1_HIGH, 2)))
+    consts += [
         StVar("EHSS_FAULT_NONE", "USINT", "fault: none", init=str(FAULT_NONE)),
         StVar("EHSS_FAULT_PRESSURE_RANGE", "USINT", "fault: p1, ps or pr above full scale",
               init=str(FAULT_PRESSURE_RANGE)),
         StVar("EHSS_FAULT_POSITION_RANGE", "USINT", "fault: ref or pos outside "
               "0..EHSS_POSITION_MAX_COUNTS", init=str(FAULT_POSITION_RANGE)),
-        StVar("EHSS_FAULT_P1_IMPLAUSIBLE", "USINT", "fault: p1 > ps + EHSS_P1_MARGIN",
-              init=str(FAULT_P1_IMPLAUSIBLE)),
     ]
+    if pl.can_fire:
+        consts.append(StVar("EHSS_FAULT_P1_IMPLAUSIBLE", "USINT", "fault: p1 above "
+                            "EHSS_P1_BOUND(ps) EHSS_P1_PERIODS calls in a row",
+                            init=str(FAULT_P1_IMPLAUSIBLE)))
+    if pl.can_fire:
+        check = (f"p1 above EHSS_P1_BOUND(ps), the force balance's bound, in "
+                 f"{pl.periods} calls in a row is the fault P1_IMPLAUSIBLE; the calls before "
+                 "run normally, flagged EHSS_FLAG_P1_HIGH.")
+    else:
+        check = (f"The force balance's bound on p1 is at or above the sensor's full scale "
+                 f"({d.p_max_counts} counts) even at ps = 0: p1 can never exceed it, so this "
+                 "block has no such check, as the C has none.")
+    ff_doc = (" + u_ff), u_ff = G (ref - the previous call's ref) per direction (0 in the "
+              "first call and after a fault)" if ff.on else ")")
     doc = (
         "Position loop: the C's ehss_loop_t with ehss_loop_init (the instance's initial "
         "values), ehss_loop_set_oil_temp (set_oil_temp) and ehss_loop_step (one call), bit "
-        "for bit: u = sat(K_p (ref - pos)) in Q15, then the compensator. A sensor out of "
-        "range or p1 implausible is a fault: the command is 0, fault says which.",
+        f"for bit: u = sat(K_p (ref - pos){ff_doc} in Q15, then the compensator. A sensor "
+        f"out of range is a fault: the command is 0, fault says which. {check}",
         f"Scaling and overflow: ref and pos are checked to 0..{d.x_max_counts} first, so "
         f"|e| < 2^{x_bits} and |e| KQ_Q <= {d.x_max_counts * d.kq_q} fits LINT; the "
         "rounding (+ 2^(KQ_SHIFT - 1), then >> KQ_SHIFT in the C) is written "
-        "(|e| KQ_Q / 2^(KQ_SHIFT - 1) + 1) / 2, the same floor without forming the sum. The "
-        f"result saturates to +-{d.u_limit_q15} before it is narrowed to INT.",
+        "(|e| KQ_Q / 2^(KQ_SHIFT - 1) + 1) / 2, the same floor without forming the sum; "
+        f"the P term is held at 2 U_LIMIT = {2 * lim}."
+        + (f" The feedforward likewise: |dr| <= {d.x_max_counts}, |dr| FF_Q <= "
+           f"{d.x_max_counts * max(ff.q_ext, ff.q_ret)}, held at U_LIMIT; the sum is within "
+           f"+-{3 * lim}, so saturating it gives sat(P + u_ff) exactly." if ff.on else "")
+        + f" The demand saturates to +-{lim} before it is narrowed to INT. The ranges: "
+        "manifest.json, loop.proof.",
     )
     return StPou(LOOP, "FUNCTION_BLOCK", doc, (
         ("VAR_INPUT", tuple(inputs)), ("VAR_OUTPUT", tuple(outputs)), ("VAR", tuple(local)),
@@ -486,7 +613,8 @@ def _loop(d: Design) -> StPou:
 def pou_list(d: Design) -> tuple[StPou, ...]:
     """The POUs of the ST file, in order, for a design whose quantities fit their types."""
     check_widths(d)
-    return (_isqrt(d), _comp_index(d), _compensate(d), _loop(d))
+    bound = (_p1_bound(d),) if d.plausibility.can_fire else ()
+    return (_isqrt(d), _comp_index(d), _compensate(d), *bound, _loop(d))
 
 
 def st_view(d: Design) -> dict[str, Any]:
@@ -496,5 +624,6 @@ def st_view(d: Design) -> dict[str, Any]:
         y_hi_nonzero=y.lo >= (1 << 32), w_pair=d.w_pair, sched_on=d.schedule.on,
         check_p_range=d.p_max_counts < 65535, seed_first=SEED_FIRST,
         seed_div=literal(1 << 26, 8), name=d.name,
-        p_max=d.p_max_counts, x_max=d.x_max_counts,
+        p_max=d.p_max_counts, x_max=d.x_max_counts, p1_check=d.plausibility.can_fire,
+        ff=d.feedforward.on, ff_one_q=d.feedforward.q_ext == d.feedforward.q_ret,
     )

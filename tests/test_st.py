@@ -20,7 +20,7 @@ from ehss.codegen.st_parse import StSyntaxError, parse
 from ehss.codegen.st_view import check_widths
 from ehss.config.errors import DesignError
 
-from .conftest import CONFIGS, host_for
+from .conftest import CONFIGS, EXAMPLES, host_for
 from .per_edge_and_schedule_configs import write_config
 
 N_VECTORS = 100_000
@@ -81,8 +81,9 @@ def test_a_width_no_iec_type_has_is_refused_naming_the_quantity(
 def test_the_st_parses_with_blark(any_cfg: config.Config) -> None:
     """blark itself, not the cache (the parse is kept for the tests below)."""
     tree = parse(_files(any_cfg)["ehss_ctrl.st"], reuse=False)
+    assert design.design(any_cfg).plausibility.can_fire    # so the P_1 bound is a function
     assert [type(i).__name__ for i in tree.items] == ["Function", "Function", "FunctionBlock",
-                                                       "FunctionBlock"]
+                                                       "Function", "FunctionBlock"]
 
 
 def test_a_broken_st_file_fails_the_syntax_gate(bench_cfg: config.Config) -> None:
@@ -112,21 +113,92 @@ def test_st_equals_golden_and_c_bit_for_bit(any_cfg: config.Config) -> None:
         for against in ("golden", "C"):
             assert done[(block, against)] >= N_VECTORS, (block, against)
     assert done[("EHSS_COMPENSATE", "golden")] == N_VECTORS + len(st_verify.edge_table(d))
-    # the loop's vectors reach every fault and every flag, so the comparison covered them
-    v = st_verify.loop_vectors(d, 1000, N_VECTORS // 1000, 20261225)
-    g = golden.loop_step_vec(d, *(v.inputs[k].ravel() for k in (
-        "compensator_on", "ref_counts", "pos_counts", "p1", "ps", "pr")))
-    faults = {golden.FAULT_NONE, golden.FAULT_POSITION_RANGE, golden.FAULT_P1_IMPLAUSIBLE}
-    if d.p_max_counts < 65535:
-        faults.add(golden.FAULT_PRESSURE_RANGE)
-    assert set(np.unique(g["fault"])) == faults
-    for f in (golden.FLAG_P_SAT, golden.FLAG_COMP_SAT, golden.FLAG_DP_CLAMPED,
-              golden.FLAG_FAULT):
-        assert np.any(g["flags"] & f), f
+    _assert_loop_vectors_cover(d, N_VECTORS)
     # the operations per call, counted from the ST (the cost docs/plc.md gives)
     ops = {o.block: o for o in r.ops}
     assert 0 < ops["EHSS_COMPENSATE"].min < ops["EHSS_COMPENSATE"].max
     assert ops["EHSS_LOOP"].max > ops["EHSS_COMPENSATE"].max   # the loop calls it
+
+
+def _assert_loop_vectors_cover(d: design.Design, n: int) -> dict[str, np.ndarray]:
+    """The loop's vectors (those of st_verify.run) reach every fault and every flag the
+    design has, so the comparison covered them; returns the golden model's outputs."""
+    g = st_verify.golden_loop(d, st_verify.loop_vectors(d, 1000, n // 1000, 20261225))
+    faults = {golden.FAULT_NONE, golden.FAULT_POSITION_RANGE}
+    flags = [golden.FLAG_P_SAT, golden.FLAG_COMP_SAT, golden.FLAG_DP_CLAMPED,
+             golden.FLAG_FAULT]
+    if d.p_max_counts < 65535:
+        faults.add(golden.FAULT_PRESSURE_RANGE)
+    if d.plausibility.can_fire:
+        faults.add(golden.FAULT_P1_IMPLAUSIBLE)
+        flags.append(golden.FLAG_P1_HIGH)
+    assert set(np.unique(g["fault"])) == faults
+    for f in flags:
+        assert np.any(g["flags"] & f), f
+    return g
+
+
+def _variant(cfg: config.Config, **keys: object) -> config.Config:
+    """cfg with some keys changed ("section.key" written as section__key)."""
+    doc = config.to_dict(cfg)
+    for k, v in keys.items():
+        sec, name = k.split("__")
+        doc[sec][name] = v
+    return config.from_dict(doc)
+
+
+@pytest.fixture(scope="module", params=["bench", "axis-edges"])
+def ff_cfg(request: pytest.FixtureRequest, bench_cfg: config.Config) -> config.Config:
+    """The velocity feedforward on: the bench (both edges one K_e, one constant) and the
+    16 MPa axis with an A->T edge of its own C_dt (a constant per direction)."""
+    base = bench_cfg
+    if request.param == "axis-edges":
+        base = _variant(config.load(EXAMPLES / "axis-16mpa.toml"), valve__at={"c_dt": 0.55})
+    return _variant(base, controller__feedforward=True)
+
+
+def test_the_feedforward_st_equals_golden_and_c(ff_cfg: config.Config) -> None:
+    """u = sat(P term + u_ff) with the reference of the last good call remembered: every
+    output, u_ff_q15 included, equals the golden model's and the C's."""
+    d = design.design(ff_cfg)
+    st = _files(ff_cfg)["ehss_ctrl.st"]
+    assert d.feedforward.on and "u_ff_q15 : INT" in st
+    one = d.feedforward.q_ext == d.feedforward.q_ret
+    assert ("EHSS_FF_Q : LINT" in st) == one and ("EHSS_FF_Q_RET : LINT" in st) == (not one)
+    r = _check(d, ff_cfg, 20_000)
+    assert r.ok, r.table()
+    assert any(c.block == "EHSS_LOOP" and c.against == "C" for c in r.checks)
+    g = _assert_loop_vectors_cover(d, 20_000)
+    # the feedforward in both directions, held at u_limit and not
+    lim = d.u_limit_q15
+    assert np.any(g["u_ff"] > 0) and np.any(g["u_ff"] < 0)
+    assert np.any(np.abs(g["u_ff"]) == lim) and np.any((g["u_ff"] != 0) & (np.abs(g["u_ff"]) < lim))
+
+
+def test_a_loop_whose_p1_check_cannot_fire_has_none(bench_cfg: config.Config) -> None:
+    """At most 20 kN on the rod: the bound is above full scale even at ps = 0, so the ST, as
+    the C, has no P_1 check (no EHSS_P1_BOUND) and never reports P1_IMPLAUSIBLE."""
+    cfg = _variant(bench_cfg, cylinder__max_external_force_n=20e3)
+    d = design.design(cfg)
+    assert not d.plausibility.can_fire
+    st = _files(cfg)["ehss_ctrl.st"]
+    assert "EHSS_P1_BOUND" not in st and "EHSS_FAULT_P1_IMPLAUSIBLE" not in st
+    r = _check(d, cfg, 20_000)
+    assert r.ok, r.table()
+    _assert_loop_vectors_cover(d, 20_000)
+
+
+def test_a_wrong_persistence_count_in_the_st_is_found(bench_cfg: config.Config) -> None:
+    """The loop's comparison can fail: the ST faulting one call early differs from the
+    golden model."""
+    d = design.design(bench_cfg)
+    st = _files(bench_cfg)["ehss_ctrl.st"]
+    n = d.plausibility.periods
+    line = f"EHSS_P1_PERIODS : UINT := {n};"
+    assert line in st
+    tree = parse(st.replace(line, f"EHSS_P1_PERIODS : UINT := {n - 1};"), cache=False)
+    checks, _ops = st_verify.check_loop(d, tree, None, 200, 50, 7)
+    assert checks[0].mismatches > 0 and "fault=" in checks[0].first
 
 
 @pytest.fixture(scope="module")

@@ -7,6 +7,12 @@ flags, and it links the strict objects. Builds are cached in the cache's ``cffi/
 Python, and the extension module is named after the
 hash, so several builds load side by side in one process.
 
+Each build is a cache entry (:mod:`ehss.codegen.cache`): built in a staging folder of its own,
+published whole with one rename, its library's sha256 recorded and checked before the library
+is loaded (a truncated or overwritten ``.so`` would otherwise crash the process in ``dlopen``).
+An entry that fails the check, or whose library does not load, is removed and built once more;
+if that build does not load either, the error is one line naming the entry.
+
 The sanitizer flavour (`sanitize=True`) adds ``-fsanitize=undefined,address
 -fno-sanitize-recover=all -fno-wrapv``; it has to be *loaded* in a process started with
 ``LD_PRELOAD`` of the compiler's ASan runtime (see :func:`sanitizer_env`).
@@ -21,13 +27,12 @@ import re
 import shutil
 import subprocess
 import sys
-import threading
 import types
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-from .cache import cache_dir, generated_dir
+from .cache import CACHE_ENV, cache_dir, discard, generated_dir, publish, staging_dir, verified_file
 from ehss.config import Config
 from ehss.config.errors import EhssError
 from ehss.config.resources import package_dir
@@ -112,31 +117,40 @@ def _digest(sources: Sequence[Path], headers: Sequence[Path], flavor: Flavor) ->
     return h.hexdigest()[:16]
 
 
-def build(sources: Sequence[Path], headers: Sequence[Path], flavor: Flavor = Flavor(),
-          *, cache: Path | None = None) -> types.ModuleType:
-    """Compile the sources strictly, wrap the headers' cffi section, import the module.
+_loaded: dict[str, types.ModuleType] = {}    # extension modules of this process, by name
 
-    Returns the extension module (``.ffi`` and ``.lib``). ``cache`` is the folder of builds
-    (default: the cache's ``cffi``).
-    """
+
+def _load(name: str, so: Path) -> types.ModuleType:
+    """Import the extension module ``name`` from the library ``so``."""
+    spec = importlib.util.spec_from_file_location(name, so)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"{so}: not an extension module")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _compile_entry(name: str, entry: Path, sources: Sequence[Path], headers: Sequence[Path],
+                   flavor: Flavor) -> None:
+    """Build the extension module in a staging folder of this process and publish it as
+    ``entry`` (or leave the entry another builder published first)."""
     import cffi
 
-    sources = [Path(s).resolve() for s in sources]
-    headers = [Path(h).resolve() for h in headers]
-    digest = _digest(sources, headers, flavor)
-    name = f"_ehss_{flavor.tag.replace('-', '_')}_{digest}"
-    outdir = (cache or cache_dir("cffi")) / name
-    so = next(outdir.glob(f"{name}*.so"), None) if outdir.exists() else None
-    if so is None:
-        objs = compile_objects(sources, sorted({h.parent for h in headers}), outdir / "obj",
+    if flavor.m32:
+        raise BuildError("an -m32 build cannot be loaded into this 64-bit Python; "
+                         "use compile_objects() and a 32-bit harness")
+    try:
+        staging = staging_dir(entry)
+    except OSError as e:
+        raise BuildError(f"cache entry {entry}: cannot create a build folder: "
+                         f"{e.strerror or e}") from None
+    try:
+        objs = compile_objects(sources, sorted({h.parent for h in headers}), staging / "obj",
                                flavor)
         ffi = cffi.FFI()
         ffi.cdef(cdef_from_headers(headers))
         includes = "".join(f'#include "{h.name}"\n' for h in headers)
         link = list(SANITIZE_FLAGS[:1]) if flavor.sanitize else []
-        if flavor.m32:
-            raise BuildError("an -m32 build cannot be loaded into this 64-bit Python; "
-                             "use compile_objects() and a 32-bit harness")
         ffi.set_source(name, includes, extra_objects=[str(o) for o in objs],
                        include_dirs=[str(d) for d in sorted({h.parent for h in headers})],
                        extra_compile_args=["-O1"], extra_link_args=link)
@@ -144,7 +158,7 @@ def build(sources: Sequence[Path], headers: Sequence[Path], flavor: Flavor = Fla
         os.environ["CC"] = flavor.cc
         os.environ["LDSHARED"] = f"{flavor.cc} -shared"
         try:
-            r = ffi.compile(tmpdir=str(outdir), verbose=False)
+            so = Path(ffi.compile(tmpdir=str(staging), verbose=False))
         except Exception as e:  # distutils' CompileError/LinkError carry the compiler output
             raise BuildError(f"cffi build failed ({flavor.tag}): {e}") from e
         finally:
@@ -153,12 +167,54 @@ def build(sources: Sequence[Path], headers: Sequence[Path], flavor: Flavor = Fla
                     os.environ.pop(k, None)
                 else:
                     os.environ[k] = v
-        so = Path(r)
-    spec = importlib.util.spec_from_file_location(name, so)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+        os.replace(so, staging / _library_name(name))
+        publish(staging, entry, [_library_name(name)])
+    except OSError as e:
+        raise BuildError(f"cache entry {entry}: cannot write the build: "
+                         f"{e.strerror or e}") from None
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _library_name(name: str) -> str:
+    return f"{name}.so"
+
+
+def build(sources: Sequence[Path], headers: Sequence[Path], flavor: Flavor = Flavor(),
+          *, cache: Path | None = None) -> types.ModuleType:
+    """Compile the sources strictly, wrap the headers' cffi section, import the module.
+
+    Returns the extension module (``.ffi`` and ``.lib``). ``cache`` is the folder of builds
+    (default: the cache's ``cffi``). A cached build is loaded only after its digest matched;
+    a damaged entry, or one whose library does not load, is built once more (see the module
+    docstring)."""
+    sources = [Path(s).resolve() for s in sources]
+    headers = [Path(h).resolve() for h in headers]
+    digest = _digest(sources, headers, flavor)
+    name = f"_ehss_{flavor.tag.replace('-', '_')}_{digest}"
+    if name in _loaded:
+        return _loaded[name]
+    entry = (cache or cache_dir("cffi")) / name
+    failure = ""
+    for attempt in range(2):
+        so = verified_file(entry, _library_name(name))
+        if so is None:
+            if entry.exists() or entry.is_symlink():
+                discard(entry)
+            _compile_entry(name, entry, sources, headers, flavor)
+            so = verified_file(entry, _library_name(name))
+            if so is None:
+                failure = "its library does not match the digest recorded for it"
+                continue
+        try:
+            _loaded[name] = _load(name, so)
+            return _loaded[name]
+        except (ImportError, OSError) as e:
+            failure = f"its library does not load: {str(e).splitlines()[0] if str(e) else e}"
+            if attempt == 0:
+                discard(entry)
+    raise BuildError(f"cache entry {entry}: {failure}, also when built again; remove the "
+                     f"entry, or set {CACHE_ENV} to another folder")
 
 
 def build_executable(name: str, sources: Sequence[Path], headers: Sequence[Path],
@@ -166,26 +222,41 @@ def build_executable(name: str, sources: Sequence[Path], headers: Sequence[Path]
                      ) -> Path:
     """A native executable from ``sources`` (include folders: those of ``headers``), cached in
     the cache's ``native/<hash>/name``, the hash covering the sources, headers, compiler and
-    flags; any compiler output fails the build. Built under a temporary name and renamed, so
-    concurrent builders never see half an executable."""
+    flags; any compiler output fails the build. A cache entry as the cffi builds are: built in
+    a staging folder of its own, published with one rename, returned only once its digest
+    matched (a damaged entry is built again)."""
     h = hashlib.sha256()
     for p in (*sources, *headers):
         h.update(p.name.encode() + b"\0" + p.read_bytes())
     h.update(repr((cc, tuple(flags), tuple(libs))).encode())
-    exe = cache_dir("native") / h.hexdigest()[:16] / name
-    if exe.exists():
+    entry = cache_dir("native") / h.hexdigest()[:16]
+    exe = verified_file(entry, name)
+    if exe is not None:
         return exe
     if shutil.which(cc) is None:
         raise BuildError(f"compiler {cc!r} not found on PATH")
-    exe.parent.mkdir(parents=True, exist_ok=True)
-    tmp = exe.with_name(f"{name}.{os.getpid()}.{threading.get_ident()}.tmp")
-    incs = sorted({str(p.parent) for p in headers})
-    cmd = [cc, *flags, *[f"-I{i}" for i in incs], *map(str, sources), *libs, "-o", str(tmp)]
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    if r.returncode != 0 or r.stderr.strip():
-        tmp.unlink(missing_ok=True)
-        raise BuildError(f"{name} build failed:\n{' '.join(cmd)}\n{r.stderr}")
-    tmp.rename(exe)
+    if entry.exists() or entry.is_symlink():
+        discard(entry)
+    try:
+        staging = staging_dir(entry)
+        try:
+            incs = sorted({str(p.parent) for p in headers})
+            cmd = [cc, *flags, *[f"-I{i}" for i in incs], *map(str, sources), *libs, "-o",
+                   str(staging / name)]
+            r = subprocess.run(cmd, capture_output=True, text=True)
+            if r.returncode != 0 or r.stderr.strip():
+                raise BuildError(f"{name} build failed:\n{' '.join(cmd)}\n{r.stderr}")
+            publish(staging, entry, [name])
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
+    except OSError as e:
+        raise BuildError(f"cache entry {entry}: cannot write the build: "
+                         f"{e.strerror or e}") from None
+    exe = verified_file(entry, name)
+    if exe is None:
+        raise BuildError(f"cache entry {entry}: {name} does not match the digest recorded for "
+                         f"it right after it was built; remove the entry, or set {CACHE_ENV} "
+                         "to another folder")
     return exe
 
 

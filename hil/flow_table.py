@@ -1,8 +1,10 @@
 """The plant's law ``table``: a measured flow map (a flow-test CSV, :mod:`ehss.config.flowtest`)
 as a regular grid per edge, evaluated bilinearly (docs/plant.md, "The law table").
 
-:func:`load_grids` reads ``plant.flow_table`` and builds one :class:`EdgeGrid` for every edge
-whose law is ``table``. The grid's nodes are the edge's spool positions s (the signed spool
+:func:`load_grids` reads ``plant.flow_table`` (a regular file of at most
+:data:`~ehss.config.files.FLOW_TABLE_BYTES_MAX` bytes; an error names the key and quotes
+nothing of the file) and builds one :class:`EdgeGrid` for every edge whose law is ``table``.
+The grid's nodes are the edge's spool positions s (the signed spool
 position of the CSV's ``spool`` column, a fraction of x_max) and the square roots r of its drops
 (in r = sqrt(dp) the flow of an orifice is smooth: linear where it is turbulent, quadratic where
 it is laminar):
@@ -31,6 +33,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,7 +42,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ehss.config import flowtest
 from ehss.config import PLANT_EDGES, Config, input_path
-from ehss.config.errors import EhssError
+from ehss.config.errors import EhssError, InputFileError
+from ehss.config.files import FLOW_TABLE_BYTES_MAX, read_bytes
 from ehss.codegen.model import plant_edges
 
 Array = NDArray[np.float64]
@@ -127,7 +131,10 @@ def grid_from_points(spool: ArrayLike, dp_pa: ArrayLike, q_m3s: ArrayLike, *,
 def _grids_of_file(path: Path, sha256: str, edges: tuple[str, ...]) -> dict[str, EdgeGrid]:
     """The grids of ``edges`` of the flow test at ``path`` (its content's sha256 keys the cache:
     a steady test builds a plant per point)."""
-    ft = flowtest.read(path)
+    try:
+        ft = flowtest.read(path)
+    except EhssError as e:
+        raise EhssError(f"plant.flow_table: {path}: {_unquoted(str(e), path)}") from None
     out = {}
     for e in edges:
         pts = ft.edges.get(e.upper())
@@ -140,6 +147,16 @@ def _grids_of_file(path: Path, sha256: str, edges: tuple[str, ...]) -> dict[str,
     return out
 
 
+def _unquoted(message: str, path: Path) -> str:
+    """A flow-test error without the file's text it quotes (the file the config names could be
+    any file: its first line is nobody's business in an error message)."""
+    detail = message.removeprefix(f"{path}: ")
+    detail = re.sub(r", column .*: unknown column;", ": a column of the header is unknown;",
+                    detail, flags=re.S)
+    return re.sub(r"got .*; allowed:", "a value that is not allowed there; allowed:", detail,
+                  flags=re.S)
+
+
 def load_grids(cfg: Config) -> dict[str, EdgeGrid]:
     """The grid of every edge whose law is table, from ``plant.flow_table``."""
     laws = plant_edges(cfg)
@@ -148,7 +165,7 @@ def load_grids(cfg: Config) -> dict[str, EdgeGrid]:
         return {}
     path = input_path(cfg, cfg.plant.flow_table)
     try:
-        sha = hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError as e:
-        raise EhssError(f"plant.flow_table: cannot read {path}: {e.strerror or e}") from None
+        sha = hashlib.sha256(read_bytes(path, FLOW_TABLE_BYTES_MAX)).hexdigest()
+    except InputFileError as e:
+        raise EhssError(f"plant.flow_table: {path}: {e.detail}") from None
     return dict(_grids_of_file(path, sha, names))

@@ -260,7 +260,7 @@ def test_table_errors_name_the_key_and_the_edge(bench_cfg: Config, tmp_path: Pat
     flowtest.write(one, [("PA", 0.5, dp, 1e-6, None) for dp in (1e6, 2e6)])
     with pytest.raises(EhssError, match=r"plant\.flow_table: .*edge PA: points at 1 spool"):
         load_grids(_edge(_plant(bench_cfg, flow_table=str(one)), "pa", law="table"))
-    with pytest.raises(EhssError, match=r"plant\.flow_table: cannot read"):
+    with pytest.raises(EhssError, match=r"plant\.flow_table: .*no such file"):
         load_grids(_edge(_plant(bench_cfg, flow_table=str(tmp_path / "nope.csv")), "pa",
                          law="table"))
     # a relative path resolves against the config file's folder

@@ -3,7 +3,8 @@ validated and printed in full.
 
 ``--schema`` prints the JSON Schema (draft 2020-12) generated from the field metadata (every
 key's type, unit, default, limits and meaning; docs/config.md is the same reference as a
-page). ``--check CONFIG`` loads the config, runs its fixed-point design and prints it as TOML
+page). ``--check CONFIG`` loads the config, runs its fixed-point design, reads the flow table
+of a plant law ``table`` (``plant.flow_table``) and prints it as TOML
 under the current key names with every default filled in (old key names are reported as
 warnings on stderr); a bad config is one error line and exit code 2.
 """
@@ -19,6 +20,8 @@ import tomli_w
 from ehss.config import load, to_dict
 from ehss.codegen.design import design
 from ehss.codegen.reference import json_schema
+
+from .options import check_plant_inputs
 
 
 def add_parser(sub: Any) -> None:
@@ -39,5 +42,6 @@ def run(args: argparse.Namespace) -> int:
         return 0
     cfg = load(args.check)
     design(cfg)
+    check_plant_inputs(cfg)
     print(tomli_w.dumps(to_dict(cfg)), end="")
     return 0

@@ -36,7 +36,8 @@ from ehss.hil.plant_proc import PLANTS
 
 from .console import ui_of
 from .options import (add_compensator_option, add_config_option, bounded_int,
-                      compensator_runs, load_config, positive_float, writable_out)
+                      check_plant_inputs, compensator_runs, load_config, positive_float,
+                      writable_out)
 from .runs import plots_written, runs_table, write_partial_provenance, write_run_provenance
 
 # bounds of the numeric options (NaN and inf fail them too): a run of at most 1000 sine periods,
@@ -98,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
     sc = load_scenario(args.scenario, cfg.cylinder.stroke)
     if args.periods is not None:
         sc = sc.with_(periods=args.periods)
+    check_plant_inputs(cfg)
     out = writable_out(Path(args.out) if args.out else Path("build") / "hil" / sc.name)
     ui_of(args).begin(f"running {sc.name} over {bus} ({args.mode}, {args.compensator})")
     try:

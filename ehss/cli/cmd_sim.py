@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from .console import ui_of
-from .options import (add_compensator_option, add_config_option, compensator_runs,
-                      load_config, writable_out)
+from .options import (add_compensator_option, add_config_option, check_plant_inputs,
+                      compensator_runs, load_config, writable_out)
 from .runs import runs_table, write_run_provenance
 
 
@@ -45,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
     ui = ui_of(args)
     cfg = load_config(args)
     sc = load_scenario(args.scenario, cfg.cylinder.stroke)
+    check_plant_inputs(cfg)
     out = writable_out(Path(args.out) if args.out else Path("build") / "sim" / sc.name)
     runs = compensator_runs(args)
     with ui.progress(f"simulating {sc.name} ({len(runs)} run{'s' * (len(runs) > 1)}, "

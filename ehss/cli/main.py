@@ -6,7 +6,9 @@ Each subcommand module exposes ``add_parser(subparsers)`` (registering its parse
 --debug) are accepted before or after the subcommand; ``main`` makes the invocation's
 :class:`~ehss.cli.console.UI` from them (``args.ui``) and keeps the command line
 (``args.argv``) for the provenance of the output folders. A user error (:class:`EhssError`, or
-a bad argument) is one line on stderr and exit code 2; a traceback only with ``--debug``.
+a bad argument) is one line on stderr and exit code 2, a failed read or write of the system
+(:class:`~ehss.config.errors.IOFailure`: a full disk, an I/O error) one line and exit code 1;
+a traceback only with ``--debug``.
 """
 
 from __future__ import annotations
@@ -98,7 +100,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if debug:
             raise
         print(f"ehss: error: {e}", file=sys.stderr)
-        return 2
+        return e.exit_code
     except BrokenPipeError:   # the reader went away (| head): stop quietly
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - replaces the closed stream for exit
         return 0

@@ -32,6 +32,13 @@ def load_config(args: argparse.Namespace) -> Config:
     return load(config_path(args))
 
 
+def check_plant_inputs(cfg: Config) -> None:
+    """Read the files the plant of ``cfg`` reads (``plant.flow_table`` of a law table), so that
+    a bad one is refused before an output folder is made (the grids are kept for the run)."""
+    from ehss.hil.flow_table import load_grids
+    load_grids(cfg)
+
+
 # --compensator: which runs, in the order they are made (off first: the paper's comparison)
 COMPENSATOR_RUNS = {"on": (True,), "off": (False,), "both": (False, True)}
 

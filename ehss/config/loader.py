@@ -38,7 +38,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .cross_checks import BXCAN_PRESCALER_MAX, PLANT_SUBSTEPS_MAX, RK4_STEP_RATE_MAX, check
-from .errors import ConfigError, DeprecatedKeyWarning
+from .errors import ConfigError, DeprecatedKeyWarning, InputFileError
+from .files import CONFIG_BYTES_MAX, FLOW_TABLE_BYTES_MAX, read_bytes, regular_file
 from .schema import (PERIODIC_MESSAGES, PLANT_EDGES, SCALARS, SECTIONS, STATUS_EVERY_MAX, Can,
                      CanMessage, Config, Controller, Firmware, Oil, PlantEdge, ValveEdge,
                      Viscosity, _join, can_defaults, field_type, input_path, key, old_name,
@@ -226,18 +227,27 @@ def loads(text: str, where: str = "config") -> Config:
 
 
 def load(path: str | Path) -> Config:
-    """Read and validate a TOML config file."""
+    """Read and validate a TOML config file (a regular file of at most
+    :data:`~ehss.config.files.CONFIG_BYTES_MAX` bytes); a ``plant.flow_table`` it names must
+    be a regular file (its contents are read where the table is used)."""
     p = Path(path)
     try:
-        raw = p.read_bytes()
-    except OSError as e:
-        raise ConfigError(str(path), f"cannot read config: {e.strerror or e}") from None
+        raw = read_bytes(p, CONFIG_BYTES_MAX)
+    except InputFileError as e:
+        raise ConfigError(str(path), f"cannot read config: {e.detail}") from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
         raise ConfigError(str(path), f"not valid TOML: not UTF-8 ({e.reason} at byte "
                           f"{e.start})") from None
-    return with_source_dir(loads(text, str(path)), str(p.resolve().parent))
+    cfg = with_source_dir(loads(text, str(path)), str(p.resolve().parent))
+    if cfg.plant.flow_table:
+        table = input_path(cfg, cfg.plant.flow_table)
+        try:
+            regular_file(table, FLOW_TABLE_BYTES_MAX)
+        except InputFileError as e:
+            raise ConfigError("plant.flow_table", f"{table}: {e.detail}") from None
+    return cfg
 
 
 def to_dict(cfg: Config) -> dict[str, Any]:

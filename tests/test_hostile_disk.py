@@ -1,0 +1,121 @@
+"""Outputs on a full disk and where a file's path is a folder: one line naming the file, exit 1,
+no temporary file left, and either the previous state or an output marked incomplete.
+
+The full disk is a small tmpfs mounted in a mount namespace of the command's own
+(:mod:`tests.full_disk`), so nothing of it outlives the command on the host."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from ehss import config
+from ehss.hil.scenarios import load as load_scenario
+from ehss.sweep.runner import Sweep
+
+from .conftest import CONFIGS
+from .full_disk import run_on_full_disk
+from .hostile import Outcome, run_main
+
+SHORT_SINE = """kind = "sine"
+amplitude_m = 5e-3
+frequency_hz = 1.0
+center_m = 0.1
+periods = 1
+settle_s = 0.2
+relief_extend_pa = 3.45e6
+relief_retract_pa = 0.6e6
+"""
+
+
+def _no_temporaries(left: list[str]) -> None:
+    temps = [p for p in left if ".tmp" in p or Path(p).name.startswith(".")]
+    assert temps == [], f"temporary files left behind: {temps}"
+
+
+def _outcome(doc: dict[str, object]) -> Outcome:
+    assert isinstance(doc["code"], int), doc["code"]
+    return Outcome(doc["code"], "", str(doc["err"]))
+
+
+@pytest.mark.parametrize("free", [0, 24_000])
+def test_generate_on_a_full_disk_is_one_line_exit_1_and_leaves_nothing(
+        free: int, tmp_path: Path) -> None:
+    disk = tmp_path / "disk"
+    doc = run_on_full_disk(disk, free, ["generate", str(CONFIGS["bench"]), "-o",
+                                        str(disk / "gen")])
+    _outcome(doc).refused(1, str(disk / "gen"), "No space left on device")
+    _no_temporaries(doc["left"])
+    assert [p for p in doc["left"] if p.startswith("gen/")] == []
+
+
+def test_init_on_a_full_disk_is_one_line_exit_1_and_leaves_nothing(tmp_path: Path) -> None:
+    disk = tmp_path / "disk"
+    doc = run_on_full_disk(disk, 0, ["init", str(disk / "bench")])
+    _outcome(doc).refused(1, "No space left on device")
+    _no_temporaries(doc["left"])
+    assert [p for p in doc["left"] if p.startswith("bench/")] == []
+
+
+def test_report_on_a_full_disk_is_one_line_exit_1_and_leaves_nothing(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "summary.json").write_text(json.dumps({"scenario": "x", "compensator": True}))
+    disk = tmp_path / "disk"
+    doc = run_on_full_disk(disk, 0, ["report", str(run), "-o", str(disk / "r.html")])
+    _outcome(doc).refused(1, str(disk / "r.html"), "No space left on device")
+    _no_temporaries(doc["left"])
+    assert doc["left"] == []
+
+
+def test_a_sweep_on_a_full_disk_says_how_far_it_got_and_is_marked_incomplete(
+        tmp_path: Path) -> None:
+    scenario = tmp_path / "short-sine.toml"
+    scenario.write_text(SHORT_SINE)
+    disk = tmp_path / "disk"
+    doc = run_on_full_disk(disk, 12_000, [
+        "sweep", str(scenario), "--config", str(CONFIGS["bench"]),
+        "--vary", "scenario.relief_extend_pa=uniform(2e6,3.5e6)", "-n", "40",
+        "--workers", "1", "--no-plots", "-o", str(disk / "sweep")])
+    line = _outcome(doc).refused(1, "No space left on device", "of 40 cases",
+                                 "--resume")
+    assert "sweep" in line
+    _no_temporaries(doc["left"])
+    sweep_json = json.loads(doc["json"]["sweep/sweep.json"])
+    assert sweep_json["complete"] is False and "No space left" in sweep_json["reason"]
+
+
+def test_a_generated_file_whose_path_is_a_folder_is_one_line_exit_1(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "gen"
+    (out / "ehss_ctrl.c").mkdir(parents=True)
+    run_main(capsys, ["generate", str(CONFIGS["bench"]), "-o", str(out)]).refused(
+        1, "ehss_ctrl.c")
+    assert sorted(p.name for p in out.iterdir()) == ["ehss_ctrl.c"]
+
+
+def test_a_sweep_table_whose_path_is_a_folder_is_one_line_exit_1_and_marked_incomplete(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    scenario = tmp_path / "short-sine.toml"
+    scenario.write_text(SHORT_SINE)
+    cfg = config.load(CONFIGS["bench"])
+    sc = load_scenario(str(scenario), cfg.cylinder.stroke)
+    out = tmp_path / "sweep"
+    out.mkdir()
+    sweep = Sweep.plan(cfg, sc, ["scenario.relief_extend_pa=uniform(2e6,3.5e6)"], 2, 1)
+    sweep.start(out, ["ehss", "sweep"], resume=False)
+    sweep.run(out, local=True)
+    (out / "cases.csv").mkdir()
+    from dask.distributed import LocalCluster
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
+        run_main(capsys, ["sweep", str(scenario), "--config", str(CONFIGS["bench"]),
+                          "--vary", "scenario.relief_extend_pa=uniform(2e6,3.5e6)", "-n", "2",
+                          "--seed", "1", "--no-plots", "--scheduler", cluster.scheduler_address,
+                          "-o", str(out), "--resume"]).refused(1, "cases.csv")
+    doc = json.loads((out / "sweep.json").read_text())
+    assert doc["complete"] is False and "cases.csv" in doc["reason"]
+    assert not [p for p in out.rglob("*") if ".tmp" in p.name]
+    shutil.rmtree(out)

@@ -23,7 +23,7 @@ venv: $(VENV)/.stamp
 
 demo: venv
 	$(EHSS) demo --config $(CONFIG)
-	$(EHSS) report $(CONFIG) --runs build/demo -o build/demo/report.html
+	$(EHSS) report $(CONFIG) --runs build/demo -o build/demo/report.html --force
 
 # The Debian packages the tests need (compilers, ARM toolchain, qemu, can-utils): installed
 # with apt-get where missing, a no-op when present.

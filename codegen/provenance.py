@@ -29,7 +29,9 @@ from ehss import __version__
 
 from ehss.config import Config, config_sha256, to_dict
 from .dbc import render_dbc
-from ehss.config.errors import EhssError
+from ehss.config.documents import HEX64, PLAIN_NAME, checked
+from ehss.config.errors import EhssError, InputFileError, IOFailure
+from ehss.config.files import read_json, write_text
 
 CONFIG_FILE = "config.toml"
 DBC_FILE = "ehss.dbc"
@@ -59,13 +61,6 @@ def config_toml(cfg: Config) -> str:
             f"config_sha256 {config_sha256(cfg)}\n" + tomli_w.dumps(_without_none(to_dict(cfg))))
 
 
-def _write(path: Path, text: str) -> None:
-    """Write text whole: to a temporary name first, then one rename."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text, encoding="utf-8", newline="\n")
-    os.replace(tmp, path)
-
-
 def write_provenance(out_dir: str | Path, cfg: Config, files: Iterable[str | Path], *,
                      command: Sequence[str], can: bool = False) -> list[Path]:
     """Write config.toml, the DBC when ``can`` (unless the folder already holds the same one)
@@ -74,14 +69,14 @@ def write_provenance(out_dir: str | Path, cfg: Config, files: Iterable[str | Pat
     out = Path(out_dir)
     written = []
     try:
-        _write(out / CONFIG_FILE, config_toml(cfg))
+        write_text(out / CONFIG_FILE, config_toml(cfg))
         written.append(out / CONFIG_FILE)
         dbc_sha = None
         if can:
             text = render_dbc(cfg)
             dbc = out / DBC_FILE
             if not (dbc.is_file() and dbc.read_text(encoding="utf-8") == text):
-                _write(dbc, text)
+                write_text(dbc, text)
                 written.append(dbc)
             dbc_sha = _sha256(dbc)
         listed: dict[str, dict[str, Any]] = {}
@@ -94,27 +89,51 @@ def write_provenance(out_dir: str | Path, cfg: Config, files: Iterable[str | Pat
                "dbc_file": DBC_FILE if can else None, "dbc_sha256": dbc_sha,
                "command": list(command),
                "files": dict(sorted(listed.items()))}
-        _write(out / PROVENANCE_FILE, json.dumps(doc, indent=2) + "\n")
+        write_text(out / PROVENANCE_FILE, json.dumps(doc, indent=2) + "\n")
     except OSError as e:
-        raise EhssError(f"-o {out}: cannot write the provenance files: "
+        raise IOFailure(f"-o {out}: cannot write the provenance files: "
                         f"{e.strerror or e}") from None
     written.append(out / PROVENANCE_FILE)
     return written
 
 
+# what read_provenance accepts: the keys write_provenance writes, each of its type; the files
+# named are plain names beside provenance.json (the DBC, the config) or relative paths below it
+_RELATIVE = {"type": "string", "maxLength": 4096,
+             "pattern": r"^(?!/)(?!.*(^|/)\.\.(/|$))[^\x00-\x1f]+$"}
+SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": list(KEYS),
+    "properties": {
+        "generator": {"const": "ehss"},
+        "generator_version": {"type": "string", "maxLength": 200},
+        "config_name": {"type": "string", "maxLength": 1000},
+        "config_sha256": HEX64,
+        "config_file": PLAIN_NAME,
+        "dbc_file": {"oneOf": [PLAIN_NAME, {"type": "null"}]},
+        "dbc_sha256": {"oneOf": [HEX64, {"type": "null"}]},
+        "command": {"type": "array", "items": {"type": "string"}},
+        "files": {"type": "object", "propertyNames": _RELATIVE,
+                  "additionalProperties": {
+                      "type": "object", "required": ["bytes", "sha256"],
+                      "properties": {"bytes": {"type": "integer", "minimum": 0},
+                                     "sha256": HEX64}}},
+    },
+}
+
+
 def read_provenance(run_dir: str | Path) -> dict[str, Any]:
-    """A folder's provenance.json, or one clear EhssError saying why there is none."""
+    """A folder's provenance.json checked against :data:`SCHEMA`, or one clear EhssError saying
+    why there is none."""
     d = Path(run_dir)
     p = d / PROVENANCE_FILE
     if not d.is_dir():
         raise EhssError(f"RUN_DIR {d}: not a folder")
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
+    if not (p.exists() or p.is_symlink()):
         raise EhssError(f"RUN_DIR {d}: no {PROVENANCE_FILE} (not an ehss output folder, or "
-                        "written before ehss recorded provenance)") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise EhssError(f"RUN_DIR {d}: cannot read {PROVENANCE_FILE}: {e}") from None
-    if not isinstance(doc, dict) or doc.get("generator") != "ehss":
-        raise EhssError(f"RUN_DIR {d}: {PROVENANCE_FILE} is not an ehss provenance record")
-    return doc
+                        "written before ehss recorded provenance)")
+    try:
+        doc = checked(read_json(p), SCHEMA, str(p), "a provenance record of ehss")
+    except InputFileError as e:
+        raise EhssError(f"RUN_DIR {d}: {PROVENANCE_FILE}: {e.detail}") from None
+    return dict(doc)

@@ -1,7 +1,10 @@
 """The one place that writes generated files: all or nothing, never half-written.
 
 :func:`write_files` writes every file in full into a temporary folder inside the target first
-and only then renames each into place.
+(flushed to the disk) and only then renames each into place. A write the system fails (a full
+disk, an I/O error) or a folder where a file goes is an
+:class:`~ehss.config.errors.IOFailure` naming the file (exit code 1); the temporary folder is
+removed and no generated file of the target is replaced.
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ import tempfile
 from pathlib import Path
 from typing import Mapping
 
-from ehss.config.errors import EhssError
+from ehss.config.errors import IOFailure
 
 
 def write_files(files: Mapping[str, str], out_dir: str | Path) -> Path:
@@ -22,19 +25,26 @@ def write_files(files: Mapping[str, str], out_dir: str | Path) -> Path:
     temporary folder first and moved in (one rename each) only after every one was written.
     """
     out = Path(out_dir)
+    in_the_way = [out / n for n in files if (out / n).is_dir() and not (out / n).is_symlink()]
+    if in_the_way:
+        raise IOFailure(f"{in_the_way[0]}: cannot write: a folder is in the way")
     try:
         out.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=".ehss-", dir=out))
     except OSError as e:
-        raise EhssError(f"-o {out_dir}: cannot create the output folder: "
+        raise IOFailure(f"-o {out_dir}: cannot create the output folder: "
                         f"{e.strerror or e}") from None
+    name = ""
     try:
         for name, text in files.items():
-            (tmp / name).write_text(text, encoding="utf-8", newline="\n")
+            with open(tmp / name, "w", encoding="utf-8", newline="\n") as f:
+                f.write(text)
+                f.flush()
+                os.fsync(f.fileno())
         for name in files:
             os.replace(tmp / name, out / name)
     except OSError as e:
-        raise EhssError(f"-o {out_dir}: cannot write the generated files: "
+        raise IOFailure(f"{out / name}: cannot write the generated file: "
                         f"{e.strerror or e}") from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -77,7 +77,7 @@ def test_bad_can_log_lines_are_counted_by_number_and_the_rest_decodes(
     ("dbc_file absolute", {"dbc_file": "/dev/zero"}, "dbc_file"),
     ("dbc_sha256 a list", {"dbc_sha256": [1]}, "dbc_sha256"),
     ("config_sha256 a dict", {"config_sha256": {"a": 1}}, "config_sha256"),
-    ("config_name a 5000-digit integer", {"config_name": int("1" * 4000)}, "config_name"),
+    ("config_name a 5000-digit integer", {"config_name": int("1" * 4000)}, "digits"),
 ])
 def test_decode_refuses_provenance_of_the_wrong_schema(
         what: str, change: dict[str, Any], fragment: str, tmp_path: Path,

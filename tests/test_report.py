@@ -291,12 +291,14 @@ def test_bad_arguments_are_one_line_and_exit_2(tmp_path: Path,
     kept.write_text("old report")
     cases = [
         ([str(tmp_path / "nothing-here"), "-o", str(kept)], "neither a config file nor a run"),
-        ([str(bad_toml), "-o", str(kept)], "not valid TOML"),
+        ([str(bad_run), "-o", str(kept)], "exists; allowed: another file, or --force"),
+        ([str(bad_toml), "-o", str(kept), "--force"], "not valid TOML"),
         ([str(bad_run), "-o", str(tmp_path)], "is a folder"),
         ([str(bad_run), "-o", str(a_file / "r.html")], "cannot write there"),
-        ([str(bad_run), "-o", str(kept)], "summary.json: not readable JSON"),
+        ([str(bad_run), "-o", str(kept), "--force"], "summary.json: not readable JSON"),
         ([str(bad_run), "--firmware-target", "cortex-a9"], "invalid choice"),
-        ([str(bad_run), "--runs", str(bad_run), "-o", str(kept)], "a CONFIG to report"),
+        ([str(bad_run), "--runs", str(bad_run), "-o", str(kept), "--force"],
+         "a CONFIG to report"),
     ]
     for argv, words in cases:
         assert main(["report", *argv]) == 2, argv

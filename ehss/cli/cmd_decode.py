@@ -4,19 +4,28 @@ RUN_DIR is a run folder of ehss hil (one compensator setting, or its comp-on or 
 folder). Its provenance.json names the DBC the run packed its frames with (ehss.dbc beside
 the log, checked against the hash recorded), so each signal is scaled as the run's config
 scaled it. Every log format python-can reads is decoded (the reader is chosen by the file
-suffix: .log candump, .asc, .blf, ...). A folder without provenance is refused.
+suffix: .log candump, .asc, .blf, ...). A folder without provenance, or whose provenance.json
+does not match its schema (:data:`ehss.codegen.provenance.SCHEMA`), is refused; so is a DBC or
+log that is not a regular file (nothing is opened that could block or never end).
+
+A candump log is read line by line (:func:`candump_frames`): a line that is not a frame (text,
+binary, a bad identifier or data, a line longer than :data:`LINE_BYTES_MAX`) is skipped and
+counted, and the decode goes on; the lines skipped are named by number on stderr at the end.
 """
 
 from __future__ import annotations
 
 import argparse
 import hashlib
+import re
+import sys
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, BinaryIO, Iterator
 
-from ehss.codegen.dbc import load_dbc_file
-from ehss.config.errors import EhssError
+from ehss.codegen.dbc import load_dbc
+from ehss.config.errors import EhssError, InputFileError, IOFailure
 from ehss.codegen.provenance import PROVENANCE_FILE, read_provenance
+from ehss.config.files import DBC_BYTES_MAX, read_bytes, regular_file
 from ehss.config.tables import table
 
 from .console import ui_of
@@ -25,6 +34,14 @@ from .options import bounded_int
 LOG_STEM = "can"   # the log of a run: can.log, can.asc, can.blf, ...
 COLUMNS = ("t s", "id", "message", "signals")
 CHUNK = 200        # frames a table: the output streams, in columns that line up
+LOG_BYTES_MAX = 1 << 40   # a log is streamed: this bounds the time a decode takes, not memory
+LINE_BYTES_MAX = 512      # a candump line of a CAN FD frame of 64 bytes is under 200
+BAD_LINES_SHOWN = 20
+# candump -L: (seconds) channel id#data, or id##<flags>data for CAN FD, or id#R[dlc] for a
+# remote frame; python-can's writer adds R or T (received, sent)
+CANDUMP = re.compile(rb"\(([0-9]{1,12}(?:\.[0-9]{1,9})?)\) +([A-Za-z0-9_.:-]{1,64}) +"
+                     rb"([0-9A-Fa-f]{3}|[0-9A-Fa-f]{8})#(?:#([0-9A-Fa-f]))?"
+                     rb"((?:[0-9A-Fa-f]{2}){0,64}|R[0-9]?)(?: +([RT]))?")
 
 
 def add_parser(sub: Any) -> None:
@@ -45,8 +62,10 @@ def _log_file(run_dir: Path, prov: dict[str, Any]) -> Path:
         subs = sorted({name.split("/")[0] for name in prov.get("files", {}) if "/" in name})
         where = f"; its runs are in {', '.join(s + '/' for s in subs)}" if subs else ""
         raise EhssError(f"RUN_DIR {run_dir}: the run recorded no CAN log{where}")
-    if not logs[0].is_file():
-        raise EhssError(f"RUN_DIR {run_dir}: {logs[0].name} is missing")
+    try:
+        regular_file(logs[0], LOG_BYTES_MAX)
+    except InputFileError as e:
+        raise EhssError(f"RUN_DIR {run_dir}: {logs[0].name}: {e.detail}") from None
     return logs[0]
 
 
@@ -57,26 +76,99 @@ def _dbc(run_dir: Path, prov: dict[str, Any]) -> Any:
                         "over CAN)")
     path = run_dir / name
     try:
-        digest = hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError as e:
-        raise EhssError(f"RUN_DIR {run_dir}: cannot read {name}: {e.strerror or e}") from None
+        raw = read_bytes(path, DBC_BYTES_MAX)
+    except InputFileError as e:
+        raise EhssError(f"RUN_DIR {run_dir}: {name}: {e.detail}") from None
+    digest = hashlib.sha256(raw).hexdigest()
     if digest != prov.get("dbc_sha256"):
         raise EhssError(f"RUN_DIR {run_dir}: {name} differs from the DBC the run recorded "
                         f"(sha256 {digest[:12]}..., recorded "
                         f"{str(prov.get('dbc_sha256'))[:12]}...)")
-    return load_dbc_file(path)
+    try:
+        return load_dbc(raw.decode("utf-8"))
+    except Exception as e:  # noqa: BLE001 - cantools raises several types
+        raise EhssError(f"RUN_DIR {run_dir}: {name}: not a valid DBC: "
+                        f"{str(e).splitlines()[0][:200] if str(e) else type(e).__name__}"
+                        ) from None
 
 
-def frames(log: Path, db: Any, names: set[str] | None) -> Iterator[dict[str, Any]]:
-    """Each frame of the log as a dict: time, id, message name, signals (physical values)."""
+def _lines(f: BinaryIO) -> Iterator[tuple[int, bytes | None]]:
+    """(number, text) of each line of ``f``, text None for one longer than LINE_BYTES_MAX
+    (read past in bounded pieces, never held whole)."""
+    number = 0
+    while True:
+        line = f.readline(LINE_BYTES_MAX + 1)
+        if not line:
+            return
+        number += 1
+        if len(line) > LINE_BYTES_MAX and not line.endswith(b"\n"):
+            while line and not line.endswith(b"\n"):
+                line = f.readline(LINE_BYTES_MAX + 1)
+            yield number, None
+            continue
+        yield number, line.rstrip(b"\r\n")
+
+
+def candump_frames(log: Path, bad: list[int]) -> Iterator[Any]:
+    """Each frame of a candump -L log as a :class:`can.Message`; the number of each line that
+    is not a frame is appended to ``bad`` (blank lines are no frames and no fault)."""
     import can
 
+    with open(log, "rb") as f:
+        for number, line in _lines(f):
+            if line is not None and not line.strip():
+                continue
+            m = CANDUMP.fullmatch(line.strip()) if line is not None else None
+            if m is None:
+                bad.append(number)
+                continue
+            stamp, channel, ident, fd_flags, data, direction = m.groups()
+            remote = data.startswith(b"R")
+            payload = b"" if remote else bytes.fromhex(data.decode("ascii"))
+            if (fd_flags is None and len(payload) > 8) or remote and fd_flags is not None:
+                bad.append(number)
+                continue
+            flags = int(fd_flags, 16) if fd_flags is not None else 0
+            yield can.Message(timestamp=float(stamp), arbitration_id=int(ident, 16),
+                              is_extended_id=len(ident) == 8, is_remote_frame=remote,
+                              is_fd=fd_flags is not None, bitrate_switch=bool(flags & 1),
+                              error_state_indicator=bool(flags & 2),
+                              dlc=int(data[1:] or b"0") if remote else len(payload),
+                              data=None if remote else payload,
+                              is_rx=direction != b"T", channel=channel.decode("ascii"))
+
+
+def _reader(log: Path, bad: list[int]) -> Iterator[Any]:
+    """The frames of the log: candump read here (bad lines counted), other formats by
+    python-can's reader (a fault there ends the decode with one line)."""
+    import can
+
+    if log.suffix == ".log":
+        yield from candump_frames(log, bad)
+        return
     try:
-        reader = can.LogReader(str(log))
-    except ValueError as e:
-        raise EhssError(f"{log}: {e}") from None
+        reader = iter(can.LogReader(str(log)))
+        n = 0
+        while True:
+            try:
+                msg = next(reader)
+            except StopIteration:
+                return
+            n += 1
+            yield msg
+    except OSError as e:
+        raise IOFailure(f"{log}: cannot read: {e.strerror or e}") from None
+    except Exception as e:  # noqa: BLE001 - python-can's readers raise several types
+        raise EhssError(f"{log}: not a readable {log.suffix} log after {n} frames: "
+                        f"{type(e).__name__}") from None
+
+
+def frames(log: Path, db: Any, names: set[str] | None,
+           bad: list[int] | None = None) -> Iterator[dict[str, Any]]:
+    """Each frame of the log as a dict: time, id, message name, signals (physical values).
+    ``bad`` collects the numbers of the candump lines that are not frames."""
     t0 = None
-    for msg in reader:
+    for msg in _reader(log, [] if bad is None else bad):
         t0 = msg.timestamp if t0 is None else t0
         try:
             m = db.get_message_by_frame_id(msg.arbitration_id)
@@ -129,7 +221,8 @@ def run(args: argparse.Namespace) -> int:
         rows.clear()
         chunks += 1
 
-    for i, f in enumerate(frames(log, db, names)):
+    bad: list[int] = []
+    for i, f in enumerate(frames(log, db, names, bad)):
         if args.limit is not None and i >= args.limit:
             break
         if ui.json:
@@ -141,4 +234,9 @@ def run(args: argparse.Namespace) -> int:
                 flush()
     if ui.people:
         flush()
+    if bad:
+        shown = ", ".join(map(str, bad[:BAD_LINES_SHOWN])) + (", ..." if len(bad) >
+                                                               BAD_LINES_SHOWN else "")
+        print(f"ehss: warning: {log}: {len(bad)} line{'s' * (len(bad) > 1)} not a CAN frame, "
+              f"skipped: line{'s' * (len(bad) > 1)} {shown}", file=sys.stderr)
     return 0

@@ -7,7 +7,8 @@ size, stack and cost tables (``--firmware-target``, default cortex-m3; ``--no-fi
 them). ``--runs DIR`` shows the closed-loop runs already in DIR (e.g. ``ehss demo``'s, over CAN
 too) instead of a simulation run now. For a RUN_DIR (an output folder of ``ehss demo``,
 ``generate``, ``sim``, ``hil`` or ``firmware``) the page shows what the folder holds; what it
-lacks says "not run".
+lacks says "not run". An existing FILE is replaced only with ``--force``; nothing is written
+(no folder made) when the command is refused.
 """
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ def add_parser(sub: Any) -> None:
                         f"{DEFAULT_TARGET}; all: every target)")
     p.add_argument("--no-firmware", action="store_true",
                    help="leave out the firmware build and its tables")
+    p.add_argument("--force", action="store_true",
+                   help="replace FILE if it exists (without it an existing FILE is refused)")
     p.add_argument("--runs", metavar="RUN_DIR", default=None,
                    help="with a CONFIG: show the closed-loop runs of this folder (e.g. ehss "
                         "demo's, over CAN too) instead of running the simulation now")
@@ -51,6 +54,8 @@ def _command(args: argparse.Namespace) -> str:
     words = ["ehss", "report", args.source, "-o", args.out]
     if args.runs is not None:
         words += ["--runs", args.runs]
+    if args.force:
+        words.append("--force")
     if args.no_firmware:
         words.append("--no-firmware")
     elif args.firmware_target != DEFAULT_TARGET:
@@ -72,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     if runs is not None and not (runs.is_dir() and source.is_file()):
         raise EhssError(f"--runs {args.runs}: give a run folder, and a CONFIG to report "
                         "(a RUN_DIR is shown as it is)")
-    out = check_writable(Path(args.out))
+    out = check_writable(Path(args.out), force=args.force)
     date = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S")
     if source.is_dir():
         report = report_for_run_dir(source, command=_command(args), date=date)

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
-from ehss.config.errors import EhssError
+from ehss.config.errors import EhssError, InputFileError
+from ehss.config.files import PLOT_BYTES_MAX, read_bytes
 from ehss.hil.paper import PAPER_MAX_ERROR_MM
 
 # id -> title, in page order
@@ -149,8 +150,12 @@ def verify_section(rows: Sequence[tuple[str, str]], ok: bool, note: str) -> Sect
 
 
 def embed_png(path: Path) -> Plot | None:
-    """A PNG file as a data URI; None for a file that is not a PNG."""
-    data = path.read_bytes()
+    """A PNG file as a data URI; None for what is not a PNG (not a regular file, bigger than
+    :data:`~ehss.config.files.PLOT_BYTES_MAX`, or not PNG data)."""
+    try:
+        data = read_bytes(path, PLOT_BYTES_MAX)
+    except InputFileError:
+        return None
     if not data.startswith(PNG_MAGIC):
         return None
     return Plot(path.name, "data:image/png;base64," + base64.b64encode(data).decode("ascii"))
@@ -243,9 +248,3 @@ def firmware_size_tables(size: Mapping[str, Any]) -> list[Table]:
                   ("root", "bytes", "deepest path"), stack_rows)]
 
 
-def read_json(path: Path) -> Any:
-    """A JSON file, or one clear error naming it."""
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise EhssError(f"{path}: not readable JSON: {e}") from None

@@ -28,8 +28,9 @@ from ehss.hil.sim import run_many
 
 from .content import (SECTIONS, Report, Section, Table, assemble, can_section,
                       closed_loop_section, files_section, firmware_size_tables, overview,
-                      quantities_section, read_json, verify_section)
+                      quantities_section, verify_section)
 from .from_run_dir import found_files, run_groups
+from .run_files import read_checked
 
 SCENARIO = "sine-heavy-load"     # the paper's closed-loop comparison
 FIRMWARE_VECTORS = 5000          # compensator vectors (edge table + random) per target
@@ -79,7 +80,7 @@ def firmware_section(cfg: Config, targets: Sequence[str]) -> Section:
     out_root = cache_dir("report") / "firmware"
     rows = [measure(cfg, t, FIRMWARE_VECTORS, out_root) for t in targets]
     tables = [t for name in targets
-              for t in firmware_size_tables(read_json(out_root / name / "size.json"))]
+              for t in firmware_size_tables(read_checked(out_root / name / "size.json"))]
     return Section("firmware", SECTIONS["firmware"], tables=[*tables, *cost_tables(rows)])
 
 
@@ -88,7 +89,7 @@ def closed_loop_of_runs(cfg: Config, runs: Path) -> Section:
     generated C there, if any, is seen to be from ``cfg``."""
     sha = config_sha256(cfg)
     for m in found_files(runs, "manifest.json"):
-        data = read_json(m)
+        data = read_checked(m)
         made_from = data.get("config_sha256") if isinstance(data, dict) else None
         if made_from != sha:
             raise EhssError(f"--runs {runs}: {m} is from another config (sha256 {made_from}), "

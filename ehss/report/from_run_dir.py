@@ -8,6 +8,10 @@
   the PNG plots of its folder;
 * firmware: each ``size.json`` of ``ehss firmware``.
 
+Every JSON file is checked against its schema first (:mod:`ehss.report.run_files`), every file
+read bounded and only if it is a regular file: a folder that was tampered with is one error
+naming the file, or (a "PNG" that is not one) a note on the page.
+
 A run folder holds no ``verify`` result nor firmware cost figures: those say "not run".
 """
 
@@ -16,13 +20,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Iterator
 
-from ehss.codegen.dbc import load_dbc_file
-from ehss.config.errors import EhssError
+from ehss.codegen.dbc import load_dbc
+from ehss.config.errors import EhssError, InputFileError
+from ehss.config.files import DBC_BYTES_MAX, GENERATED_BYTES_MAX, read_bytes
 from ehss.hil.outputs import run_dir_name
 
 from .content import (SECTIONS, Report, Section, assemble, can_section, closed_loop_section,
-                      files_section, firmware_size_tables, overview, quantities_section,
-                      read_json)
+                      files_section, firmware_size_tables, overview, quantities_section)
+from .run_files import read_checked
 
 PER_RUN_FOLDERS = {run_dir_name(True), run_dir_name(False)}
 NOT_RUN_VERIFY = ("not run: a run folder holds no verify result (`ehss report CONFIG` runs it, "
@@ -42,17 +47,30 @@ def _where(folder: Path, p: Path) -> str:
     return rel if rel != "." else folder.name
 
 
+def _read(path: Path, limit: int) -> bytes:
+    try:
+        return read_bytes(path, limit)
+    except InputFileError as e:
+        raise EhssError(str(e)) from None
+
+
+def _dbc(path: Path) -> object:
+    try:
+        return load_dbc(_read(path, DBC_BYTES_MAX).decode("utf-8"))
+    except EhssError:
+        raise
+    except Exception as e:  # noqa: BLE001 - cantools raises several types
+        raise EhssError(f"{path}: not a valid DBC: {type(e).__name__}") from None
+
+
 def run_groups(folder: Path) -> list[tuple[str, list[dict[str, Any]], list[Path]]]:
     """(where, summaries, PNG plots) of every summary.json under ``folder``."""
     groups = []
     for path in found_files(folder, "summary.json"):
         if path.parent.name in PER_RUN_FOLDERS and (path.parent.parent / "summary.json").is_file():
             continue
-        data = read_json(path)
-        runs = data.get("runs") if isinstance(data, dict) and "runs" in data else [data]
-        if not isinstance(runs, list) or not all(isinstance(r, dict) for r in runs) or not runs:
-            raise EhssError(f"{path}: not a summary of ehss sim or hil (expected an object, "
-                            "or {\"runs\": [objects]})")
+        data = read_checked(path)
+        runs = data["runs"] if "runs" in data else [data]
         groups.append((_where(folder, path.parent), runs, sorted(path.parent.glob("*.png"))))
     return groups
 
@@ -60,9 +78,7 @@ def run_groups(folder: Path) -> list[tuple[str, list[dict[str, Any]], list[Path]
 def _firmware(folder: Path) -> Section | None:
     tables = []
     for path in found_files(folder, "size.json"):
-        size = read_json(path)
-        if not (isinstance(size, dict) and isinstance(size.get("objects"), dict)):
-            raise EhssError(f"{path}: not a size report of ehss firmware (no \"objects\")")
+        size = read_checked(path)
         tables += firmware_size_tables(size)
     if not tables:
         return None
@@ -79,10 +95,8 @@ def report_for_run_dir(folder: Path, *, command: str, date: str) -> Report:
     manifest: dict[str, Any] = {}
     if manifests:
         gen = manifests[0].parent
-        manifest = read_json(manifests[0])
-        if not isinstance(manifest, dict):
-            raise EhssError(f"{manifests[0]}: not a manifest of ehss generate (not an object)")
-        files = {p.name: p.read_bytes() for p in sorted(gen.iterdir())
+        manifest = read_checked(manifests[0])
+        files = {p.name: _read(p, GENERATED_BYTES_MAX) for p in sorted(gen.iterdir())
                  if p.is_file() and not p.name.startswith(".")}
         found["files"] = files_section(files, f"in {_where(folder, gen)}")
         found["quantities"] = quantities_section(manifest)
@@ -90,7 +104,7 @@ def report_for_run_dir(folder: Path, *, command: str, date: str) -> Report:
         if isinstance(can, dict) and isinstance(can.get("dbc"), str):
             dbc = gen / Path(can["dbc"]).name        # only a file beside the manifest
             if dbc.is_file():
-                found["can"] = can_section(load_dbc_file(dbc), can, _where(folder, dbc))
+                found["can"] = can_section(_dbc(dbc), can, _where(folder, dbc))
             else:
                 missing["can"] = f"not found: {_where(folder, dbc)}, named by manifest.json"
         else:

@@ -1,19 +1,21 @@
 """The report as one self-contained HTML page: CSS inline, plots as ``data:`` URIs, no script,
 nothing fetched. Every text is escaped (Jinja autoescape), config and run-folder text included.
 
-:func:`write_page` writes it atomically: a temporary file beside the target, then one rename.
+:func:`check_writable` checks the target before anything runs, and creates nothing;
+:func:`write_page` makes its folder and writes it whole (:func:`ehss.config.files.write_text`:
+a temporary file beside the target, then one rename; a failed write is one line, exit 1).
 """
 
 from __future__ import annotations
 
 import os
-import tempfile
 from functools import lru_cache
 from pathlib import Path
 
 import jinja2
 
-from ehss.config.errors import EhssError
+from ehss.config.errors import EhssError, IOFailure
+from ehss.config.files import write_text
 
 from .content import Report
 
@@ -33,38 +35,30 @@ def render_page(report: Report) -> str:
     return environment().get_template(TEMPLATE).render(report=report)
 
 
-def check_writable(out: Path) -> Path:
-    """``out``'s folder made if missing and a file writable there; one clear error otherwise,
-    before anything runs."""
+def _existing_ancestor(p: Path) -> Path:
+    p = p.absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def check_writable(out: Path, *, force: bool = False) -> Path:
+    """``out`` once it could be written: not a folder, not an existing file unless ``force``,
+    and its nearest existing folder writable. Nothing is created here."""
     if out.is_dir():
         raise EhssError(f"-o {out}: is a folder; give the HTML file to write")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=out.parent):
-            pass
-    except OSError as e:
-        raise EhssError(f"-o {out}: cannot write there: {e.strerror or e}") from None
+    if (out.exists() or out.is_symlink()) and not force:
+        raise EhssError(f"-o {out}: exists; allowed: another file, or --force to replace it")
+    base = _existing_ancestor(out.parent)
+    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
+        raise EhssError(f"-o {out}: cannot write there: {base} is not a writable folder")
     return out
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def write_page(html: str, out: Path) -> Path:
-    """Write ``html`` to ``out``: all of it or nothing (temporary file, then rename)."""
+    """Write ``html`` to ``out`` (its folder made if missing): all of it or nothing."""
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-                fh.write(html)
-            os.chmod(tmp, 0o666 & ~_umask())      # mkstemp makes it 0600
-            os.replace(tmp, out)
-        except BaseException:
-            os.unlink(tmp)
-            raise
+        out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise EhssError(f"-o {out}: cannot write the report: {e.strerror or e}") from None
-    return out
+        raise IOFailure(f"-o {out}: cannot create its folder: {e.strerror or e}") from None
+    return write_text(out, html)

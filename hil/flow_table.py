@@ -2,8 +2,9 @@
 as a regular grid per edge, evaluated bilinearly (docs/plant.md, "The law table").
 
 :func:`load_grids` reads ``plant.flow_table`` (a regular file of at most
-:data:`~ehss.config.files.FLOW_TABLE_BYTES_MAX` bytes; an error names the key and quotes
-nothing of the file) and builds one :class:`EdgeGrid` for every edge whose law is ``table``.
+:data:`~ehss.config.files.FLOW_TABLE_BYTES_MAX` bytes and at most a header and
+``flowtest.MAX_ROWS`` lines, both checked before it is parsed; an error names the key and
+quotes nothing of the file) and builds one :class:`EdgeGrid` for every edge whose law is ``table``.
 The grid's nodes are the edge's spool positions s (the signed spool
 position of the CSV's ``spool`` column, a fraction of x_max) and the square roots r of its drops
 (in r = sqrt(dp) the flow of an orifice is smooth: linear where it is turbulent, quadratic where
@@ -133,8 +134,8 @@ def _grids_of_file(path: Path, sha256: str, edges: tuple[str, ...]) -> dict[str,
     a steady test builds a plant per point)."""
     try:
         ft = flowtest.read(path)
-    except EhssError as e:
-        raise EhssError(f"plant.flow_table: {path}: {_unquoted(str(e), path)}") from None
+    except EhssError as err:
+        raise EhssError(f"plant.flow_table: {path}: {_unquoted(str(err), path)}") from None
     out = {}
     for e in edges:
         pts = ft.edges.get(e.upper())
@@ -165,7 +166,12 @@ def load_grids(cfg: Config) -> dict[str, EdgeGrid]:
         return {}
     path = input_path(cfg, cfg.plant.flow_table)
     try:
-        sha = hashlib.sha256(read_bytes(path, FLOW_TABLE_BYTES_MAX)).hexdigest()
+        raw = read_bytes(path, FLOW_TABLE_BYTES_MAX)
     except InputFileError as e:
         raise EhssError(f"plant.flow_table: {path}: {e.detail}") from None
+    lines = raw.count(b"\n") + (not raw.endswith(b"\n"))
+    if lines > flowtest.MAX_ROWS + 1:     # refused before the parse, which holds every row
+        raise EhssError(f"plant.flow_table: {path}: {lines} lines; allowed: a header and at "
+                        f"most {flowtest.MAX_ROWS} points")
+    sha = hashlib.sha256(raw).hexdigest()
     return dict(_grids_of_file(path, sha, names))

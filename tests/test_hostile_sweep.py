@@ -32,7 +32,7 @@ settle_s = 0.2
 relief_extend_pa = 3.45e6
 relief_retract_pa = 0.6e6
 """
-VARY = ["scenario.periods=grid(0.5,1.5,3)", "scenario.relief_extend_pa=uniform(2e6,3.5e6)"]
+VARY = ["scenario.periods=grid(0.25,1.25,3)", "scenario.relief_extend_pa=uniform(2e6,3.5e6)"]
 
 
 @pytest.fixture(scope="module")
@@ -71,19 +71,21 @@ def swept(tmp_path_factory: pytest.TempPathFactory, scenario_file: Path) -> dict
 # Bounded work, distributions, numbers
 
 
-@pytest.mark.parametrize("vary,n,fragment", [
+@pytest.mark.parametrize("vary,n,fragments", [
     (["plant.c_dt=grid(0.1,0.9,100000)", "plant.r_c=grid(100,200,100000)"], "1",
-     "10000000000 cases"),
+     ("10000000000 cases", "allowed: at most 1000000 cases")),
     (["plant.c_dt=grid(0.1,0.9,100000)", "plant.r_c=uniform(100,200)"], "10000000",
-     "1000000000000 cases"),
+     ("-n", "1..1000000")),
+    (["plant.c_dt=grid(0.1,0.9,100000)", "plant.r_c=uniform(100,200)"], "100",
+     ("10000000 cases", "allowed: at most 1000000 cases")),
 ])
 def test_the_total_number_of_cases_is_bounded_before_anything_is_drawn(
-        vary: list[str], n: str, fragment: str, scenario_file: Path, tmp_path: Path,
-        capsys: pytest.CaptureFixture[str]) -> None:
+        vary: list[str], n: str, fragments: tuple[str, ...], scenario_file: Path,
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     t0 = time.perf_counter()
     out = run_main(capsys, _argv(scenario_file, tmp_path / "out", vary=vary, n=n),
                    timeout_s=60)
-    out.refused(2, fragment, "allowed: at most 1000000 cases")
+    out.refused(2, *fragments)
     assert time.perf_counter() - t0 < 30, "refused before the cases were drawn"
     assert not (tmp_path / "out").exists()
 
@@ -97,7 +99,7 @@ def test_the_total_number_of_cases_is_bounded_before_anything_is_drawn(
     ("scenario.force_n=grid(-1e308,1e308,3)", "scenario.force_n"),
     ("plant.c_dt=normal(0.6,1e308)", "sigma"),
     ("plant.c_dt=choice(0.6,1e309)", "finite"),
-    ("plant.c_dt=uniform(0.05,0.7)", "allowed: >= 0.1"),
+    ("plant.c_dt=uniform(0.05,0.7)", ">= 0.1 and <= 1"),
 ])
 def test_a_distribution_outside_its_key_limits_is_refused_when_parsed(
         vary: str, fragment: str, scenario_file: Path, tmp_path: Path,
@@ -114,8 +116,8 @@ def test_a_distribution_outside_its_key_limits_is_refused_when_parsed(
     (("-n", "\u0661\u0660"), "-n"),                       # Arabic-Indic 10
     (("--seed", "1_0"), "--seed"),
     (("--vary", "scenario.relief_extend_pa=uniform(2_000_000,3e6)"), "2_000_000"),
-    (("--vary", "scenario.relief_extend_pa=uniform(\u0662e6,3e6)"), "expected a number"),
-    (("--vary", "plant.c_dt=grid(0.2,0.6,\u0663)"), "expected a number"),
+    (("--vary", "scenario.relief_extend_pa=uniform(\u0662e6,3e6)"), "digits 0-9"),
+    (("--vary", "plant.c_dt=grid(0.2,0.6,\u0663)"), "digits 0-9"),
 ])
 def test_numbers_in_other_spellings_are_refused(
         argv_change: tuple[str, str], fragment: str, scenario_file: Path, tmp_path: Path,

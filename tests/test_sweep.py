@@ -6,6 +6,7 @@ same cases."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import warnings
 from pathlib import Path
@@ -36,8 +37,9 @@ settle_s = 0.2
 relief_extend_pa = 3.45e6
 relief_retract_pa = 0.6e6
 """
-# c_dt 0.05 is below the config's limit (0.1): those cases fail, the others run
-VARY = ["--vary", "plant.c_dt=grid(0.05,0.65,3)",
+# a quarter period is no more than the start-up the figures leave out: those cases fail, the
+# others run
+VARY = ["--vary", "scenario.periods=grid(0.25,1.25,3)",
         "--vary", "scenario.relief_extend_pa=uniform(2e6,3.5e6)"]
 
 
@@ -76,9 +78,9 @@ def test_dask_sweep_equals_the_cases_one_by_one_and_resumes(
     rows = pq.read_table(out / "cases.parquet").to_pylist()
     local = _sweep(bench_cfg, scenario_file).run(None, local=True)
     assert _timeless(rows) == _timeless(local)
-    # the cases with c_dt 0.05 failed, named; the others ran, both settings
+    # the cases of a quarter period failed, named; the others ran, both settings
     failed = [r["index"] for r in rows if r["status"] == "failed"]
-    assert failed == [0, 1] and all("plant.c_dt" in rows[i]["error"] for i in failed)
+    assert failed == [0, 1] and all("scenario.periods" in rows[i]["error"] for i in failed)
     assert doc["summary"]["indices"]["failed"] == failed
     assert all(r["status"] == "ok" and r["err_max_mm_on"] > 0 and r["err_max_mm_off"] > 0
                for r in rows[2:])
@@ -126,7 +128,7 @@ def test_a_diverged_case_is_recorded_and_the_sweep_goes_on(
     assert summ["figures"]["err_max_mm"]["on"]["cases"] == 3
     assert summ["figures"]["err_max_mm"]["off"]["cases"] == 4
     assert {p.name for p in tmp_path.glob("*.png")} == {
-        "error_bands_plant_c_dt.png", "error_bands_scenario_relief_extend_pa.png",
+        "error_bands_scenario_periods.png", "error_bands_scenario_relief_extend_pa.png",
         "error_ratio.png"}
 
 
@@ -189,7 +191,9 @@ def test_a_batch_that_kills_its_workers_ends_the_sweep_resumably(
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert "the batch of cases 4..5 killed every Dask worker that ran it" in err
+        assert re.search(r"stopped with [024] of 6 cases finished and kept", err), err
         assert "run again with --resume" in err and len(err.strip().splitlines()) == 1
+        assert json.loads((tmp_path / "sweep.json").read_text())["complete"] is False
         monkeypatch.setattr(sweep_engine, "run_batch", real)
         doc = _json_main(capsys, [*argv, "--resume"])
     assert doc["ran"] == [4, 5] and doc["summary"]["cases"] == 6
@@ -199,7 +203,7 @@ def test_same_seed_same_cases_grids_form_a_product(bench_cfg: Config,
                                                    scenario_file: Path) -> None:
     a, b, c = (_sweep(bench_cfg, scenario_file, seed).cases for seed in (3, 3, 4))
     assert a == b and a != c
-    assert [x["plant.c_dt"] for x in a] == [0.05, 0.05, 0.35, 0.35, 0.65, 0.65]
+    assert [x["scenario.periods"] for x in a] == [0.25, 0.25, 0.75, 0.75, 1.25, 1.25]
     assert len({x["scenario.relief_extend_pa"] for x in a}) == 6
     sc = load_scenario(str(scenario_file), bench_cfg.cylinder.stroke)
     varies = parse_all(["plant.law=choice(paper,pcr)", "plant.pa.underlap=grid(0,0.02,2)",
@@ -267,6 +271,8 @@ def test_keys_in_other_spellings_and_pct_about_the_value_in_effect(
     ("plant.c_dt=grid(0.5,0.7,2.5)", "grid size n = 2.5"),
     ("plant.law=uniform(0,1)", "plant.law is a word ('paper'); allowed: choice"),
     ("plant.c_dt=uniform(a,1)", "got 'a'; expected a finite number"),
+    ("plant.c_dt=uniform(0.05,0.7)", "plant.c_dt = 0.05 is outside what the key allows; "
+                                     "allowed: 0 (as valve.c_dt) or >= 0.1 and <= 1"),
     ("plant.pa=uniform(0,1)", "plant.pa is a table"),
     ("plant.c_dt", "expected KEY=DIST"),
 ])

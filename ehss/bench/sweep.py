@@ -24,6 +24,7 @@ from ehss.hil.closed_loop_c import simulate_sine_c
 from ehss.hil.controllers import FixedController
 from ehss.hil.scenarios import load as load_scenario
 from ehss.sweep.cases import case_inputs
+from ehss.sweep.engine import close, connect
 from ehss.sweep.runner import Sweep
 
 from .result import Result
@@ -62,7 +63,11 @@ def _on_dask(sweep: Sweep, workers: int) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         sweep.start(Path(tmp), ["ehss", "bench"], resume=False)
         t0 = time.perf_counter()
-        sweep.run(Path(tmp), workers=workers, on_start=up)
+        client = connect(None, workers)
+        try:
+            sweep.run(Path(tmp), client=client, workers=workers, on_start=up)
+        finally:
+            close(client, own_cluster=True)
         t1 = time.perf_counter()
     run_s = t1 - marks["up"]
     return {"workers": workers, "cases": len(sweep.cases), "cluster_start_s": marks["up"] - t0,

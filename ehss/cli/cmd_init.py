@@ -1,16 +1,19 @@
 """ehss init DIR: start a new bench from the bundled example.
 
 Writes DIR/bench.toml, the paper's bench with a comment on every value, to edit for the
-user's own valve, cylinder, sensors and bus. An existing file is never overwritten.
+user's own valve, cylinder, sensors and bus. An existing file is never overwritten; the file is
+written whole or not at all (a failed write is one line naming it, exit code 1).
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 from pathlib import Path
 from typing import Any
 
-from ehss.config.errors import EhssError
+from ehss.config.errors import EhssError, IOFailure
+from ehss.config.files import write_text
 from ehss.config.resources import example_config
 
 from .console import ui_of
@@ -33,13 +36,18 @@ def run(args: argparse.Namespace) -> int:
     if taken:
         raise EhssError(f"DIR {out}: {', '.join(taken)} already there; init never overwrites "
                         "(choose another folder or remove the file)")
+    made = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
-        for n in FILES:
-            with open(out / n, "x", encoding="utf-8") as f:
-                f.write(example_config(n).read_text(encoding="utf-8"))
     except OSError as e:
-        raise EhssError(f"DIR {out}: cannot write: {e.strerror or e}") from None
+        raise IOFailure(f"DIR {out}: cannot create it: {e.strerror or e}") from None
+    try:
+        for n in FILES:
+            write_text(out / n, example_config(n).read_text(encoding="utf-8"))
+    except IOFailure:
+        if made:
+            shutil.rmtree(out, ignore_errors=True)
+        raise
     ui = ui_of(args)
     written = [out / n for n in FILES]
     nxt = f"ehss generate {out / FILES[0]} -o {out / 'gen'}"

@@ -5,7 +5,8 @@ Each case draws the varied plant, oil or scenario keys (:mod:`ehss.sweep.spec`) 
 sine scenario with the compensator off and on against the fixed-point controller generated once
 from the config, as Dask tasks on a local cluster (or on --scheduler). DIR (default
 build/sweep/SCENARIO) gets sweep.json, the finished batches in parts/, then cases.parquet,
-cases.csv, summary.json and the plots. docs/sweep.md explains keys, distributions and outputs.
+cases.csv, summary.json and the plots. Nothing is written before the cluster is reached, nor
+when the command is refused. docs/sweep.md explains keys, distributions and outputs.
 """
 
 from __future__ import annotations
@@ -23,9 +24,8 @@ from rich.text import Text
 from ehss.config.tables import sig, table
 
 from .console import UI, log, ui_of
-from .options import add_config_option, bounded_int, load_config, writable_out
-
-CASES_MAX = 10_000_000
+from .options import (add_config_option, bounded_int, check_plant_inputs, load_config,
+                      writable_out)
 
 
 class _Rate(ProgressColumn):
@@ -37,6 +37,7 @@ class _Rate(ProgressColumn):
 
 def add_parser(subparsers: Any) -> None:
     from ehss.hil.scenarios import available
+    from ehss.sweep.spec import CASES_MAX
     p = subparsers.add_parser(
         "sweep", help="Monte Carlo / grid sweep of the closed loop, compensator off and on",
         description=__doc__.splitlines()[0] if __doc__ else None)
@@ -96,28 +97,27 @@ def _status_lines(summ: dict[str, Any]) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     from ehss.hil.scenarios import load as load_scenario
+    from ehss.sweep.engine import close, connect
     from ehss.sweep.runner import Sweep
 
     ui = ui_of(args)
     cfg = load_config(args)
     sc = load_scenario(args.scenario, cfg.cylinder.stroke)
+    check_plant_inputs(cfg)
     sweep = Sweep.plan(cfg, sc, args.vary, args.n, args.seed)
-    out = writable_out(Path(args.out) if args.out else Path("build") / "sweep" / sc.name)
-    sweep.start(out, getattr(args, "argv", None) or ["ehss", "sweep"], resume=args.resume)
-    total, todo = len(sweep.cases), len(sweep.todo)
-    log.info("%d cases, %d to run", total, todo)
-    bar = _progress(ui)
-    task = bar.add_task(f"sweep {sc.name}", total=total, completed=total - todo)
-
-    def started(workers: int, batch: int) -> None:
-        log.info("%d workers, %d cases per batch", workers, batch)
-        bar.update(task, description=f"sweep {sc.name} ({workers} worker{'s' * (workers > 1)})")
-
-    with bar:
-        rows = sweep.run(out, scheduler=args.scheduler, workers=args.workers,
-                         on_start=started, on_batch=lambda n: bar.advance(task, n))
+    out = Path(args.out) if args.out else Path("build") / "sweep" / sc.name
+    sweep.check(out, resume=args.resume)      # reads only: nothing is written before the
+    client = connect(args.scheduler, args.workers) if sweep.todo else None   # cluster is up
+    try:
+        writable_out(out)
+        sweep.start(out, getattr(args, "argv", None) or ["ehss", "sweep"], resume=args.resume)
+        rows = _run(ui, sweep, sc.name, out, client, args)
+    finally:
+        if client is not None:
+            close(client, own_cluster=not args.scheduler)
     with ui.progress("writing the tables and plots"):
         summ, written = sweep.finish(out, plots=not args.no_plots)
+    total = len(sweep.cases)
     title = (f"ehss sweep {sc.name}: {total} cases ({len(rows)} run now), compensator off/on; "
              f"errors after the first {summ['startup_periods_left_out']:g} period")
     ui.show(summary_table(summ, title), *_status_lines(summ))
@@ -127,3 +127,22 @@ def run(args: argparse.Namespace) -> int:
              "ran": [int(r["index"]) for r in rows], "summary": summ,
              "files": [str(p) for p in written]})
     return 0
+
+
+def _run(ui: UI, sweep: Any, name: str, out: Path, client: Any, args: argparse.Namespace
+         ) -> list[dict[str, Any]]:
+    """The cases left, run on the cluster with a progress bar."""
+    total, todo = len(sweep.cases), len(sweep.todo)
+    log.info("%d cases, %d to run", total, todo)
+    bar = _progress(ui)
+    task = bar.add_task(f"sweep {name}", total=total, completed=total - todo)
+
+    def started(workers: int, batch: int) -> None:
+        log.info("%d workers, %d cases per batch", workers, batch)
+        bar.update(task, description=f"sweep {name} ({workers} worker{'s' * (workers > 1)})")
+
+    with bar:
+        rows: list[dict[str, Any]] = sweep.run(out, client=client, workers=args.workers,
+                                               on_start=started,
+                                               on_batch=lambda n: bar.advance(task, n))
+    return rows

@@ -4,13 +4,13 @@ output folder and its provenance, and the argument types argparse checks."""
 from __future__ import annotations
 
 import argparse
-import math
 import tempfile
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from ehss.config import Config, load
 from ehss.config.errors import EhssError
+from ehss.config.numbers import parse_float, parse_int
 from ehss.codegen.provenance import write_provenance
 from ehss.config.resources import example_config
 
@@ -55,13 +55,11 @@ def compensator_runs(args: argparse.Namespace) -> tuple[bool, ...]:
 
 
 def positive_float(limit: float, what: str = "a number") -> Callable[[str], float]:
-    """An argparse ``type``: a finite number > 0 and <= limit (NaN and inf fail too)."""
+    """An argparse ``type``: a finite number > 0 and <= limit, in plain decimal
+    (:func:`ehss.config.numbers.parse_float`: NaN, inf, ``1_0`` and non-ASCII digits fail)."""
     def parse(text: str) -> float:
-        try:
-            x = float(text)
-        except ValueError:
-            x = math.nan
-        if not (math.isfinite(x) and 0 < x <= limit):
+        x = parse_float(text)
+        if x is None or not 0 < x <= limit:
             raise argparse.ArgumentTypeError(f"got {text!r}; allowed: {what} > 0 and "
                                              f"<= {limit:g}")
         return x
@@ -69,13 +67,11 @@ def positive_float(limit: float, what: str = "a number") -> Callable[[str], floa
 
 
 def bounded_int(lo: int, hi: int, what: str = "a whole number") -> Callable[[str], int]:
-    """An argparse ``type``: a whole number lo..hi."""
+    """An argparse ``type``: a whole number lo..hi in decimal digits
+    (:func:`ehss.config.numbers.parse_int`: ``1_0`` and non-ASCII digits fail)."""
     def parse(text: str) -> int:
-        try:
-            n = int(text)
-        except ValueError:
-            n = lo - 1
-        if not lo <= n <= hi:
+        n = parse_int(text)
+        if n is None or not lo <= n <= hi:
             raise argparse.ArgumentTypeError(f"got {text!r}; allowed: {what} {lo}..{hi}")
         return n
     return parse

@@ -36,7 +36,7 @@ CONFIG_BYTES_MAX = 1 * MIB          # a bench config (TOML) is a few KiB
 SCENARIO_BYTES_MAX = 1 * MIB        # a scenario (TOML) is under 1 KiB
 DBC_BYTES_MAX = 4 * MIB             # the DBC of a run is some 10 KiB
 JSON_BYTES_MAX = 64 * MIB           # provenance, summaries, size reports, manifests, sweep.json
-FLOW_TABLE_BYTES_MAX = 128 * MIB    # a flow test's CSV: 10^6 points at up to ~100 bytes a row
+FLOW_TABLE_BYTES_MAX = 64 * MIB     # a flow test's CSV: 10^6 points of up to 67 bytes a row
 PLOT_BYTES_MAX = 64 * MIB           # a PNG a report embeds (ehss's plots are ~100 KiB)
 GENERATED_BYTES_MAX = 16 * MIB      # a generated file read back (the C of a config: ~50 KiB)
 

@@ -51,8 +51,8 @@ __all__ = [
     "PLANT_EDGES", "SCALARS", "SECTIONS", "STATUS_EVERY_MAX", "Can", "CanMessage", "Config",
     "Controller", "Firmware", "Oil", "PlantEdge", "ValveEdge", "Viscosity", "field_type",
     "input_path", "key", "old_name", "source_dir", "toml_name", "with_source_dir",
-    "ConfigError", "show", "number_text", "limits_text", "from_dict", "loads", "load",
-    "to_dict", "config_sha256"]
+    "ConfigError", "show", "number_text", "limits_text", "in_limits", "from_dict", "loads",
+    "load", "to_dict", "config_sha256"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -114,7 +114,8 @@ def limits_text(meta: Mapping[str, Any]) -> str:
     return text
 
 
-def _in_limits(value: float, meta: Mapping[str, Any]) -> bool:
+def in_limits(value: float, meta: Mapping[str, Any]) -> bool:
+    """Whether a number is inside a key's limits (its field metadata)."""
     if meta.get("zero") and value == 0:
         return True
     checks = (("gt", lambda b: value > b), ("ge", lambda b: value >= b),
@@ -141,7 +142,7 @@ def _check_scalar(key_: str, value: Any, tp: Any, meta: Mapping[str, Any]) -> An
     elif tp is str:
         if not isinstance(value, str):
             raise ConfigError(key_, f"got {show(value)}; expected a string")
-    if tp in (float, int) and not _in_limits(value, meta):
+    if tp in (float, int) and not in_limits(value, meta):
         unit = f" {meta['unit']}" if meta.get("unit") else ""
         raise ConfigError(key_, f"got {show(value)}{unit}; allowed: {limits_text(meta)}")
     pattern = meta.get("pattern")

@@ -94,10 +94,16 @@ def case_inputs(job: Job, values: dict[str, Value]) -> tuple[Config, Scenario]:
     cfg = _with_source(from_dict(data), job.source_dir)
     sc = job.scenario
     if sc_values:
-        table = {k: v for k, v in dataclasses.asdict(sc).items()
-                 if k in ("kind", "description", *SCENARIO_KEYS)}
-        sc = scenario_from_dict(sc.name, {**table, **sc_values}, cfg.cylinder.stroke)
+        sc = scenario_from_dict(sc.name, {**scenario_table(sc), **sc_values},
+                                cfg.cylinder.stroke)
     return cfg, sc
+
+
+def scenario_table(sc: Scenario) -> dict[str, Any]:
+    """The keys of a sine scenario a case may change, with its kind and description, as its
+    TOML table has them."""
+    return {k: v for k, v in dataclasses.asdict(sc).items()
+            if k in ("kind", "description", *SCENARIO_KEYS)}
 
 
 def _nan_for_none(v: float | None) -> float:

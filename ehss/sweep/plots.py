@@ -21,6 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ehss.config import Config  # noqa: E402
+from ehss.config.files import replaced  # noqa: E402
 from ehss.hil.plots import curve_style, footer_text  # noqa: E402
 
 from .cases import MODES  # noqa: E402
@@ -88,13 +89,17 @@ def ratio_figure(cfg: Config, title: str, rows: Sequence[dict[str, Any]]) -> Any
 
 def plot_sweep(out: Path, cfg: Config, title: str, rows: Sequence[dict[str, Any]],
                varies: Sequence[Vary]) -> list[Path]:
-    """Write the plots into ``out``; their paths."""
+    """Write the plots into ``out``, each whole (a temporary name, then a rename); their
+    paths."""
     made = [(f"error_bands_{re.sub(r'[^A-Za-z0-9_]', '_', v.key)}.png",
              band_figure(cfg, title, rows, v.key)) for v in varies if v.numeric]
     made.append(("error_ratio.png", ratio_figure(cfg, title, rows)))
     paths = []
     for name, fig in made:
-        fig.savefig(out / name, dpi=110, bbox_inches="tight")
-        plt.close(fig)
+        try:
+            with replaced(out / name) as tmp:
+                fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
+        finally:
+            plt.close(fig)
         paths.append(out / name)
     return paths

@@ -24,9 +24,19 @@ keys are drawn from one ``numpy.random.Generator`` seeded by ``--seed``, key aft
 order of the ``--vary`` options, all cases at once: the same command draws the same cases.
 Integer keys take the nearest whole number of their draw. A key the generated controller
 depends on (valve, supply, sensors, controller, cylinder, can, firmware) cannot vary: the
-controller is generated once from the config and is the same in every case. Limits are checked
-per case when its config is built (:func:`ehss.config.from_dict`): a value outside them
-is that case's error, not the sweep's.
+controller is generated once from the config and is the same in every case.
+
+What a sweep may ask for is bounded before anything is drawn: at most :data:`CASES_MAX` cases
+in all (the grid sizes times ``-n``; a million cases of two keys take 280 MiB of memory),
+at most :data:`GRID_MAX` values a grid. Every number of a distribution is plain decimal
+(:func:`ehss.config.numbers.parse_float`: no ``1_0``, no digits of other scripts, no NaN or
+inf), and the values a distribution can give are checked against the key's limits when it is
+parsed: the range of ``uniform``, ``grid`` and ``pct`` and each value of ``choice`` must lie
+inside them (a config key's limits, or what the scenario accepts), the mean of ``normal`` too,
+and its sigma may not make the draws overflow. A normal draw beyond the limits, or a case that
+breaks a
+cross-check of the config (a plant step too long for a stiffer plant), is checked per case when
+its config is built (:func:`ehss.config.from_dict`): that is the case's error, not the sweep's.
 """
 
 from __future__ import annotations
@@ -39,24 +49,32 @@ import math
 import re
 import warnings
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from ehss.config import Config, config_sha256, field_type, input_path, toml_name
-from ehss.config.errors import EhssError
+from ehss.config import (Config, config_sha256, field_type, in_limits, input_path, limits_text,
+                         toml_name)
+from ehss.config.errors import EhssError, InputFileError
+from ehss.config.files import FLOW_TABLE_BYTES_MAX, read_bytes
+from ehss.config.numbers import parse_float
 from ehss.hil.scenarios import Scenario
+from ehss.hil.scenarios import from_dict as scenario_from_dict
 
 SECTIONS = ("plant", "oil")        # the config sections a case may change
 SCENARIO = "scenario"
 DISTRIBUTIONS = {"normal": "normal(mu,sigma)", "uniform": "uniform(a,b)", "pct": "pct(p)",
                  "grid": "grid(a,b,n)", "choice": "choice(x,y,...)"}
 GRID_MAX = 100_000                 # values of one grid
+CASES_MAX = 1_000_000              # cases of a sweep: grid sizes times -n (docs/limits.md)
 # the numbers of a sine scenario a case may change
 SCENARIO_KEYS = ("amplitude_m", "frequency_hz", "periods", "center_m", "relief_extend_pa",
                  "relief_retract_pa", "force_n", "settle_s")
 
 Value = float | int | str
+# why a value is outside a key's limits (None: inside); ``ranged``: the value is an end of a
+# range, so a key's special value 0 (plant.c_dt 0: as valve.c_dt) does not count as inside
+Check = Callable[[float, bool], str | None]
 
 
 @dataclass(frozen=True)
@@ -119,14 +137,17 @@ def _match(names: Sequence[str], part: str) -> str | None:
     return with_unit[0] if len(with_unit) == 1 else None
 
 
-def _config_field(cfg: Config, parts: list[str], text: str) -> tuple[str, type, Any]:
-    """(the key in its TOML spelling, its type, the config's value) of a key of the config. A
-    value 0 that means the value of another key (its field's ``zero`` is "as KEY", e.g.
-    plant.c_dt's "as valve.c_dt") is that key's value, followed as far as it goes."""
+def _config_field(cfg: Config, parts: list[str], text: str
+                  ) -> tuple[str, type, Any, Mapping[str, Any]]:
+    """(the key in its TOML spelling, its type, the config's value, its field's metadata) of a
+    key of the config. A value 0 that means the value of another key (its field's ``zero`` is
+    "as KEY", e.g. plant.c_dt's "as valve.c_dt") is that key's value, followed as far as it
+    goes."""
     obj: Any = cfg
     tp: type = type(cfg)
     names: list[str] = []
     zero = None
+    meta: Mapping[str, Any] = {}
     for i, part in enumerate(parts):
         fields = {toml_name(f): f for f in dataclasses.fields(obj)}
         name = _match(list(fields), part)
@@ -142,7 +163,8 @@ def _config_field(cfg: Config, parts: list[str], text: str) -> tuple[str, type, 
                           if tables else ""))
         names.append(name)
         f = fields[name]
-        tp, obj, zero = field_type(f), getattr(obj, f.name), f.metadata.get("zero")
+        tp, obj, zero, meta = field_type(f), getattr(obj, f.name), f.metadata.get("zero"), \
+            f.metadata
         if dataclasses.is_dataclass(tp) and i == len(parts) - 1:
             key = ".".join(names)
             raise _bad(text, f"{key} is a table; allowed: one of its keys ({key}.KEY)")
@@ -151,11 +173,34 @@ def _config_field(cfg: Config, parts: list[str], text: str) -> tuple[str, type, 
     same_as = re.fullmatch(r"as ([a-z0-9_.]+)", zero or "")
     if obj == 0 and same_as:
         obj = _config_field(cfg, same_as.group(1).split("."), text)[2]
-    return ".".join(names), tp, obj
+    return ".".join(names), tp, obj, meta
 
 
-def _key_type(cfg: Config, sc: Scenario, key: str, text: str) -> tuple[str, type, Any]:
-    """(the key in its TOML spelling, its type, its value in the config or scenario). Also
+def _limits_check(meta: Mapping[str, Any]) -> Check:
+    """The check of a config key's limits (its field metadata)."""
+    def check(v: float, ranged: bool) -> str | None:
+        m = {k: x for k, x in meta.items() if k != "zero"} if ranged else meta
+        return None if in_limits(v, m) else f"allowed: {limits_text(meta)}"
+    return check
+
+
+def _scenario_check(sc: Scenario, name: str, stroke_m: float) -> Check:
+    """The check of a scenario key: what the scenario's own validation says of the value."""
+    from .cases import scenario_table
+
+    def check(v: float, ranged: bool) -> str | None:
+        try:
+            scenario_from_dict(sc.name, {**scenario_table(sc), name: v}, stroke_m)
+        except EhssError as e:
+            return str(e)
+        return None
+    return check
+
+
+def _key_type(cfg: Config, sc: Scenario, key: str, text: str
+              ) -> tuple[str, type, Any, Check]:
+    """(the key in its TOML spelling, its type, its value in the config or scenario, the check
+    of its limits). Also
     read: any case (``plant.C_dt``), an edge's table under ``plant.edges`` (``plant.edges.PA
     .underlap``), the scenario's load under ``scenario.load`` and a name without its unit
     (``oil.temperature``, ``scenario.load.relief_extend``)."""
@@ -167,7 +212,8 @@ def _key_type(cfg: Config, sc: Scenario, key: str, text: str) -> tuple[str, type
         if name is None:
             raise _bad(text, f"unknown scenario key {key!r}; allowed: "
                        + ", ".join(f"scenario.{k}" for k in SCENARIO_KEYS))
-        return f"{SCENARIO}.{name}", float, getattr(sc, name)
+        return (f"{SCENARIO}.{name}", float, getattr(sc, name),
+                _scenario_check(sc, name, cfg.cylinder.stroke))
     if section not in SECTIONS:
         names = {toml_name(f) for f in dataclasses.fields(cfg)}
         why = (f"{section}.* may not vary: the controller is generated once from the config "
@@ -175,17 +221,61 @@ def _key_type(cfg: Config, sc: Scenario, key: str, text: str) -> tuple[str, type
         raise _bad(text, f"{why}; allowed: plant.KEY, oil.KEY or scenario.KEY")
     if section == "plant" and len(parts) > 2 and parts[1].lower() == "edges":
         parts = parts[:1] + parts[2:]
-    return _config_field(cfg, [section, *parts[1:]], text)
+    name, tp, base, meta = _config_field(cfg, [section, *parts[1:]], text)
+    return name, tp, base, _limits_check(meta)
 
 
 def _number(text: str, arg: str) -> float:
-    try:
-        x = float(arg)
-    except ValueError:
-        x = math.nan
-    if not math.isfinite(x):
-        raise _bad(text, f"got {arg!r}; expected a finite number")
+    x = parse_float(arg)
+    if x is None:
+        raise _bad(text, f"got {arg[:40]!r}; expected a finite number in plain decimal "
+                   "(digits 0-9, e.g. 2.5e6)")
     return x
+
+
+def _check_values(v: "Vary", check: Check) -> None:
+    """The values ``v`` can draw, against its key's limits (see the module docstring)."""
+    a = v.args
+    if v.dist == "choice":
+        ends: list[tuple[float, bool]] = [(float(x), False) for x in a]
+    elif v.dist == "normal":
+        ends = [(float(a[0]), False)]
+    else:
+        lo, hi = ((float(a[0]), float(a[1])) if v.dist in ("uniform", "grid")
+                  else _pct_range(v))
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise _bad(v.text, f"the values would span {lo:g}..{hi:g}; allowed: a finite "
+                       "range inside the key's limits")
+        ends = [(lo, lo < hi), (hi, lo < hi)]
+    if v.tp is int:
+        big = [x for x, _ in ends if abs(x) >= 2.0 ** 53]
+        if big:
+            raise _bad(v.text, f"{big[0]:g} is no whole number a case could hold")
+    for x, ranged in ends:
+        why = check(x, ranged)
+        if why is not None:
+            raise _bad(v.text, f"{v.key} = {x:g} is outside what the key allows; {why}")
+    if v.dist in ("uniform", "grid", "pct") and not math.isfinite(ends[1][0] - ends[0][0]):
+        raise _bad(v.text, f"the values would span {ends[0][0]:g}..{ends[1][0]:g}, a range "
+                   "too wide to draw from; allowed: a range whose width is a finite number")
+    if v.dist == "normal":
+        _check_sigma(v)
+
+
+def _pct_range(v: "Vary") -> tuple[float, float]:
+    base = float(v.base)
+    with np.errstate(over="ignore"):
+        half = float(np.float64(abs(base)) * np.float64(v.args[0]) / 100.0)
+    return base - half, base + half
+
+
+def _check_sigma(v: "Vary") -> None:
+    """A normal's sigma: its draws (to 6 sigma) stay finite."""
+    mu, sigma = float(v.args[0]), float(v.args[1])
+    if not math.isfinite(abs(mu) + 6.0 * sigma):
+        raise _bad(v.text, f"sigma = {sigma:g}: draws of mu +- 6 sigma would overflow; "
+                   "allowed: a sigma the draws stay finite with")
+
 
 
 def parse_vary(text: str, cfg: Config, sc: Scenario) -> Vary:
@@ -195,7 +285,7 @@ def parse_vary(text: str, cfg: Config, sc: Scenario) -> Vary:
     key, dist_text = key.strip(), dist_text.strip()
     if not eq or not key:
         raise _bad(text, "expected KEY=DIST, e.g. plant.c_dt=pct(20)")
-    key, tp, base = _key_type(cfg, sc, key, text)
+    key, tp, base, check = _key_type(cfg, sc, key, text)
     m = re.fullmatch(r"([a-z]+)\((.*)\)", dist_text)
     if not m or m.group(1) not in DISTRIBUTIONS:
         raise _bad(text, f"unknown distribution {dist_text!r}; allowed: "
@@ -207,7 +297,9 @@ def parse_vary(text: str, cfg: Config, sc: Scenario) -> Vary:
             raise _bad(text, "choice needs one or more values, e.g. choice(paper,pcr)")
         if tp is str:
             return Vary(key, text, dist, tuple(raw), tp, base)
-        return Vary(key, text, dist, tuple(_number(text, a) for a in raw), tp, base)
+        v = Vary(key, text, dist, tuple(_number(text, a) for a in raw), tp, base)
+        _check_values(v, check)
+        return v
     if tp is str:
         raise _bad(text, f"{key} is a word ({base!r}); allowed: choice(x,y,...)")
     want = {"normal": 2, "uniform": 2, "pct": 1, "grid": 3}[dist]
@@ -230,7 +322,9 @@ def parse_vary(text: str, cfg: Config, sc: Scenario) -> Vary:
         if n != int(n) or not 1 <= n <= GRID_MAX:
             raise _bad(text, f"grid size n = {raw[2]}; allowed: a whole number 1..{GRID_MAX}")
         args = (args[0], args[1], int(n))
-    return Vary(key, text, dist, args, tp, base)
+    v = Vary(key, text, dist, args, tp, base)
+    _check_values(v, check)
+    return v
 
 
 class NoEffectWarning(UserWarning):
@@ -266,6 +360,12 @@ def parse_all(texts: Sequence[str], cfg: Config, sc: Scenario, n: int) -> list[V
     if n > 1 and out and all(v.is_grid for v in out):
         raise EhssError(f"-n {n}: every --vary is a grid, so the cases of a grid point would "
                         "all be the same; allowed: -n 1, or a random --vary")
+    sizes = [int(v.args[2]) for v in out if v.is_grid]
+    total = math.prod(sizes) * n
+    if total > CASES_MAX:
+        factors = " x ".join([*(f"grid {s}" for s in sizes), f"-n {n}"])
+        raise EhssError(f"the sweep would have {total} cases ({factors}); allowed: at most "
+                        f"{CASES_MAX} cases")
     _warn_no_effect(cfg, out)
     return out
 
@@ -292,9 +392,9 @@ def flow_table_sha256(cfg: Config) -> str | None:
         return None
     path = input_path(cfg, cfg.plant.flow_table)
     try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError as e:
-        raise EhssError(f"plant.flow_table: cannot read {path}: {e.strerror or e}") from None
+        return hashlib.sha256(read_bytes(path, FLOW_TABLE_BYTES_MAX)).hexdigest()
+    except InputFileError as e:
+        raise EhssError(f"plant.flow_table: {path}: {e.detail}") from None
 
 
 def definition(scenario: Scenario, cfg: Config, varies: Sequence[Vary], n: int,

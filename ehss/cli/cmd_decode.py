@@ -5,12 +5,12 @@ folder). Its provenance.json names the DBC the run packed its frames with (ehss.
 the log, checked against the hash recorded), so each signal is scaled as the run's config
 scaled it. Every log format python-can reads is decoded (the reader is chosen by the file
 suffix: .log candump, .asc, .blf, ...). A folder without provenance, or whose provenance.json
-does not match its schema (:data:`ehss.codegen.provenance.SCHEMA`), is refused; so is a DBC or
-log that is not a regular file (nothing is opened that could block or never end).
+does not match its schema, is refused; so is a DBC or log that is not a regular file (nothing
+is opened that could block or never end).
 
-A candump log is read line by line (:func:`candump_frames`): a line that is not a frame (text,
-binary, a bad identifier or data, a line longer than :data:`LINE_BYTES_MAX`) is skipped and
-counted, and the decode goes on; the lines skipped are named by number on stderr at the end.
+A candump log is read line by line: a line that is not a frame (text, binary, a bad identifier
+or data, a line longer than 512 bytes) is skipped and counted, and the decode goes on; the
+lines skipped are named by number on stderr at the end.
 """
 
 from __future__ import annotations

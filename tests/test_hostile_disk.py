@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from ehss import config
-from ehss.hil.scenarios import load as load_scenario
+from ehss.hil.sim.scenarios import load as load_scenario
 from ehss.sweep.runner import Sweep
 
 from .conftest import CONFIGS

@@ -16,7 +16,7 @@ from typing import Iterator
 import pytest
 
 from ehss import config
-from ehss.hil.scenarios import load as load_scenario
+from ehss.hil.sim.scenarios import load as load_scenario
 from ehss.sweep import engine
 from ehss.sweep.runner import Sweep
 

@@ -35,7 +35,7 @@ def load_config(args: argparse.Namespace) -> Config:
 def check_plant_inputs(cfg: Config) -> None:
     """Read the files the plant of ``cfg`` reads (``plant.flow_table`` of a law table), so that
     a bad one is refused before an output folder is made (the grids are kept for the run)."""
-    from ehss.hil.flow_table import load_grids
+    from ehss.hil.sim.flow_table import load_grids
     load_grids(cfg)
 
 

@@ -16,7 +16,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from ehss.config.errors import EhssError, InputFileError
 from ehss.config.files import PLOT_BYTES_MAX, read_bytes
-from ehss.hil.paper import PAPER_MAX_ERROR_MM
+from ehss.hil.sim.paper import PAPER_MAX_ERROR_MM
 
 # id -> title, in page order
 SECTIONS = {

@@ -23,7 +23,7 @@ from typing import Any, Iterator
 from ehss.codegen.dbc import load_dbc
 from ehss.config.errors import EhssError, InputFileError
 from ehss.config.files import DBC_BYTES_MAX, GENERATED_BYTES_MAX, read_bytes
-from ehss.hil.outputs import run_dir_name
+from ehss.hil.sim.outputs import run_dir_name
 
 from .content import (SECTIONS, Report, Section, assemble, can_section, closed_loop_section,
                       files_section, firmware_size_tables, overview, quantities_section)

@@ -58,8 +58,8 @@ from ehss.config import (Config, config_sha256, field_type, in_limits, input_pat
 from ehss.config.errors import EhssError, InputFileError
 from ehss.config.files import FLOW_TABLE_BYTES_MAX, read_bytes
 from ehss.config.numbers import parse_float
-from ehss.hil.scenarios import Scenario
-from ehss.hil.scenarios import from_dict as scenario_from_dict
+from ehss.hil.sim.scenarios import Scenario
+from ehss.hil.sim.scenarios import from_dict as scenario_from_dict
 
 SECTIONS = ("plant", "oil")        # the config sections a case may change
 SCENARIO = "scenario"

@@ -88,6 +88,14 @@ def test_a_sweep_on_a_full_disk_says_how_far_it_got_and_is_marked_incomplete(
     assert sweep_json["complete"] is False and sweep_json["reason"]
 
 
+def test_sim_on_a_full_disk_is_one_line_exit_1_and_leaves_no_temporary(tmp_path: Path) -> None:
+    disk = tmp_path / "disk"
+    doc = run_on_full_disk(disk, 20_000, ["sim", "sine-heavy-load", "--no-plots", "-o",
+                                          str(disk / "sim")])
+    _outcome(doc).refused(1, "No space left on device", str(disk / "sim"))
+    _no_temporaries(doc["left"])
+
+
 def test_a_generated_file_whose_path_is_a_folder_is_one_line_exit_1(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "gen"

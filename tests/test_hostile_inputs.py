@@ -2,7 +2,8 @@
 that is a device, a FIFO, a folder, too big, or another text file altogether. Each is refused
 before it is read (nothing hangs, nothing fills the memory) in one line naming the key or the
 file, exit 2; a flow-table error never quotes the file; ``config --check`` refuses a flow table
-that is not there; ``sim`` with a bad flow table writes nothing."""
+that is not there; ``sim`` with a bad flow table writes nothing; a scenario that asks for more
+simulated time or points than the bounds is refused before anything runs."""
 
 from __future__ import annotations
 
@@ -88,3 +89,24 @@ def test_sim_with_a_bad_flow_table_writes_nothing(
              ).refused(2, "plant.flow_table")
     assert not (tmp_path / "a").exists()
     shutil.rmtree(tmp_path, ignore_errors=True)
+
+
+@pytest.mark.parametrize("argv,fragment", [
+    (["sim", "SCENARIO"], "a run of 5001 simulated seconds; allowed: at most 1000 s"),
+    (["hil", "sine-heavy-load", "--periods", "1000"], "a run of 2001 simulated seconds"),
+    (["sim", "STEADY"], "40000 points; allowed: at most 10000"),
+])
+def test_scenario_work_is_bounded_before_anything_runs(
+        argv: list[str], fragment: str, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    long_sine = tmp_path / "long.toml"
+    long_sine.write_text('kind = "sine"\namplitude_m = 5e-3\nfrequency_hz = 1.0\n'
+                         "center_m = 0.1\nperiods = 5000\n")
+    steady = tmp_path / "steady.toml"
+    inputs, dps = ", ".join(["0.05"] * 200), ", ".join(["1e6"] * 200)
+    steady.write_text(f'kind = "steady"\ncenter_m = 0.1\ninputs = [{inputs}]\n'
+                      f"dps_pa = [{dps}]\n")
+    argv = [{"SCENARIO": str(long_sine), "STEADY": str(steady)}.get(a, a) for a in argv]
+    out = tmp_path / "out"
+    run_main(capsys, [*argv, "-o", str(out)]).refused(2, fragment)
+    assert not out.exists()

@@ -100,6 +100,7 @@ def test_the_total_number_of_cases_is_bounded_before_anything_is_drawn(
     ("plant.c_dt=normal(0.6,1e308)", "sigma"),
     ("plant.c_dt=choice(0.6,1e309)", "finite"),
     ("plant.c_dt=uniform(0.05,0.7)", ">= 0.1 and <= 1"),
+    ("scenario.periods=uniform(1,1000)", "at most 1000 s"),     # 1000 periods of 1 Hz
 ])
 def test_a_distribution_outside_its_key_limits_is_refused_when_parsed(
         vary: str, fragment: str, scenario_file: Path, tmp_path: Path,

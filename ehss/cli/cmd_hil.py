@@ -88,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
     from ehss.hil.rig import hil_run as hil
     from ehss.hil.rig.can_bus import default_bus, parse_bus
     from ehss.hil.rig.plant_on_bus import PeerLost
+    from ehss.hil.sim.scenarios import check_work
     from ehss.hil.sim.scenarios import load as load_scenario
 
     if args.plant_cpu is not None and args.plant != "native":
@@ -98,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args)
     sc = load_scenario(args.scenario, cfg.cylinder.stroke)
     if args.periods is not None:
-        sc = sc.with_(periods=args.periods)
+        sc = check_work(sc.with_(periods=args.periods))
     check_plant_inputs(cfg)
     out = writable_out(Path(args.out) if args.out else Path("build") / "hil" / sc.name)
     ui_of(args).begin(f"running {sc.name} over {bus} ({args.mode}, {args.compensator})")

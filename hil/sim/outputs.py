@@ -10,32 +10,30 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 from pathlib import Path
 from typing import Any, Sequence
 
 from ehss.config import Config
+from ehss.config.errors import IOFailure
+from ehss.config.files import replaced, write_text
 
 from .records import Array, Record
 
 
-def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write_csv(path: Path, cols: dict[str, Array]) -> None:
-    """The columns as CSV, a header row of their names then 9 significant digits a value."""
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """The columns as CSV, a header row of their names then 9 significant digits a value;
+    written whole (:func:`ehss.config.files.replaced`), a failed write an IOFailure naming
+    the file."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise IOFailure(f"{path.parent}: cannot create it: {e.strerror or e}") from None
     names = list(cols)
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", newline="") as fh:
+    with replaced(path) as tmp, tmp.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(names)
         for row in zip(*(cols[n] for n in names)):
             w.writerow([f"{v:.9g}" for v in row])
-    os.replace(tmp, path)
 
 
 def run_dir_name(compensator: bool) -> str:
@@ -50,7 +48,8 @@ def write_outputs(out_dir: str | Path, records: Sequence[Record], *, cfg: Config
     ``summary.json`` is the run's summary for one run, ``{"runs": [...]}`` for several. The
     plots name ``cfg``'s bench and config hash. ``many`` (default: more than one record) says
     the records are of a series of several runs, as when one of them ended the series early.
-    Each file is written to a temporary name and renamed, so none is ever half-written.
+    Each file is written to a temporary name and renamed, so none is ever half-written and no
+    temporary file is left; a failed write (a full disk) is an IOFailure naming the file.
     Returns {"summaries": [...], "plots": [paths], "csv": [paths]}."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -59,11 +58,11 @@ def write_outputs(out_dir: str | Path, records: Sequence[Record], *, cfg: Config
     for rec in records:
         d = out / run_dir_name(rec.compensator) if many else out
         write_csv(d / "run.csv", rec.columns)
-        _write_text(d / "summary.json", json.dumps(rec.summary, indent=2) + "\n")
+        write_text(d / "summary.json", json.dumps(rec.summary, indent=2) + "\n")
         csvs.append(str(d / "run.csv"))
     if many:
-        _write_text(out / "summary.json",
-                    json.dumps({"runs": [r.summary for r in records]}, indent=2) + "\n")
+        write_text(out / "summary.json",
+                   json.dumps({"runs": [r.summary for r in records]}, indent=2) + "\n")
     pngs: list[str] = []
     if plots:
         # matplotlib is imported only when plots are wanted (--no-plots skips its start-up)

@@ -33,6 +33,7 @@ from matplotlib.colors import TABLEAU_COLORS  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from ehss.config import Config, config_sha256  # noqa: E402
+from ehss.config.files import replaced  # noqa: E402
 
 from .records import Record  # noqa: E402
 
@@ -201,11 +202,15 @@ def figures(records: Sequence[Record]) -> dict[str, Builder]:
 
 
 def plot_records(out: Path, records: Sequence[Record], cfg: Config) -> list[Path]:
-    """Write the figures of ``records`` (of a run of ``cfg``) into ``out``; their paths."""
+    """Write the figures of ``records`` (of a run of ``cfg``) into ``out``, each whole (a
+    temporary name, then a rename); their paths."""
     paths = []
     for name, build in figures(records).items():
         fig = build(cfg, records)
-        fig.savefig(out / name, dpi=110, bbox_inches="tight")
-        plt.close(fig)
+        try:
+            with replaced(out / name) as tmp:
+                fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
+        finally:
+            plt.close(fig)
         paths.append(out / name)
     return paths

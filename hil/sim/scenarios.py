@@ -18,9 +18,12 @@ start of the run (the start of settling), warming or cooling linearly to ``oil_t
 its end (:attr:`Scenario.run_s`); with only the start, the oil stays there; without either it
 stays at the config's ``oil.temperature_c``. The plant follows it (:mod:`ehss.hil.sim.plant`).
 
-A scenario is named by its file stem (``sine-heavy-load``) or given as a path to a TOML file.
-Unknown keys, missing keys and bad values are an :class:`~ehss.config.errors.EhssError`
-naming them.
+A scenario is named by its file stem (``sine-heavy-load``) or given as a path to a TOML file
+(a regular file of at most 1 MiB). Unknown keys, missing keys and bad values are an
+:class:`~ehss.config.errors.EhssError` naming them. The work a scenario asks for is bounded
+(:func:`check_work`): at most :data:`RUN_S_MAX` simulated seconds a run (a sine's settling and
+periods, a steady test's points times ``hold_s``; a run's records take about 0.2 MB a simulated
+second, docs/limits.md) and :data:`POINTS_MAX` points of a steady test.
 """
 
 from __future__ import annotations
@@ -32,10 +35,13 @@ from pathlib import Path
 from typing import Any
 
 from ehss.config import Oil
-from ehss.config.errors import EhssError
+from ehss.config.errors import EhssError, InputFileError
+from ehss.config.files import SCENARIO_BYTES_MAX, read_text
 from ehss.config.resources import package_dir
 
 SCENARIO_DIR = package_dir("ehss.hil.sim") / "scenarios"
+RUN_S_MAX = 1000.0      # simulated seconds a run: its records take ~0.2 GB (docs/limits.md)
+POINTS_MAX = 10_000     # (input, drop) points of a steady test
 
 _COMMON = {"kind", "description", "center_m", "relief_extend_pa", "relief_retract_pa", "force_n"}
 _KEYS = {
@@ -168,7 +174,7 @@ def from_dict(name: str, data: dict[str, Any], stroke_m: float | None = None) ->
                 allowed = "-1 <= u <= 1" if k == "inputs" else "dp > 0 Pa"
                 raise EhssError(f"scenario {name}: {k}: got {bad[0]!r}; allowed: {allowed}")
             kw[k] = out
-    sc = Scenario(**kw)
+    sc = check_work(Scenario(**kw))
     if sc.kind == "steady" and sc.measure_s >= sc.hold_s:
         raise EhssError(f"scenario {name}: measure_s: got {sc.measure_s:g} s with hold_s = "
                         f"{sc.hold_s:g} s; allowed: measure_s < hold_s")
@@ -179,6 +185,21 @@ def from_dict(name: str, data: dict[str, Any], stroke_m: float | None = None) ->
             raise EhssError(f"scenario {name}: center_m/amplitude_m: the motion "
                             f"{lo_m:g}..{hi_m:g} m leaves the stroke; allowed: within "
                             f"0..{stroke_m:g} m (cylinder.stroke)")
+    return sc
+
+
+def check_work(sc: Scenario) -> Scenario:
+    """``sc`` once the work it asks for is within the bounds (see the module docstring)."""
+    points = len(sc.inputs) * len(sc.dps_pa)
+    if sc.kind == "steady" and points > POINTS_MAX:
+        raise EhssError(f"scenario {sc.name}: inputs x dps_pa: {points} points; allowed: at "
+                        f"most {POINTS_MAX}")
+    work_s = sc.run_s if sc.kind == "sine" else points * sc.hold_s
+    if not work_s <= RUN_S_MAX:
+        what = "settle_s + periods / frequency_hz" if sc.kind == "sine" else \
+            "points x hold_s"
+        raise EhssError(f"scenario {sc.name}: {what}: a run of {work_s:g} simulated seconds; "
+                        f"allowed: at most {RUN_S_MAX:g} s")
     return sc
 
 
@@ -193,7 +214,10 @@ def load(name_or_path: str, stroke_m: float | None = None) -> Scenario:
             raise EhssError(f"scenario: got {name_or_path!r}; allowed: "
                             f"{', '.join(available())} or a path to a .toml file")
     try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
-        raise EhssError(f"scenario {name}: cannot read {path}: {e}") from None
+        data = tomllib.loads(read_text(path, SCENARIO_BYTES_MAX))
+    except InputFileError as e:
+        raise EhssError(f"scenario {name}: {e}") from None
+    except (tomllib.TOMLDecodeError, RecursionError) as e:
+        raise EhssError(f"scenario {name}: cannot read {path}: "
+                        f"{str(e)[:200] if str(e) else 'nested too deeply'}") from None
     return from_dict(name, data, stroke_m)

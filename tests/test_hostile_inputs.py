@@ -41,7 +41,8 @@ def test_a_config_that_is_no_regular_file_or_too_big_is_refused_unread(
     argv = [*command, str(cfg)] + (["-o", str(tmp_path / "gen")] if command == ["generate"]
                                    else [])
     line = run_child(argv, timeout_s=60).refused(2, str(cfg))
-    assert ("regular file" in line) != (kind == "sparse 200 MB")
+    assert ("allowed: a regular file" in line if kind != "sparse 200 MB"
+            else "allowed: at most 1 MiB" in line), line
     assert not (tmp_path / "gen").exists()
 
 

@@ -25,7 +25,7 @@ venv: $(VENV)/.stamp
 # the ARM cross toolchain the report's firmware section names what to install (make system).
 demo: venv
 	$(EHSS) demo --config $(CONFIG)
-	$(EHSS) report $(CONFIG) --runs build/demo -o build/demo/report.html
+	$(EHSS) report $(CONFIG) --runs build/demo -o build/demo/report.html --force
 
 # The Debian packages the tests need (compilers, ARM toolchain, qemu, can-utils): installed
 # with apt-get where missing, a no-op when present.

@@ -32,7 +32,8 @@ from ehss.config.errors import EhssError
 
 from .console import ui_of
 from .options import (add_compensator_option, add_config_option, bounded_int,
-                      compensator_runs, load_config, positive_float, writable_out)
+                      check_plant_inputs, compensator_runs, load_config, positive_float,
+                      writable_out)
 from .runs import (fault_lines, plots_written, runs_table, write_partial_provenance,
                    write_run_provenance)
 
@@ -91,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
     from ehss.hil.rig import hil_run as hil
     from ehss.hil.rig.can_bus import default_bus, parse_bus
     from ehss.hil.rig.plant_on_bus import PeerLost
+    from ehss.hil.sim.scenarios import check_work
     from ehss.hil.sim.scenarios import load as load_scenario
 
     if args.plant_cpu is not None and args.plant != "native":
@@ -104,7 +106,8 @@ def run(args: argparse.Namespace) -> int:
         if sc.kind != "sine":
             raise EhssError(f"--periods: scenario {sc.name} is of kind {sc.kind!r}; allowed: "
                             "only with a sine scenario")
-        sc = sc.with_(periods=args.periods)
+        sc = check_work(sc.with_(periods=args.periods))
+    check_plant_inputs(cfg)
     out = writable_out(Path(args.out) if args.out else Path("build") / "hil" / sc.name)
     ui_of(args).begin(f"running {sc.name} over {bus} ({args.mode}, {args.compensator})")
     try:

@@ -5,16 +5,19 @@ needs (the oil, valve, supply, cylinder, sensors, controller, and the simulated 
 default load cylinder), the optional ones commented out with their defaults, and above every
 key what it is, its unit and its limits (from the config's own metadata, as docs/config.md);
 its header points at docs/scenarios.md for what a run applies to the axis. To edit for the
-user's own valve, cylinder, sensors and bus. An existing file is never overwritten.
+user's own valve, cylinder, sensors and bus. An existing file is never overwritten; the file is
+written whole or not at all (a failed write is one line naming it, exit code 1).
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 from pathlib import Path
 from typing import Any
 
-from ehss.config.errors import EhssError
+from ehss.config.errors import EhssError, IOFailure
+from ehss.config.files import write_text
 
 from .console import ui_of
 
@@ -41,12 +44,17 @@ def run(args: argparse.Namespace) -> int:
     from ehss.config.resources import example_config
 
     text = starter(load(example_config()), FILES[0])
+    made = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
-        with open(out / FILES[0], "x", encoding="utf-8") as f:
-            f.write(text)
     except OSError as e:
-        raise EhssError(f"DIR {out}: cannot write: {e.strerror or e}") from None
+        raise IOFailure(f"DIR {out}: cannot create it: {e.strerror or e}") from None
+    try:
+        write_text(out / FILES[0], text)
+    except IOFailure:
+        if made:
+            shutil.rmtree(out, ignore_errors=True)
+        raise
     ui = ui_of(args)
     written = [out / n for n in FILES]
     nxt = f"ehss generate {out / FILES[0]} -o {out / 'gen'}"

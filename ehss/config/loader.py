@@ -38,7 +38,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .cross_checks import BXCAN_PRESCALER_MAX, PLANT_SUBSTEPS_MAX, RK4_STEP_RATE_MAX, check
-from .errors import ConfigError, DeprecatedKeyWarning
+from .errors import ConfigError, DeprecatedKeyWarning, InputFileError
+from .files import CONFIG_BYTES_MAX, FLOW_TABLE_BYTES_MAX, read_bytes, regular_file
 from .schema import (PERIODIC_MESSAGES, PLANT_EDGES, SCALARS, SECTIONS, STATUS_EVERY_MAX, Can,
                      CanMessage, Config, Controller, Firmware, Oil, PlantEdge, ValveEdge,
                      Viscosity, _join, can_defaults, field_type, input_path, key, old_name,
@@ -50,8 +51,8 @@ __all__ = [
     "PLANT_EDGES", "SCALARS", "SECTIONS", "STATUS_EVERY_MAX", "Can", "CanMessage", "Config",
     "Controller", "Firmware", "Oil", "PlantEdge", "ValveEdge", "Viscosity", "field_type",
     "input_path", "key", "old_name", "source_dir", "toml_name", "with_source_dir",
-    "ConfigError", "show", "number_text", "limits_text", "from_dict", "loads", "load",
-    "to_dict", "config_sha256"]
+    "ConfigError", "show", "number_text", "limits_text", "in_limits", "from_dict", "loads",
+    "load", "to_dict", "config_sha256"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -113,7 +114,8 @@ def limits_text(meta: Mapping[str, Any]) -> str:
     return text
 
 
-def _in_limits(value: float, meta: Mapping[str, Any]) -> bool:
+def in_limits(value: float, meta: Mapping[str, Any]) -> bool:
+    """Whether a number is inside a key's limits (its field metadata)."""
     if meta.get("zero") and value == 0:
         return True
     checks = (("gt", lambda b: value > b), ("ge", lambda b: value >= b),
@@ -140,7 +142,7 @@ def _check_scalar(key_: str, value: Any, tp: Any, meta: Mapping[str, Any]) -> An
     elif tp is str:
         if not isinstance(value, str):
             raise ConfigError(key_, f"got {show(value)}; expected a string")
-    if tp in (float, int) and not _in_limits(value, meta):
+    if tp in (float, int) and not in_limits(value, meta):
         unit = f" {meta['unit']}" if meta.get("unit") else ""
         raise ConfigError(key_, f"got {show(value)}{unit}; allowed: {limits_text(meta)}")
     pattern = meta.get("pattern")
@@ -226,18 +228,27 @@ def loads(text: str, where: str = "config") -> Config:
 
 
 def load(path: str | Path) -> Config:
-    """Read and validate a TOML config file."""
+    """Read and validate a TOML config file (a regular file of at most
+    :data:`~ehss.config.files.CONFIG_BYTES_MAX` bytes); a ``plant.flow_table`` it names must
+    be a regular file (its contents are read where the table is used)."""
     p = Path(path)
     try:
-        raw = p.read_bytes()
-    except OSError as e:
-        raise ConfigError(str(path), f"cannot read config: {e.strerror or e}") from None
+        raw = read_bytes(p, CONFIG_BYTES_MAX)
+    except InputFileError as e:
+        raise ConfigError(str(path), f"cannot read config: {e.detail}") from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
         raise ConfigError(str(path), f"not valid TOML: not UTF-8 ({e.reason} at byte "
                           f"{e.start})") from None
-    return with_source_dir(loads(text, str(path)), str(p.resolve().parent))
+    cfg = with_source_dir(loads(text, str(path)), str(p.resolve().parent))
+    if cfg.plant.flow_table:
+        table = input_path(cfg, cfg.plant.flow_table)
+        try:
+            regular_file(table, FLOW_TABLE_BYTES_MAX)
+        except InputFileError as e:
+            raise ConfigError("plant.flow_table", f"{table}: {e.detail}") from None
+    return cfg
 
 
 def to_dict(cfg: Config) -> dict[str, Any]:

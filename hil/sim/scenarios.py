@@ -30,9 +30,13 @@ settling), warming or cooling linearly to ``oil_temp_end_c`` at its end (:attr:`
 with only the start, the oil stays there; without either it stays at the config's
 ``oil.temperature_c``. The plant follows it (:mod:`ehss.hil.sim.plant`).
 
-A scenario is named by its file stem (``sine-heavy-load``) or given as a path to a TOML file;
-file paths inside it are relative to its folder. Unknown keys, missing keys and bad values are
-an :class:`~ehss.config.errors.EhssError` naming them.
+A scenario is named by its file stem (``sine-heavy-load``) or given as a path to a TOML file
+(a regular file of at most 1 MiB); file paths inside it are relative to its folder. Unknown
+keys, missing keys and bad values are an :class:`~ehss.config.errors.EhssError` naming them.
+The work a scenario asks for is bounded (:func:`check_work`): at most :data:`RUN_S_MAX`
+simulated seconds a run (settling and the loop's run, a steady test's points times
+``hold_s``; a run's records take about 0.2 MB a simulated second, docs/limits.md) and
+:data:`POINTS_MAX` points of a steady test.
 """
 
 from __future__ import annotations
@@ -46,13 +50,16 @@ from pathlib import Path
 from typing import Any
 
 from ehss.config import Oil
-from ehss.config.errors import EhssError
+from ehss.config.errors import EhssError, InputFileError
+from ehss.config.files import SCENARIO_BYTES_MAX, read_text
 from ehss.config.resources import package_dir
 
 from .move_plan import Plan, plan
 from .profile_file import read_series
 
 SCENARIO_DIR = package_dir("ehss.hil.sim") / "scenarios"
+RUN_S_MAX = 1000.0      # simulated seconds a run: its records take ~0.2 GB (docs/limits.md)
+POINTS_MAX = 10_000     # (input, drop) points of a steady test
 
 LOOP_KINDS = ("sine", "step", "move", "profile")     # runs of the position loop
 KINDS = (*LOOP_KINDS, "steady")
@@ -79,7 +86,6 @@ _REQUIRED = {
 # a profile's temperatures lie where the config's oil.temperature_c may
 _OIL_TEMP = next(f for f in fields(Oil) if f.name == "temperature_c").metadata
 OIL_TEMP_MIN_C, OIL_TEMP_MAX_C = float(_OIL_TEMP["ge"]), float(_OIL_TEMP["le"])
-MAX_RUN_S = 3600.0      # the longest recorded run (s): an hour of control periods
 MAX_REPEAT = 1000       # the most repeats of a move sequence
 MAX_POINTS = 1000       # the most points of a move
 
@@ -292,7 +298,7 @@ def from_dict(name: str, data: dict[str, Any], stroke_m: float | None = None,
             kw[k] = _number(name, k, data[k], gt=0.0 if k in _POSITIVE else None,
                             ge=0.0 if k in _NONNEG else None)
     if "duration_s" in kw:
-        kw["length_s"] = _number(name, "duration_s", kw.pop("duration_s"), le=MAX_RUN_S)
+        kw["length_s"] = _number(name, "duration_s", kw.pop("duration_s"), le=RUN_S_MAX)
     if "oil_temp_end_c" in data and "oil_temp_start_c" not in data:
         raise EhssError(f"scenario {name}: oil_temp_end_c: given without oil_temp_start_c; "
                         "allowed: both (a profile), only the start (a constant) or neither")
@@ -325,7 +331,7 @@ def from_dict(name: str, data: dict[str, Any], stroke_m: float | None = None,
         ts = tuple(t - t0 for t in cols["t_s"])
         kw.update(profile_file=str(data["profile_file"]), profile_t_s=ts,
                   profile_ref_m=cols["ref_m"], length_s=_number(
-                      name, "profile_file (its time span)", ts[-1], le=MAX_RUN_S))
+                      name, "profile_file (its time span)", ts[-1], le=RUN_S_MAX))
         if "force_n" in cols:
             if "force_profile" in data:
                 raise EhssError(f"scenario {name}: force_profile: given with a force_n column "
@@ -344,23 +350,23 @@ def from_dict(name: str, data: dict[str, Any], stroke_m: float | None = None,
         if kw["from_m"] == kw["to_m"]:
             raise EhssError(f"scenario {name}: to_m: equal to from_m ({kw['to_m']:g} m); "
                             "allowed: a step of some size")
-    sc = Scenario(**kw)
+    sc = check_work(Scenario(**kw))
     if sc.kind == "steady" and sc.measure_s >= sc.hold_s:
         raise EhssError(f"scenario {name}: measure_s: got {sc.measure_s:g} s with hold_s = "
                         f"{sc.hold_s:g} s; allowed: measure_s < hold_s")
     if sc.kind == "sine":
         _within(name, "center_m/amplitude_m", sc.center_m - sc.amplitude_m,
                 sc.center_m + sc.amplitude_m, stroke_m)
-        if sc.duration_s > MAX_RUN_S:
+        if sc.duration_s > RUN_S_MAX:
             raise EhssError(f"scenario {name}: periods: {sc.duration_s:g} s of sine; allowed: "
-                            f"at most {MAX_RUN_S:g} s")
+                            f"at most {RUN_S_MAX:g} s")
     elif sc.kind == "step":
         _within(name, "from_m/to_m", min(sc.from_m, sc.to_m), max(sc.from_m, sc.to_m), stroke_m)
     elif sc.kind == "move":
         _within(name, "positions_m", min(sc.positions_m), max(sc.positions_m), stroke_m)
-        if sc.plan.duration > MAX_RUN_S:
+        if sc.plan.duration > RUN_S_MAX:
             raise EhssError(f"scenario {name}: repeat: the moves take {sc.plan.duration:g} s; "
-                            f"allowed: at most {MAX_RUN_S:g} s")
+                            f"allowed: at most {RUN_S_MAX:g} s")
         sc = sc.with_(length_s=sc.plan.duration)
     elif sc.kind == "profile":
         _within(name, "profile_file ref_m", min(sc.profile_ref_m), max(sc.profile_ref_m),
@@ -386,6 +392,21 @@ def _move(name: str, data: dict[str, Any], kw: dict[str, Any]) -> None:
         kw["repeat"] = r
 
 
+def check_work(sc: Scenario) -> Scenario:
+    """``sc`` once the work it asks for is within the bounds (see the module docstring)."""
+    points = len(sc.inputs) * len(sc.dps_pa)
+    if sc.kind == "steady" and points > POINTS_MAX:
+        raise EhssError(f"scenario {sc.name}: inputs x dps_pa: {points} points; allowed: at "
+                        f"most {POINTS_MAX}")
+    work_s = points * sc.hold_s if sc.kind == "steady" else sc.run_s
+    if not work_s <= RUN_S_MAX:
+        what = {"steady": "points x hold_s",
+                "sine": "settle_s + periods / frequency_hz"}.get(sc.kind, "settle_s + its run")
+        raise EhssError(f"scenario {sc.name}: {what}: a run of {work_s:g} simulated seconds; "
+                        f"allowed: at most {RUN_S_MAX:g} s")
+    return sc
+
+
 def load(name_or_path: str, stroke_m: float | None = None) -> Scenario:
     """A scenario by name (``hil/sim/scenarios/<name>.toml``) or by path to a TOML file."""
     p = Path(name_or_path)
@@ -397,7 +418,10 @@ def load(name_or_path: str, stroke_m: float | None = None) -> Scenario:
             raise EhssError(f"scenario: got {name_or_path!r}; allowed: "
                             f"{', '.join(available())} or a path to a .toml file")
     try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
-        raise EhssError(f"scenario {name}: cannot read {path}: {e}") from None
+        data = tomllib.loads(read_text(path, SCENARIO_BYTES_MAX))
+    except InputFileError as e:
+        raise EhssError(f"scenario {name}: {e}") from None
+    except (tomllib.TOMLDecodeError, RecursionError) as e:
+        raise EhssError(f"scenario {name}: cannot read {path}: "
+                        f"{str(e)[:200] if str(e) else 'nested too deeply'}") from None
     return from_dict(name, data, stroke_m, path.parent)

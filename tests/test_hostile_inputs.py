@@ -1,0 +1,113 @@
+"""Input files that are not what they claim: a config or a flow table (``plant.flow_table``)
+that is a device, a FIFO, a folder, too big, or another text file altogether. Each is refused
+before it is read (nothing hangs, nothing fills the memory) in one line naming the key or the
+file, exit 2; a flow-table error never quotes the file; ``config --check`` refuses a flow table
+that is not there; ``sim`` with a bad flow table writes nothing; a scenario that asks for more
+simulated time or points than the bounds is refused before anything runs."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+from .conftest import EXAMPLES
+from .hostile import run_child, run_main
+
+SPECIAL = ["/dev/zero", "fifo", "folder", "sparse 200 MB"]
+
+
+def _special(tmp_path: Path, kind: str, name: str) -> Path:
+    p = tmp_path / name
+    if kind == "/dev/zero":
+        p.symlink_to("/dev/zero")
+    elif kind == "fifo":
+        os.mkfifo(p)
+    elif kind == "folder":
+        p.mkdir()
+    else:
+        with open(p, "wb") as f:
+            f.truncate(200 << 20)
+    return p
+
+
+@pytest.mark.parametrize("kind", SPECIAL)
+@pytest.mark.parametrize("command", [["config", "--check"], ["generate"]])
+def test_a_config_that_is_no_regular_file_or_too_big_is_refused_unread(
+        kind: str, command: list[str], tmp_path: Path) -> None:
+    cfg = _special(tmp_path, kind, "bench.toml")
+    argv = [*command, str(cfg)] + (["-o", str(tmp_path / "gen")] if command == ["generate"]
+                                   else [])
+    line = run_child(argv, timeout_s=60).refused(2, str(cfg))
+    assert ("allowed: a regular file" in line if kind != "sparse 200 MB"
+            else "allowed: at most 1 MiB" in line), line
+    assert not (tmp_path / "gen").exists()
+
+
+def _table_config(tmp_path: Path, table: str) -> Path:
+    text = (EXAMPLES / "flowtest-table.toml").read_text()
+    cfg = tmp_path / "table.toml"
+    cfg.write_text(text.replace('flow_table = "flowtest.csv"', f"flow_table = {table!r}"))
+    assert f"flow_table = {table!r}" in cfg.read_text()
+    return cfg
+
+
+@pytest.mark.parametrize("kind", SPECIAL)
+def test_a_flow_table_that_is_no_regular_file_or_too_big_is_refused_unread(
+        kind: str, tmp_path: Path) -> None:
+    table = _special(tmp_path, kind, "table.csv")
+    cfg = _table_config(tmp_path, str(table))
+    run_child(["config", "--check", str(cfg)], timeout_s=60).refused(2, "plant.flow_table",
+                                                                     str(table))
+
+
+def test_a_flow_table_of_another_file_names_the_key_and_quotes_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    secret = tmp_path / "passwd"
+    secret.write_text("root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1:daemon:/usr/sbin\n")
+    cfg = _table_config(tmp_path, str(secret))
+    line = run_main(capsys, ["config", "--check", str(cfg)]).refused(2, "plant.flow_table")
+    line = line.replace(str(secret), "TABLE")
+    assert "root" not in line and "daemon" not in line and "bash" not in line
+
+
+def test_config_check_refuses_a_missing_flow_table(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = _table_config(tmp_path, "nowhere.csv")
+    run_main(capsys, ["config", "--check", str(cfg)]).refused(2, "plant.flow_table",
+                                                              "nowhere.csv")
+
+
+def test_sim_with_a_bad_flow_table_writes_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.csv"
+    bad.write_text("edge,spool,dp_pa,q_m3s\nPA,0.5,1e6,not-a-number\n")
+    cfg = _table_config(tmp_path, str(bad))
+    out = tmp_path / "a" / "out"
+    run_main(capsys, ["sim", "sine-heavy-load", "--config", str(cfg), "-o", str(out)]
+             ).refused(2, "plant.flow_table")
+    assert not (tmp_path / "a").exists()
+    shutil.rmtree(tmp_path, ignore_errors=True)
+
+
+@pytest.mark.parametrize("argv,fragment", [
+    (["sim", "SCENARIO"], "a run of 5001 simulated seconds; allowed: at most 1000 s"),
+    (["hil", "sine-heavy-load", "--periods", "1000"], "a run of 2001 simulated seconds"),
+    (["sim", "STEADY"], "40000 points; allowed: at most 10000"),
+])
+def test_scenario_work_is_bounded_before_anything_runs(
+        argv: list[str], fragment: str, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    long_sine = tmp_path / "long.toml"
+    long_sine.write_text('kind = "sine"\namplitude_m = 5e-3\nfrequency_hz = 1.0\n'
+                         "center_m = 0.1\nperiods = 5000\n")
+    steady = tmp_path / "steady.toml"
+    inputs, dps = ", ".join(["0.05"] * 200), ", ".join(["1e6"] * 200)
+    steady.write_text(f'kind = "steady"\ncenter_m = 0.1\ninputs = [{inputs}]\n'
+                      f"dps_pa = [{dps}]\n")
+    argv = [{"SCENARIO": str(long_sine), "STEADY": str(steady)}.get(a, a) for a in argv]
+    out = tmp_path / "out"
+    run_main(capsys, [*argv, "-o", str(out)]).refused(2, fragment)
+    assert not out.exists()

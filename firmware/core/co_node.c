@@ -4,7 +4,7 @@
  */
 #include "co_node.h"
 
-#if EHSS_CTRL_API_VERSION != 2
+#if EHSS_CTRL_API_VERSION != 3
 #error "ehss_ctrl.h has another API version than firmware/core expects: regenerate"
 #endif
 

@@ -50,8 +50,6 @@
 #define EHSS_KQ_Q 3958121064u
 #define EHSS_KQ_SHIFT 28u
 #define EHSS_U_LIMIT 32767u
-/* |P term| is held at 2 U_LIMIT before the sum: |u_ff| <= U_LIMIT, so the sum saturates alike. */
-#define EHSS_P_HOLD 65534u
 /* P_1 bound (ehss_p1_bound): F1 = ceil(F / (A_a lsb)), R_Q = ceil(A_b / A_a 2^16), TOL = 1 + ceil(margin / lsb). */
 #define EHSS_P1_F_COUNTS 25000u
 #define EHSS_P1_R_Q 44984u
@@ -630,21 +628,11 @@ int16_t ehss_loop_step(ehss_loop_t *loop, int32_t ref_counts, int32_t pos_counts
         uint32_t mag = (e < 0) ? (uint32_t)(-e) : (uint32_t)e;
         uint64_t v = (((uint64_t)mag * EHSS_KQ_Q) + ((uint64_t)1u << (EHSS_KQ_SHIFT - 1u)))
                      >> EHSS_KQ_SHIFT;
-        int32_t sum;
-        if (v > EHSS_P_HOLD) {
-            v = EHSS_P_HOLD;  /* the sum saturates either way */
-        }
-        sum = (e < 0) ? -(int32_t)v : (int32_t)v;  /* v <= 2 U_LIMIT */
-        if (sum > (int32_t)EHSS_U_LIMIT) {
-            sum = (int32_t)EHSS_U_LIMIT;
+        if (v > EHSS_U_LIMIT) {
+            v = EHSS_U_LIMIT;  /* without the feedforward the P term alone saturates */
             flags = (uint8_t)(flags | EHSS_FLAG_P_SAT);
-        } else if (sum < -(int32_t)EHSS_U_LIMIT) {
-            sum = -(int32_t)EHSS_U_LIMIT;
-            flags = (uint8_t)(flags | EHSS_FLAG_P_SAT);
-        } else {
-            /* within the limit */
         }
-        u_dem = (int16_t)sum;  /* |sum| <= EHSS_U_LIMIT */
+        u_dem = (int16_t)((e < 0) ? -(int32_t)v : (int32_t)v);  /* v <= EHSS_U_LIMIT */
         if (loop->compensator_on != 0u) {
             int32_t raw = ehss_active_drop(u_dem, p1, ps, pr);
             if (raw < EHSS_D_MIN) {

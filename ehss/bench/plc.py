@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from ehss.codegen.design import design
 from ehss.codegen.render import render_plc
-from ehss.codegen.st_parse import parse
+from ehss.codegen.st_parse import parse, require_tools
 from ehss.codegen.st_verify import check_compensator, check_loop
 from ehss.config import Config
 from ehss.config.tables import table
@@ -18,6 +18,7 @@ LANES = 200
 
 
 def bench(cfg: Config) -> Result:
+    require_tools()
     d = design(cfg)
     tree = parse(render_plc(d)["ehss_ctrl.st"])
     _checks, comp = check_compensator(d, tree, None, N_VECTORS, 1)

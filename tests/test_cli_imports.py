@@ -39,7 +39,9 @@ def test_generate_imports_no_plotting_table_file_or_cluster_library(tmp_path: Pa
 def test_verify_imports_no_plotting_table_file_or_cluster_library() -> None:
     loaded = set(heavy_imported(["verify", str(CONFIGS["bench"])]))
     assert not loaded & NONE_FOR_CODE, loaded
-    assert "cffi" in loaded      # it built and ran the generated C: the probe sees its imports
+    # it generated the C (jinja2) and swept the envelope (numpy): the probe sees its imports
+    # (cffi itself only where the build was not cached yet)
+    assert {"jinja2", "numpy"} <= loaded
 
 
 @pytest.mark.parametrize("argv, loaded", [

@@ -137,7 +137,7 @@ def test_size_report_adds_up(built: BuildResult) -> None:
     assert built.settings.stack_bytes <= reserve < built.settings.stack_bytes + 8
     core = rep["controller_core"]
     assert core["text"] == objs["ehss_ctrl.o"]["text"] > 0
-    # the aim: controller core under 2 KB of flash (the object; libgcc helpers that
+    # the aim: controller core under 2 KB of flash (the object; libgcc helpers that
     # ARMv6-M needs for division and 64-bit products are reported beside it)
     assert core["text"] + core["data"] < 2048
     assert core["flash"] == core["text"] + core["data"] + core["helpers_text"]

@@ -430,7 +430,7 @@ def test_cli_refuses_data_that_identify_nothing_writing_nothing(tmp_path: Path,
     assert not out.exists() and not list(out.parent.glob("*"))
 
 
-# the issue's valve: sharp underlap edges of the paper's law
+# a valve of sharp underlap edges and the paper's law
 SHARP = PlantEdge(C_dt=0.66, R_c=120.0, underlap=0.01)
 # a valve of the critical-pressure law with a rounded underlap
 PCR = PlantEdge(law="pcr", C_dt=0.64, p_cr_pa=0.3e6, underlap=0.015)
@@ -466,7 +466,8 @@ def test_the_data_choose_the_edge_model(tmp_path: Path, bench_cfg: Config, truth
 
 def test_law_and_edges_fix_the_model(tmp_path: Path, bench_cfg: Config) -> None:
     """--law/--edges leave one candidate: on the sharp valve, rounded paper edges are fitted
-    as asked, and come out worse than the data's own model (the misfit the issue saw)."""
+    as asked, and come out worse than the data's own model (a rounded fit of sharp data
+    misfits)."""
     rows = synthetic.sample(_valve(bench_cfg, SHARP, "sharp"), edges=("PA",), seed=1)
     test = _test(tmp_path, rows)
     forced = fit.identify(test, bench_cfg, laws=("paper",), shapes=("rounded",))

@@ -53,9 +53,10 @@ def ff_cfg(request: pytest.FixtureRequest, bench_cfg: config.Config,
 
 def test_the_bound_allows_every_static_state_of_a_load_in_range(axis_cfg: config.Config
                                                                  ) -> None:
-    """The issue's axis without a declared force: retracting under 42 kN (inside P_S A_a), the
-    A chamber holds (F + A_b P_2) / A_a with P_2 up to P_S, 24.3 MPa, above P_S = 16 MPa; the
-    bound at every supply reading allows it, and the pressures a load of P_S A_a can make."""
+    """The 16 MPa axis (examples/axis-16mpa.toml) without a declared force: retracting under
+    42 kN (inside P_S A_a), the A chamber holds (F + A_b P_2) / A_a with P_2 up to P_S,
+    24.3 MPa, above P_S = 16 MPa; the bound at every supply reading allows it, and the
+    pressures a load of P_S A_a can make."""
     d = design.design(axis_cfg)
     pl, cyl, lsb = d.plausibility, axis_cfg.cylinder, axis_cfg.sensors.pressure.lsb_pa
     assert not pl.force_declared and pl.force_n == pytest.approx(16e6 * cyl.area_a)

@@ -70,6 +70,12 @@ class MsgSpec:
     receivers: tuple[str, ...]
     comment: str
     signals: tuple[SigSpec, ...]
+    length: int = FRAME_LEN  # data bytes
+
+    @property
+    def period_us(self) -> int:
+        """The period in whole microseconds (every ehss period is one: ehss.config)."""
+        return round(self.period_s * 1e6)
 
 
 def _tidy(x: float) -> float:
@@ -293,6 +299,9 @@ def build_database(cfg: Config) -> Any:
     defs["GenMsgCycleTime"] = DbcAttributeDefinition(
         "GenMsgCycleTime", default_value=0, kind="BO_", type_name="INT", minimum=0,
         maximum=65535)
+    defs[CYCLE_TIME_US] = DbcAttributeDefinition(
+        CYCLE_TIME_US, default_value=0, kind="BO_", type_name="INT", minimum=0,
+        maximum=CYCLE_TIME_US_MAX)
     defs["EHSS_E2EDataID"] = DbcAttributeDefinition(
         "EHSS_E2EDataID", default_value=0, kind="BO_", type_name="INT", minimum=0,
         maximum=65535)
@@ -322,9 +331,10 @@ def build_database(cfg: Config) -> Any:
                 receivers=list(m.receivers)))
         attrs: OrderedDict[str, Any] = OrderedDict()
         attrs["EHSS_E2EDataID"] = DbcAttribute(m.data_id, defs["EHSS_E2EDataID"])
+        attrs[CYCLE_TIME_US] = DbcAttribute(m.period_us, defs[CYCLE_TIME_US])
         messages.append(Message(
-            m.frame_id, m.name, FRAME_LEN, sigs, comment=m.comment, senders=[m.sender],
-            cycle_time=int(round(m.period_s * 1000)) or 1,
+            m.frame_id, m.name, m.length, sigs, comment=m.comment, senders=[m.sender],
+            cycle_time=m.period_us // 1000 if m.period_us % 1000 == 0 else None,
             dbc_specifics=DbcSpecifics(attributes=attrs), strict=True))
     ctrl_attrs: OrderedDict[str, Any] = OrderedDict()
     ctrl_attrs["EHSS_TimeoutPeriods"] = DbcAttribute(cfg.can.timeout_periods,
@@ -346,6 +356,23 @@ def build_database(cfg: Config) -> Any:
 def banner(cfg: Config) -> tuple[str, ...]:
     """The generated files' banner (:func:`ehss.codegen.templating.banner_lines`) for cfg."""
     return banner_lines(__version__, config_sha256(cfg))
+
+
+# Every periodic message's exact period: GenMsgCycleTime holds whole milliseconds only (and is
+# left out where the period is not one), this attribute the microseconds.
+CYCLE_TIME_US = "EHSS_CycleTimeUs"
+CYCLE_TIME_US_MAX = 2 ** 31 - 1
+
+
+def period_us(msg: Any) -> int | None:
+    """The period of a loaded DBC message (cantools) in microseconds: its EHSS_CycleTimeUs,
+    else its GenMsgCycleTime in ms, else None (not periodic, or a DBC that does not say)."""
+    attrs = msg.dbc.attributes if msg.dbc is not None else {}
+    us = attrs[CYCLE_TIME_US].value if CYCLE_TIME_US in attrs else None
+    if isinstance(us, int) and us > 0:
+        return us
+    ms = msg.cycle_time
+    return 1000 * ms if isinstance(ms, int) and ms > 0 else None
 
 
 def render_dbc(cfg: Config) -> str:
@@ -404,6 +431,7 @@ class CMessage:
     sender: str
     comment: str
     signals: tuple[CSignal, ...]    # without CRC and AliveCounter
+    length: int = FRAME_LEN         # data bytes
 
 
 _CTYPES = [("uint8_t", False, 0, 255), ("uint16_t", False, 0, 65535),
@@ -463,9 +491,11 @@ def c_view(db: Any) -> tuple[CMessage, ...]:
                 offset_counts, f"{phys}; {s.comment}" if s.comment else phys))
         lname = _snake(msg.name.removeprefix("EHSS_"))
         data_id = msg.dbc.attributes["EHSS_E2EDataID"].value
-        out.append(CMessage(msg.name, lname, lname.upper(), msg.frame_id,
-                            int(msg.cycle_time) * 1000, int(data_id), msg.senders[0],
-                            msg.comment or "", tuple(sigs)))
+        us = period_us(msg)
+        if us is None:
+            raise EhssError(f"{msg.name}: no period ({CYCLE_TIME_US} or GenMsgCycleTime)")
+        out.append(CMessage(msg.name, lname, lname.upper(), msg.frame_id, us, int(data_id),
+                            msg.senders[0], msg.comment or "", tuple(sigs), msg.length))
     return tuple(out)
 
 
@@ -506,6 +536,7 @@ def manifest_entry(cfg: Config) -> dict[str, Any]:
         "max_delta_counter": cfg.can.max_delta_counter,
         "supply_min_counts": supply_min_counts(cfg),
         "messages": [{"name": m.name, "id": m.frame_id, "period_s": m.period_s,
-                      "data_id": m.data_id, "length": FRAME_LEN, "sender": m.sender,
+                      "period_us": m.period_us, "data_id": m.data_id, "length": m.length,
+                      "sender": m.sender,
                       "receivers": list(m.receivers)} for m in message_specs(cfg)],
     }

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
 from ehss.config import Config
-from .dbc import FAULT_CODES, load_dbc, message_specs, render_dbc
+from ehss.config.errors import EhssError
+from .dbc import FAULT_CODES, load_dbc, message_specs, period_us, render_dbc
 from .e2e import (ALIVE_MAX, E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH, E2E_BAD_RANGE,
                   E2E_NAMES, E2E_OK, FRAME_LEN, e2e_crc, e2e_protect, next_alive, sequence)
 
@@ -95,6 +96,13 @@ class Codec:
 
     def data_id(self, key: str) -> int:
         return self.specs[key].data_id
+
+    def period_s(self, key: str) -> float:
+        """The period of ``key``'s frames as the DBC says it (EHSS_CycleTimeUs), in s."""
+        us = period_us(self.by_key[key])
+        if us is None:
+            raise EhssError(f"{self.by_key[key].name}: the DBC gives it no period")
+        return us / 1e6
 
     def receiver(self, key: str) -> E2EReceiver:
         return E2EReceiver(self.specs[key].data_id, max_delta=self.cfg.can.max_delta_counter)

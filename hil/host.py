@@ -77,7 +77,7 @@ class Host:
         self.cfg, self.sc, self.codec, self.bus = cfg, sc, codec, bus
         self.comp, self.timeout, self.plant, self.ctrl = comp, timeout, plant, ctrl
         self.injector = injector if injector is not None else HostInjector((), codec)
-        self.T = cfg.controller.sample_period_s
+        self.T = codec.period_s("setpoint")     # the DBC's period of the frames it sends
         self.sent = 0
         self.rx: dict[str, E2EReceiver] = {k: codec.receiver(k) for k in RX_KEYS}
         self.key_of = {codec.id(k): k for k in RX_KEYS}

@@ -84,7 +84,7 @@ class PlantNode:
         self.inject = tuple(inject)
         check_for(cfg, self.inject)
         self.plant = Plant(cfg, scenario)
-        self.T = cfg.controller.sample_period_s
+        self.T = self.codec.period_s("sensor")  # the DBC's period of the frames it sends
         self.peer_timeout_s = peer_timeout_s
         self.bus = open_bus(bus)
         self.cmd_rx: E2EReceiver = self.codec.receiver("command")

@@ -131,6 +131,9 @@ def test_decode_uses_the_runs_own_dbc(hil_run: tuple[Path, dict[str, Any]],
     lsb_pa = cfg.sensors.pressure.lsb_pa          # the DBC's pressures are in Pa
     for f in frames:
         assert f["signals"]["P_S"] == pytest.approx(cfg.supply.P_S, abs=lsb_pa)
+    # each frame with its period from the DBC (0.8 ms: no GenMsgCycleTime could say it)
+    assert {f["period_us"] for f in frames} == {800}
+    assert frames[0]["gap_us"] is None and all(f["gap_us"] > 0 for f in frames[1:])
     # the README's DBC of the example bench reads the same frame as another pressure
     other = cantools.database.load_string(render_dbc(config.load(CONFIGS["bench"])), "dbc")
     wrong = other.decode_message(frames[0]["id"], bytes.fromhex(frames[0]["data"]))
@@ -139,6 +142,7 @@ def test_decode_uses_the_runs_own_dbc(hil_run: tuple[Path, dict[str, Any]],
     assert main(["decode", str(out / "comp-on"), "--limit", "3"]) == 0
     text = capsys.readouterr().out
     assert "EHSS_Setpoint" in text and str(out / "comp-on" / "ehss.dbc") in text
+    assert "Frame timing against the DBC's periods" in text
 
 
 def test_a_run_whose_peer_died_keeps_its_provenance(tmp_path: Path,

@@ -6,8 +6,9 @@ by a seeded generator (values scaled by powers of ten, limits and their neighbou
 log-uniform values inside the limits, wrong types, missing, unknown, renamed and doubled keys,
 sections replaced, deep nesting, huge integers), every tenth one through TOML text, plus the
 corpus of tricky TOML texts in tests/config_corpus.txt; each goes through
-:func:`ehss.config.from_dict` (or :func:`~ehss.config.loads`) and the fixed-point
-design. Then a seeded sample of ``EHSS_CONFIG_FUZZ_BUILT`` (50) accepted ones, in a pool of
+:func:`ehss.config.from_dict` (or :func:`~ehss.config.loads`), the fixed-point
+design and the bus-load check of the generator (:func:`ehss.codegen.bus_check.check`).
+Then a seeded sample of ``EHSS_CONFIG_FUZZ_BUILT`` (50) accepted ones, in a pool of
 two processes: the generated C compiled with the strict flags (both arithmetic paths), the
 verify check of `ehss verify` (the same check, on a reduced pressure grid of 4 p1 values
 instead of 64: 1M vectors per config instead of 16.7M) and a short closed-loop simulation
@@ -36,10 +37,10 @@ import pytest
 import tomli_w
 
 from ehss import config
-from ehss.codegen import reference
+from ehss.codegen import bus_check, reference
 from ehss.config import Config
 from ehss.codegen.design import design
-from ehss.config.errors import ConfigError, DeprecatedKeyWarning
+from ehss.config.errors import BusLoadWarning, ConfigError, DeprecatedKeyWarning
 
 from .conftest import CONFIGS
 
@@ -232,8 +233,10 @@ def load_and_design(load: Callable[[], Config]) -> tuple[str, Any]:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DeprecatedKeyWarning)
+            warnings.simplefilter("ignore", BusLoadWarning)
             cfg = load()
             design(cfg)
+            bus_check.check(cfg)
     except ConfigError as e:
         return ("refused", e) if names_a_key(e) else ("bug", f"badly named: {e!s:.300}")
     except Exception:   # noqa: BLE001 - any other exception is what this test looks for

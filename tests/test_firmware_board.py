@@ -188,10 +188,13 @@ def test_flash_image_boots_and_runs_the_task_on_an_emulated_stm32f4(
     assert can.errors == []
     assert can.mcr & 1 == 0 and can.mcr & 2 == 0          # left init and sleep: on the bus
     assert can.mcr & (1 << 6) and can.mcr & (1 << 2)      # ABOM, TXFP
-    # 500 kbit/s from 16 MHz: prescaler 2, 16 quanta, sample point at 14/16 = 87.5 %
+    # the config's bit rate (1 Mbit/s) from 16 MHz: prescaler 1, 16 quanta, sample point at
+    # 14/16 = 87.5 %
     btr = can.regs[0x01C]
     brp, ts1, ts2 = (btr & 0x3FF) + 1, ((btr >> 16) & 0xF) + 1, ((btr >> 20) & 0x7) + 1
-    assert 16_000_000 // (brp * (1 + ts1 + ts2)) == 500_000 and (1 + ts1) * 8 == 7 * (1 + ts1 + ts2)
+    assert bench_cfg.firmware.can_bitrate == 1_000_000 and (brp, 1 + ts1 + ts2) == (1, 16)
+    assert 16_000_000 == bench_cfg.firmware.can_bitrate * brp * (1 + ts1 + ts2)
+    assert (1 + ts1) * 8 == 7 * (1 + ts1 + ts2)
     assert can.regs[0x21C] & 1 and can.regs[0x240] == 0 and can.regs[0x244] == 0  # accept all
     assert can.regs[0x200] & 1 == 0                        # filters out of init mode
     # SysTick: 1 ms at 16 MHz, exception enabled, core clock

@@ -110,6 +110,9 @@ def test_config_report_has_every_section_with_its_data(config_report: Path) -> N
     for frame_id in ("0x101", "0x102", "0x111", "0x201", "0x301"):
         assert frame_id in page.text["can"]
     assert "Pa" in page.text["can"] and "UCmd" in page.text["can"]
+    # the bus load of manifest.json, and the periods of the DBC in microseconds
+    assert "Bus load at 1000000 bit/s" in page.text["can"] and "54.13" in page.text["can"]
+    assert "period us" in page.text["can"] and "100,000" in page.text["can"]
     fw = page.text["firmware"]
     assert "cortex-m3" in fw and "ehss_ctrl.o" in fw and "Instructions per call" in fw
     assert "cortex-m4f" not in fw          # only the target asked for (the default)

@@ -1,7 +1,8 @@
 """ehss bench [--config CONFIG] [--only NAME ...] [-o DIR]: print the benchmark tables.
 
-Benchmarks measure; they are never asserted in tests. Each area (ctrl, plant, realtime, can,
-firmware, compare: the compensator against plants that are not its model, and sweep)
+Benchmarks measure; they are never asserted in tests. Each area (ctrl, plant, realtime, can, bus:
+the load of every example config and the cost of its frames, firmware, compare: the compensator
+against plants that are not its model, and sweep)
 contributes a bench function returning its numbers and its tables; this command runs
 them in turn, prints the tables and writes bench.txt (the tables), bench.json (the numbers),
 config.toml and provenance.json into DIR (default build/bench).
@@ -17,7 +18,7 @@ from typing import Any, Callable
 
 from rich.text import Text
 
-from ehss.bench import can, compare, ctrl, firmware, plant, realtime, sweep
+from ehss.bench import bus, can, compare, ctrl, firmware, plant, realtime, sweep
 from ehss.bench.result import Result
 from ehss.config import Config
 from ehss.config.errors import EhssError
@@ -35,6 +36,7 @@ BENCHES: dict[str, Callable[[Config, str], Result]] = {
     "plant": lambda cfg, _path: plant.bench(cfg),
     "realtime": lambda cfg, _path: realtime.bench(cfg),
     "can": lambda cfg, path: can.bench(cfg, config_path=path),
+    "bus": lambda cfg, _path: bus.bench(cfg),
     "firmware": lambda cfg, _path: firmware.bench(cfg),
     "compare": lambda cfg, _path: compare.bench(cfg),
     "sweep": lambda cfg, _path: sweep.bench(cfg),

@@ -5,6 +5,11 @@ folder). Its provenance.json names the DBC the run packed its frames with (ehss.
 the log, checked against the hash recorded), so each signal is scaled as the run's config
 scaled it. Every log format python-can reads is decoded (the reader is chosen by the file
 suffix: .log candump, .asc, .blf, ...). A folder without provenance is refused.
+
+Each frame carries its message's period from the DBC (EHSS_CycleTimeUs, exact in
+microseconds) and the gap since the previous frame of that message; after the frames a table
+says, per message, how the gaps compare with the period (gaps over 1.5 periods are frames
+late or lost).
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ import hashlib
 from pathlib import Path
 from typing import Any, Iterator
 
-from ehss.codegen.dbc import load_dbc_file
+from ehss.codegen.dbc import load_dbc_file, period_us
 from ehss.config.errors import EhssError
 from ehss.codegen.provenance import PROVENANCE_FILE, read_provenance
 from ehss.config.tables import table
@@ -67,8 +72,13 @@ def _dbc(run_dir: Path, prov: dict[str, Any]) -> Any:
     return load_dbc_file(path)
 
 
+LATE = 1.5    # a gap of more than this many periods: a frame late or lost
+
+
 def frames(log: Path, db: Any, names: set[str] | None) -> Iterator[dict[str, Any]]:
-    """Each frame of the log as a dict: time, id, message name, signals (physical values)."""
+    """Each frame of the log as a dict: time, id, message name, signals (physical values),
+    the message's period in the DBC and the gap since its previous frame (us; None: the
+    first, or not a message of the DBC)."""
     import can
 
     try:
@@ -76,8 +86,11 @@ def frames(log: Path, db: Any, names: set[str] | None) -> Iterator[dict[str, Any
     except ValueError as e:
         raise EhssError(f"{log}: {e}") from None
     t0 = None
+    last: dict[int, float] = {}
     for msg in reader:
         t0 = msg.timestamp if t0 is None else t0
+        prev = last.get(msg.arbitration_id)
+        last[msg.arbitration_id] = msg.timestamp
         try:
             m = db.get_message_by_frame_id(msg.arbitration_id)
         except KeyError:
@@ -93,7 +106,23 @@ def frames(log: Path, db: Any, names: set[str] | None) -> Iterator[dict[str, Any
                 error = str(e)
         yield {"t_s": msg.timestamp - t0, "id": msg.arbitration_id,
                "name": m.name if m is not None else None, "signals": signals,
-               "data": bytes(msg.data).hex(), **({"error": error} if error else {})}
+               "data": bytes(msg.data).hex(),
+               "period_us": period_us(m) if m is not None else None,
+               "gap_us": None if prev is None else 1e6 * (msg.timestamp - prev),
+               **({"error": error} if error else {})}
+
+
+def timing_rows(stats: dict[str, list[float]], periods: dict[str, int | None]
+                ) -> list[tuple[str, ...]]:
+    """Per message: its DBC period, frames, mean and largest gap, gaps over LATE periods."""
+    rows: list[tuple[str, ...]] = []
+    for name, gaps in stats.items():
+        per = periods.get(name)
+        late = "-" if per is None else str(sum(g > LATE * per for g in gaps))
+        rows.append((name, "-" if per is None else str(per), str(len(gaps) + 1),
+                     f"{sum(gaps) / len(gaps):.1f}" if gaps else "-",
+                     f"{max(gaps):.1f}" if gaps else "-", late))
+    return rows
 
 
 def _signals_text(f: dict[str, Any], units: dict[tuple[str, str], str]) -> str:
@@ -129,9 +158,14 @@ def run(args: argparse.Namespace) -> int:
         rows.clear()
         chunks += 1
 
+    stats: dict[str, list[float]] = {}
     for i, f in enumerate(frames(log, db, names)):
         if args.limit is not None and i >= args.limit:
             break
+        if f["name"] is not None:
+            gaps = stats.setdefault(f["name"], [])
+            if f["gap_us"] is not None:
+                gaps.append(f["gap_us"])
         if ui.json:
             ui.emit(f)     # JSON lines: one document per frame
         elif ui.people:
@@ -141,4 +175,8 @@ def run(args: argparse.Namespace) -> int:
                 flush()
     if ui.people:
         flush()
+        periods = {m.name: period_us(m) for m in db.messages}
+        ui.show(table(("message", "period us (DBC)", "frames", "mean gap us", "max gap us",
+                       f"gaps > {LATE:g} periods"), timing_rows(stats, periods),
+                      title="Frame timing against the DBC's periods"))
     return 0

@@ -3,15 +3,20 @@
 Writes the controller C (ehss_ctrl.c, ehss_ctrl.h), the CAN database ehss.dbc with its C
 pack and unpack (ehss_can.c, ehss_can.h) and manifest.json into DIR, then the provenance of
 the folder: config.toml (the validated config) and provenance.json (its sha256, the generator
-version, the command line and every file written).
+version, the command line and every file written). Prints the bus load of the CAN message set
+(docs/can.md, "Bus load"); a set that does not fit its bus is refused before anything is
+written, one above can.max_bus_load is a warning.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from ehss.config import load
+from ehss.config.tables import table
+from ehss.codegen import bus_load
 from ehss.codegen.generate import generate
 from ehss.codegen.writer import write_files
 
@@ -35,7 +40,10 @@ def run(args: argparse.Namespace) -> int:
     out = write_files(files, writable_out(Path(args.out)))
     written = [out / name for name in files]
     written += provenance(args, out, cfg, written, can=True)
+    load_entry = json.loads(files["manifest.json"])["can"]["bus_load"]
     ui.files(written, title=f"ehss generate {args.config}")
+    ui.show(table(bus_load.TABLE_COLUMNS, bus_load.table_rows(load_entry),
+                  title=bus_load.title(load_entry), numeric_from=2))
     ui.emit({"command": "generate", "config": str(args.config), "out": str(out),
-             "files": [str(p) for p in written]})
+             "files": [str(p) for p in written], "bus_load": load_entry})
     return 0

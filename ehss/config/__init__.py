@@ -14,15 +14,15 @@ from .loader import (
     BXCAN_PRESCALER_MAX, PLANT_SUBSTEPS_MAX, RK4_STEP_RATE_MAX, PERIODIC_MESSAGES, PLANT_EDGES,
     SCALARS, SECTIONS, STATUS_EVERY_MAX, Can, CanMessage, Config, Controller, Firmware, Oil,
     PlantEdge, ValveEdge, Viscosity, field_type, input_path, key, old_name, source_dir, toml_name,
-    with_source_dir, ConfigError, show, number_text, limits_text, from_dict, loads, load, to_dict,
-    config_sha256,
+    with_source_dir, with_written, written, ConfigError, show, number_text, limits_text,
+    from_dict, loads, load, to_dict, config_sha256,
 )
 
 __all__ = [
     "BXCAN_PRESCALER_MAX", "PLANT_SUBSTEPS_MAX", "RK4_STEP_RATE_MAX", "PERIODIC_MESSAGES",
     "PLANT_EDGES", "SCALARS", "SECTIONS", "STATUS_EVERY_MAX", "Can", "CanMessage", "Config",
     "Controller", "Firmware", "Oil", "PlantEdge", "ValveEdge", "Viscosity", "field_type",
-    "input_path", "key", "old_name", "source_dir", "toml_name", "with_source_dir", "ConfigError",
-    "show", "number_text", "limits_text", "from_dict", "loads", "load", "to_dict",
-    "config_sha256",
+    "input_path", "key", "old_name", "source_dir", "toml_name", "with_source_dir",
+    "with_written", "written", "ConfigError", "show", "number_text", "limits_text", "from_dict",
+    "loads", "load", "to_dict", "config_sha256",
 ]

@@ -11,7 +11,7 @@ import math
 
 from .errors import ConfigError
 from .schema import (OIL_TEMP_STEPS_MAX, PERIODIC_MESSAGES, PLANT_EDGES, STATUS_EVERY_MAX,
-                     Config, key)
+                     Config, key, written)
 
 
 def check(cfg: Config) -> None:
@@ -145,9 +145,14 @@ def _check_can(cfg: Config) -> None:
     st = cfg.can.status.period_s
     k = st / T
     if abs(k - round(k)) > 1e-6 * k or not 1 <= round(k) <= STATUS_EVERY_MAX:
-        raise ConfigError("can.status.period_s", f"got {st:g} s, {k:.6g} control periods of "
-                          f"{T:g} s; allowed: a whole multiple of the control period, 1 to "
-                          f"{STATUS_EVERY_MAX} of them")
+        allowed = (f"a whole multiple of the control period, 1 to {STATUS_EVERY_MAX} of them")
+        if written(cfg, "can.status.period_s"):
+            raise ConfigError("can.status.period_s", f"got {st:g} s, {k:.6g} control periods "
+                              f"of {T:g} s; allowed: {allowed}")
+        raise ConfigError("controller.sample_period_s", f"got {T:g} s, and the status frame's "
+                          f"period can.status.period_s, not given, is {st:g} s by default: "
+                          f"{k:.6g} control periods; allowed: a control period that divides "
+                          f"{st:g} s, or can.status.period_s given as {allowed}")
     names = ("sensor", "position", "setpoint", "command", "status")
     for attr, what in (("id", "identifiers"), ("data_id", "E2E data IDs")):
         seen: dict[int, str] = {}

@@ -29,3 +29,8 @@ class DeprecatedKeyWarning(FutureWarning):
 
     A FutureWarning (shown by default, once per message), since it is meant for the user who
     wrote the config, not for a developer; the CLI prints it as one ``ehss: warning:`` line."""
+
+
+class BusLoadWarning(UserWarning):
+    """The CAN message set fits its bus but takes more of it than ``can.max_bus_load``: other
+    traffic on the bus may delay the frames. The CLI prints it as one ``ehss: warning:`` line."""

@@ -42,7 +42,7 @@ from .errors import ConfigError, DeprecatedKeyWarning
 from .schema import (PERIODIC_MESSAGES, PLANT_EDGES, SCALARS, SECTIONS, STATUS_EVERY_MAX, Can,
                      CanMessage, Config, Controller, Firmware, Oil, PlantEdge, ValveEdge,
                      Viscosity, _join, can_defaults, field_type, input_path, key, old_name,
-                     source_dir, toml_name, with_source_dir)
+                     source_dir, toml_name, with_source_dir, with_written, written)
 
 # read through this module by the rest of ehss: the schema's names and the checks' limits
 __all__ = [
@@ -50,8 +50,8 @@ __all__ = [
     "PLANT_EDGES", "SCALARS", "SECTIONS", "STATUS_EVERY_MAX", "Can", "CanMessage", "Config",
     "Controller", "Firmware", "Oil", "PlantEdge", "ValveEdge", "Viscosity", "field_type",
     "input_path", "key", "old_name", "source_dir", "toml_name", "with_source_dir",
-    "ConfigError", "show", "number_text", "limits_text", "from_dict", "loads", "load",
-    "to_dict", "config_sha256"]
+    "with_written", "written", "ConfigError", "show", "number_text", "limits_text",
+    "from_dict", "loads", "load", "to_dict", "config_sha256"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -203,9 +203,26 @@ def _build(cls: type, data: Any, prefix: str, base: Any = None) -> Any:
     return cls(**kwargs)
 
 
+def _written_keys(cls: type, data: Mapping[str, Any], prefix: str = "") -> set[str]:
+    """The dotted keys (current names) a validated TOML table gives, sections included."""
+    out = set()
+    for f in dataclasses.fields(cls):
+        given, value = _value(data, f, prefix)
+        if not given:
+            continue
+        k = _join(prefix, toml_name(f))
+        out.add(k)
+        if field_type(f) in SECTIONS.values() and isinstance(value, dict):
+            out |= _written_keys(field_type(f), value, k)
+    return out
+
+
 def from_dict(data: Mapping[str, Any]) -> Config:
     """Validate a parsed TOML document into a :class:`Config`."""
     cfg = _build(Config, dict(data), "")
+    with warnings.catch_warnings():     # _build warned about deprecated keys already
+        warnings.simplefilter("ignore", DeprecatedKeyWarning)
+        with_written(cfg, frozenset(_written_keys(Config, data)))
     check(cfg)
     return cfg
 

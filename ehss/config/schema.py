@@ -326,6 +326,9 @@ class Can:
                               ge=1, le=1000, default=20)
     max_delta_counter: int = _f("largest alive-counter step accepted (AUTOSAR MaxDeltaCounter; "
                                 "1: no frame may be lost)", "", ge=1, le=14, default=3)
+    max_bus_load: float = _f("share of the bus the message set may take in the worst case "
+                             "(the rest is other traffic's); above it is a warning, above 1 "
+                             "an error", "", gt=0.0, le=1.0, default=0.7)
 
 
 @dataclass(frozen=True)
@@ -372,8 +375,10 @@ class Config:
 
     def replace(self, **changes: Any) -> "Config":
         """A copy with whole sections replaced (``cfg.replace(plant=...)``); paths in it
-        still resolve against the same directory (:func:`input_path`)."""
-        return with_source_dir(dataclasses.replace(self, **changes), source_dir(self))
+        still resolve against the same directory (:func:`input_path`), and the keys the user
+        wrote stay written (:func:`written`)."""
+        new = with_source_dir(dataclasses.replace(self, **changes), source_dir(self))
+        return with_written(new, getattr(self, "_written", None))
 
 
 def source_dir(cfg: Config) -> str | None:
@@ -385,6 +390,20 @@ def with_source_dir(cfg: Config, folder: str | None) -> Config:
     """``cfg``, its paths resolving against ``folder`` (a config handed to another process)."""
     object.__setattr__(cfg, "_source_dir", folder)
     return cfg
+
+
+def with_written(cfg: Config, keys: frozenset[str] | None) -> Config:
+    """``cfg``, remembering the dotted TOML keys its document gave (None: not known, as for
+    a config built in code): errors then name the key the user wrote rather than a default
+    derived from it. Like the source folder, not a config value."""
+    object.__setattr__(cfg, "_written", keys)
+    return cfg
+
+
+def written(cfg: Config, dotted: str) -> bool:
+    """Whether the user wrote the key ``dotted`` (True where that is not known)."""
+    keys = getattr(cfg, "_written", None)
+    return keys is None or dotted in keys
 
 
 def input_path(cfg: Config, written: str) -> Path:

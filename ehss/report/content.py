@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
+from ehss.codegen import bus_load
+from ehss.codegen.dbc import period_us
 from ehss.config.errors import EhssError
 from ehss.hil.paper import PAPER_MAX_ERROR_MM
 
@@ -191,17 +193,23 @@ def closed_loop_section(groups: Sequence[tuple[str, Sequence[Mapping[str, Any]],
 
 
 def can_section(db: Any, manifest_can: Mapping[str, Any], where: str) -> Section:
-    """The CAN message set from the loaded DBC (cantools), with the data IDs of manifest.json."""
+    """The CAN message set from the loaded DBC (cantools): periods from its EHSS_CycleTimeUs,
+    the data IDs and the bus load from manifest.json."""
     listed = manifest_can.get("messages")
     data_ids = {m.get("name"): m.get("data_id") for m in (listed if isinstance(listed, list)
                                                           else []) if isinstance(m, dict)}
     msgs = Table(f"Messages ({where}; timeout {cell(manifest_can.get('timeout_periods'))} "
-                 "periods)", ("id", "name", "bytes", "period ms", "sender", "receivers",
+                 "periods)", ("id", "name", "bytes", "FD", "period us", "sender", "receivers",
                               "E2E data ID", "what it carries"),
-                 [(f"0x{m.frame_id:03X}", m.name, str(m.length), cell(m.cycle_time),
-                   ", ".join(m.senders), ", ".join(sorted(m.receivers)),
+                 [(f"0x{m.frame_id:03X}", m.name, str(m.length), cell(bool(m.is_fd)),
+                   cell(period_us(m)), ", ".join(m.senders), ", ".join(sorted(m.receivers)),
                    cell(data_ids.get(m.name)), m.comment or "") for m in db.messages])
     tables = [msgs]
+    load = manifest_can.get("bus_load")
+    if isinstance(load, dict):
+        tables.append(Table(bus_load.title(load), bus_load.TABLE_COLUMNS,
+                            bus_load.table_rows(load),
+                            note=str(load.get("analysis", ""))))
     for m in db.messages:
         tables.append(Table(f"0x{m.frame_id:03X} {m.name}",
                             ("signal", "start bit", "bits", "signed", "scale", "offset",

@@ -1,6 +1,7 @@
 """A config's message set against its bus: the analysis of :mod:`ehss.codegen.bus_load` for the
-frames of :mod:`ehss.codegen.dbc` at ``firmware.can_bitrate``, and what the generator does
-with it. Pure (a warning is the one thing it may raise besides an error).
+frames of :mod:`ehss.codegen.dbc` at ``firmware.can_bitrate`` (and, on CAN FD, their data
+phase at ``can.data_bitrate``), and what the generator does with it. Pure (a warning is the
+one thing it may raise besides an error).
 
 :func:`check` refuses a set that needs more than the whole bus in the worst case, or a frame
 that may wait longer than its period for the bus, and warns where the worst case is above
@@ -23,11 +24,15 @@ from .dbc import MsgSpec, message_specs
 
 def frames(cfg: Config) -> list[Frame]:
     """The periodic frames of the config's message set."""
-    return [Frame(m.name, m.frame_id, m.length, m.period_us) for m in message_specs(cfg)]
+    return [Frame(m.name, m.frame_id, m.length, m.period_us, fd=cfg.can.fd)
+            for m in message_specs(cfg)]
 
 
 def analyse(cfg: Config) -> BusLoad:
-    return bus_load.analyse(frames(cfg), cfg.firmware.can_bitrate)
+    """At ``firmware.can_bitrate``; CAN FD frames' data phase at ``can.data_bitrate`` (0: the
+    same rate)."""
+    return bus_load.analyse(frames(cfg), cfg.firmware.can_bitrate,
+                            cfg.can.data_bitrate if cfg.can.fd else None)
 
 
 def _period_key(cfg: Config, m: MsgSpec) -> str:
@@ -59,7 +64,12 @@ def periods_text(cfg: Config) -> str:
 
 def _rate_text(cfg: Config) -> str:
     given = "" if written(cfg, "firmware.can_bitrate") else ", by default"
-    return f"firmware.can_bitrate = {cfg.firmware.can_bitrate} bit/s{given}"
+    text = f"firmware.can_bitrate = {cfg.firmware.can_bitrate} bit/s{given}"
+    if cfg.can.fd:
+        data = (f"can.data_bitrate = {cfg.can.data_bitrate} bit/s" if cfg.can.data_bitrate
+                else "no bit-rate switch (can.data_bitrate = 0)")
+        text += f", CAN FD data phase at {data}"
+    return text
 
 
 def check(cfg: Config) -> BusLoad:
@@ -71,7 +81,8 @@ def check(cfg: Config) -> BusLoad:
         raise ConfigError("firmware.can_bitrate", f"the CAN message set needs {100 * worst:.1f} "
                           f"% of the bus in the worst case ({100 * nominal:.1f} % without stuff "
                           f"bits) at {_rate_text(cfg)}: {periods_text(cfg)}; allowed: at most "
-                          "100 %: a higher bit rate or a longer control period")
+                          "100 %: a higher bit rate or a longer control period"
+                          + ("" if cfg.can.fd else ", or can.fd = true"))
     specs = {m.name: m for m in message_specs(cfg)}
     for r in load.rows:
         if not r.meets_period:

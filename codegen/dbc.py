@@ -32,7 +32,8 @@ from typing import Any, Iterable
 from ehss import __version__
 
 from ehss.config import Config, config_sha256
-from .e2e import ALIVE_BIT, ALIVE_MAX, CRC8_TABLE, E2E_CODES, FRAME_LEN
+from .bus_load import FD_LENGTHS, fd_length
+from .e2e import ALIVE_MAX, CRC8_TABLE, CRC16_TABLE, E2E_CODES, FRAME_LEN, PROFILES, Profile
 from ehss.config.errors import ConfigError, EhssError
 from .qformat import Q15_ONE
 from .templating import banner_lines, environment
@@ -87,34 +88,66 @@ def _bits(n: int) -> int:
     return max(1, int(n).bit_length())
 
 
-def _place(key: str, signals: Iterable[SigSpec]) -> tuple[SigSpec, ...]:
-    """CRC at bit 0, alive at 8..11; the others follow: signals of up to 4 bits in 12..15 and
-    the rest from bit 16, byte-aligned from 8 bits; where that does not fit, all of them one
-    after the other from bit 12."""
+def _e2e_signals(profile: Profile) -> list[SigSpec]:
+    """The CRC and the counter of a frame of ``profile`` (ehss.codegen.e2e)."""
+    if profile.crc_bits == 8:
+        crc = SigSpec("CRC", 8, start=0, raw_max=255,
+                      comment="E2E CRC-8 SAE J1850 over data ID lo, hi and bytes 1..7")
+    else:
+        crc = SigSpec("CRC", 16, start=0, raw_max=0xFFFF,
+                      comment="E2E profile 5 CRC-16 CCITT over bytes 2 to the end, then data "
+                      "ID lo, hi")
+    return [crc, SigSpec("AliveCounter", profile.alive_bits, start=profile.alive_bit,
+                         raw_max=profile.alive_max,
+                         comment=f"E2E alive counter, 0..{profile.alive_max}, +1 per frame")]
+
+
+def _layout(signals: list[SigSpec], header: int, align: bool) -> tuple[list[SigSpec], int]:
+    """The signals from bit ``header`` on, and the first bit after them. Aligned: signals of
+    up to 4 bits in what is left of the header's last byte, the rest from the next byte on,
+    byte-aligned from 8 bits; else one after the other from ``header``."""
+    first = -(-header // 8) * 8
+    out, pos, small = [], (first if align else header), header
+    for s in signals:
+        if s.start >= 0:
+            out.append(s)
+            continue
+        if align and s.length <= 4 and small + s.length <= first:
+            out.append(_with_start(s, small))
+            small += s.length
+            continue
+        if align and s.length >= 8 and pos % 8:
+            pos += 8 - pos % 8
+        out.append(_with_start(s, pos))
+        pos += s.length
+    return out, pos
+
+
+def _place(key: str, signals: Iterable[SigSpec], profile: Profile, fd: bool
+           ) -> tuple[tuple[SigSpec, ...], int]:
+    """(the frame's signals, its length in bytes): the E2E header first (:func:`_e2e_signals`),
+    then the signals, byte-aligned where that fits (classic: 8 bytes; CAN FD: no longer a
+    frame than packing them would take); a CAN FD frame has the shortest FD length that holds
+    them."""
     sigs = list(signals)
-    fixed = [SigSpec("CRC", 8, start=0, raw_max=255,
-                     comment="E2E CRC-8 SAE J1850 over data ID lo, hi and bytes 1..7"),
-             SigSpec("AliveCounter", 4, start=ALIVE_BIT, raw_max=ALIVE_MAX,
-                     comment="E2E alive counter, 0..14, +1 per frame")]
-    for align in (True, False):
-        out, pos, small = [], (16 if align else 12), 12
-        for s in sigs:
-            if s.start >= 0:
-                out.append(s)
-                continue
-            if align and s.length <= 4 and small + s.length <= 16:
-                out.append(_with_start(s, small))
-                small += s.length
-                continue
-            if align and s.length >= 8 and pos % 8:
-                pos += 8 - pos % 8
-            out.append(_with_start(s, pos))
-            pos += s.length
-        if pos <= 64:
-            return tuple(fixed + out)
-    total = 12 + sum(s.length for s in sigs)
-    raise ConfigError(f"can.{key}", f"the signals need {total} bits; allowed: at most 64 "
-                      "(classic CAN, 8 bytes, 12 of them E2E); lower the sensor max_counts")
+    header = profile.header_bits
+    fixed = _e2e_signals(profile)
+    aligned, end_a = _layout(sigs, header, True)
+    packed, end_p = _layout(sigs, header, False)
+    if not fd:
+        for out, end in ((aligned, end_a), (packed, end_p)):
+            if end <= 8 * FRAME_LEN:
+                return tuple(fixed + out), FRAME_LEN
+        total = header + sum(s.length for s in sigs)
+        raise ConfigError(f"can.{key}", f"the signals need {total} bits; allowed: at most 64 "
+                          f"(classic CAN, 8 bytes, {header} of them E2E); lower the sensor "
+                          "max_counts")
+    if end_p > 8 * FD_LENGTHS[-1]:
+        raise ConfigError(f"can.{key}", f"the signals need {end_p} bits; allowed: at most "
+                          f"{8 * FD_LENGTHS[-1]} (CAN FD, {FD_LENGTHS[-1]} bytes, {header} of "
+                          "them E2E)")
+    n_a, n_p = fd_length(-(-end_a // 8)), fd_length(-(-end_p // 8))
+    return (tuple(fixed + aligned), n_a) if n_a <= n_p else (tuple(fixed + packed), n_p)
 
 
 def _with_start(s: SigSpec, start: int) -> SigSpec:
@@ -199,12 +232,6 @@ _ON_OFF = ((0, "Off"), (1, "On"))
 _NO_YES = ((0, "No"), (1, "Yes"))
 
 
-def position_message(cfg: Config) -> tuple[int, float, int]:
-    """(id, period, data_id) of the second sensor frame (see the module docstring)."""
-    pos = cfg.can.position
-    return pos.id, pos.period_s, pos.data_id
-
-
 def message_specs(cfg: Config) -> tuple[MsgSpec, ...]:
     """The frames of the message set, laid out from the config (pure)."""
     c = cfg.can
@@ -227,61 +254,64 @@ def message_specs(cfg: Config) -> tuple[MsgSpec, ...]:
                        comment=f"{what}, signed fraction of full opening x {Q15_ONE} "
                        f"({Q15_ONE}: fully open)")
 
-    pos_id, pos_period, pos_data_id = position_message(cfg)  # distinct ids: ehss.config
+    profile, fd = PROFILES[c.fd], c.fd
+
+    def msg(key: str, name: str, sender: str, receivers: tuple[str, ...], comment: str,
+            signals: list[SigSpec]) -> MsgSpec:
+        m = getattr(c, key)
+        placed, length = _place(key, signals, profile, fd)
+        return MsgSpec(key, name, m.id, m.period_s, m.data_id, sender, receivers, comment,
+                       placed, length)
+
+    pressures = [press("P_1", "rodless-chamber pressure"), press("P_2", "rod-chamber pressure"),
+                 press("P_S", "supply pressure")]
+    rest = [posn("Position", "piston position"), press("P_R", "tank (return) pressure"),
+            oil_temp_signal()]
     flags = ", ".join(f"{bit} {what}" for bit, what in LOOP_FLAGS)
-    msgs = [
-        MsgSpec("sensor", "EHSS_Sensor", c.sensor.id, c.sensor.period_s, c.sensor.data_id,
-                ECU_PLANT, (ECU_CTRL, ECU_HOST), "chamber and supply pressures, every period",
-                _place("sensor", [press("P_1", "rodless-chamber pressure"),
-                                  press("P_2", "rod-chamber pressure"),
-                                  press("P_S", "supply pressure")])),
-        MsgSpec("position", "EHSS_Position", pos_id, pos_period, pos_data_id, ECU_PLANT,
-                (ECU_CTRL, ECU_HOST),
+    if fd:
+        sensors = [msg("sensor", "EHSS_Sensor", ECU_PLANT, (ECU_CTRL, ECU_HOST),
+                       "pressures, piston position and oil temperature, every period: the "
+                       "controller's whole input in one CAN FD frame", pressures + rest)]
+    else:
+        sensors = [
+            msg("sensor", "EHSS_Sensor", ECU_PLANT, (ECU_CTRL, ECU_HOST),
+                "chamber and supply pressures, every period", pressures),
+            msg("position", "EHSS_Position", ECU_PLANT, (ECU_CTRL, ECU_HOST),
                 "piston position, tank pressure and oil temperature, every period, after "
                 "EHSS_Sensor with the same alive counter; completes the controller's input",
-                _place("position", [posn("Position", "piston position"),
-                                    press("P_R", "tank (return) pressure"),
-                                    oil_temp_signal()])),
-        MsgSpec("setpoint", "EHSS_Setpoint", c.setpoint.id, c.setpoint.period_s,
-                c.setpoint.data_id, ECU_HOST, (ECU_CTRL,), "position reference and mode",
-                _place("setpoint", [
-                    SigSpec("Enable", 1, raw_max=1, choices=_ON_OFF,
-                            comment="1: run the loop; 0: command 0, and re-arm a latched fault"),
-                    SigSpec("CompensatorOn", 1, raw_max=1, choices=_ON_OFF,
-                            comment="1: laminar-flow compensator on"),
-                    posn("PositionRef", "position reference")])),
-        MsgSpec("command", "EHSS_Command", c.command.id, c.command.period_s, c.command.data_id,
-                ECU_CTRL, (ECU_PLANT, ECU_HOST), "valve command, once per sensor period",
-                _place("command", [
-                    SigSpec("SensorAlive", 4, raw_max=ALIVE_MAX,
-                            comment="alive counter of the sensor frames this command answers"),
-                    opening("UCmd", "commanded opening (after the compensator)"),
-                    opening("UDemand", "uncompensated demand of the P loop"),
-                    SigSpec("Saturated", 1, raw_max=1, choices=_NO_YES,
-                            comment="P loop or compensator saturated"),
-                    SigSpec("Fault", 1, raw_max=1, choices=_NO_YES,
-                            comment="a fault is latched: UCmd is 0 (EHSS_Status.FaultCode "
-                            "says which)"),
-                    SigSpec("LoopFlags", 8, raw_max=255,
-                            comment=f"bits of the loop (EHSS_FLAG_*): {flags}"),
-                ])),
-        MsgSpec("status", "EHSS_Status", c.status.id, c.status.period_s, c.status.data_id,
-                ECU_CTRL, (ECU_HOST,), "controller status, slow",
-                _place("status", [
-                    SigSpec("Enabled", 1, raw_max=1, choices=_NO_YES, comment="loop enabled"),
-                    SigSpec("CompensatorOn", 1, raw_max=1, choices=_ON_OFF,
-                            comment="compensator on"),
-                    SigSpec("Faulted", 1, raw_max=1, choices=_NO_YES, comment="fault latched"),
-                    SigSpec("FaultCode", 8, raw_max=255, choices=FAULT_CODES,
-                            comment="the latched fault, 0: none (value table; reactions in "
-                            "firmware/README.md)"),
-                    press("DpInUse", "valve pressure drop the compensator used"),
-                    SigSpec("LoopCounter", 16, raw_max=65535,
-                            comment="control steps run, modulo 65536"),
-                    SigSpec("RxRejected", 8, raw_max=255,
-                            comment="frames the controller rejected (E2E, length, range, "
-                            "counter jump), saturating at 255"),
-                ])),
+                rest)]
+    msgs = sensors + [
+        msg("setpoint", "EHSS_Setpoint", ECU_HOST, (ECU_CTRL,), "position reference and mode", [
+            SigSpec("Enable", 1, raw_max=1, choices=_ON_OFF,
+                    comment="1: run the loop; 0: command 0, and re-arm a latched fault"),
+            SigSpec("CompensatorOn", 1, raw_max=1, choices=_ON_OFF,
+                    comment="1: laminar-flow compensator on"),
+            posn("PositionRef", "position reference")]),
+        msg("command", "EHSS_Command", ECU_CTRL, (ECU_PLANT, ECU_HOST),
+            "valve command, once per sensor period", [
+                SigSpec("SensorAlive", profile.alive_bits, raw_max=profile.alive_max,
+                        comment="alive counter of the sensor frames this command answers"),
+                opening("UCmd", "commanded opening (after the compensator)"),
+                opening("UDemand", "uncompensated demand of the P loop"),
+                SigSpec("Saturated", 1, raw_max=1, choices=_NO_YES,
+                        comment="P loop or compensator saturated"),
+                SigSpec("Fault", 1, raw_max=1, choices=_NO_YES,
+                        comment="a fault is latched: UCmd is 0 (EHSS_Status.FaultCode "
+                        "says which)"),
+                SigSpec("LoopFlags", 8, raw_max=255,
+                        comment=f"bits of the loop (EHSS_FLAG_*): {flags}")]),
+        msg("status", "EHSS_Status", ECU_CTRL, (ECU_HOST,), "controller status, slow", [
+            SigSpec("Enabled", 1, raw_max=1, choices=_NO_YES, comment="loop enabled"),
+            SigSpec("CompensatorOn", 1, raw_max=1, choices=_ON_OFF, comment="compensator on"),
+            SigSpec("Faulted", 1, raw_max=1, choices=_NO_YES, comment="fault latched"),
+            SigSpec("FaultCode", 8, raw_max=255, choices=FAULT_CODES,
+                    comment="the latched fault, 0: none (value table; reactions in "
+                    "firmware/README.md)"),
+            press("DpInUse", "valve pressure drop the compensator used"),
+            SigSpec("LoopCounter", 16, raw_max=65535, comment="control steps run, modulo 65536"),
+            SigSpec("RxRejected", 8, raw_max=255,
+                    comment="frames the controller rejected (E2E, length, range, counter "
+                    "jump), saturating at 255")]),
     ]
     return tuple(msgs)
 
@@ -305,8 +335,9 @@ def build_database(cfg: Config) -> Any:
     defs["EHSS_E2EDataID"] = DbcAttributeDefinition(
         "EHSS_E2EDataID", default_value=0, kind="BO_", type_name="INT", minimum=0,
         maximum=65535)
+    profile = PROFILES[cfg.can.fd]
     defs["EHSS_E2EProfile"] = DbcAttributeDefinition(
-        "EHSS_E2EProfile", default_value="P01_BOTH", kind="BO_", type_name="STRING")
+        "EHSS_E2EProfile", default_value=profile.name, kind="BO_", type_name="STRING")
     defs["EHSS_TimeoutPeriods"] = DbcAttributeDefinition(
         "EHSS_TimeoutPeriods", default_value=0, kind="BU_", type_name="INT", minimum=0,
         maximum=1000)
@@ -316,6 +347,15 @@ def build_database(cfg: Config) -> Any:
     defs["EHSS_MaxDeltaCounter"] = DbcAttributeDefinition(
         "EHSS_MaxDeltaCounter", default_value=ALIVE_MAX, kind=None, type_name="INT",
         minimum=1, maximum=ALIVE_MAX)
+    net_attrs: OrderedDict[str, Any] = OrderedDict()
+    brs = cfg.can.data_bitrate != 0
+    if cfg.can.fd:
+        # cantools marks each frame CAN FD (VFrameFormat) on a bus of this type
+        defs["BusType"] = DbcAttributeDefinition("BusType", default_value="CAN",
+                                                 type_name="STRING")
+        net_attrs["BusType"] = DbcAttribute("CAN FD", defs["BusType"])
+        defs["CANFD_BRS"] = DbcAttributeDefinition("CANFD_BRS", default_value="1", kind="BO_",
+                                                   type_name="ENUM", choices=["0", "1"])
     messages = []
     for m in message_specs(cfg):
         sigs = []
@@ -332,16 +372,17 @@ def build_database(cfg: Config) -> Any:
         attrs: OrderedDict[str, Any] = OrderedDict()
         attrs["EHSS_E2EDataID"] = DbcAttribute(m.data_id, defs["EHSS_E2EDataID"])
         attrs[CYCLE_TIME_US] = DbcAttribute(m.period_us, defs[CYCLE_TIME_US])
+        if cfg.can.fd and not brs:
+            attrs["CANFD_BRS"] = DbcAttribute("0", defs["CANFD_BRS"])
         messages.append(Message(
             m.frame_id, m.name, m.length, sigs, comment=m.comment, senders=[m.sender],
             cycle_time=m.period_us // 1000 if m.period_us % 1000 == 0 else None,
-            dbc_specifics=DbcSpecifics(attributes=attrs), strict=True))
+            is_fd=cfg.can.fd, dbc_specifics=DbcSpecifics(attributes=attrs), strict=True))
     ctrl_attrs: OrderedDict[str, Any] = OrderedDict()
     ctrl_attrs["EHSS_TimeoutPeriods"] = DbcAttribute(cfg.can.timeout_periods,
                                                      defs["EHSS_TimeoutPeriods"])
     ctrl_attrs["EHSS_SupplyMinCounts"] = DbcAttribute(supply_min_counts(cfg),
                                                       defs["EHSS_SupplyMinCounts"])
-    net_attrs: OrderedDict[str, Any] = OrderedDict()
     net_attrs["EHSS_MaxDeltaCounter"] = DbcAttribute(cfg.can.max_delta_counter,
                                                      defs["EHSS_MaxDeltaCounter"])
     nodes = [Node(ECU_HOST, comment="test host: setpoints, logging"),
@@ -505,8 +546,11 @@ def render_files(cfg: Config) -> dict[str, str]:
     db = load_dbc(dbc)
     msgs = c_view(db)
     ctrl = db.get_node_by_name(ECU_CTRL).dbc.attributes
-    ctx = dict(banner=banner(cfg), messages=msgs, frame_len=FRAME_LEN, alive_max=ALIVE_MAX,
+    profile = PROFILES[cfg.can.fd]
+    ctx = dict(banner=banner(cfg), messages=msgs, frame_len=max(m.length for m in msgs),
+               alive_max=profile.alive_max, fd=cfg.can.fd, profile=profile,
                crc_table=[f"0x{v:02X}u" for v in CRC8_TABLE],
+               crc16_table=[f"0x{v:04X}u" for v in CRC16_TABLE],
                e2e_codes=E2E_CODES,
                timeout_periods=int(ctrl["EHSS_TimeoutPeriods"].value),
                supply_min_counts=int(ctrl["EHSS_SupplyMinCounts"].value),
@@ -524,14 +568,24 @@ def render_files(cfg: Config) -> dict[str, str]:
 CAN_API_VERSION = 2     # bump when ehss_can.h's API changes; ehss_task.c checks it
 
 
+E2E_MANIFEST = {
+    False: {"profile": "AUTOSAR E2E profile 1 (= 11), data ID mode both",
+            "crc": "CRC-8 SAE J1850, poly 0x1D, start 0x00, no final xor, over data ID lo, hi, "
+                   "bytes 1..7; in byte 0",
+            "alive_counter": "low nibble of byte 1, 0..14"},
+    True: {"profile": "AUTOSAR E2E profile 5",
+           "crc": "CRC-16 CCITT, poly 0x1021, start 0xFFFF, no final xor, over bytes 2 to the "
+                  "end, then data ID lo, hi; in bytes 0 (low) and 1 (high)",
+           "alive_counter": "byte 2, 0..255"},
+}
+
+
 def manifest_entry(cfg: Config) -> dict[str, Any]:
     """The ``"can"`` value of manifest.json."""
     return {
         "dbc": "ehss.dbc",
-        "e2e": {"profile": "AUTOSAR E2E profile 1 (= 11), data ID mode both",
-                "crc": "CRC-8 SAE J1850, poly 0x1D, start 0x00, no final xor, over data ID "
-                       "lo, hi, bytes 1..7; in byte 0",
-                "alive_counter": "low nibble of byte 1, 0..14"},
+        "fd": cfg.can.fd,
+        "e2e": E2E_MANIFEST[cfg.can.fd],
         "timeout_periods": cfg.can.timeout_periods,
         "max_delta_counter": cfg.can.max_delta_counter,
         "supply_min_counts": supply_min_counts(cfg),

@@ -15,8 +15,8 @@ from typing import Any, Callable, Mapping
 from ehss.config import Config
 from ehss.config.errors import EhssError
 from .dbc import FAULT_CODES, load_dbc, message_specs, period_us, render_dbc
-from .e2e import (ALIVE_MAX, E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH, E2E_BAD_RANGE,
-                  E2E_NAMES, E2E_OK, FRAME_LEN, e2e_crc, e2e_protect, next_alive, sequence)
+from .e2e import (E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH, E2E_BAD_RANGE, E2E_NAMES,
+                  E2E_OK, FRAME_LEN, P01, PROFILES, Profile, sequence)
 
 # Controller-task fault codes beyond the loop's (EHSS_FAULT_* 0..3 of ehss_ctrl.h).
 _FAULT = {name: code for code, name in FAULT_CODES}
@@ -30,12 +30,14 @@ class E2EReceiver:
     """Receive-side state of one message: the last accepted counter, and why frames failed.
 
     ``max_delta`` is the largest counter step accepted (``can.max_delta_counter``; the default,
-    14, accepts any step but a repeat): :func:`ehss.codegen.e2e.sequence` has the rule.
+    14, accepts any step of profile 1 but a repeat): :func:`ehss.codegen.e2e.sequence` has the
+    rule; ``profile`` the E2E profile of the frames (1 on classic CAN, 5 on CAN FD).
     """
 
     data_id: int
     length: int = FRAME_LEN
-    max_delta: int = ALIVE_MAX
+    max_delta: int = P01.alive_max
+    profile: Profile = P01
     last: int | None = None
     resync: int | None = None               # latest counter rejected as a jump
     accepted: int = 0
@@ -51,17 +53,18 @@ class E2EReceiver:
         the signals' declared ranges, and only then the counter sequence, with the state
         changes of the C ``ehss_e2e_sequence`` (a rejected jump is remembered, nothing else).
         """
+        p = self.profile
         if len(data) != self.length:
             return self._reject(E2E_BAD_LENGTH)
-        if e2e_crc(self.data_id, data) != data[0]:
+        if p.crc(self.data_id, data) != p.stored_crc(data):
             return self._reject(E2E_BAD_CRC)
-        alive = data[1] & 0x0F
-        if alive > ALIVE_MAX:
+        alive = p.alive(data)
+        if alive > p.alive_max:
             return self._reject(E2E_BAD_COUNTER)
         if in_range is not None and not in_range(bytes(data)):
             return self._reject(E2E_BAD_RANGE)
         code, self.last, self.resync, lost = sequence(self.last, self.resync, alive,
-                                                      self.max_delta)
+                                                      self.max_delta, p.alive_max)
         if code != E2E_OK:
             return self._reject(code)
         self.lost += lost
@@ -86,6 +89,8 @@ class Codec:
         self.cfg = cfg
         self.db = db if db is not None else load_dbc(render_dbc(cfg))
         self.specs = {m.key: m for m in message_specs(cfg)}
+        self.profile = PROFILES[cfg.can.fd]
+        self.fd = cfg.can.fd
         self.by_key = {k: self.db.get_message_by_frame_id(m.frame_id)
                        for k, m in self.specs.items()}
         self._alive = {k: 0 for k in self.specs}
@@ -104,8 +109,12 @@ class Codec:
             raise EhssError(f"{self.by_key[key].name}: the DBC gives it no period")
         return us / 1e6
 
+    def length(self, key: str) -> int:
+        return self.specs[key].length
+
     def receiver(self, key: str) -> E2EReceiver:
-        return E2EReceiver(self.specs[key].data_id, max_delta=self.cfg.can.max_delta_counter)
+        return E2EReceiver(self.specs[key].data_id, self.specs[key].length,
+                           max_delta=self.cfg.can.max_delta_counter, profile=self.profile)
 
     def encode_raw(self, key: str, raw: Mapping[str, int], alive: int | None = None) -> bytes:
         """Raw signal values (saturated to their declared range) -> protected frame bytes.
@@ -118,11 +127,11 @@ class Codec:
             s = sig[name]
             v = min(max(int(v), s.raw_min), s.raw_max)
             word |= (v & ((1 << s.length) - 1)) << s.start
-        data = bytearray(word.to_bytes(FRAME_LEN, "little"))
+        data = bytearray(word.to_bytes(self.specs[key].length, "little"))
         if alive is None:
             alive = self._alive[key]
-            self._alive[key] = next_alive(alive)
-        return bytes(e2e_protect(data, self.specs[key].data_id, alive))
+            self._alive[key] = self.profile.next_alive(alive)
+        return bytes(self.profile.protect(data, self.specs[key].data_id, alive))
 
     def encode_cantools(self, key: str, raw: Mapping[str, int], alive: int) -> bytes:
         """The same frame as :meth:`encode_raw`, packed by cantools (the tests' reference;
@@ -132,7 +141,7 @@ class Codec:
         vals.update({n: min(max(int(v), sig[n].raw_min), sig[n].raw_max)
                      for n, v in raw.items()})
         data = bytearray(self.by_key[key].encode(vals, scaling=False, strict=False))
-        return bytes(e2e_protect(data, self.specs[key].data_id, alive))
+        return bytes(self.profile.protect(data, self.specs[key].data_id, alive))
 
     def decode(self, frame_id: int, data: bytes, scaling: bool = True) -> dict[str, Any]:
         return dict(self.db.decode_message(frame_id, bytes(data), scaling=scaling,

@@ -168,7 +168,11 @@ CROSS_CHECKS = (
     "`controller.sample_period_s` a whole number of microseconds.",
     "The periods of `can.sensor`, `can.position`, `can.setpoint` and `can.command` equal to "
     "the control period (left out, they follow it); `can.status.period_s` a whole multiple of "
-    f"it, 1 to {config.STATUS_EVERY_MAX} periods; distinct CAN identifiers and E2E data IDs.",
+    f"it, 1 to {config.STATUS_EVERY_MAX} periods (a config that leaves it out and whose "
+    "control period does not divide its default is refused under "
+    "`controller.sample_period_s`); distinct CAN identifiers and E2E data IDs.",
+    "`can.data_bitrate` only with `can.fd = true`, and at least `firmware.can_bitrate`; "
+    "`can.position` left at its defaults with `can.fd = true` (CAN FD has no position frame).",
     "`firmware.core_hz` x the control period: 2 to 2^24 SysTick clocks; `firmware.can_pclk_hz` "
     "/ (`can_bitrate` x 8..16 time quanta) a whole bxCAN prescaler of 1 to "
     f"{config.BXCAN_PRESCALER_MAX}; `stack_bytes` a multiple of 8, the origins word-aligned.",
@@ -178,6 +182,10 @@ CROSS_CHECKS = (
     "The fixed-point design (`ehss generate`) then refuses, naming the key, a config whose "
     "constants, shift counts or intermediates do not fit their C types, or whose error bound "
     "exceeds 1 LSB of Q15 (see docs/math.md).",
+    "The CAN message set (`ehss generate`) then refuses a set that needs more than the whole "
+    "bus in the worst case at `firmware.can_bitrate` (and `can.data_bitrate`), or a frame whose "
+    "worst-case response time exceeds its period; a worst case above `can.max_bus_load` is a "
+    "warning (see docs/can.md, \"Bus load\").",
 )
 
 

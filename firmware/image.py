@@ -36,8 +36,8 @@ from .script import ScriptFrame, script_header, task_script
 from .size import format_sizes, size_report
 from .sources import BENCH, CORE, CORTEXM, LINUX, task_sources
 from .stack import STACK_ROOTS, format_stack, stack_report
-from .targets import MPS2_CORE_HZ, MPS2_FLASH, MPS2_RAM, Settings, Target, settings_from_config, \
-    target
+from .targets import MPS2_CORE_HZ, MPS2_FLASH, MPS2_RAM, Settings, Target, check_config, \
+    settings_from_config, target
 from .toolchain import check_toolchain, compile_c
 from .vectors import comp_vectors, edge_comp_vectors, float_defines, step_vectors, \
     vectors_header
@@ -72,8 +72,9 @@ class BuildResult:
 def build(cfg: Config, target_name: str, out_dir: Path, *, n_qemu_comp: int = 600,
           n_qemu_steps: int = 400, n_script_periods: int = 300) -> BuildResult:
     """Build every image of one target into ``out_dir`` and write the size and stack reports."""
-    check_toolchain()
     tgt = target(target_name)
+    check_config(cfg, tgt)
+    check_toolchain()
     st = settings_from_config(cfg)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -1,7 +1,8 @@
 """The Cortex-M targets, the QEMU boards and the `[firmware]` settings a build links for.
 
 :data:`TARGETS` names the four firmware cores and the representative part (bxCAN, STM32 memory
-map) each links for by default; :data:`A32_CHECK` is the ARMv7-A core of the A32 portability
+map) each links for by default, whose CAN is classic (:func:`check_config` refuses a CAN FD
+config); :data:`A32_CHECK` is the ARMv7-A core of the A32 portability
 check, not a firmware target. :class:`Settings` are the config's `[firmware]` values as the
 build uses them.
 """
@@ -28,6 +29,8 @@ class Target:
     ram_kb: int
     qemu_machine: str | None = None
     mclass: bool = True    # False: an A-profile core run in the A32 (ARM) instruction set
+    can: str = "bxCAN"     # the part's CAN controller (firmware/cortexm drives bxCAN)
+    can_fd: bool = False   # whether it speaks CAN FD (bxCAN: classic CAN only)
 
 
 TARGETS: dict[str, Target] = {t.name: t for t in (
@@ -75,6 +78,14 @@ def settings_from_config(cfg: Config) -> Settings:
     for k in ("flash_kb", "ram_kb"):  # 0 (TOML has no null): the target's default part
         kw[k] = kw[k] or None
     return Settings(**kw)
+
+
+def check_config(cfg: Config, t: Target) -> None:
+    """Refuse a config the target's CAN controller cannot carry (a CAN FD set on bxCAN)."""
+    if cfg.can.fd and not t.can_fd:
+        raise EhssError(f"--target {t.name}: its part, {t.part}, has classic CAN only "
+                        f"({t.can}); the config has can.fd = true; allowed: can.fd = false on this "
+                        "target (docs/can.md, \"CAN FD\", says which periods fit classic CAN)")
 
 
 def target(name: str) -> Target:

@@ -17,6 +17,8 @@ from ehss.codegen.host import HostController
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
 CONFIGS = {"bench": EXAMPLES / "bench.toml", "alt": EXAMPLES / "alt-21mpa.toml"}
+# the configs with golden files: the two examples and the CAN FD one
+GOLDEN_CONFIGS = {**CONFIGS, "fast": EXAMPLES / "fast-0.5ms.toml"}
 
 _hosts: dict[tuple[str, Flavor], HostController] = {}
 

@@ -10,13 +10,13 @@ from pathlib import Path
 from ehss import config
 from ehss.codegen.generate import generate
 
-from .conftest import CONFIGS
+from .conftest import GOLDEN_CONFIGS
 
 GOLDEN = Path(__file__).resolve().parent / "golden_files"
 
 
 def main() -> int:
-    for name, path in sorted(CONFIGS.items()):
+    for name, path in sorted(GOLDEN_CONFIGS.items()):
         out = GOLDEN / name
         shutil.rmtree(out, ignore_errors=True)
         out.mkdir(parents=True)

@@ -12,13 +12,13 @@ import pytest
 from ehss import config
 from ehss.codegen.generate import generate
 
-from .conftest import CONFIGS, ROOT
+from .conftest import CONFIGS, GOLDEN_CONFIGS, ROOT
 from .refresh_golden import GOLDEN
 
 
-@pytest.mark.parametrize("name", sorted(CONFIGS))
+@pytest.mark.parametrize("name", sorted(GOLDEN_CONFIGS))
 def test_generated_files_equal_golden(name: str) -> None:
-    files = generate(config.load(CONFIGS[name]))
+    files = generate(config.load(GOLDEN_CONFIGS[name]))
     golden = {p.name: p.read_text() for p in (GOLDEN / name).iterdir()}
     assert sorted(files) == sorted(golden), "file set changed: run `make golden` and review"
     for fname, text in files.items():

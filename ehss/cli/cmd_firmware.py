@@ -39,11 +39,13 @@ def run(args: argparse.Namespace) -> int:
     from ehss.firmware.image import build
     from ehss.firmware.size import size_tables
     from ehss.firmware.stack import stack_tables
-    from ehss.firmware.targets import TARGETS
+    from ehss.firmware.targets import TARGETS, check_config, target
 
     ui = ui_of(args)
     names = list(TARGETS) if args.target == "all" else [args.target]
     cfg = load_config(args)
+    for n in names:                   # a config a target cannot carry, before anything is made
+        check_config(cfg, target(n))
     if args.out is None:
         outs = [Path(DEFAULT_OUT) / n for n in names]
     else:

@@ -11,7 +11,7 @@ import math
 
 from .errors import ConfigError
 from .schema import (OIL_TEMP_STEPS_MAX, PERIODIC_MESSAGES, PLANT_EDGES, STATUS_EVERY_MAX,
-                     Config, key, written)
+                     Config, can_defaults, key, written)
 
 
 def check(cfg: Config) -> None:
@@ -153,7 +153,20 @@ def _check_can(cfg: Config) -> None:
                           f"period can.status.period_s, not given, is {st:g} s by default: "
                           f"{k:.6g} control periods; allowed: a control period that divides "
                           f"{st:g} s, or can.status.period_s given as {allowed}")
-    names = ("sensor", "position", "setpoint", "command", "status")
+    c, rate = cfg.can, cfg.firmware.can_bitrate
+    if c.data_bitrate and not c.fd:
+        raise ConfigError("can.data_bitrate", f"got {c.data_bitrate} bit/s with can.fd = false; "
+                          "allowed: only with can.fd = true (classic CAN has one bit rate, "
+                          "firmware.can_bitrate)")
+    if c.data_bitrate and c.data_bitrate < rate:
+        raise ConfigError("can.data_bitrate", f"got {c.data_bitrate} bit/s with "
+                          f"firmware.can_bitrate = {rate} bit/s; allowed: at least the "
+                          "arbitration rate, or 0 for no bit-rate switch")
+    if c.fd and c.position != can_defaults(T).position:
+        raise ConfigError("can.position", "set with can.fd = true; allowed: only on classic CAN "
+                          "(CAN FD sends the position in EHSS_Sensor, can.sensor)")
+    names = ("sensor", "setpoint", "command", "status") if c.fd else \
+        ("sensor", "position", "setpoint", "command", "status")
     for attr, what in (("id", "identifiers"), ("data_id", "E2E data IDs")):
         seen: dict[int, str] = {}
         for n in names:

@@ -326,6 +326,11 @@ class Can:
                               ge=1, le=1000, default=20)
     max_delta_counter: int = _f("largest alive-counter step accepted (AUTOSAR MaxDeltaCounter; "
                                 "1: no frame may be lost)", "", ge=1, le=14, default=3)
+    fd: bool = _f("CAN FD: the sensor frames merge into one, FD payload lengths, AUTOSAR E2E "
+                  "profile 5 (firmware.can_bitrate is the arbitration rate)", "", default=False)
+    data_bitrate: int = _f("CAN FD data-phase bit rate (bit-rate switch), at least "
+                           "firmware.can_bitrate", "bit/s", ge=10_000, le=8_000_000, default=0,
+                           zero="no bit-rate switch: the data phase at firmware.can_bitrate")
     max_bus_load: float = _f("share of the bus the message set may take in the worst case "
                              "(the rest is other traffic's); above it is a warning, above 1 "
                              "an error", "", gt=0.0, le=1.0, default=0.7)

@@ -17,7 +17,7 @@ from typing import Any, Iterable, Mapping, Sequence
 from ehss.codegen import bus_load
 from ehss.codegen.dbc import period_us
 from ehss.config.errors import EhssError
-from ehss.hil.paper import PAPER_MAX_ERROR_MM
+from ehss.hil.sim.paper import PAPER_MAX_ERROR_MM
 
 # id -> title, in page order
 SECTIONS = {

@@ -75,6 +75,7 @@ firmware: venv
 vcan:
 	sudo modprobe vcan
 	sudo ip link add dev vcan0 type vcan || true
+	sudo ip link set vcan0 mtu 72
 	sudo ip link set up vcan0
 
 clean:

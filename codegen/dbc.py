@@ -549,6 +549,7 @@ def render_files(cfg: Config) -> dict[str, str]:
     profile = PROFILES[cfg.can.fd]
     ctx = dict(banner=banner(cfg), messages=msgs, frame_len=max(m.length for m in msgs),
                alive_max=profile.alive_max, fd=cfg.can.fd, profile=profile,
+               brs=cfg.can.fd and cfg.can.data_bitrate != 0,
                crc_table=[f"0x{v:02X}u" for v in CRC8_TABLE],
                crc16_table=[f"0x{v:04X}u" for v in CRC16_TABLE],
                e2e_codes=E2E_CODES,

@@ -90,7 +90,8 @@ class Codec:
         self.db = db if db is not None else load_dbc(render_dbc(cfg))
         self.specs = {m.key: m for m in message_specs(cfg)}
         self.profile = PROFILES[cfg.can.fd]
-        self.fd = cfg.can.fd
+        self.fd = cfg.can.fd                            # CAN FD frames
+        self.brs = cfg.can.fd and cfg.can.data_bitrate != 0   # with the bit-rate switch
         self.by_key = {k: self.db.get_message_by_frame_id(m.frame_id)
                        for k, m in self.specs.items()}
         self._alive = {k: 0 for k in self.specs}

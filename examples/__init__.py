@@ -1,3 +1,3 @@
-"""Example bench configs (package data): the paper's bench, a 21 MPa variant, an oil that
-warms, and the example flow test (flowtest.csv) with the plant it was made on and its generator,
-``python -m ehss.examples.make_flowtest`` (docs/plant.md)."""
+"""Example bench configs (package data): the paper's bench, a 21 MPa variant, a 0.5 ms axis on
+CAN FD, an oil that warms, and the example flow test (flowtest.csv) with the plant it was made
+on and its generator, ``python -m ehss.examples.make_flowtest`` (docs/plant.md)."""

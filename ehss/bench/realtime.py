@@ -53,8 +53,13 @@ def _python_compute(cfg: Config, period_s: float, periods: int) -> dict[str, flo
         plant.step(0.02 * ((k % 200) / 100.0 - 1.0), period_s)
         m = plant.measure()
         c = sense(cfg, m.p1, m.p2, m.ps, m.pr, m.position)
-        codec.encode_raw("sensor", {"P_1": c.p1, "P_2": c.p2, "P_S": c.ps}, alive=k % 15)
-        codec.encode_raw("position", {"Position": c.position, "P_R": c.pr}, alive=k % 15)
+        pressures = {"P_1": c.p1, "P_2": c.p2, "P_S": c.ps}
+        rest = {"Position": c.position, "P_R": c.pr}
+        if codec.fd:            # the whole input in one CAN FD frame
+            codec.encode_raw("sensor", {**pressures, **rest}, alive=k % 15)
+        else:
+            codec.encode_raw("sensor", pressures, alive=k % 15)
+            codec.encode_raw("position", rest, alive=k % 15)
         per.append((time.perf_counter() - t0) * 1e6)
     per.sort()
     return {"mean": sum(per) / len(per), "p99": per[int(0.99 * (len(per) - 1))],

@@ -95,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
     bus = args.bus or default_bus()
     parse_bus(bus)
     cfg = load_config(args)
+    hil.run_spec(cfg, bus, args.inject)   # the bus agrees with the config before a file is made
     sc = load_scenario(args.scenario, cfg.cylinder.stroke)
     if args.periods is not None:
         sc = sc.with_(periods=args.periods)

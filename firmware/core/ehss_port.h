@@ -12,11 +12,16 @@
 
 #include <stdint.h>
 
-/* A classic CAN data frame: 11-bit identifier, 0..8 data bytes. */
+/* The most data bytes a frame carries (CAN FD; classic CAN carries 0..8). */
+#define EHSS_FRAME_DATA_MAX 64u
+
+/* A CAN data frame: 11-bit identifier, 0..8 data bytes (classic CAN) or one of the CAN FD
+ * lengths up to 64 (a port of a CAN FD message set, EHSS_CAN_FD of ehss_can.h, sends and
+ * receives FD frames). */
 typedef struct {
     uint32_t id;      /* identifier, 0..0x7FF */
-    uint8_t len;      /* data length, 0..8 */
-    uint8_t data[8];  /* payload; bytes past len are unspecified */
+    uint8_t len;      /* data length, 0..64 */
+    uint8_t data[64]; /* payload (EHSS_FRAME_DATA_MAX); bytes past len are unspecified */
 } ehss_frame_t;
 
 /* Queue one frame for transmission. Returns 0 when queued, negative when the transmit path is

@@ -10,15 +10,26 @@
 #error "ehss_ctrl.h has another API version than ehss_task.c expects: regenerate"
 #endif
 
+#if EHSS_CAN_FRAME_LEN > EHSS_FRAME_DATA_MAX
+#error "ehss_can.h has frames longer than ehss_frame_t holds"
+#endif
+
 #define EHSS_TASK_MAX_FRAMES_PER_POLL 64
 
-static void send_frame(ehss_task_t *t, uint32_t id, const uint8_t *data)
+/* The offset of the oil temperature in the frame that carries it (ehss_can_last_input_t). */
+#if EHSS_CAN_FD
+#define OIL_TEMP_OFFSET_COUNTS EHSS_CAN_SENSOR_OIL_TEMP_OFFSET_COUNTS
+#else
+#define OIL_TEMP_OFFSET_COUNTS EHSS_CAN_POSITION_OIL_TEMP_OFFSET_COUNTS
+#endif
+
+static void send_frame(ehss_task_t *t, uint32_t id, const uint8_t *data, uint8_t len)
 {
     ehss_frame_t f;
     uint8_t i;
     f.id = id;
-    f.len = (uint8_t)EHSS_CAN_FRAME_LEN;
-    for (i = 0u; i < EHSS_CAN_FRAME_LEN; i++) {
+    f.len = len;
+    for (i = 0u; i < len; i++) {
         f.data[i] = data[i];
     }
     if (ehss_port_can_send(&f) == 0) {
@@ -54,7 +65,7 @@ static void send_status(ehss_task_t *t)
     s.rx_rejected = (uint8_t)((t->rx_rejected > 255u) ? 255u : t->rx_rejected);
     ehss_can_status_pack(buf, &s, t->tx_status_alive);
     t->tx_status_alive = next_alive(t->tx_status_alive);
-    send_frame(t, EHSS_CAN_STATUS_ID, buf);
+    send_frame(t, EHSS_CAN_STATUS_ID, buf, (uint8_t)EHSS_CAN_STATUS_LEN);
 }
 
 static void send_command(ehss_task_t *t, int16_t u_cmd, uint8_t sensor_alive)
@@ -73,7 +84,7 @@ static void send_command(ehss_task_t *t, int16_t u_cmd, uint8_t sensor_alive)
     c.loop_flags = flags;
     ehss_can_command_pack(buf, &c, t->tx_command_alive);
     t->tx_command_alive = next_alive(t->tx_command_alive);
-    send_frame(t, EHSS_CAN_COMMAND_ID, buf);
+    send_frame(t, EHSS_CAN_COMMAND_ID, buf, (uint8_t)EHSS_CAN_COMMAND_LEN);
 }
 
 /* The setpoint watchdog: one control period without a new setpoint. Before the first setpoint
@@ -106,15 +117,16 @@ static void age_sensors(ehss_task_t *t)
     }
 }
 
-/* The oil temperature of a verified EHSS_Position in 0.1 degC (unpack keeps OilTemp in its
- * declared range, 0..1900 counts above the offset, so the sum is -400..1500). */
-static int16_t oil_temp_dc(const ehss_can_position_t *pos)
+/* The oil temperature of a verified EHSS_Position (CAN FD: EHSS_Sensor) in 0.1 degC (unpack
+ * keeps OilTemp in its declared range, 0..1900 counts above the offset, so the sum is
+ * -400..1500). */
+static int16_t oil_temp_dc(const ehss_can_last_input_t *pos)
 {
-    return (int16_t)((int32_t)pos->oil_temp + EHSS_CAN_POSITION_OIL_TEMP_OFFSET_COUNTS);
+    return (int16_t)((int32_t)pos->oil_temp + OIL_TEMP_OFFSET_COUNTS);
 }
 
-/* One control step on a verified sensor pair. */
-static void control_step(ehss_task_t *t, const ehss_can_position_t *pos, uint8_t alive,
+/* One control step on a verified sensor pair (CAN FD: sensor frame). */
+static void control_step(ehss_task_t *t, const ehss_can_last_input_t *pos, uint8_t alive,
                          uint32_t t0)
 {
     int16_t u = 0;
@@ -172,6 +184,33 @@ static uint8_t accept(ehss_task_t *t, ehss_e2e_rx_t *rx, int unpack_rc, uint8_t 
     return ok;
 }
 
+/* A verified input (a sensor pair; CAN FD: a sensor frame) with alive counter `alive`: the
+ * control step on it, or in lockstep parked until the setpoint with its counter comes. 1 if a
+ * step ran, else 0. */
+static int input_complete(ehss_task_t *t, const ehss_can_last_input_t *p, uint8_t alive,
+                          uint32_t t0)
+{
+    uint8_t park = 0u;
+    t->sensor_age = 0u;
+    if ((t->lockstep != 0u) && !((t->setpoint_unused != 0u) && (t->setpoint_alive == alive))) {
+        if (t->have_pending != 0u) {
+            age_setpoint(t);    /* lockstep: the parked pair's setpoint never came */
+        }
+        if (t->fault != (uint8_t)EHSS_TASK_FAULT_SETPOINT_TIMEOUT) {
+            t->pending = *p;    /* its setpoint is still on the way */
+            t->pending_alive = alive;
+            t->have_pending = 1u;
+            park = 1u;
+        } else {
+            t->have_pending = 0u;   /* the host is gone: answer at once, faulted */
+        }
+    }
+    if (park == 0u) {
+        control_step(t, p, alive, t0);
+    }
+    return (park == 0u) ? 1 : 0;
+}
+
 /* One received frame; 1 if it ran a control step, else 0. */
 static int handle(ehss_task_t *t, const ehss_frame_t *f, uint32_t t0)
 {
@@ -209,38 +248,25 @@ static int handle(ehss_task_t *t, const ehss_frame_t *f, uint32_t t0)
         if (accept(t, &t->rx_sensor, rc, alive) != 0u) {
             t->sensor = s;
             t->sensor_alive = alive;
+#if EHSS_CAN_FD
+            stepped = input_complete(t, &s, alive, t0);  /* the whole input in one frame */
+#else
             t->have_sensor = 1u;
+#endif
         }
+#if !EHSS_CAN_FD
     } else if (f->id == EHSS_CAN_POSITION_ID) {
         ehss_can_position_t p;
         rc = ehss_can_position_unpack(&p, &alive, f->data, f->len);
         if (accept(t, &t->rx_position, rc, alive) != 0u) {
             if ((t->have_sensor != 0u) && (t->sensor_alive == alive)) {
-                uint8_t park = 0u;
                 t->have_sensor = 0u;
-                t->sensor_age = 0u;
-                if ((t->lockstep != 0u) &&
-                    !((t->setpoint_unused != 0u) && (t->setpoint_alive == alive))) {
-                    if (t->have_pending != 0u) {
-                        age_setpoint(t);    /* lockstep: the parked pair's setpoint never came */
-                    }
-                    if (t->fault != (uint8_t)EHSS_TASK_FAULT_SETPOINT_TIMEOUT) {
-                        t->pending = p;     /* its setpoint is still on the way */
-                        t->pending_alive = alive;
-                        t->have_pending = 1u;
-                        park = 1u;
-                    } else {
-                        t->have_pending = 0u;   /* the host is gone: answer at once, faulted */
-                    }
-                }
-                if (park == 0u) {
-                    control_step(t, &p, alive, t0);
-                    stepped = 1;
-                }
+                stepped = input_complete(t, &p, alive, t0);
             } else {
                 t->rx_unpaired++;
             }
         }
+#endif
     } else {
         t->rx_ignored++;
     }

@@ -77,7 +77,8 @@ typedef struct {
     uint8_t lockstep;               /* 1: a sensor pair waits for the setpoint with its counter */
     uint8_t setpoint_alive;         /* alive counter of the latest setpoint */
     uint8_t have_pending;           /* lockstep: a verified pair waits for its setpoint */
-    ehss_can_position_t pending;    /* that pair's EHSS_Position (its EHSS_Sensor is in sensor) */
+    ehss_can_last_input_t pending;  /* that pair's EHSS_Position (its EHSS_Sensor is in sensor;
+                                     * CAN FD: the one EHSS_Sensor, also in sensor) */
     uint8_t pending_alive;
     uint8_t setpoint_unused;        /* lockstep: the latest setpoint has not run its step yet (so
                                      * a pair 15 periods later cannot take it: the counter wraps) */

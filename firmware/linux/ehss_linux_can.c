@@ -21,7 +21,7 @@
 #include <linux/can.h>
 #include <linux/can/raw.h>
 
-#define REC EHSS_LINUX_CAN_REC
+#define DATA_MAX EHSS_LINUX_CAN_DATA_MAX
 
 int ehss_linux_can_open_socket(ehss_linux_can_t *t, const char *prog, const char *ifname,
                                const uint32_t *ids, int n_ids)
@@ -82,13 +82,30 @@ void ehss_linux_can_open_stdio(ehss_linux_can_t *t, unsigned flags)
     t->fd_rx = 0;
     t->fd_tx = 1;
     t->kind = EHSS_LINUX_CAN_STDIO;
+    t->rec = EHSS_LINUX_CAN_REC;
     if ((flags & EHSS_LINUX_CAN_STDIN_NONBLOCK) != 0u) {
         (void)fcntl(0, F_SETFL, fcntl(0, F_GETFL) | O_NONBLOCK);
     }
     if ((flags & EHSS_LINUX_CAN_STDOUT_NONBLOCK) != 0u) {
-        /* records are 16 bytes < PIPE_BUF: a non-blocking write is whole or EAGAIN */
+        /* records are 16 or 72 bytes < PIPE_BUF: a non-blocking write is whole or EAGAIN */
         (void)fcntl(1, F_SETFL, fcntl(1, F_GETFL) | O_NONBLOCK);
     }
+}
+
+int ehss_linux_can_use_fd(ehss_linux_can_t *t, const char *prog, int brs)
+{
+    t->canfd = 1;
+    t->brs = brs != 0;
+    t->rec = EHSS_LINUX_CAN_FD_REC;
+    if (t->kind == EHSS_LINUX_CAN_SOCKET) {
+        int on = 1;
+        if (setsockopt(t->fd_rx, SOL_CAN_RAW, CAN_RAW_FD_FRAMES, &on, sizeof on) < 0) {
+            fprintf(stderr, "%s: CAN_RAW_FD_FRAMES: %s (a kernel without CAN FD?)\n", prog,
+                    strerror(errno));
+            return -1;
+        }
+    }
+    return 0;
 }
 
 static void put32(uint8_t *b, uint32_t v)
@@ -102,12 +119,25 @@ static void put32(uint8_t *b, uint32_t v)
 int ehss_linux_can_send(ehss_linux_can_t *t, uint32_t id, uint8_t len, const uint8_t *data)
 {
     if (t->kind == EHSS_LINUX_CAN_STDIO) {
-        uint8_t rec[REC];
+        uint8_t rec[EHSS_LINUX_CAN_FD_REC];
+        size_t n = t->canfd ? (size_t)DATA_MAX : 8u;
         memset(rec, 0, sizeof rec);
         put32(rec, id);
         rec[4] = len;
-        memcpy(rec + 8, data, 8u);
-        return write(t->fd_tx, rec, sizeof rec) == (ssize_t)sizeof rec ? 0 : -1;
+        if (t->canfd && t->brs) {
+            rec[5] = CANFD_BRS;
+        }
+        memcpy(rec + 8, data, n);
+        return write(t->fd_tx, rec, t->rec) == (ssize_t)t->rec ? 0 : -1;
+    }
+    if (t->kind == EHSS_LINUX_CAN_SOCKET && t->canfd) {
+        struct canfd_frame cf;
+        memset(&cf, 0, sizeof cf);
+        cf.can_id = id & CAN_SFF_MASK;
+        cf.len = len > DATA_MAX ? (uint8_t)DATA_MAX : len;
+        cf.flags = (uint8_t)(t->brs ? CANFD_BRS : 0);
+        memcpy(cf.data, data, cf.len);
+        return send(t->fd_tx, &cf, sizeof cf, MSG_DONTWAIT) == (ssize_t)sizeof cf ? 0 : -1;
     }
     if (t->kind == EHSS_LINUX_CAN_SOCKET) {
         struct can_frame cf;
@@ -136,7 +166,7 @@ int ehss_linux_can_wait(ehss_linux_can_t *t, int timeout_ms)
     if (t->at_eof) {
         return -1;
     }
-    if (t->kind == EHSS_LINUX_CAN_STDIO && t->inlen >= REC) {
+    if (t->kind == EHSS_LINUX_CAN_STDIO && t->inlen >= t->rec) {
         return 1;
     }
     p.fd = t->fd_rx;
@@ -156,8 +186,10 @@ int ehss_linux_can_wait(ehss_linux_can_t *t, int timeout_ms)
 int ehss_linux_can_read(ehss_linux_can_t *t, uint32_t *id, uint8_t *len, uint8_t *data)
 {
     if (t->kind == EHSS_LINUX_CAN_STDIO) {
-        if (t->inlen < REC) {
-            ssize_t r = read(t->fd_rx, t->inbuf + t->inlen, sizeof t->inbuf - t->inlen);
+        if (t->inlen < t->rec) {
+            /* whole records only in the buffer's room: it holds 64 of either size */
+            size_t room = (sizeof t->inbuf / t->rec) * t->rec - t->inlen;
+            ssize_t r = read(t->fd_rx, t->inbuf + t->inlen, room);
             if (r == 0) {
                 t->at_eof = 1;
                 return -1;
@@ -166,16 +198,35 @@ int ehss_linux_can_read(ehss_linux_can_t *t, uint32_t *id, uint8_t *len, uint8_t
                 return (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) ? 0 : -1;
             }
             t->inlen += (size_t)r;
-            if (t->inlen < REC) {
+            if (t->inlen < t->rec) {
                 return 0;
             }
         }
         *id = (uint32_t)t->inbuf[0] | ((uint32_t)t->inbuf[1] << 8)
               | ((uint32_t)t->inbuf[2] << 16) | ((uint32_t)t->inbuf[3] << 24);
         *len = t->inbuf[4];
-        memcpy(data, t->inbuf + 8, 8u);
-        t->inlen -= REC;
-        memmove(t->inbuf, t->inbuf + REC, t->inlen);
+        memset(data, 0, DATA_MAX);
+        memcpy(data, t->inbuf + 8, t->rec - 8u);
+        t->inlen -= t->rec;
+        memmove(t->inbuf, t->inbuf + t->rec, t->inlen);
+        return 1;
+    }
+    if (t->kind == EHSS_LINUX_CAN_SOCKET && t->canfd) {
+        struct canfd_frame cf;
+        ssize_t r = recv(t->fd_rx, &cf, sizeof cf, MSG_DONTWAIT);
+        if (r < 0) {
+            return (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) ? 0 : -1;
+        }
+        if (r != (ssize_t)CANFD_MTU && r != (ssize_t)CAN_MTU) {
+            return -1;
+        }
+        if ((cf.can_id & (CAN_ERR_FLAG | CAN_RTR_FLAG)) != 0u) {
+            return 0;
+        }
+        *id = cf.can_id & CAN_SFF_MASK;
+        *len = cf.len > DATA_MAX ? (uint8_t)DATA_MAX : cf.len;
+        memset(data, 0, DATA_MAX);
+        memcpy(data, cf.data, *len);
         return 1;
     }
     if (t->kind == EHSS_LINUX_CAN_SOCKET) {
@@ -192,7 +243,7 @@ int ehss_linux_can_read(ehss_linux_can_t *t, uint32_t *id, uint8_t *len, uint8_t
         }
         *id = cf.can_id & CAN_SFF_MASK;
         *len = cf.len > 8u ? 8u : cf.len;
-        memset(data, 0, 8u);
+        memset(data, 0, DATA_MAX);
         memcpy(data, cf.data, *len);
         return 1;
     }

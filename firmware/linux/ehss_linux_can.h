@@ -5,8 +5,11 @@
  * Two kinds of bus: a raw SocketCAN socket (AF_CAN, CAN_RAW) filtered to the identifiers the
  * program receives, or, where the bus is not SocketCAN, 16-byte records in the layout of
  * struct can_frame over stdin (frames in) and stdout (frames out), which a host process
- * bridges to its bus (ehss.hil.rig.controller_nodes.StdioBridge). Record: identifier (u32, little endian),
- * length (u8), 3 pad bytes, 8 data bytes.
+ * bridges to its bus (ehss.hil.rig.stdio_bridge.StdioBridge). Record: identifier (u32, little
+ * endian), length (u8), 3 pad bytes, 8 data bytes. For a CAN FD message set
+ * (ehss_linux_can_use_fd) the frames are CAN FD: 72-byte records in the layout of struct
+ * canfd_frame (identifier, length, flags with CANFD_BRS = 1, 2 pad bytes, 64 data bytes), and
+ * the socket takes CAN FD frames (CAN_RAW_FD_FRAMES; the interface needs mtu 72).
  *
  * One frame at a time: ehss_linux_can_send() never blocks on the socket;
  * ehss_linux_can_wait() polls; ehss_linux_can_read() takes one frame if one is there. One
@@ -19,7 +22,9 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define EHSS_LINUX_CAN_REC 16          /* bytes of one stdio record */
+#define EHSS_LINUX_CAN_REC 16          /* bytes of one stdio record (struct can_frame) */
+#define EHSS_LINUX_CAN_FD_REC 72       /* bytes of one CAN FD stdio record (struct canfd_frame) */
+#define EHSS_LINUX_CAN_DATA_MAX 64     /* data bytes of a CAN FD frame, and of every data buffer */
 #define EHSS_LINUX_CAN_MAX_FILTERS 8   /* identifiers a socket can be filtered to */
 
 enum {
@@ -37,8 +42,11 @@ typedef struct {
     int fd_rx;
     int fd_tx;
     int at_eof;      /* stdio: stdin has ended */
+    int canfd;       /* CAN FD frames (ehss_linux_can_use_fd) */
+    int brs;         /* CAN FD: sent with the bit-rate switch */
+    size_t rec;      /* stdio: bytes of a record, EHSS_LINUX_CAN_REC or _FD_REC */
     size_t inlen;    /* stdio: bytes buffered in inbuf */
-    uint8_t inbuf[EHSS_LINUX_CAN_REC * 64];
+    uint8_t inbuf[EHSS_LINUX_CAN_FD_REC * 64];
 } ehss_linux_can_t;
 
 /* Open a raw CAN socket on interface ifname (vcan0, can0, ...) that receives only the
@@ -50,9 +58,13 @@ int ehss_linux_can_open_socket(ehss_linux_can_t *t, const char *prog, const char
 /* Use stdin/stdout records as the bus; flags: EHSS_LINUX_CAN_*_NONBLOCK. */
 void ehss_linux_can_open_stdio(ehss_linux_can_t *t, unsigned flags);
 
-/* Send one frame of len bytes (data holds 8; a record carries all 8, a socket frame the first
- * min(len, 8)) without waiting for the socket's queue: 0 sent, -1 not (queue full, pipe
- * closed, ...). With no bus: 0. */
+/* After opening: the message set is CAN FD (sent with the bit-rate switch where brs != 0):
+ * 72-byte records, or CAN_RAW_FD_FRAMES on the socket. 0, or -1 with a line on stderr. */
+int ehss_linux_can_use_fd(ehss_linux_can_t *t, const char *prog, int brs);
+
+/* Send one frame of len bytes (data holds EHSS_LINUX_CAN_DATA_MAX; a record carries all of
+ * the frame's 8 or 64, a socket frame the first min(len, 8 or 64)) without waiting for the
+ * socket's queue: 0 sent, -1 not (queue full, pipe closed, ...). With no bus: 0. */
 int ehss_linux_can_send(ehss_linux_can_t *t, uint32_t id, uint8_t len, const uint8_t *data);
 
 /* Wait up to timeout_ms (-1: forever) until a frame can be read: 1 readable (or a record
@@ -60,8 +72,8 @@ int ehss_linux_can_send(ehss_linux_can_t *t, uint32_t id, uint8_t len, const uin
  * sleeps timeout_ms (if > 0) and returns 0. */
 int ehss_linux_can_wait(ehss_linux_can_t *t, int timeout_ms);
 
-/* Take one frame if there is one, with at most one read: 1 with *id (11 bits), *len (socket:
- * at most 8) and data[0..7] (socket: zero past len) filled, 0 none yet (nothing readable, a
+/* Take one frame if there is one, with at most one read: 1 with *id (11 bits), *len (at most
+ * 8, CAN FD 64) and data[0..63] (zero past len) filled, 0 none yet (nothing readable, a
  * partial record, an error or remote frame skipped, EINTR), -1 end of input or error. Does not
  * block on a non-blocking descriptor, nor after ehss_linux_can_wait() returned 1. */
 int ehss_linux_can_read(ehss_linux_can_t *t, uint32_t *id, uint8_t *len, uint8_t *data);

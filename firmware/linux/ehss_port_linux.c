@@ -8,6 +8,7 @@
 
 #include <time.h>
 
+#include "ehss_can.h"
 #include "ehss_linux_can.h"
 #include "ehss_port.h"
 
@@ -15,15 +16,28 @@ static ehss_linux_can_t bus;
 static uint32_t n_rx, n_tx, n_tx_err;
 static uint8_t fault_out;
 
+/* A CAN FD message set: the transport carries CAN FD frames. */
+static int set_frames(void)
+{
+#if EHSS_CAN_FD
+    return ehss_linux_can_use_fd(&bus, "ehss-node", EHSS_CAN_BRS);
+#else
+    return 0;
+#endif
+}
+
 int ehss_linux_open_can(const char *ifname, const uint32_t *ids, int n_ids)
 {
-    return ehss_linux_can_open_socket(&bus, "ehss-node", ifname, ids, n_ids);
+    if (ehss_linux_can_open_socket(&bus, "ehss-node", ifname, ids, n_ids) != 0) {
+        return -1;
+    }
+    return set_frames();
 }
 
 int ehss_linux_open_stdio(void)
 {
     ehss_linux_can_open_stdio(&bus, EHSS_LINUX_CAN_STDIN_NONBLOCK);
-    return 0;
+    return set_frames();
 }
 
 int64_t ehss_linux_now_us(void)

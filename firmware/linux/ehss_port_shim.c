@@ -18,13 +18,13 @@ static int put(queue_t *q, uint32_t id, uint8_t len, const uint8_t *data)
 {
     ehss_frame_t *f;
     uint8_t i;
-    if (q->count >= EHSS_SHIM_QUEUE || len > 8u) {
+    if (q->count >= EHSS_SHIM_QUEUE || len > EHSS_FRAME_DATA_MAX) {
         return -1;
     }
     f = &q->f[(q->head + q->count) % EHSS_SHIM_QUEUE];
     f->id = id;
     f->len = len;
-    for (i = 0u; i < 8u; i++) {
+    for (i = 0u; i < EHSS_FRAME_DATA_MAX; i++) {
         f->data[i] = i < len ? data[i] : 0u;
     }
     q->count++;
@@ -56,7 +56,7 @@ int ehss_shim_pop_tx(uint32_t *id, uint8_t *len, uint8_t *data)
     }
     *id = f.id;
     *len = f.len;
-    for (i = 0u; i < 8u; i++) {
+    for (i = 0u; i < f.len; i++) {
         data[i] = f.data[i];
     }
     return 1;

@@ -14,10 +14,11 @@
 
 /* cffi-begin */
 /* Queue a received frame for ehss_port_can_recv(). 0 when queued, -1 when the queue is full
- * or len > 8 (lengths 0..8 are passed through; the task rejects the wrong ones). */
+ * or len > 64 (lengths 0..64 are passed through; the task rejects the wrong ones). */
 int ehss_shim_push_rx(uint32_t id, uint8_t len, const uint8_t *data);
 
-/* Take the oldest frame the task sent: 1 with id/len/data[8] filled, 0 when none. */
+/* Take the oldest frame the task sent: 1 with id, len and data[0..len) filled (data holds
+ * 64 bytes), 0 when none. */
 int ehss_shim_pop_tx(uint32_t *id, uint8_t *len, uint8_t *data);
 
 /* The value ehss_port_micros() returns from now on. */

@@ -85,7 +85,11 @@ int main(int argc, char **argv)
     int64_t next_tick;
     int64_t last_rx;
     const int64_t period = (int64_t)EHSS_CTRL_PERIOD_US;
-    const uint32_t ids[3] = {EHSS_CAN_SENSOR_ID, EHSS_CAN_POSITION_ID, EHSS_CAN_SETPOINT_ID};
+#if EHSS_CAN_FD
+    const uint32_t ids[] = {EHSS_CAN_SENSOR_ID, EHSS_CAN_SETPOINT_ID};
+#else
+    const uint32_t ids[] = {EHSS_CAN_SENSOR_ID, EHSS_CAN_POSITION_ID, EHSS_CAN_SETPOINT_ID};
+#endif
     struct sigaction sa;
     const char *why = "stopped";
     int status = 0;
@@ -132,7 +136,8 @@ int main(int argc, char **argv)
     if (cpu >= 0 && ehss_linux_rt_pin(&rt, "ehss-node", (int)cpu) != 0) {
         return 2;
     }
-    if (stdio_mode ? ehss_linux_open_stdio() : ehss_linux_open_can(ifname, ids, 3)) {
+    if (stdio_mode ? ehss_linux_open_stdio()
+                   : ehss_linux_open_can(ifname, ids, (int)(sizeof ids / sizeof ids[0]))) {
         return 4;
     }
     memset(&sa, 0, sizeof sa);

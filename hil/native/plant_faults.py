@@ -36,7 +36,7 @@ from ehss.config import Config
 from ehss.codegen.e2e import (ALIVE_MAX, E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH,
                               E2E_BAD_RANGE, E2E_OK, e2e_protect, next_alive)
 from ehss.config.errors import EhssError
-from ehss.codegen.protocol import Codec
+from ehss.codegen.protocol import Codec, E2EReceiver
 
 PLANT_FAULT_KINDS = ("bad-crc", "repeated-counter", "counter-jump", "short-frame",
                      "out-of-range", "stale-frame", "sensor-stall", "supply-loss")
@@ -144,7 +144,7 @@ def mangle_sensor(codec: Codec, kinds: set[str], sensor: bytes) -> bytes:
     if "bad-crc" in kinds:
         sensor = bytes([sensor[0] ^ 0xFF]) + sensor[1:]
     if "short-frame" in kinds:
-        sensor = sensor[:7]
+        sensor = sensor[:-1]
     return sensor
 
 
@@ -156,9 +156,14 @@ class PairCheck:
 
     def __init__(self, codec: Codec) -> None:
         self.codec = codec
-        self.rx = {k: codec.receiver(k) for k in ("sensor", "position")}
+        self.rx: dict[str, E2EReceiver] = {k: codec.receiver(k) for k in ("sensor", "position")
+                                           if k in codec.specs}
 
-    def answers(self, sensor: bytes, position: bytes) -> bool:
+    def answers(self, sensor: bytes, position: bytes | None = None) -> bool:
+        """Whether the controller answers the pair (CAN FD: the one sensor frame, no
+        ``position``)."""
+        if position is None:
+            return self.codec.receive("sensor", self.rx["sensor"], sensor)[0] == E2E_OK
         ok = [self.codec.receive(k, self.rx[k], d)[0] == E2E_OK
               for k, d in (("sensor", sensor), ("position", position))]
         return all(ok) and sensor[1] & 0x0F == position[1] & 0x0F

@@ -220,6 +220,16 @@ static double u_latest;
 static int got_cmd;           /* a valid command came since the last served period */
 static int64_t last_cmd_ns;
 
+/* The slot of the pair a command answers (NULL: a counter no pair has). */
+static slot_t *slot_of(uint8_t answers)
+{
+#if EHSS_CAN_ALIVE_MAX < 255
+    return answers < SLOTS ? &slots[answers] : NULL;
+#else
+    return &slots[answers];     /* CAN FD: every 8-bit counter is one */
+#endif
+}
+
 /* One queued command (plant_ring_drain): the latest valid one becomes u; the pair it answers
  * gets its latency, and how late it came if it missed its deadline. */
 static void take_queued(const frame_t *f)
@@ -227,11 +237,11 @@ static void take_queued(const frame_t *f)
     uint8_t answers = 0u;
     double u = 0.0;
     if (plant_take_command(f, &answers, &u)) {
-        slot_t *s = &slots[answers < SLOTS ? answers : 0u];
+        slot_t *s = slot_of(answers);
         u_latest = u;
         got_cmd = 1;
         last_cmd_ns = f->t_ns;
-        if (answers < SLOTS && s->sent && !s->answered) {
+        if (s != NULL && s->sent && !s->answered) {
             s->answered = 1u;
             hist_add(&hists[H_LATENCY], f->t_ns - s->t_sent);
             if (s->deadline != 0) {

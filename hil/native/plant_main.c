@@ -130,6 +130,12 @@ int main(int argc, char **argv)
     if (stdio_mode) {
         ehss_linux_can_open_stdio(&plant_bus, EHSS_LINUX_CAN_STDOUT_NONBLOCK);
     }
+#if EHSS_CAN_FD
+    if ((ifname != NULL || stdio_mode)
+        && ehss_linux_can_use_fd(&plant_bus, EHSS_PLANT_PROG, EHSS_CAN_BRS) != 0) {
+        return 4;
+    }
+#endif
     plant_catch_signals();
 
     if (compute_bench) {

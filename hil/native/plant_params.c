@@ -13,6 +13,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "ehss_can.h"
 #include "plant_core.h"
 
 #define TEMP_MIN_C (-60.0)     /* the oil temperatures a plant may have (as a flow test's) */
@@ -266,8 +267,9 @@ static int check_params(const char *path)
     NEED(pf[EHSS_PF_FAILSAFE_OPENING] >= -1.0 && pf[EHSS_PF_FAILSAFE_OPENING] <= 1.0,
          EHSS_PF_FAILSAFE_OPENING, "-1 .. 1");
     NEED(whole(pf[EHSS_PF_PS_BITS], 1.0, 16.0), EHSS_PF_PS_BITS, "a whole number 1..16");
-    NEED(whole(pf[EHSS_PF_PS_START_BIT], 16.0, 64.0 - pf[EHSS_PF_PS_BITS]),
-         EHSS_PF_PS_START_BIT, "a whole number 16..64 - PS_BITS");
+    NEED(whole(pf[EHSS_PF_PS_START_BIT], 16.0,
+               8.0 * (double)EHSS_CAN_SENSOR_LEN - pf[EHSS_PF_PS_BITS]),
+         EHSS_PF_PS_START_BIT, "a whole number 16..(8 x the sensor frame's bytes) - PS_BITS");
 #undef NEED
     for (i = 0; i < EHSS_PLANT_NSTATE; i++) {
         if (i == ST_M1 || i == ST_M2 ? !(pf[EHSS_PF_STATE + i] >= 0.0) : 0) {

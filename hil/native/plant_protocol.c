@@ -18,7 +18,8 @@ double plant_state[EHSS_PLANT_NSTATE];
 uint8_t plant_alive;
 static ehss_e2e_rx_t cmd_rx;
 static ehss_e2e_rx_t mirror_rx[2];   /* the controller's view of the pairs (PairCheck) */
-static uint8_t last_pair[2][8];   /* the pair last sent, as sent (stale-frame) */
+static uint8_t last_pair[2][EHSS_CAN_FRAME_LEN];   /* the pair last sent, as sent (stale-frame;
+                                                * CAN FD: the one sensor frame in [0]) */
 static uint8_t last_sensor_len;
 static int have_last_pair;
 static uint8_t last_alive;        /* its alive counter (repeated-counter) */
@@ -37,12 +38,20 @@ static double quantise(double value, double lsb, double max_counts)
     return r > max_counts ? max_counts : r;
 }
 
-/* The raw EHSS_Position.OilTemp of temp_c (degC): its deci-degrees (the signal's 0.1 degC
- * counts) rounded half to even, less the signal's offset, saturated to 0..65535 (pack then
- * saturates to the declared range): ehss.codegen.dbc.oil_temp_raw. */
+/* The frame that carries the position (CAN FD: the one sensor frame) and its OilTemp offset. */
+#if EHSS_CAN_FD
+#define OIL_TEMP_OFFSET_COUNTS EHSS_CAN_SENSOR_OIL_TEMP_OFFSET_COUNTS
+#else
+#define OIL_TEMP_OFFSET_COUNTS EHSS_CAN_POSITION_OIL_TEMP_OFFSET_COUNTS
+#endif
+
+/* The raw EHSS_Position.OilTemp (CAN FD: EHSS_Sensor.OilTemp) of temp_c (degC): its
+ * deci-degrees (the signal's 0.1 degC counts) rounded half to even, less the signal's offset,
+ * saturated to 0..65535 (pack then saturates to the declared range):
+ * ehss.codegen.dbc.oil_temp_raw. */
 static uint16_t oil_temp_raw(double temp_c)
 {
-    double r = nearbyint(temp_c * 10.0) - (double)EHSS_CAN_POSITION_OIL_TEMP_OFFSET_COUNTS;
+    double r = nearbyint(temp_c * 10.0) - (double)OIL_TEMP_OFFSET_COUNTS;
     if (!(r >= 0.0)) {
         return 0u;        /* also NaN */
     }
@@ -68,20 +77,24 @@ static void send_frame(uint32_t id, const uint8_t *buf, uint8_t len)
  * PS_BITS), CRC valid again: ehss.hil.native.plant_faults.out_of_range_sensor. */
 static void out_of_range(uint8_t *buf)
 {
-    uint64_t w = 0u, mask;
     unsigned start = (unsigned)ehss_pf[EHSS_PF_PS_START_BIT];
     unsigned bits = (unsigned)ehss_pf[EHSS_PF_PS_BITS];
-    uint64_t raw = (uint64_t)ehss_pf[EHSS_PF_P_MAX_COUNTS] + 1u;
-    int i;
-    for (i = 7; i >= 0; i--) {
-        w = (w << 8) | buf[i];
+    uint32_t raw = (uint32_t)ehss_pf[EHSS_PF_P_MAX_COUNTS] + 1u;
+    unsigned i;
+    for (i = 0u; i < bits; i++) {      /* bit by bit: the field may cross the 8th byte (FD) */
+        unsigned b = start + i;
+        uint8_t m = (uint8_t)(1u << (b & 7u));
+        buf[b >> 3] = (uint8_t)(((raw >> i) & 1u) ? (buf[b >> 3] | m) : (buf[b >> 3] & ~m));
     }
-    mask = ((((uint64_t)1u) << bits) - 1u) << start;
-    w = (w & ~mask) | ((raw << start) & mask);
-    for (i = 0; i < 8; i++) {
-        buf[i] = (uint8_t)(w >> (8 * i));
+#if EHSS_CAN_FD
+    {
+        uint16_t crc = ehss_e2e_crc(EHSS_CAN_SENSOR_DATA_ID, buf, (uint8_t)EHSS_CAN_SENSOR_LEN);
+        buf[0] = (uint8_t)(crc & 0xFFu);
+        buf[1] = (uint8_t)(crc >> 8);
     }
+#else
     buf[0] = ehss_e2e_crc(EHSS_CAN_SENSOR_DATA_ID, buf, 8u);
+#endif
 }
 
 /* The controller's check of a pair: each frame unpacked and sequence-checked on the mirror's
@@ -89,13 +102,19 @@ static void out_of_range(uint8_t *buf)
 static int controller_answers(const uint8_t *sensor, uint8_t sensor_len, const uint8_t *position)
 {
     ehss_can_sensor_t s;
-    ehss_can_position_t p;
-    uint8_t a_s = 0u, a_p = 0u, lost = 0u;
+    uint8_t a_s = 0u, lost = 0u;
     int ok_s = ehss_can_sensor_unpack(&s, &a_s, sensor, sensor_len) == EHSS_E2E_OK
         && ehss_e2e_sequence(&mirror_rx[0], a_s, &lost) == EHSS_E2E_OK;
+#if EHSS_CAN_FD
+    (void)position;     /* CAN FD: the sensor frame is the whole input */
+    return ok_s;
+#else
+    ehss_can_position_t p;
+    uint8_t a_p = 0u;
     int ok_p = ehss_can_position_unpack(&p, &a_p, position, 8u) == EHSS_E2E_OK
         && ehss_e2e_sequence(&mirror_rx[1], a_p, &lost) == EHSS_E2E_OK;
     return ok_s && ok_p && a_s == a_p;
+#endif
 }
 
 int plant_send_pair(uint32_t lo, uint32_t k)
@@ -119,7 +138,13 @@ int plant_send_pair(uint32_t lo, uint32_t k)
         double plsb = pf[EHSS_PF_P_LSB_PA], pmax = pf[EHSS_PF_P_MAX_COUNTS];
         uint8_t a = (kinds & (1u << PF_REPEATED_COUNTER)) ? last_alive : plant_alive;
         ehss_can_sensor_t s;
+        ehss_can_last_input_t *pp;   /* where the position goes: EHSS_Position (FD: s) */
+#if EHSS_CAN_FD
+        pp = &s;
+#else
         ehss_can_position_t p;
+        pp = &p;
+#endif
         s.p_1 = (uint16_t)quantise(chamber(state[ST_M1], v1, k_[K_BETA]), plsb, pmax);
         s.p_2 = (uint16_t)quantise(chamber(state[ST_M2], v2, k_[K_BETA]), plsb, pmax);
         s.p_s = (uint16_t)quantise(k_[K_P_S], plsb, pmax);
@@ -127,13 +152,15 @@ int plant_send_pair(uint32_t lo, uint32_t k)
          * the value within that range, so the narrowing never changes it */
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wconversion"
-        p.position = (uint32_t)quantise(y, pf[EHSS_PF_X_LSB_M], pf[EHSS_PF_X_MAX_COUNTS]);
+        pp->position = (uint32_t)quantise(y, pf[EHSS_PF_X_LSB_M], pf[EHSS_PF_X_MAX_COUNTS]);
 #pragma GCC diagnostic pop
-        p.p_r = (uint16_t)quantise(k_[K_P_R], plsb, pmax);
-        p.oil_temp = oil_temp_raw(state[ST_TEMP_C]);
+        pp->p_r = (uint16_t)quantise(k_[K_P_R], plsb, pmax);
+        pp->oil_temp = oil_temp_raw(state[ST_TEMP_C]);
         ehss_can_sensor_pack(last_pair[0], &s, a);
+#if !EHSS_CAN_FD
         ehss_can_position_pack(last_pair[1], &p, a);
-        last_sensor_len = 8u;
+#endif
+        last_sensor_len = (uint8_t)EHSS_CAN_SENSOR_LEN;
         if (kinds & (1u << PF_OUT_OF_RANGE)) {
             out_of_range(last_pair[0]);
         }
@@ -141,7 +168,7 @@ int plant_send_pair(uint32_t lo, uint32_t k)
             last_pair[0][0] ^= 0xFFu;
         }
         if (kinds & (1u << PF_SHORT_FRAME)) {
-            last_sensor_len = 7u;
+            last_sensor_len = (uint8_t)(EHSS_CAN_SENSOR_LEN - 1u);
         }
         have_last_pair = 1;
         last_alive = a;
@@ -152,7 +179,9 @@ int plant_send_pair(uint32_t lo, uint32_t k)
         }
     }
     send_frame(EHSS_CAN_SENSOR_ID, last_pair[0], last_sensor_len);
+#if !EHSS_CAN_FD
     send_frame(EHSS_CAN_POSITION_ID, last_pair[1], 8u);
+#endif
     return controller_answers(last_pair[0], last_sensor_len, last_pair[1]);
 }
 
@@ -210,7 +239,10 @@ int plant_take_setpoint(const frame_t *f, uint8_t *alive)
 
 void plant_take_other(const frame_t *f)
 {
-    if (f->id != EHSS_CAN_SENSOR_ID && f->id != EHSS_CAN_POSITION_ID
+    if (f->id != EHSS_CAN_SENSOR_ID
+#if !EHSS_CAN_FD
+        && f->id != EHSS_CAN_POSITION_ID
+#endif
         && f->id != EHSS_CAN_STATUS_ID && f->id != EHSS_CAN_COMMAND_ID
         && f->id != EHSS_CAN_SETPOINT_ID) {
         plant_count.rejected[RJ_UNKNOWN_ID]++;

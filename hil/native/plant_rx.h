@@ -16,7 +16,7 @@
 typedef struct {
     uint32_t id;
     uint8_t len;
-    uint8_t data[8];
+    uint8_t data[EHSS_LINUX_CAN_DATA_MAX];
     int64_t t_ns;     /* when it was read */
 } frame_t;
 

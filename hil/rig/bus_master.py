@@ -35,17 +35,16 @@ import threading
 import time
 from typing import Any, Sequence
 
-import can
-
 from ehss.config import Config
 from ehss.codegen.dbc import oil_temp_c
-from ehss.codegen.e2e import (ALIVE_MAX, E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH,
+from ehss.codegen.e2e import (E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH,
                               E2E_BAD_RANGE, E2E_REPEATED)
 from ehss.codegen.golden import FAULT_P1_IMPLAUSIBLE, FAULT_POSITION_RANGE, FAULT_PRESSURE_RANGE
 from ehss.codegen.protocol import (FAULT_SENSOR_TIMEOUT, FAULT_SETPOINT_TIMEOUT, Codec,
                                    E2EReceiver)
 from ehss.codegen.qformat import Q15_ONE
 
+from .can_bus import message
 from .inject import HostInjector
 from .controller_nodes import Node
 from ..native.plant_faults import COUNTER_JUMP
@@ -58,7 +57,6 @@ from ..sim.sensors import quantise
 REJECT_REASONS = ("length", "crc", "sequence", "range", "unknown_id")
 _REASON_OF = {E2E_BAD_LENGTH: "length", E2E_BAD_CRC: "crc", E2E_BAD_COUNTER: "sequence",
               E2E_REPEATED: "sequence", E2E_BAD_RANGE: "range"}
-COUNTERS = ALIVE_MAX + 1
 # the controller's fault codes (status FaultCode); 6: P_S below controller.supply_min_pa
 FAULT_SUPPLY_LOSS = 6
 FAULT_NAMES = {FAULT_PRESSURE_RANGE: "pressure range", FAULT_POSITION_RANGE: "position range",
@@ -79,8 +77,10 @@ class Host:
         self.injector = injector if injector is not None else HostInjector((), codec)
         self.T = codec.period_s("setpoint")     # the DBC's period of the frames it sends
         self.sent = 0
-        self.rx: dict[str, E2EReceiver] = {k: codec.receiver(k) for k in RX_KEYS}
-        self.key_of = {codec.id(k): k for k in RX_KEYS}
+        self.rx_keys = tuple(k for k in RX_KEYS if k in codec.specs)  # CAN FD: no position
+        self.rx: dict[str, E2EReceiver] = {k: codec.receiver(k) for k in self.rx_keys}
+        self.key_of = {codec.id(k): k for k in self.rx_keys}
+        self.counters = codec.profile.alive_max + 1
         self.rejected = dict.fromkeys(REJECT_REASONS, 0)
         self.stale = 0                      # accepted frames no period used (old counters)
         self.skipped = 0                    # lockstep periods after settling left unanswered
@@ -110,7 +110,7 @@ class Host:
         self.last_setpoint = self.mark()
 
     def send_frame(self, frame_id: int, data: bytes) -> None:
-        self.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+        self.bus.send(message(frame_id, data, self.codec.fd, self.codec.brs))
 
     def mark(self, ts: float | None = None) -> Mark:
         """Now (or bus time ``ts``, time.time() based) as a mark for :meth:`period_of`."""
@@ -150,7 +150,7 @@ class Host:
                 self.codes.setdefault(int(raw["FaultCode"]), self.mark(msg.timestamp))
             elif key == "command" and raw["Fault"] and raw["UCmd"] == 0 and self.safe is None:
                 self.safe = self.mark(msg.timestamp)
-        return key, raw, data[1] & 0x0F
+        return key, raw, self.codec.profile.alive(data)
 
     # -- peers ----------------------------------------------------------------------------
     def grace_s(self) -> float:
@@ -211,13 +211,13 @@ class Host:
         :func:`~ehss.hil.native.plant_faults.unanswered`) no command comes: the host sends the
         setpoint and goes on, and the period has no row (:attr:`skipped` counts them)."""
         rows = self.rows
-        got: dict[str, dict[int, dict[str, Any]]] = {"sensor": {}, "position": {},
-                                                     "command": {}}
+        parts = [k for k in ("sensor", "position", "command") if k in self.rx_keys]
+        got: dict[str, dict[int, dict[str, Any]]] = {k: {} for k in parts}
         for k in range(-n_settle, n + 1):
             self.period = j = k + n_settle
             t = k * self.T
             ref = self.sc.reference(t)
-            a = (j + COUNTER_JUMP * sum(1 for p in jumps if p <= j)) % COUNTERS
+            a = (j + COUNTER_JUMP * sum(1 for p in jumps if p <= j)) % self.counters
             for d in got.values():
                 if d.pop(a, None) is not None:
                     self.stale += 1
@@ -237,7 +237,8 @@ class Host:
                 key, raw, alive = frame
                 # a command is filed under the counter of the sensor pair it answers
                 got[key][int(raw["SensorAlive"]) if key == "command" else alive] = raw
-            s_raw, p_raw, cmd = (got[key].pop(a) for key in ("sensor", "position", "command"))
+            s_raw, cmd = got["sensor"].pop(a), got["command"].pop(a)
+            p_raw = got["position"].pop(a) if "position" in got else s_raw   # CAN FD: one frame
             if k >= 0:
                 rows.append(self._row(t, ref, s_raw, p_raw, cmd))
         return rows
@@ -309,7 +310,8 @@ class Host:
                 elif key == "command":
                     deadline = time.monotonic() + self.timeout
                     a = int(raw["SensorAlive"])
-                    s_raw, p_raw = sens.pop(a, None), pos.pop(a, None)
+                    s_raw = sens.pop(a, None)
+                    p_raw = pos.pop(a, None) if "position" in self.rx_keys else s_raw
                     if k >= 0 and s_raw is not None and p_raw is not None:
                         t = k * self.T
                         rows.append(self._row(t, refs.get(k, self.sc.reference(t)), s_raw,

@@ -6,7 +6,9 @@ for that interface's Bus (``bitrate``, ``data_bitrate``, ``fd``, ``host``, ``por
 value converted with python-can's own ``cast_from_string``: int, float, true/false, else text).
 ``udp_multicast`` without a channel gets this run's own group. A :class:`BusSpec` prints back as
 the same text, so the plant process reopens exactly the bus the host opened; buses are opened
-with that spec alone (``ignore_config``), and never receive their own frames.
+with that spec alone (``ignore_config``), and never receive their own frames. A run's spec
+follows its config (:func:`for_config`): the bit rate, and on a CAN FD set ``fd=true`` and the
+data bit rate; a spec that says otherwise is refused.
 
 Without ``--bus`` (:func:`default_bus`): python-can's configuration when it names an interface
 (``CAN_INTERFACE``/``CAN_CHANNEL``/``CAN_BITRATE``/``CAN_CONFIG`` in the environment, then
@@ -19,10 +21,10 @@ plant keeps its own thread and its own Bus instance, and talks to the others onl
 On every other interface the plant is a separate OS process (``python -m
 ehss.hil.rig.plant_peer``) that opens the same spec. The native node and plant are always processes
 of their own: on ``socketcan`` they open a raw AF_CAN socket themselves; elsewhere they speak
-16-byte struct can_frame records on stdin/stdout and a bridge thread here copies them to and
-from a Bus of their own (:class:`ehss.hil.rig.controller_nodes.StdioBridge`). So a hardware adapter
-is opened once per party (log, host, plant, node): a driver that allows one open per channel needs
-its channel exposed as SocketCAN (most Linux adapters are) instead.
+struct can_frame records (CAN FD: struct canfd_frame) on stdin/stdout and a bridge thread here
+copies them to and from a Bus of their own (:class:`ehss.hil.rig.stdio_bridge.StdioBridge`).
+So a hardware adapter is opened once per party (log, host, plant, node): a driver that allows
+one open per channel needs its channel exposed as SocketCAN (most Linux adapters are) instead.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ import can
 import can.interfaces
 import can.util
 
+from ehss.config import Config
 from ehss.config.errors import EhssError
 
 DEFAULT_VIRTUAL = "virtual:ehss"
@@ -169,6 +172,50 @@ def with_bitrate(bs: BusSpec, bitrate: int) -> BusSpec:
     if bs.interface in NO_BITRATE:
         return bs
     return BusSpec(bs.interface, bs.channel, (*bs.options, ("bitrate", str(bitrate))))
+
+
+def message(frame_id: int, data: bytes, fd: bool = False, brs: bool = False) -> Any:
+    """A data frame of the rig (11-bit identifier), CAN FD with or without the bit-rate switch
+    on a CAN FD set (:attr:`ehss.codegen.protocol.Codec.fd`, ``.brs``)."""
+    return can.Message(arbitration_id=frame_id, data=data, is_extended_id=False, is_fd=fd,
+                       bitrate_switch=brs)
+
+
+def with_can_fd(bs: BusSpec, fd: bool, data_bitrate: int) -> BusSpec:
+    """``bs`` for the config's CAN FD setting (``can.fd``, ``can.data_bitrate``): ``fd=true``
+    added on a CAN FD set where the spec gives no ``fd`` (SocketCAN and the adapters' drivers
+    take CAN FD frames only then), the data bit rate where the interface sets bit rates and the
+    spec gives none; an ``fd`` or ``data_bitrate`` that disagrees with the config is an
+    EhssError naming both."""
+    given = bs.option("fd")
+    if given is not None:
+        value = can.util.cast_from_string(given)
+        if not isinstance(value, bool) or value != fd:
+            want = "true" if fd else "false"
+            raise EhssError(f"--bus {bs}: fd={given} differs from the config's can.fd = "
+                            f"{want}; allowed: fd={want} or none (the config's is used)")
+    rate = bs.option("data_bitrate")
+    if rate is not None:
+        value = can.util.cast_from_string(rate)
+        want_rate = data_bitrate if fd and data_bitrate else None
+        if value != want_rate:
+            allowed = f"data_bitrate={want_rate} or none" if want_rate else "none"
+            raise EhssError(f"--bus {bs}: data_bitrate={rate} differs from the config's "
+                            f"can.data_bitrate {data_bitrate if fd else '(classic CAN: none)'};"
+                            f" allowed: {allowed}")
+    opts = list(bs.options)
+    if fd and given is None:
+        opts.append(("fd", "true"))
+    if fd and data_bitrate and rate is None and bs.interface not in NO_BITRATE:
+        opts.append(("data_bitrate", str(data_bitrate)))
+    return BusSpec(bs.interface, bs.channel, tuple(opts))
+
+
+def for_config(bs: BusSpec, cfg: Config) -> BusSpec:
+    """``bs`` at the config's bit rates and CAN FD setting (:func:`with_bitrate`,
+    :func:`with_can_fd`)."""
+    return with_can_fd(with_bitrate(bs, cfg.firmware.can_bitrate), cfg.can.fd,
+                       cfg.can.data_bitrate)
 
 
 def socketcan_available(ifname: str = "vcan0") -> bool:

@@ -7,7 +7,7 @@ queues and calls ``ehss_task_poll``/``ehss_task_tick``.
 
 ``native``: the same C plus the Linux port (firmware/linux) linked into an executable with the
 strict flags; it opens a raw AF_CAN socket itself on ``socketcan:``, and elsewhere speaks
-struct can_frame records on stdin/stdout, bridged to the bus by
+struct can_frame records (CAN FD: struct canfd_frame) on stdin/stdout, bridged to the bus by
 :class:`~ehss.hil.rig.stdio_bridge.StdioBridge` (which the native plant,
 :mod:`ehss.hil.rig.native_plant_peer`, uses too: the two programs share the C transport and the
 real-time set-up, :func:`ehss.firmware.sources.linux_sources`). Free-running (not lockstep) it
@@ -26,7 +26,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import can
 
 from ehss.codegen.build import STRICT_FLAGS, Flavor, build, build_executable
 from ehss.config import Config
@@ -34,7 +33,7 @@ from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec
 from ehss.firmware.sources import LINUX, linux_sources, task_sources
 
-from .can_bus import BusSpec, open_bus
+from .can_bus import BusSpec, message, open_bus
 from .stdio_bridge import StdioBridge
 
 NODES = ("python", "native")
@@ -86,7 +85,8 @@ class PythonNode(Node):
         self._stop = threading.Event()
         self._err: str | None = None
         self._thread: threading.Thread | None = None
-        self._buf = self.ffi.new("uint8_t[8]")
+        self._buf = self.ffi.new("uint8_t[64]")
+        self._fd = cfg.can.fd, cfg.can.fd and cfg.can.data_bitrate != 0
         self._id = self.ffi.new("uint32_t *")
         self._len = self.ffi.new("uint8_t *")
         self.bus = open_bus(bus)
@@ -99,8 +99,8 @@ class PythonNode(Node):
         lib = self.lib
         while lib.ehss_shim_pop_tx(self._id, self._len, self._buf):
             n = int(self._len[0])
-            self.bus.send(can.Message(arbitration_id=int(self._id[0]), is_extended_id=False,
-                                      data=bytes(self.ffi.buffer(self._buf, n))))
+            self.bus.send(message(int(self._id[0]), bytes(self.ffi.buffer(self._buf, n)),
+                                  *self._fd))
 
     def _run(self) -> None:
         lib, ffi = self.lib, self.ffi
@@ -115,9 +115,9 @@ class PythonNode(Node):
                 now = time.perf_counter()
                 lib.ehss_shim_set_micros(int((now - t0) * 1e6) & 0xFFFFFFFF)
                 if msg is not None and not msg.is_error_frame and not msg.is_remote_frame:
-                    data = bytes(msg.data)[:8]
+                    data = bytes(msg.data)[:64]
                     if lib.ehss_shim_push_rx(msg.arbitration_id, len(data),
-                                             ffi.from_buffer("uint8_t[]", data.ljust(8, b"\0"))):
+                                             ffi.from_buffer("uint8_t[]", data.ljust(64, b"\0"))):
                         self.task.rx_errors += 1
                     lib.ehss_task_poll(self.task)
                     self._flush()
@@ -169,8 +169,10 @@ class NativeNode(Node):
         self.bridge = bus.interface != "socketcan"
         self.bus = open_bus(bus) if self.bridge else None
         codec = Codec(cfg)
-        self.rx_ids = {codec.id("sensor"), codec.id("position"), codec.id("setpoint")}
-        self._bridge = (StdioBridge(self.bus, self.rx_ids, "native node")
+        self.rx_ids = {codec.id(k) for k in ("sensor", "position", "setpoint")
+                       if k in codec.specs}
+        self._bridge = (StdioBridge(self.bus, self.rx_ids, "native node", fd=codec.fd,
+                                    brs=codec.brs)
                         if self.bus is not None else None)
         self.proc: subprocess.Popen[bytes] | None = None
         self._stderr: list[str] = []

@@ -54,7 +54,7 @@ from ehss.config import Config
 from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec
 
-from .can_bus import open_bus, parse_bus, with_bitrate
+from .can_bus import BusSpec, for_config, open_bus, parse_bus
 from .can_log import CanLog
 from .bus_master import FAULT_NAMES, Host
 from .inject import HostInjector, check_injections, kill_node, plant_share
@@ -178,6 +178,17 @@ def _end_peers(peer: PlantPeer | None, ctrl: Any, at_once: bool,
     return plant_res, node_res
 
 
+def run_spec(cfg: Config, bus: str, inject: Sequence[Injection] = ()) -> BusSpec:
+    """The bus of a run of ``cfg`` on ``bus`` (:func:`~ehss.hil.rig.can_bus.for_config`), with
+    the faults ``inject``; an EhssError where they do not go together (a bus that disagrees
+    with the config, an injection on a CAN FD set)."""
+    spec = for_config(parse_bus(bus), cfg)
+    if inject and cfg.can.fd:
+        raise EhssError("--inject: fault injection runs on classic CAN sets only; the config "
+                        "has can.fd = true")
+    return spec
+
+
 def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
             compensator: bool = True, mode: str = "lockstep", out_dir: str | Path,
             peer_timeout_s: float | None = None, fault_hook: Any = None,
@@ -199,7 +210,7 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
         raise EhssError(f"--node: got {node!r}; allowed: {', '.join(NODES)}")
     if plant not in PLANTS:
         raise EhssError(f"--plant: got {plant!r}; allowed: {', '.join(PLANTS)}")
-    spec = with_bitrate(parse_bus(bus), cfg.firmware.can_bitrate)
+    spec = run_spec(cfg, bus, inject)
     timeout = default_peer_timeout() if peer_timeout_s is None else peer_timeout_s
     T = cfg.controller.sample_period_s
     n_settle, n = int(round(sc.settle_s / T)), int(round(sc.duration_s / T))

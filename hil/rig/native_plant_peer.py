@@ -60,7 +60,8 @@ class NativePlant:
         self.bus = None if socketcan else open_bus(bus)
         codec = Codec(cfg)
         self.bridge = (StdioBridge(self.bus, {codec.id("command"), codec.id("setpoint")},
-                                   "native plant") if self.bus is not None else None)
+                                   "native plant", fd=codec.fd, brs=codec.brs)
+                       if self.bus is not None else None)
         self.stderr: list[str] = []
         self._ready = threading.Event()
         self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE if self.bridge else

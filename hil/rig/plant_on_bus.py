@@ -37,17 +37,15 @@ import traceback
 from collections.abc import Sequence
 from typing import Any
 
-import can
 import numpy as np
 
 from ehss.config import Config
 from ehss.codegen.dbc import oil_temp_raw
-from ehss.codegen.e2e import ALIVE_MAX, next_alive
 from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec, E2EReceiver
 from ehss.codegen.qformat import Q15_ONE
 
-from .can_bus import BusSpec, open_bus
+from .can_bus import BusSpec, message, open_bus
 from ..sim.plant import Plant
 from ..native.plant_faults import (COUNTER_JUMP, PLANT_FAULT_KINDS, REJECT_REASONS, SETPOINT_AHEAD,
                            Injection, PairCheck, at, check_for, mangle_sensor, reason, since,
@@ -90,7 +88,10 @@ class PlantNode:
         self.peer_timeout_s = peer_timeout_s
         self.bus = open_bus(bus)
         self.cmd_rx: E2EReceiver = self.codec.receiver("command")
-        self.ids = {k: self.codec.id(k) for k in ("sensor", "position", "command", "setpoint")}
+        self.ids: dict[str, int] = {k: self.codec.id(k)
+                                    for k in ("sensor", "position", "command", "setpoint")
+                                    if k in self.codec.specs}   # CAN FD: no position frame
+        self.counters = self.codec.profile.alive_max + 1
         self.known_ids = {m.frame_id for m in self.codec.specs.values()}
         self.pair_check = PairCheck(self.codec)
         self.lockstep = True
@@ -124,7 +125,7 @@ class PlantNode:
         self.failsafe_periods = 0
         self.silence_periods = 0
         self.applied: list[Injection] = []
-        self.last_pair: tuple[bytes, bytes] | None = None
+        self.last_pair: tuple[bytes, ...] | None = None   # CAN FD: the one sensor frame
         self.last_alive = 0
 
     def terminate(self, why: str) -> None:
@@ -141,7 +142,7 @@ class PlantNode:
             if i.period != k:
                 continue
             if i.kind == "counter-jump":
-                self.alive = (self.alive + COUNTER_JUMP) % (ALIVE_MAX + 1)
+                self.alive = (self.alive + COUNTER_JUMP) % self.counters
                 self.applied.append(i)
             elif i.kind == "supply-loss":
                 self.plant.params.P_S = self.plant.params.P_R
@@ -156,23 +157,26 @@ class PlantNode:
                 self.applied.append(Injection("sensor-stall", k))
             return False
         kinds = at(self.inject, k)
+        frames: tuple[bytes, ...]
         if "stale-frame" in kinds and self.last_pair is not None:
             frames = self.last_pair
         else:
             m = self.plant.measure()
             c = sense(self.cfg, m.p1, m.p2, m.ps, m.pr, m.position)
             a = self.last_alive if "repeated-counter" in kinds else self.alive
-            sensor = self.codec.encode_raw("sensor", {"P_1": c.p1, "P_2": c.p2, "P_S": c.ps},
-                                           alive=a)
-            position = self.codec.encode_raw("position", {"Position": c.position, "P_R": c.pr,
-                                                          "OilTemp": oil_temp_raw(m.temp_c)},
-                                             alive=a)
-            frames = (mangle_sensor(self.codec, kinds, sensor), position)
+            pressures = {"P_1": c.p1, "P_2": c.p2, "P_S": c.ps}
+            rest = {"Position": c.position, "P_R": c.pr, "OilTemp": oil_temp_raw(m.temp_c)}
+            if self.codec.fd:       # the whole input in one CAN FD frame
+                sensor = self.codec.encode_raw("sensor", {**pressures, **rest}, alive=a)
+                frames = (mangle_sensor(self.codec, kinds, sensor),)
+            else:
+                sensor = self.codec.encode_raw("sensor", pressures, alive=a)
+                position = self.codec.encode_raw("position", rest, alive=a)
+                frames = (mangle_sensor(self.codec, kinds, sensor), position)
             self.last_alive = a
         self.applied.extend(Injection(kd, k) for kd in PLANT_FAULT_KINDS if kd in kinds)
         for key, data in zip(("sensor", "position"), frames):
-            self.bus.send(can.Message(arbitration_id=self.ids[key], data=data,
-                                      is_extended_id=False))
+            self.bus.send(message(self.ids[key], data, self.codec.fd, self.codec.brs))
             self.sent += 1
         self.last_pair = frames
         return self.pair_check.answers(*frames)
@@ -200,7 +204,7 @@ class PlantNode:
             if raw is None:
                 self._reject(code)
                 return None
-            return "setpoint", msg.data[1] & 0x0F, 0.0
+            return "setpoint", self.codec.profile.alive(msg.data), 0.0
         if fid not in self.known_ids:
             self.rejected_by_reason["unknown_id"] += 1
         return None
@@ -243,7 +247,7 @@ class PlantNode:
         other is stale; a command answering another pair is stale too (both counted,
         dropped)."""
         if kind == "setpoint":
-            kept = [c for c in self.pending if (c - alive) % (ALIVE_MAX + 1) <= SETPOINT_AHEAD]
+            kept = [c for c in self.pending if (c - alive) % self.counters <= SETPOINT_AHEAD]
             self.pending_dropped += len(self.pending) - len(kept)   # passed by a counter jump
             self.pending = collections.deque(kept)
             if alive in self.pending:
@@ -267,7 +271,7 @@ class PlantNode:
                     return f
                 self.mismatched += 1
                 continue
-            ahead = (f[1] - self.alive) % (ALIVE_MAX + 1)
+            ahead = (f[1] - self.alive) % self.counters
             if kind == "setpoint" and ahead == 0:
                 self.setpoints_accepted += 1
                 return f
@@ -309,7 +313,7 @@ class PlantNode:
                 self._silence(k, n_steps)
                 raise self._peer_lost(e, k) from None
             u_next = self._valve(u, k)
-            self.alive = next_alive(self.alive)
+            self.alive = self.codec.profile.next_alive(self.alive)
             self.steps += 1
             if k < n_steps - 1:
                 self.plant.step(u_next, self.T)
@@ -377,7 +381,7 @@ class PlantNode:
                     self._begin_period(k)
                     expect = self._send_sensors(k)
                     state["pending"] = (self.alive, ts) if expect else None
-                self.alive = next_alive(self.alive)
+                self.alive = self.codec.profile.next_alive(self.alive)
                 self.steps += 1
                 if self.stop_event.is_set():
                     break

@@ -1,6 +1,6 @@
 """Frames between a python-can bus and a child process that speaks struct can_frame records on
-its stdin and stdout: how the native controller node and the native plant reach every bus that
-is not SocketCAN.
+its stdin and stdout (struct canfd_frame records for a CAN FD set): how the native controller
+node and the native plant reach every bus that is not SocketCAN.
 """
 
 from __future__ import annotations
@@ -13,19 +13,30 @@ from typing import Any
 import can
 
 REC = struct.Struct("<IB3x8s")      # the 16-byte struct can_frame record of --stdio
+FD_REC = struct.Struct("<IBB2x64s")  # the 72-byte struct canfd_frame record (id, len, flags)
+CANFD_BRS = 0x01                    # struct canfd_frame flags: bit-rate switch
+
+
+def record(fd: bool) -> struct.Struct:
+    """The record of a classic (16 bytes) or a CAN FD (72 bytes) message set."""
+    return FD_REC if fd else REC
 
 
 class StdioBridge:
     """Frames between a python-can bus and a child process that speaks 16-byte struct
-    can_frame records (:data:`REC`) on its stdin and stdout: the native controller node and the
-    native plant (:mod:`ehss.hil.rig.native_plant_peer`) on every bus that is not SocketCAN.
+    can_frame records (:data:`REC`) on its stdin and stdout, for a CAN FD set (``fd``) 72-byte
+    struct canfd_frame records (:data:`FD_REC`; the frames sent with the bit-rate switch where
+    ``brs``): the native controller node and the native plant
+    (:mod:`ehss.hil.rig.native_plant_peer`) on every bus that is not SocketCAN.
 
     Two threads: bus -> child's stdin (only the identifiers in ``rx_ids``), child's stdout ->
     bus (until the child closes it). A failure is kept in :attr:`error` (``"<who> bridge:
     ..."``), never raised."""
 
-    def __init__(self, bus: Any, rx_ids: set[int], who: str) -> None:
+    def __init__(self, bus: Any, rx_ids: set[int], who: str, *, fd: bool = False,
+                 brs: bool = False) -> None:
         self.bus, self.rx_ids, self.who = bus, set(rx_ids), who
+        self.fd, self.brs, self.rec = fd, brs, record(fd)
         self.error: str | None = None
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
@@ -55,8 +66,14 @@ class StdioBridge:
                 msg = self.bus.recv(0.05)
                 if msg is None or msg.arbitration_id not in self.rx_ids or msg.is_error_frame:
                     continue
-                data = bytes(msg.data)[:8]
-                self._proc.stdin.write(REC.pack(msg.arbitration_id, len(data), data))
+                if self.fd:
+                    data = bytes(msg.data)[:64]
+                    flags = CANFD_BRS if msg.bitrate_switch else 0
+                    self._proc.stdin.write(FD_REC.pack(msg.arbitration_id, len(data), flags,
+                                                       data))
+                else:
+                    data = bytes(msg.data)[:8]
+                    self._proc.stdin.write(REC.pack(msg.arbitration_id, len(data), data))
         except (BrokenPipeError, ValueError, OSError) as e:
             if not self._stop.is_set():
                 self.error = f"{self.who} bridge: {e}"
@@ -65,16 +82,19 @@ class StdioBridge:
         assert self._proc is not None and self._proc.stdout is not None
         buf = b""
         out = self._proc.stdout
+        size = self.rec.size
         while True:
-            chunk = out.read(REC.size * 4) if len(buf) < REC.size else b""
-            if not chunk and len(buf) < REC.size:
+            chunk = out.read(size * 4) if len(buf) < size else b""
+            if not chunk and len(buf) < size:
                 break
             buf += chunk
-            while len(buf) >= REC.size:
-                fid, n, data = REC.unpack(buf[:REC.size])
-                buf = buf[REC.size:]
+            while len(buf) >= size:
+                fid, n, *rest = self.rec.unpack(buf[:size])
+                data = rest[-1]
+                buf = buf[size:]
                 try:
                     self.bus.send(can.Message(arbitration_id=fid, is_extended_id=False,
-                                              data=data[:n]))
+                                              data=data[:n], is_fd=self.fd,
+                                              bitrate_switch=self.fd and self.brs))
                 except can.CanError as e:
                     self.error = f"{self.who} bridge: send failed: {e}"

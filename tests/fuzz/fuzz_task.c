@@ -9,7 +9,7 @@
  *         also pushes the matching EHSS_Position right after an EHSS_Sensor, with the same
  *         counter, so complete sensor pairs are frequent;
  *   2     push a raw frame: an identifier (one of ours or anything, modulo 0x800), a length
- *         byte (0..255: the shim refuses > 8) and 8 data bytes;
+ *         byte (0..255: the shim refuses > 64) and 8 data bytes (zero beyond);
  *   3     ehss_task_poll;   4  ehss_task_tick;   5  set the microsecond clock (uint32);
  *   6     a burst: the next byte's low 6 bits count polls-with-ticks.
  * After each operation every frame the task sent is popped and checked.
@@ -76,7 +76,7 @@ static void push_raw(fuzz_in_t *in)
     uint8_t sel = fuzz_u8(in);
     uint32_t id = sel < 0xF0u ? OUR_IDS[sel % 5u] : (fuzz_u16(in) & 0x7FFu);
     uint8_t len = fuzz_u8(in);
-    uint8_t buf[8];
+    uint8_t buf[EHSS_FRAME_DATA_MAX] = {0};
     uint8_t i;
     for (i = 0u; i < 8u; i++) {
         buf[i] = fuzz_u8(in);
@@ -93,7 +93,7 @@ static uint32_t drain(const ehss_task_t *t, checker_t *c)
 {
     uint32_t id;
     uint8_t len;
-    uint8_t d[8];
+    uint8_t d[EHSS_FRAME_DATA_MAX];
     uint32_t n = 0u;
     uint8_t latched = ehss_task_fault(t);
     uint8_t last_fault = 0xFFu;   /* Fault bit of the last command sent, 0xFF: none */

@@ -13,6 +13,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 PY=${EHSS_PY:-.venv/bin/python}
 [ -x "$PY" ] || { echo "vm tier: no python at $PY (run make venv, or set EHSS_PY)" >&2; exit 125; }
 "$PY" -m ehss.hil.rig.prebuild examples/bench.toml
+"$PY" -m ehss.hil.rig.prebuild examples/fast-0.5ms.toml
 set +e
 bash hil/rig/vm/run.sh -- "$PY" -m pytest -q --color=no -p no:cacheprovider tests/vm "$@"
 rc=$?

@@ -2,7 +2,9 @@
 without CAN, no frame is rejected or lost, the log decodes against the DBC, and can-utils
 (cansend/candump) talks to the native node with our frames. The native plant with the native
 node: lockstep equal to the simulation, and a real-time run that completes with its histogram
-percentiles in summary.json (the VM is emulated: no timing is asserted)."""
+percentiles in summary.json (the VM is emulated: no timing is asserted). The CAN FD example
+(vcan0 at mtu 72): both plants with both nodes in lockstep, equal to the simulation, every
+frame on the bus CAN FD."""
 
 from __future__ import annotations
 
@@ -198,3 +200,35 @@ def test_a_frame_fault_and_a_dead_peer_over_vcan(cfg, short, tmp_path):
                           reference.columns["u_cmd"][:260 - n_settle])
     assert any(f["node"] == "controller" and f["name"].startswith("died") for f in s["faults"])
     assert log_counts(r, ids) == (True, "")
+
+
+FD_CONFIG = example_config("fast-0.5ms.toml")
+
+
+@pytest.fixture(scope="module")
+def fd_cfg():
+    return load(FD_CONFIG)
+
+
+@pytest.fixture(scope="module")
+def fd_short(fd_cfg):
+    return scenarios.load("sine-heavy-load", fd_cfg.cylinder.stroke).with_(periods=0.1,
+                                                                          settle_s=0.05)
+
+
+@pytest.mark.parametrize("plant,node", [("python", "python"), ("python", "native"),
+                                        ("native", "python"), ("native", "native")])
+def test_fd_lockstep_over_vcan_equals_simulation(fd_cfg, fd_short, plant, node, tmp_path):
+    import can as pycan
+    with open(f"/sys/class/net/{IFACE}/mtu") as fh:
+        assert fh.read().strip() == "72", "the VM creates the interface at the CAN FD mtu"
+    reference = simulate(fd_cfg, fd_short, controller="fixed", compensator=True)
+    r = hil.run_hil(fd_cfg, fd_short, bus=BUS, node=node, plant=plant, compensator=True,
+                    out_dir=tmp_path)
+    s = r.record.summary
+    assert s["bus"] == f"{BUS},fd=true" and s["frames_rejected"] == 0
+    assert s["frames_sent"] == s["frames_received"]
+    assert np.array_equal(r.record.columns["u_cmd"], reference.columns["u_cmd"])
+    msgs = list(pycan.LogReader(str(r.log_path)))
+    assert msgs and all(m.is_fd and m.bitrate_switch for m in msgs)
+    assert {len(m.data) for m in msgs if m.arbitration_id == fd_cfg.can.sensor.id} == {16}

@@ -114,6 +114,10 @@ typedef struct {
     uint8_t rx_rejected; /* RxRejected: raw 0..255; physical = raw * 1 + 0; frames the controller rejected (E2E, length, range, counter jump), saturating at 255 */
 } ehss_can_status_t;
 
+/* The frame that completes a control step's input and carries the position, P_R and the oil
+ * temperature: EHSS_Position, after EHSS_Sensor with the same alive counter. */
+typedef ehss_can_position_t ehss_can_last_input_t;
+
 /* Receive-side E2E state of one message (all zero: nothing received yet). */
 typedef struct {
     uint8_t last;         /* last accepted counter, valid if have_last */

@@ -606,10 +606,12 @@ def _symbols(elf: Path) -> dict[str, int]:
 
 
 def _with_firmware(cfg: config.Config, st: Settings) -> config.Config:
-    """A copy of cfg whose [firmware] section carries the given settings."""
+    """A copy of cfg whose [firmware] section carries the given settings, at cfg's CAN bit
+    rate (its message set must fit the bus: docs/can.md, "Bus load")."""
     import dataclasses
 
     kw = {k: (0 if v is None else v) for k, v in dataclasses.asdict(st).items()}
+    kw.update(can_bitrate=cfg.firmware.can_bitrate, can_pclk_hz=cfg.firmware.can_pclk_hz)
     return cfg.replace(firmware=config.Firmware(**kw))
 
 

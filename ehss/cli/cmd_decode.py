@@ -11,6 +11,11 @@ is opened that could block or never end).
 A candump log is read line by line: a line that is not a frame (text, binary, a bad identifier
 or data, a line longer than 512 bytes) is skipped and counted, and the decode goes on; the
 lines skipped are named by number on stderr at the end.
+
+Each frame carries its message's period from the DBC (EHSS_CycleTimeUs, exact in
+microseconds) and the gap since the previous frame of that message; after the frames a table
+says, per message, how the gaps compare with the period (gaps over 1.5 periods are frames
+late or lost).
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ import sys
 from pathlib import Path
 from typing import Any, BinaryIO, Iterator
 
-from ehss.codegen.dbc import load_dbc
+from ehss.codegen.dbc import load_dbc, period_us
 from ehss.config.errors import EhssError, InputFileError, IOFailure
 from ehss.codegen.provenance import PROVENANCE_FILE, read_provenance
 from ehss.config.files import DBC_BYTES_MAX, read_bytes, regular_file
@@ -90,6 +95,9 @@ def _dbc(run_dir: Path, prov: dict[str, Any]) -> Any:
         raise EhssError(f"RUN_DIR {run_dir}: {name}: not a valid DBC: "
                         f"{str(e).splitlines()[0][:200] if str(e) else type(e).__name__}"
                         ) from None
+
+
+LATE = 1.5    # a gap of more than this many periods: a frame late or lost
 
 
 def _lines(f: BinaryIO) -> Iterator[tuple[int, bytes | None]]:
@@ -165,11 +173,16 @@ def _reader(log: Path, bad: list[int]) -> Iterator[Any]:
 
 def frames(log: Path, db: Any, names: set[str] | None,
            bad: list[int] | None = None) -> Iterator[dict[str, Any]]:
-    """Each frame of the log as a dict: time, id, message name, signals (physical values).
-    ``bad`` collects the numbers of the candump lines that are not frames."""
+    """Each frame of the log as a dict: time, id, message name, signals (physical values),
+    the message's period in the DBC and the gap since its previous frame (us; None: the
+    first, or not a message of the DBC). ``bad`` collects the numbers of the candump lines
+    that are not frames."""
     t0 = None
+    last: dict[int, float] = {}
     for msg in _reader(log, [] if bad is None else bad):
         t0 = msg.timestamp if t0 is None else t0
+        prev = last.get(msg.arbitration_id)
+        last[msg.arbitration_id] = msg.timestamp
         try:
             m = db.get_message_by_frame_id(msg.arbitration_id)
         except KeyError:
@@ -185,7 +198,23 @@ def frames(log: Path, db: Any, names: set[str] | None,
                 error = str(e)
         yield {"t_s": msg.timestamp - t0, "id": msg.arbitration_id,
                "name": m.name if m is not None else None, "signals": signals,
-               "data": bytes(msg.data).hex(), **({"error": error} if error else {})}
+               "data": bytes(msg.data).hex(),
+               "period_us": period_us(m) if m is not None else None,
+               "gap_us": None if prev is None else 1e6 * (msg.timestamp - prev),
+               **({"error": error} if error else {})}
+
+
+def timing_rows(stats: dict[str, list[float]], periods: dict[str, int | None]
+                ) -> list[tuple[str, ...]]:
+    """Per message: its DBC period, frames, mean and largest gap, gaps over LATE periods."""
+    rows: list[tuple[str, ...]] = []
+    for name, gaps in stats.items():
+        per = periods.get(name)
+        late = "-" if per is None else str(sum(g > LATE * per for g in gaps))
+        rows.append((name, "-" if per is None else str(per), str(len(gaps) + 1),
+                     f"{sum(gaps) / len(gaps):.1f}" if gaps else "-",
+                     f"{max(gaps):.1f}" if gaps else "-", late))
+    return rows
 
 
 def _signals_text(f: dict[str, Any], units: dict[tuple[str, str], str]) -> str:
@@ -222,9 +251,14 @@ def run(args: argparse.Namespace) -> int:
         chunks += 1
 
     bad: list[int] = []
+    stats: dict[str, list[float]] = {}
     for i, f in enumerate(frames(log, db, names, bad)):
         if args.limit is not None and i >= args.limit:
             break
+        if f["name"] is not None:
+            gaps = stats.setdefault(f["name"], [])
+            if f["gap_us"] is not None:
+                gaps.append(f["gap_us"])
         if ui.json:
             ui.emit(f)     # JSON lines: one document per frame
         elif ui.people:
@@ -234,6 +268,10 @@ def run(args: argparse.Namespace) -> int:
                 flush()
     if ui.people:
         flush()
+        periods = {m.name: period_us(m) for m in db.messages}
+        ui.show(table(("message", "period us (DBC)", "frames", "mean gap us", "max gap us",
+                       f"gaps > {LATE:g} periods"), timing_rows(stats, periods),
+                      title="Frame timing against the DBC's periods"))
     if bad:
         shown = ", ".join(map(str, bad[:BAD_LINES_SHOWN])) + (", ..." if len(bad) >
                                                                BAD_LINES_SHOWN else "")

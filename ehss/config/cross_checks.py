@@ -13,7 +13,7 @@ from .canopen import (PDO_DEFAULTS, PDO_FRAME_BITS, PDO_MAP_MAX, PROCESS_BY_NAME
                       TRANSMISSION_TYPES, transmission_type_ok)
 from .errors import ConfigError
 from .schema import (OIL_TEMP_STEPS_MAX, PERIODIC_MESSAGES, PLANT_EDGES, STATUS_EVERY_MAX,
-                     Config, key)
+                     Config, can_defaults, key, written)
 
 
 def check(cfg: Config) -> None:
@@ -148,10 +148,28 @@ def _check_can(cfg: Config) -> None:
     st = cfg.can.status.period_s
     k = st / T
     if abs(k - round(k)) > 1e-6 * k or not 1 <= round(k) <= STATUS_EVERY_MAX:
-        raise ConfigError("can.status.period_s", f"got {st:g} s, {k:.6g} control periods of "
-                          f"{T:g} s; allowed: a whole multiple of the control period, 1 to "
-                          f"{STATUS_EVERY_MAX} of them")
-    names = ("sensor", "position", "setpoint", "command", "status")
+        allowed = (f"a whole multiple of the control period, 1 to {STATUS_EVERY_MAX} of them")
+        if written(cfg, "can.status.period_s"):
+            raise ConfigError("can.status.period_s", f"got {st:g} s, {k:.6g} control periods "
+                              f"of {T:g} s; allowed: {allowed}")
+        raise ConfigError("controller.sample_period_s", f"got {T:g} s, and the status frame's "
+                          f"period can.status.period_s, not given, is {st:g} s by default: "
+                          f"{k:.6g} control periods; allowed: a control period that divides "
+                          f"{st:g} s, or can.status.period_s given as {allowed}")
+    c, rate = cfg.can, cfg.firmware.can_bitrate
+    if c.data_bitrate and not c.fd:
+        raise ConfigError("can.data_bitrate", f"got {c.data_bitrate} bit/s with can.fd = false; "
+                          "allowed: only with can.fd = true (classic CAN has one bit rate, "
+                          "firmware.can_bitrate)")
+    if c.data_bitrate and c.data_bitrate < rate:
+        raise ConfigError("can.data_bitrate", f"got {c.data_bitrate} bit/s with "
+                          f"firmware.can_bitrate = {rate} bit/s; allowed: at least the "
+                          "arbitration rate, or 0 for no bit-rate switch")
+    if c.fd and c.position != can_defaults(T).position:
+        raise ConfigError("can.position", "set with can.fd = true; allowed: only on classic CAN "
+                          "(CAN FD sends the position in EHSS_Sensor, can.sensor)")
+    names = ("sensor", "setpoint", "command", "status") if c.fd else \
+        ("sensor", "position", "setpoint", "command", "status")
     for attr, what in (("id", "identifiers"), ("data_id", "E2E data IDs")):
         seen: dict[int, str] = {}
         for n in names:
@@ -179,6 +197,10 @@ def _check_canopen(cfg: Config) -> None:
     """The CANopen device's identifiers and PDOs (checked whatever the profile, so that a
     config switched to cia408 is already sound)."""
     c = cfg.can
+    if c.fd and c.profile == "cia408":
+        raise ConfigError("can.fd", 'true with can.profile = "cia408"; allowed: can.fd = false '
+                          "for the CANopen device (CANopen FD, CiA 1301, is not implemented), "
+                          'or can.profile = "ehss" on CAN FD')
     if c.master_node_id == c.node_id:
         raise ConfigError("can.master_node_id", f"got {c.master_node_id}, the device's own "
                           "can.node_id; allowed: another node ID (1..127)")

@@ -407,6 +407,14 @@ class Can:
                                             "unit": ""})
     pdo: CanPdos = field(default_factory=CanPdos,
                          metadata={"doc": "PDO communication and mapping (cia408)", "unit": ""})
+    fd: bool = _f("CAN FD: the sensor frames merge into one, FD payload lengths, AUTOSAR E2E "
+                  "profile 5 (firmware.can_bitrate is the arbitration rate)", "", default=False)
+    data_bitrate: int = _f("CAN FD data-phase bit rate (bit-rate switch), at least "
+                           "firmware.can_bitrate", "bit/s", ge=10_000, le=8_000_000, default=0,
+                           zero="no bit-rate switch: the data phase at firmware.can_bitrate")
+    max_bus_load: float = _f("share of the bus the message set may take in the worst case "
+                             "(the rest is other traffic's); above it is a warning, above 1 "
+                             "an error", "", gt=0.0, le=1.0, default=0.7)
 
 
 @dataclass(frozen=True)
@@ -453,8 +461,10 @@ class Config:
 
     def replace(self, **changes: Any) -> "Config":
         """A copy with whole sections replaced (``cfg.replace(plant=...)``); paths in it
-        still resolve against the same directory (:func:`input_path`)."""
-        return with_source_dir(dataclasses.replace(self, **changes), source_dir(self))
+        still resolve against the same directory (:func:`input_path`), and the keys the user
+        wrote stay written (:func:`written`)."""
+        new = with_source_dir(dataclasses.replace(self, **changes), source_dir(self))
+        return with_written(new, getattr(self, "_written", None))
 
 
 def source_dir(cfg: Config) -> str | None:
@@ -466,6 +476,20 @@ def with_source_dir(cfg: Config, folder: str | None) -> Config:
     """``cfg``, its paths resolving against ``folder`` (a config handed to another process)."""
     object.__setattr__(cfg, "_source_dir", folder)
     return cfg
+
+
+def with_written(cfg: Config, keys: frozenset[str] | None) -> Config:
+    """``cfg``, remembering the dotted TOML keys its document gave (None: not known, as for
+    a config built in code): errors then name the key the user wrote rather than a default
+    derived from it. Like the source folder, not a config value."""
+    object.__setattr__(cfg, "_written", keys)
+    return cfg
+
+
+def written(cfg: Config, dotted: str) -> bool:
+    """Whether the user wrote the key ``dotted`` (True where that is not known)."""
+    keys = getattr(cfg, "_written", None)
+    return keys is None or dotted in keys
 
 
 def input_path(cfg: Config, written: str) -> Path:

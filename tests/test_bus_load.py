@@ -238,3 +238,56 @@ def test_every_periodic_message_has_its_exact_period(alt_cfg: Config, bench_cfg:
     assert alt["sensor"].period_us == 800 and alt["status"].period_us == 100_000
     h = dbc.render_files(alt_cfg)["ehss_can.h"]
     assert "#define EHSS_CAN_SETPOINT_PERIOD_US 800u" in h
+
+
+# -- the CANopen device's set ----------------------------------------------------------------
+
+def _canopen(bench_cfg: Config, **can: object) -> dict[str, object]:
+    d = _written_only(bench_cfg, ())
+    d["can"] = {"profile": "cia408", **can}
+    return d
+
+
+def test_the_canopen_set_is_its_pdos_sync_emcy_and_heartbeat(bench_cfg: Config) -> None:
+    """The device's periodic frames at their periods: a synchronous PDO every
+    transmission-type-th SYNC, SYNC and EMCY every control period, the heartbeat every
+    can.heartbeat_ms; the PDOs as long as their mappings; in manifest.json."""
+    cfg = from_dict(_canopen(bench_cfg, pdo={"rpdo2": {"transmission_type": 4}}))
+    got = {f.name: (f.frame_id, f.length, f.period_us) for f in bus_check.frames(cfg)}
+    assert got == {"CO_RPDO1": (0x210, 6, 1000), "CO_RPDO2": (0x310, 8, 4000),
+                   "CO_RPDO3": (0x410, 6, 1000), "CO_TPDO1": (0x190, 8, 1000),
+                   "CO_TPDO2": (0x290, 7, 1000), "CO_SYNC": (0x080, 0, 1000),
+                   "CO_EMCY": (0x090, 8, 1000), "CO_HEARTBEAT": (0x710, 1, 100_000)}
+    load = bus_check.analyse(cfg)
+    assert [r.frame.name for r in load.rows][:2] == ["CO_SYNC", "CO_EMCY"]   # by identifier
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BusLoadWarning)
+        entry = json.loads(generate(cfg)["manifest.json"])["can"]["bus_load"]
+    assert {m["name"] for m in entry["messages"]} == set(got)
+    assert entry["load_worst"] == pytest.approx(float(load.load_worst))
+    silent = from_dict(_canopen(bench_cfg, heartbeat_ms=0))
+    assert "CO_HEARTBEAT" not in {f.name for f in bus_check.frames(silent)}
+
+
+def test_a_canopen_set_over_the_bus_is_refused_naming_its_frames(bench_cfg: Config) -> None:
+    d = _canopen(bench_cfg)
+    d.setdefault("firmware", {})["can_bitrate"] = 500_000      # type: ignore[index]
+    with pytest.raises(ConfigError) as e:
+        bus_check.check(from_dict(d))
+    msg = str(e.value)
+    assert msg.startswith("firmware.can_bitrate: the CAN message set needs 163.1 %")
+    assert "CO_SYNC, CO_EMCY every 1 ms (controller.sample_period_s)" in msg
+    assert "CO_HEARTBEAT every 100 ms (can.heartbeat_ms, by default)" in msg
+    assert "can.fd" not in msg                  # CAN FD is no way out for the device
+
+
+def test_can_fd_with_the_canopen_profile_is_one_line(tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    from .conftest import CONFIGS
+    path = tmp_path / "fd-cia408.toml"
+    path.write_text(CONFIGS["bench"].read_text()
+                    + '\n[can]\nprofile = "cia408"\nfd = true\ndata_bitrate = 2000000\n')
+    assert main(["generate", str(path), "-o", str(tmp_path / "gen")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "can.fd" in err and 'can.profile = "cia408"' in err
+    assert "CiA 1301" in err and not (tmp_path / "gen").exists()

@@ -17,7 +17,8 @@ from ehss.config import Config
 from ehss.config.errors import EhssError
 from ehss.hil.rig import hil_run as hil
 from ehss.hil.rig.can_bus import for_config, parse_bus, with_can_fd
-from ehss.hil.rig.inject import parse_injections
+from ehss.codegen.protocol import Codec
+from ehss.hil.rig.inject import FLOOD_FRAMES, parse_injections
 from ehss.hil.sim import scenarios
 from ehss.hil.sim.loop_stepped import simulate
 from ehss.hil.sim.records import Record
@@ -104,9 +105,36 @@ def test_bus_spec_follows_the_fd_setting(fd_cfg: Config, bench_cfg: Config) -> N
         with_can_fd(parse_bus("virtual:x,fd=maybe"), True, 0)
 
 
-def test_fault_injection_is_refused_on_fd(fd_cfg: Config, short: scenarios.Scenario,
-                                          tmp_path: Path) -> None:
-    inj: Any = parse_injections("bad-crc@300")
-    with pytest.raises(EhssError, match="--inject: .*can.fd = true"):
-        hil.run_hil(fd_cfg, short, bus="virtual:fd-inject", compensator=True,
-                    out_dir=tmp_path, inject=inj)
+@pytest.mark.parametrize("plant", ["python", "native"])
+@pytest.mark.parametrize("kind", ["bad-crc", "short-frame", "out-of-range"])
+def test_a_frame_fault_on_fd_is_rejected_and_changes_nothing(
+        fd_cfg: Config, short: scenarios.Scenario, tmp_path: Path, plant: str,
+        kind: str) -> None:
+    """A frame fault injected into the one FD sensor frame (E2E profile 5): the controller
+    rejects that one frame and latches no fault, and the run completes; the log holds the
+    faulted frame (a short one at the next FD length down)."""
+    at = 300
+    r = hil.run_hil(fd_cfg, short, bus=f"virtual:fd-{kind}-{plant}", plant=plant,
+                    compensator=True, out_dir=tmp_path, inject=parse_injections(f"{kind}@{at}"))
+    s = r.record.summary
+    assert s["complete"] and s["faults"] == [] and s["controller_rejected"] == 1
+    sensor = [bytes(m.data) for m in pycan.LogReader(str(tmp_path / "can.log"))
+              if m.arbitration_id == fd_cfg.can.sensor.id]
+    assert sorted({len(d) for d in sensor}) == ([12, 16] if kind == "short-frame" else [16])
+    if kind == "bad-crc":           # the CRC-16 of profile 5 no longer matches its bytes
+        codec = Codec(fd_cfg)
+        bad = [d for d in sensor if codec.profile.crc(fd_cfg.can.sensor.data_id, d)
+               != codec.profile.stored_crc(d)]
+        assert len(bad) == 1
+
+
+@pytest.mark.parametrize("node", ["python", "native"])
+def test_a_flood_of_bad_fd_frames_leaves_the_run_unchanged(
+        fd_cfg: Config, short: scenarios.Scenario, sim_short: Record, tmp_path: Path,
+        node: str) -> None:
+    r = hil.run_hil(fd_cfg, short, bus=f"virtual:fd-flood-{node}", node=node,
+                    compensator=True, out_dir=tmp_path, inject=parse_injections("flood-bad@300"))
+    s = r.record.summary
+    assert s["complete"] and s["faults"] == [] and s["frames_lost"] == 0
+    assert s["frames_bad_sent"] == s["controller_rejected"] == FLOOD_FRAMES
+    assert np.array_equal(r.record.columns["u_cmd"], sim_short.columns["u_cmd"])

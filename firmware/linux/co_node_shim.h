@@ -11,7 +11,7 @@
 
 #if 0
 /* cffi-begin */
-typedef struct { uint32_t id; uint8_t len; uint8_t data[8]; } ehss_frame_t;
+typedef struct { uint32_t id; uint8_t len; uint8_t data[64]; } ehss_frame_t;
 typedef struct co_node {
     ehss_od_t od;
     ehss_cia408_t app;

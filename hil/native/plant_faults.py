@@ -8,7 +8,8 @@ step count, 0 = its first sensor pair). The kinds (:data:`PLANT_FAULT_KINDS`):
   pair;
 * ``counter-jump``: from the period on, the pair's counter runs 5 ahead of where it would be
   (the receiver sees the counter step by 6: 5 pairs lost), and goes on from there;
-* ``short-frame``: the EHSS_Sensor frame of the period is 7 bytes (its last byte cut);
+* ``short-frame``: the EHSS_Sensor frame of the period is one length short: 7 bytes (its last
+  byte cut), on CAN FD the next shorter FD length (12 bytes for 16);
 * ``out-of-range``: the EHSS_Sensor frame of the period carries a P_S raw value one above its
   declared range (CRC and counter valid);
 * ``stale-frame``: at the period the plant re-sends the previous period's pair as it was (old
@@ -18,6 +19,9 @@ step count, 0 = its first sensor pair). The kinds (:data:`PLANT_FAULT_KINDS`):
   valve's P port sees P_R, and the P_S it measures drops with it);
 * ``p1-high``: from the period on the P_1 the plant reports is the sensor's full scale (a
   sensor failed high; the frames stay valid).
+
+On a CAN FD set the frames are its one EHSS_Sensor frame a period with its E2E profile 5
+(CRC-16, 8-bit counter): the same kinds, corrupting that frame.
 
 The frame-level kinds (:data:`ONCE`) hit one period; the others (:data:`FROM_ON`) last. The
 Python plant (:class:`ehss.hil.rig.plant_on_bus.PlantNode`) and the native plant
@@ -35,8 +39,9 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from ehss.config import Config
-from ehss.codegen.e2e import (ALIVE_MAX, E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH,
-                              E2E_BAD_RANGE, E2E_OK, e2e_protect, next_alive)
+from ehss.codegen.bus_load import FD_LENGTHS
+from ehss.codegen.e2e import (E2E_BAD_COUNTER, E2E_BAD_CRC, E2E_BAD_LENGTH, E2E_BAD_RANGE,
+                              E2E_OK)
 from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec, E2EReceiver
 
@@ -135,7 +140,13 @@ def out_of_range_sensor(codec: Codec, frame: bytes) -> bytes:
     mask = ((1 << s.length) - 1) << s.start
     word = (word & ~mask) | ((s.raw_max + 1) << s.start)
     data = bytearray(word.to_bytes(len(frame), "little"))
-    return bytes(e2e_protect(data, spec.data_id, data[1] & 0x0F))
+    return bytes(codec.profile.protect(data, spec.data_id, codec.profile.alive(data)))
+
+
+def short_length(codec: Codec, n: int) -> int:
+    """The length of a ``short-frame`` of ``n`` bytes: one byte less, on CAN FD the next
+    shorter length an FD frame can have."""
+    return max(x for x in FD_LENGTHS if x < n) if codec.fd else n - 1
 
 
 def mangle_sensor(codec: Codec, kinds: set[str], sensor: bytes) -> bytes:
@@ -146,7 +157,7 @@ def mangle_sensor(codec: Codec, kinds: set[str], sensor: bytes) -> bytes:
     if "bad-crc" in kinds:
         sensor = bytes([sensor[0] ^ 0xFF]) + sensor[1:]
     if "short-frame" in kinds:
-        sensor = sensor[:-1]
+        sensor = sensor[:short_length(codec, len(sensor))]
     return sensor
 
 
@@ -174,16 +185,18 @@ class PairCheck:
 def unanswered(cfg: Config, injections: Sequence[Injection], periods: int) -> list[int]:
     """The lockstep periods (of 0..periods-1) whose command will not come: the plant sends no
     pair, or one the controller refuses (the plant's own :class:`PairCheck` verdicts, worked
-    out ahead for a host that must not wait for those commands)."""
+    out ahead for a host that must not wait for those commands). On CAN FD the "pair" is the
+    one sensor frame."""
     codec = Codec(cfg)
     check = PairCheck(codec)
+    counters = codec.profile.alive_max + 1
     stall = since(injections, "sensor-stall")
     alive = last_alive = 0
-    last: tuple[bytes, bytes] | None = None
+    last: tuple[bytes, ...] | None = None
     out = []
     for k in range(periods):
         alive = (alive + COUNTER_JUMP * sum(1 for i in injections if i.kind == "counter-jump"
-                                            and i.period == k)) % (ALIVE_MAX + 1)
+                                            and i.period == k)) % counters
         if stall is not None and k >= stall:
             out.append(k)
             continue
@@ -192,11 +205,11 @@ def unanswered(cfg: Config, injections: Sequence[Injection], periods: int) -> li
             pair = last
         else:
             a = last_alive if "repeated-counter" in kinds else alive
-            pair = (mangle_sensor(codec, kinds, codec.encode_raw("sensor", {}, alive=a)),
-                    codec.encode_raw("position", {}, alive=a))
+            sensor = mangle_sensor(codec, kinds, codec.encode_raw("sensor", {}, alive=a))
+            pair = (sensor,) if codec.fd else (sensor, codec.encode_raw("position", {}, alive=a))
             last_alive = a
         last = pair
         if not check.answers(*pair):
             out.append(k)
-        alive = next_alive(alive)
+        alive = codec.profile.next_alive(alive)
     return out

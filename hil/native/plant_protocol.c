@@ -97,6 +97,22 @@ static void out_of_range(uint8_t *buf)
 #endif
 }
 
+/* The length of a short-frame of n bytes: one byte less, on CAN FD the next shorter FD
+ * length (ehss.hil.native.plant_faults.short_length). */
+static uint8_t short_length(uint8_t n)
+{
+#if EHSS_CAN_FD
+    static const uint8_t lengths[] = {8u, 12u, 16u, 20u, 24u, 32u, 48u, 64u};
+    unsigned i = 0u;
+    while ((i + 1u) < sizeof lengths && lengths[i + 1u] < n) {
+        i++;
+    }
+    return lengths[i];
+#else
+    return (uint8_t)(n - 1u);
+#endif
+}
+
 /* The controller's check of a pair: each frame unpacked and sequence-checked on the mirror's
  * receive state, both with the same counter. */
 static int controller_answers(const uint8_t *sensor, uint8_t sensor_len, const uint8_t *position)
@@ -175,7 +191,7 @@ int plant_send_pair(uint32_t lo, uint32_t k)
             last_pair[0][0] ^= 0xFFu;
         }
         if (kinds & (1u << PF_SHORT_FRAME)) {
-            last_sensor_len = (uint8_t)(EHSS_CAN_SENSOR_LEN - 1u);
+            last_sensor_len = short_length((uint8_t)EHSS_CAN_SENSOR_LEN);
         }
         have_last_pair = 1;
         last_alive = a;

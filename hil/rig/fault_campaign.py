@@ -154,7 +154,8 @@ def _detectable(kind: str, code: int | None, cfg: Config, r: HilResult, at: int,
 
 
 def log_counts(r: HilResult, codec_ids: dict[str, int]) -> tuple[bool, str]:
-    """Does can.log hold every frame each sender counted? (True, "") or (False, why)."""
+    """Does can.log hold every frame each sender counted? (True, "") or (False, why). On a
+    CAN FD set the plant's frames are EHSS_Sensor alone (no EHSS_Position)."""
     s = r.record.summary
     by = Counter(m.arbitration_id for m in can.LogReader(str(r.log_path)))
     ours = set(codec_ids.values())
@@ -163,8 +164,8 @@ def log_counts(r: HilResult, codec_ids: dict[str, int]) -> tuple[bool, str]:
                s["frames_unknown_sent"])]
     plant, ctrl = s["frames_sent_by"]["plant"], s["frames_sent_by"]["controller"]
     if plant is not None:
-        checks.append(("sensor frames", by[codec_ids["sensor"]] + by[codec_ids["position"]],
-                       plant + s["frames_bad_sent"]))
+        sensors = sum(by[codec_ids[k]] for k in ("sensor", "position") if k in codec_ids)
+        checks.append(("sensor frames", sensors, plant + s["frames_bad_sent"]))
     if ctrl is not None:
         checks.append(("controller frames", by[codec_ids["command"]] + by[codec_ids["status"]],
                        ctrl))

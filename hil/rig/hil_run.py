@@ -181,13 +181,9 @@ def _end_peers(peer: PlantPeer | None, ctrl: Any, at_once: bool,
 
 def run_spec(cfg: Config, bus: str, inject: Sequence[Injection] = ()) -> BusSpec:
     """The bus of a run of ``cfg`` on ``bus`` (:func:`~ehss.hil.rig.can_bus.for_config`), with
-    the faults ``inject``; an EhssError where they do not go together (a bus that disagrees
-    with the config, an injection on a CAN FD set)."""
-    spec = for_config(parse_bus(bus), cfg)
-    if inject and cfg.can.fd:
-        raise EhssError("--inject: fault injection runs on classic CAN sets only; the config "
-                        "has can.fd = true")
-    return spec
+    the faults ``inject`` (on a CAN FD set they corrupt its FD frames); an EhssError where
+    the bus disagrees with the config."""
+    return for_config(parse_bus(bus), cfg)
 
 
 def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",

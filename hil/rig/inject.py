@@ -10,8 +10,8 @@ PLANT_FAULT_KINDS`: the plant corrupts its own frames or its own supply) and the
 * ``plant-death`` / ``controller-death``: the plant (process: SIGKILL; thread: stopped) or the
   controller node (native: SIGKILL; python: its thread stopped) dies at PERIOD;
 * ``flood-unknown``: :data:`FLOOD_FRAMES` frames with identifiers outside the message set;
-* ``flood-bad``: :data:`FLOOD_FRAMES` frames with the EHSS_Sensor and EHSS_Position identifiers,
-  every other one with a bad CRC, the rest one byte short.
+* ``flood-bad``: :data:`FLOOD_FRAMES` frames with the EHSS_Sensor and EHSS_Position identifiers
+  (CAN FD: EHSS_Sensor's alone), every other one with a bad CRC, the rest one length short.
 
 :func:`parse_injections` is the ``type=`` of ``--inject``; :func:`check_injections` checks the
 periods against the run once its length is known.
@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 from ehss.config.errors import EhssError
 
-from ..native.plant_faults import PLANT_FAULT_KINDS, Injection
+from ..native.plant_faults import PLANT_FAULT_KINDS, Injection, short_length
 
 if TYPE_CHECKING:       # the CLI imports this module for --inject: no cantools at start-up
     from ehss.codegen.protocol import Codec
@@ -131,13 +131,15 @@ class HostInjector:
             self.unknown_sent += 1
 
     def _flood_bad(self, period: int, host: Any) -> None:
+        keys = [k for k in ("sensor", "position") if k in self.codec.specs]
+        counters = self.codec.profile.alive_max + 1
         for n in range(FLOOD_FRAMES):
-            key = ("sensor", "position")[n % 2]
-            good = bytearray(self.codec.encode_raw(key, {}, alive=n % 15))
-            if (n // 2) % 2 == 0:
+            key = keys[n % len(keys)]
+            good = bytearray(self.codec.encode_raw(key, {}, alive=n % counters))
+            if (n // len(keys)) % 2 == 0:
                 good[0] ^= 0xFF                   # bad CRC
                 data = bytes(good)
             else:
-                data = bytes(good[:7])            # one byte short
+                data = bytes(good[:short_length(self.codec, len(good))])
             host.send_frame(self.codec.id(key), data)
             self.bad_sent += 1

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import pytest
 
-from ehss import config
 from ehss.cli.main import main
 from ehss.codegen import bus_check, bus_load, dbc
 from ehss.codegen.bus_load import Frame, classic_bits

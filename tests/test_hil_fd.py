@@ -5,7 +5,6 @@ bit for bit; the log holds FD frames; `--bus` must agree with the config's CAN F
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import can as pycan
 import numpy as np

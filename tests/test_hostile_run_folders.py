@@ -66,7 +66,8 @@ def test_bad_can_log_lines_are_counted_by_number_and_the_rest_decodes(
     warn = [ln for ln in out.err.splitlines() if "can.log" in ln]
     assert len(warn) == 1 and "4 lines" in warn[0] and "2, 4, 5, 7" in warn[0], out.err
     names = {m.name for m in load_dbc(render_dbc(cfg)).messages}
-    decoded = [ln for ln in out.out.splitlines() if any(n in ln for n in names)]
+    frames_part = out.out.split("Frame timing against the DBC's periods")[0]  # not the table
+    decoded = [ln for ln in frames_part.splitlines() if any(n in ln for n in names)]
     assert len(decoded) == 4, out.out
 
 

@@ -1,6 +1,6 @@
 """`ehss verify CONFIG --st`: the generated Structured Text, run by the ST evaluator
-(:mod:`ehss.codegen.st_eval`), against the golden integer model and the compiled C, bit for
-bit; and the PLCopen XML read back and compared with the ST.
+(:mod:`ehss.codegen.st_compile`, :mod:`ehss.codegen.st_runtime`), against the golden integer
+model and the compiled C, bit for bit; and the PLCopen XML read back and compared with the ST.
 
 Vectors: for EHSS_COMPENSATE, ``n`` random ones over the whole input types (pressures beyond
 the sensor's range included) and the labelled edge table
@@ -26,7 +26,8 @@ from ehss.config.tables import key_values, plain
 from . import golden
 from .design import Design
 from .host import HostController
-from .st_eval import Program, StError, compile_source
+from .st_compile import compile_source
+from .st_runtime import Program, StError
 from .st_parse import parse, require_tools
 from .st_view import COMPENSATE, LOOP, SECTIONS
 from .verify import edge_table

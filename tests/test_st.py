@@ -15,7 +15,8 @@ import pytest
 from ehss import config
 from ehss.codegen import design, golden, st_verify
 from ehss.codegen.generate import generate
-from ehss.codegen.st_eval import StRuntimeError, StSubsetError, compile_source
+from ehss.codegen.st_compile import StSubsetError, compile_source
+from ehss.codegen.st_runtime import StRuntimeError
 from ehss.codegen.st_parse import StSyntaxError, parse
 from ehss.codegen.st_view import check_widths
 from ehss.config.errors import DesignError

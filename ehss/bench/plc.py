@@ -1,5 +1,5 @@
 """Benchmark of the controller for a PLC: the operations per call of the generated Structured
-Text, counted by the ST evaluator (:mod:`ehss.codegen.st_eval`) on the vectors of
+Text, counted by the ST evaluator (:mod:`ehss.codegen.st_runtime`) on the vectors of
 `ehss verify --st` (the evaluator's own speed is not a product figure and is not reported)."""
 
 from __future__ import annotations

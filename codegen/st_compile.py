@@ -1,14 +1,13 @@
-"""An evaluator of the Structured Text subset that ehss generates, over blark's parse tree.
+"""The compiler of ehss's ST evaluator: blark's parse tree of the ST subset that ehss generates,
+checked against that subset and turned into closures once.
 
 :func:`compile_source` turns the POUs of a parsed file (:func:`ehss.codegen.st_parse.parse`)
-into Python closures once; :meth:`Program.instance` makes a FUNCTION_BLOCK instance that runs
-on many independent lanes at once (numpy arrays, one element per lane: one call of the
-instance is one call on every lane). An IF runs each branch on the lanes whose condition
-holds (masks), so every lane follows its own path, as a PLC running that many instances
-would.
+into a :class:`ehss.codegen.st_runtime.Program`, whose closures run on many lanes at once with
+IEC integer semantics (:mod:`ehss.codegen.st_runtime`).
 
-The subset, and IEC 61131-3's semantics for it (everything else is refused when compiling,
-naming the construct and its line, so that the generator cannot drift out of the subset):
+The subset, and IEC 61131-3's rules for it (everything else is refused when compiling, with
+:class:`StSubsetError` naming the construct and its line, so that the generator cannot drift out
+of the subset):
 
 * POUs: FUNCTION (the result assigned to its name) and FUNCTION_BLOCK; sections VAR_INPUT,
   VAR_OUTPUT, VAR and VAR CONSTANT, variables of the types BOOL, BYTE, USINT, UINT, UDINT,
@@ -24,60 +23,29 @@ naming the construct and its line, so that the generator cannot drift out of the
 * Types are strict: both operands of an operator, an assigned value and its variable, an
   argument and its parameter have one type (an untyped literal takes the other side's type
   and must fit it); no implicit conversion.
-* Arithmetic is exact and checked: a result outside its type's range, a conversion whose
-  value does not fit its target, a division by zero and an array index out of bounds stop
-  the run with :class:`StRuntimeError` naming the line, the operation and a lane (never a
-  wrapped value). Division truncates toward zero and MOD takes the dividend's sign, as C99
-  and the common PLC compilers do.
 
-Each lane also counts the operations it executes (:attr:`Program.ops`): one per operator,
+The operations a lane counts (:attr:`ehss.codegen.st_runtime.Program.ops`): one per operator,
 conversion, array read, assignment, input passed, call and condition tested.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
-from numpy.typing import NDArray
 
 from .iec import ELEMENTARY, INTEGER_RANGES, value_range
-
-Array = NDArray[Any]
-Mask = NDArray[np.bool_] | None
-Fn = Callable[["Frame", Mask], Any]
+from .st_runtime import (Body, CompiledPou, Fn, Frame, Mask, Program, StError, VarDecl,
+                         add_checked, assign, call_block, call_function, convert_checked,
+                         div_checked, mod_checked, mul_checked, neg_checked, read_element,
+                         run_if, sub_checked)
 
 ANY_INT = "ANY_INT"          # an untyped integer literal, typed by what it meets
-I64_MIN = -(1 << 63)
-_WIDE = frozenset({"LINT", "UDINT"})   # products that int64 may not hold exactly
-
-
-class StError(Exception):
-    """The ST is outside the subset or failed when run."""
 
 
 class StSubsetError(StError):
     """A construct the evaluator does not accept (the generator must not emit it)."""
-
-
-class StRuntimeError(StError):
-    """A run stopped: overflow, a conversion out of range, a division by zero, an index out
-    of bounds. ``lane`` is the first lane where it happened."""
-
-    def __init__(self, message: str, lane: int) -> None:
-        super().__init__(f"{message} (lane {lane})")
-        self.lane = lane
-
-
-@dataclass
-class Frame:
-    """One activation's variables: an FB instance's (kept between calls) or a function
-    call's; ``vars`` maps upper-case names to lane arrays or nested instances' frames."""
-
-    pou: "CompiledPou"
-    vars: dict[str, Any]
-    program: "Program"
 
 
 @dataclass
@@ -92,42 +60,6 @@ class Val:
     line: int = 0
 
 
-@dataclass
-class VarDecl:
-    name: str          # as declared
-    section: str       # VAR_INPUT, VAR_OUTPUT, VAR, VAR CONSTANT
-    type: str          # elementary type or an FB's name
-    init: int | bool = 0
-    table: Array | None = None   # a constant array's elements
-
-
-@dataclass
-class CompiledPou:
-    name: str
-    kind: str                              # FUNCTION or FUNCTION_BLOCK
-    return_type: str
-    decls: dict[str, VarDecl]              # upper-case name -> declaration
-    body: Callable[[Frame, Mask], None] = lambda f, m: None
-    inputs: list[str] = field(default_factory=list)   # upper-case, in order
-
-    def new_frame(self, program: "Program") -> Frame:
-        n = program.lanes
-        out: dict[str, Any] = {}
-        for k, d in self.decls.items():
-            if d.section == "VAR CONSTANT":
-                continue
-            if d.type in program.pous:
-                out[k] = program.pous[d.type].new_frame(program)
-            elif d.type == "BOOL":
-                out[k] = np.full(n, bool(d.init))
-            else:
-                out[k] = np.full(n, int(d.init), dtype=np.int64)
-        if self.kind == "FUNCTION":
-            out[self.name.upper()] = (np.zeros(n, dtype=bool) if self.return_type == "BOOL"
-                                      else np.zeros(n, dtype=np.int64))
-        return Frame(self, out, program)
-
-
 def _line(node: Any) -> int:
     meta = getattr(node, "meta", None)
     return int(getattr(meta, "line", 0) or 0)
@@ -137,35 +69,10 @@ def _where(pou: str, node: Any) -> str:
     return f"{pou}, line {_line(node)}"
 
 
-def _active(bad: Array, m: Mask) -> Array:
-    return bad if m is None else (bad & m)
-
-
-def _fail_if(bad: Any, m: Mask, what: str) -> None:
-    b = _active(np.asarray(bad), m)
-    if b.any():
-        raise StRuntimeError(what, int(np.argmax(b)))
-
-
-def _range_check(r: Array, t: str, m: Mask, what: str) -> Array:
-    lo, hi = value_range(t)
-    if lo > I64_MIN or hi < (1 << 63) - 1:
-        _fail_if((r < lo) | (r > hi), m, f"{what}: result outside {t} ({lo}..{hi})")
-    return r
-
-
-def _store(frame: Frame, key: str, value: Any, m: Mask) -> None:
-    old = frame.vars[key]
-    if m is None:
-        frame.vars[key] = np.broadcast_to(np.asarray(value, dtype=old.dtype), old.shape).copy()
-    else:
-        frame.vars[key] = np.where(m, value, old)
-
-
 class _Compiler:
     """Compiles one POU's body against the program's POUs."""
 
-    def __init__(self, program: "Program", pou: CompiledPou) -> None:
+    def __init__(self, program: Program, pou: CompiledPou) -> None:
         self.program = program
         self.pou = pou
 
@@ -278,16 +185,11 @@ class _Compiler:
                 raise StSubsetError(f"{_where(self.pou.name, node)}: an index of type "
                                     f"{idx.type}")
             table = d.table
-            hi = len(table) - 1
-            what = f"{_where(self.pou.name, node)}: {name}[...] out of bounds 0..{hi}"
+            what = (f"{_where(self.pou.name, node)}: {name}[...] out of bounds "
+                    f"0..{len(table) - 1}")
             ifn = idx.fn
-
-            def read(f: Frame, m: Mask) -> Any:
-                i = np.asarray(ifn(f, m))
-                bad = (i < 0) | (i > hi)
-                _fail_if(bad, m, what)
-                return table[np.where(bad, 0, i)]
-            return Val(read, d.type, idx.ops + 1, None, line)
+            return Val(lambda f, m: read_element(table, ifn(f, m), m, what), d.type,
+                       idx.ops + 1, None, line)
         if isinstance(el, tf.FieldSelector):
             if d.type not in self.program.pous:
                 raise self.refuse(f"the field {node} of a non-instance", node)
@@ -309,15 +211,10 @@ class _Compiler:
             if v.type not in ("INT", "DINT", "LINT"):
                 raise StSubsetError(f"{_where(self.pou.name, node)}: unary minus on "
                                     f"{v.type} (signed integers only)")
-            lo, _hi = value_range(v.type)
-            fn = v.fn
-            what = f"{_where(self.pou.name, node)}: -{v.type}"
-
-            def neg(f: Frame, m: Mask) -> Any:
-                x = np.asarray(fn(f, m))
-                _fail_if(x == lo, m, f"{what}: overflow (-({lo}))")
-                return -x
-            return Val(neg, v.type, v.ops + 1, None, line)
+            fn, t = v.fn, v.type
+            what = f"{_where(self.pou.name, node)}: -{t}"
+            return Val(lambda f, m: neg_checked(fn(f, m), t, m, what), t, v.ops + 1, None,
+                       line)
         if op == "NOT":
             fn = v.fn
             if v.type == "BOOL":
@@ -353,65 +250,11 @@ class _Compiler:
             return Val(lambda f, m: cmp(fa(f, m), fb(f, m)), "BOOL", ops, None, line)
         if t not in INTEGER_RANGES:
             raise StSubsetError(f"{what}: arithmetic on {t}")
-        if op == "+":
-            return Val(self._add(fa, fb, t, what, False), t, ops, None, line)
-        if op == "-":
-            return Val(self._add(fa, fb, t, what, True), t, ops, None, line)
-        if op == "*":
-            return Val(self._mul(fa, fb, t, what), t, ops, None, line)
-        if op in ("/", "MOD"):
-            return Val(self._div(fa, fb, t, what, op == "MOD"), t, ops, None, line)
-        raise self.refuse(f"the operator {op}", node)
-
-    @staticmethod
-    def _add(fa: Fn, fb: Fn, t: str, what: str, sub: bool) -> Fn:
-        def add(f: Frame, m: Mask) -> Any:
-            x = np.asarray(fa(f, m), dtype=np.int64)
-            y = np.asarray(fb(f, m), dtype=np.int64)
-            with np.errstate(over="ignore"):
-                r = x - y if sub else x + y
-            if t == "LINT":
-                over = ((x ^ y) & (x ^ r)) < 0 if sub else ((x ^ r) & (y ^ r)) < 0
-                _fail_if(over, m, f"{what}: overflow")
-                return r
-            return _range_check(r, t, m, what)
-        return add
-
-    @staticmethod
-    def _mul(fa: Fn, fb: Fn, t: str, what: str) -> Fn:
-        def mul(f: Frame, m: Mask) -> Any:
-            x = np.asarray(fa(f, m), dtype=np.int64)
-            y = np.asarray(fb(f, m), dtype=np.int64)
-            with np.errstate(over="ignore"):
-                r = x * y
-            if t in _WIDE:
-                # r is the exact product iff r / x gives y back (and not -1 * MIN)
-                xs = np.where(x == 0, 1, x)
-                with np.errstate(over="ignore"):
-                    back = r // xs
-                exact = (x == 0) | ((back == y) & ~((x == -1) & (y == I64_MIN))
-                                    & ~((y == -1) & (x == I64_MIN)))
-                _fail_if(~exact, m, f"{what}: overflow")
-            return _range_check(r, t, m, what)
-        return mul
-
-    @staticmethod
-    def _div(fa: Fn, fb: Fn, t: str, what: str, mod: bool) -> Fn:
-        def div(f: Frame, m: Mask) -> Any:
-            x = np.asarray(fa(f, m), dtype=np.int64)
-            y = np.asarray(fb(f, m), dtype=np.int64)
-            _fail_if(y == 0, m, f"{what}: division by zero")
-            _fail_if((x == I64_MIN) & (y == -1), m, f"{what}: overflow")
-            ys = np.where(y == 0, 1, y)
-            with np.errstate(over="ignore"):
-                q = x // ys
-                rem = x - q * ys
-                # floor -> truncation toward zero where the signs differ and it is inexact
-                fix = (rem != 0) & ((x < 0) != (ys < 0))
-                q = np.where(fix, q + 1, q)
-                r = x - q * ys if mod else q
-            return _range_check(r, t, m, what)
-        return div
+        arith = {"+": add_checked, "-": sub_checked, "*": mul_checked, "/": div_checked,
+                 "MOD": mod_checked}.get(op)
+        if arith is None:
+            raise self.refuse(f"the operator {op}", node)
+        return Val(lambda f, m: arith(fa(f, m), fb(f, m), t, m, what), t, ops, None, line)
 
     def args(self, params: list[Any], node: Any) -> list[tuple[str | None, Val]]:
         from blark import transform as tf
@@ -443,11 +286,8 @@ class _Compiler:
             v = self.coerce(args[0][1], src, node)
             fn = v.fn
             what = f"{_where(self.pou.name, node)}: {fname}"
-
-            def conv(f: Frame, m: Mask) -> Any:
-                return _range_check(np.asarray(fn(f, m), dtype=np.int64), dst, m,
-                                    f"{what} of a value outside {dst}")
-            return Val(conv, dst, v.ops + 1, None, line)
+            return Val(lambda f, m: convert_checked(fn(f, m), dst, m, what), dst, v.ops + 1,
+                       None, line)
         callee = self.program.pous.get(fname)
         if callee is None or callee.kind != "FUNCTION":
             raise self.refuse(f"the call of {fname} (not a FUNCTION of this file)", node)
@@ -460,17 +300,9 @@ class _Compiler:
             named = [(k, v) for k, v in args if k is not None]
         binds = self.bind(callee, named, node)
         ops = 1 + sum(v.ops + 1 for _k, v in binds)
-        rkey = callee.name.upper()
-        program = self.program
-
-        def run(f: Frame, m: Mask) -> Any:
-            fr = callee.new_frame(program)
-            for k, v in binds:
-                fr.vars[k] = np.broadcast_to(np.asarray(v.fn(f, m), dtype=fr.vars[k].dtype),
-                                             (program.lanes,)).copy()
-            callee.body(fr, m)
-            return fr.vars[rkey]
-        return Val(run, callee.return_type, ops, None, line)
+        fns = [(k, v.fn) for k, v in binds]
+        return Val(lambda f, m: call_function(callee, fns, f, m), callee.return_type, ops,
+                   None, line)
 
     def bind(self, callee: CompiledPou, named: list[tuple[str, Val]],
              node: Any) -> list[tuple[str, Val]]:
@@ -486,7 +318,7 @@ class _Compiler:
         return out
 
     # ------------------------------------------------------------- statements
-    def block(self, stmts: Any) -> Callable[[Frame, Mask], None]:
+    def block(self, stmts: Any) -> Body:
         if stmts is None:
             return lambda f, m: None
         fns = [self.statement(s) for s in stmts.statements]
@@ -496,7 +328,7 @@ class _Compiler:
                 fn(f, m)
         return run
 
-    def statement(self, node: Any) -> Callable[[Frame, Mask], None]:
+    def statement(self, node: Any) -> Body:
         from blark import transform as tf
 
         if isinstance(node, tf.AssignmentStatement):
@@ -507,7 +339,7 @@ class _Compiler:
             return self.fb_call(node)
         raise self.refuse(f"the statement {type(node).__name__}", node)
 
-    def assignment(self, node: Any) -> Callable[[Frame, Mask], None]:
+    def assignment(self, node: Any) -> Body:
         from blark import transform as tf
 
         if len(node.variables) != 1 or not isinstance(node.variables[0], tf.SimpleVariable):
@@ -523,14 +355,9 @@ class _Compiler:
             t = d.type
         v = self.coerce(self.expr(node.expression), t, node)
         fn, ops = v.fn, v.ops + 1
-        program = self.program
+        return lambda f, m: assign(f, key, fn, ops, m)
 
-        def run(f: Frame, m: Mask) -> None:
-            _store(f, key, fn(f, m), m)
-            program.count(ops, m)
-        return run
-
-    def if_statement(self, node: Any) -> Callable[[Frame, Mask], None]:
+    def if_statement(self, node: Any) -> Body:
         branches = [(node.if_expression, node.statements)]
         branches += [(e.if_expression, e.statements) for e in node.else_ifs]
         conds = []
@@ -541,23 +368,9 @@ class _Compiler:
                                     f"{v.type}")
             conds.append((v.fn, v.ops + 1, self.block(s)))
         other = self.block(node.else_clause.statements if node.else_clause else None)
-        program = self.program
+        return lambda f, m: run_if(f, m, conds, other)
 
-        def run(f: Frame, m: Mask) -> None:
-            rest = m
-            for cond, ops, body in conds:
-                program.count(ops, rest)
-                c = np.asarray(cond(f, rest), dtype=bool)
-                take = c if rest is None else (rest & c)
-                if take.any():
-                    body(f, take)
-                rest = ~c if rest is None else (rest & ~c)
-                if not rest.any():
-                    return
-            other(f, rest)
-        return run
-
-    def fb_call(self, node: Any) -> Callable[[Frame, Mask], None]:
+    def fb_call(self, node: Any) -> Body:
         from blark import transform as tf
 
         if not isinstance(node.name, tf.SimpleVariable):
@@ -572,16 +385,8 @@ class _Compiler:
             raise self.refuse("an FB call with positional inputs", node)
         binds = self.bind(fb, [(k, v) for k, v in args if k is not None], node)
         ops = 1 + sum(v.ops + 1 for _k, v in binds)
-        program = self.program
-
-        def run(f: Frame, m: Mask) -> None:
-            inst = f.vars[key]
-            values = [(k, v.fn(f, m)) for k, v in binds]
-            for k, x in values:
-                _store(inst, k, x, m)
-            program.count(ops, m)
-            fb.body(inst, m)
-        return run
+        fns = [(k, v.fn) for k, v in binds]
+        return lambda f, m: call_block(fb, key, fns, ops, f, m)
 
 
 def _type_name(spec: Any, pou: str, node: Any) -> str:
@@ -708,80 +513,33 @@ def _declarations(pou_node: Any, name: str, kind: str, fb_names: set[str]
     return decls
 
 
-class Program:
-    """The compiled POUs of one ST file, evaluated on ``lanes`` lanes."""
-
-    def __init__(self, source: Any, lanes: int) -> None:
-        from blark import transform as tf
-
-        self.lanes = lanes
-        self.ops = np.zeros(lanes, dtype=np.int64)
-        self.pous: dict[str, CompiledPou] = {}
-        for item in source.items:
-            if isinstance(item, tf.Function):
-                kind, rtype = "FUNCTION", _type_name(item.return_type, str(item.name), item)
-                if rtype not in ELEMENTARY:
-                    raise StSubsetError(f"{_where(str(item.name), item)}: the result type "
-                                        f"{rtype}")
-            elif isinstance(item, tf.FunctionBlock):
-                if item.extends or item.implements or item.access:
-                    raise StSubsetError(f"{_where(str(item.name), item)}: EXTENDS, IMPLEMENTS"
-                                        " and access specifiers are outside the subset")
-                kind, rtype = "FUNCTION_BLOCK", ""
-            else:
-                raise StSubsetError(f"line {_line(item)}: {type(item).__name__} is outside "
-                                    "the subset (FUNCTION and FUNCTION_BLOCK only)")
-            name = str(item.name)
-            if name.upper() in self.pous:
-                raise StSubsetError(f"{name} is declared twice")
-            # declared before use: a POU sees the FBs above it
-            fb_names = {k for k, p in self.pous.items() if p.kind == "FUNCTION_BLOCK"}
-            decls = _declarations(item, name, kind, fb_names)
-            pou = CompiledPou(name, kind, rtype, decls,
-                              inputs=[k for k, d in decls.items() if d.section == "VAR_INPUT"])
-            self.pous[name.upper()] = pou
-            pou.body = _Compiler(self, pou).block(item.body)
-
-    def count(self, ops: int, m: Mask) -> None:
-        """Add ``ops`` operations to each active lane."""
-        if m is None:
-            self.ops += ops
-        else:
-            self.ops += ops * m
-
-    def instance(self, fb_name: str) -> "Instance":
-        pou = self.pous.get(fb_name.upper())
-        if pou is None or pou.kind != "FUNCTION_BLOCK":
-            raise StError(f"no FUNCTION_BLOCK {fb_name}")
-        return Instance(self, pou, pou.new_frame(self))
-
-
-class Instance:
-    """One FB instance on every lane; :meth:`call` is one call on each."""
-
-    def __init__(self, program: Program, pou: CompiledPou, frame: Frame) -> None:
-        self.program, self.pou, self.frame = program, pou, frame
-
-    def call(self, **inputs: Any) -> dict[str, Array]:
-        """Call with inputs (lane arrays or scalars; BOOL as bool); returns the outputs.
-        An input not given keeps its value from the last call (IEC)."""
-        for name, x in inputs.items():
-            k = name.upper()
-            d = self.pou.decls.get(k)
-            if d is None or d.section != "VAR_INPUT":
-                raise StError(f"{name} is not an input of {self.pou.name}")
-            a = np.asarray(x)
-            if d.type != "BOOL":
-                lo, hi = value_range(d.type)
-                if a.size and (a.min() < lo or a.max() > hi):
-                    raise StError(f"{name}: values outside {d.type} ({lo}..{hi})")
-            _store(self.frame, k, a.astype(bool) if d.type == "BOOL" else a.astype(np.int64),
-                   None)
-        self.pou.body(self.frame, None)
-        return {d.name: self.frame.vars[k].copy() for k, d in self.pou.decls.items()
-                if d.section == "VAR_OUTPUT"}
-
-
 def compile_source(source: Any, lanes: int) -> Program:
     """Compile a parsed ST file (blark's ``SourceCode``) for ``lanes`` lanes."""
-    return Program(source, lanes)
+    from blark import transform as tf
+
+    program = Program(lanes)
+    for item in source.items:
+        if isinstance(item, tf.Function):
+            kind, rtype = "FUNCTION", _type_name(item.return_type, str(item.name), item)
+            if rtype not in ELEMENTARY:
+                raise StSubsetError(f"{_where(str(item.name), item)}: the result type "
+                                    f"{rtype}")
+        elif isinstance(item, tf.FunctionBlock):
+            if item.extends or item.implements or item.access:
+                raise StSubsetError(f"{_where(str(item.name), item)}: EXTENDS, IMPLEMENTS"
+                                    " and access specifiers are outside the subset")
+            kind, rtype = "FUNCTION_BLOCK", ""
+        else:
+            raise StSubsetError(f"line {_line(item)}: {type(item).__name__} is outside "
+                                "the subset (FUNCTION and FUNCTION_BLOCK only)")
+        name = str(item.name)
+        if name.upper() in program.pous:
+            raise StSubsetError(f"{name} is declared twice")
+        # declared before use: a POU sees the FBs above it
+        fb_names = {k for k, p in program.pous.items() if p.kind == "FUNCTION_BLOCK"}
+        decls = _declarations(item, name, kind, fb_names)
+        pou = CompiledPou(name, kind, rtype, decls,
+                          inputs=[k for k, d in decls.items() if d.section == "VAR_INPUT"])
+        program.pous[name.upper()] = pou
+        pou.body = _Compiler(program, pou).block(item.body)
+    return program

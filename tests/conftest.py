@@ -1,5 +1,5 @@
-"""Shared fixtures: the two example configs, their designs and host builds of their C; the
-helpers several test modules use."""
+"""Shared fixtures: the two example configs, their designs and host builds of their C, the
+sweeps' short sine scenario; the helpers several test modules use."""
 
 from __future__ import annotations
 
@@ -17,6 +17,20 @@ from ehss.codegen.host import HostController
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
 CONFIGS = {"bench": EXAMPLES / "bench.toml", "alt": EXAMPLES / "alt-21mpa.toml"}
+# the sweeps' scenario: 1 period of 1 Hz after 0.2 s of settling (the figures leave out 0.5 s)
+SHORT_SINE = """kind = "sine"
+amplitude_m = 5e-3
+frequency_hz = 1.0
+center_m = 0.1
+periods = 1
+settle_s = 0.2
+relief_extend_pa = 3.45e6
+relief_retract_pa = 0.6e6
+"""
+# a sweep of it (--vary): a quarter period is no more than the start-up the figures leave out,
+# so those cases fail and the others run
+SHORT_SINE_VARY = ["scenario.periods=grid(0.25,1.25,3)",
+                   "scenario.relief_extend_pa=uniform(2e6,3.5e6)"]
 
 _hosts: dict[tuple[str, Flavor], HostController] = {}
 
@@ -29,6 +43,14 @@ def bench_cfg() -> config.Config:
 @pytest.fixture(scope="session")
 def alt_cfg() -> config.Config:
     return config.load(CONFIGS["alt"])
+
+
+@pytest.fixture(scope="session")
+def short_sine_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """SHORT_SINE as a scenario file (read only)."""
+    p = tmp_path_factory.mktemp("scenario") / "short-sine.toml"
+    p.write_text(SHORT_SINE)
+    return p
 
 
 @pytest.fixture(scope="session", params=sorted(CONFIGS))

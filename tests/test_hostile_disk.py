@@ -20,16 +20,6 @@ from .conftest import CONFIGS
 from .full_disk import run_on_full_disk
 from .hostile import Outcome, run_main
 
-SHORT_SINE = """kind = "sine"
-amplitude_m = 5e-3
-frequency_hz = 1.0
-center_m = 0.1
-periods = 1
-settle_s = 0.2
-relief_extend_pa = 3.45e6
-relief_retract_pa = 0.6e6
-"""
-
 
 def _no_temporaries(left: list[str]) -> None:
     temps = [p for p in left if ".tmp" in p or Path(p).name.startswith(".")]
@@ -72,9 +62,8 @@ def test_report_on_a_full_disk_is_one_line_exit_1_and_leaves_nothing(tmp_path: P
 
 
 def test_a_sweep_on_a_full_disk_says_how_far_it_got_and_is_marked_incomplete(
-        tmp_path: Path) -> None:
-    scenario = tmp_path / "short-sine.toml"
-    scenario.write_text(SHORT_SINE)
+        short_sine_file: Path, tmp_path: Path) -> None:
+    scenario = short_sine_file
     disk = tmp_path / "disk"
     doc = run_on_full_disk(disk, 12_000, [
         "sweep", str(scenario), "--config", str(CONFIGS["bench"]),
@@ -106,9 +95,8 @@ def test_a_generated_file_whose_path_is_a_folder_is_one_line_exit_1(
 
 
 def test_a_sweep_table_whose_path_is_a_folder_is_one_line_exit_1_and_marked_incomplete(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    scenario = tmp_path / "short-sine.toml"
-    scenario.write_text(SHORT_SINE)
+        short_sine_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    scenario = short_sine_file
     cfg = config.load(CONFIGS["bench"])
     sc = load_scenario(str(scenario), cfg.cylinder.stroke)
     out = tmp_path / "sweep"

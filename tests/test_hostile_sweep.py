@@ -20,40 +20,22 @@ from ehss.hil.sim.scenarios import load as load_scenario
 from ehss.sweep import engine
 from ehss.sweep.runner import Sweep
 
-from .conftest import CONFIGS
+from .conftest import CONFIGS, SHORT_SINE_VARY
 from .hostile import run_main, tree
 
-SHORT_SINE = """kind = "sine"
-amplitude_m = 5e-3
-frequency_hz = 1.0
-center_m = 0.1
-periods = 1
-settle_s = 0.2
-relief_extend_pa = 3.45e6
-relief_retract_pa = 0.6e6
-"""
-VARY = ["scenario.periods=grid(0.25,1.25,3)", "scenario.relief_extend_pa=uniform(2e6,3.5e6)"]
 
-
-@pytest.fixture(scope="module")
-def scenario_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    p = tmp_path_factory.mktemp("sweep") / "short-sine.toml"
-    p.write_text(SHORT_SINE)
-    return p
-
-
-def _argv(scenario_file: Path, out: Path, *extra: str, vary: list[str] = VARY,
+def _argv(short_sine_file: Path, out: Path, *extra: str, vary: list[str] = SHORT_SINE_VARY,
           n: str = "2", seed: str = "3") -> list[str]:
-    return ["sweep", str(scenario_file), "--config", str(CONFIGS["bench"]),
+    return ["sweep", str(short_sine_file), "--config", str(CONFIGS["bench"]),
             *(w for v in vary for w in ("--vary", v)), "-n", n, "--seed", seed, "--no-plots",
             "-o", str(out), *extra]
 
 
-def _finished_sweep(folder: Path, scenario_file: Path, seed: int) -> Path:
-    """A finished sweep of VARY, -n 2, run here case by case."""
+def _finished_sweep(folder: Path, short_sine_file: Path, seed: int) -> Path:
+    """A finished sweep of SHORT_SINE_VARY, -n 2, run here case by case."""
     cfg = config.load(CONFIGS["bench"])
-    sc = load_scenario(str(scenario_file), cfg.cylinder.stroke)
-    sweep = Sweep.plan(cfg, sc, VARY, 2, seed)
+    sc = load_scenario(str(short_sine_file), cfg.cylinder.stroke)
+    sweep = Sweep.plan(cfg, sc, SHORT_SINE_VARY, 2, seed)
     folder.mkdir(parents=True)
     sweep.start(folder, ["ehss", "sweep"], resume=False)
     sweep.run(folder, local=True)
@@ -62,9 +44,9 @@ def _finished_sweep(folder: Path, scenario_file: Path, seed: int) -> Path:
 
 
 @pytest.fixture(scope="module")
-def swept(tmp_path_factory: pytest.TempPathFactory, scenario_file: Path) -> dict[int, Path]:
+def swept(tmp_path_factory: pytest.TempPathFactory, short_sine_file: Path) -> dict[int, Path]:
     root = tmp_path_factory.mktemp("swept")
-    return {seed: _finished_sweep(root / f"seed{seed}", scenario_file, seed) for seed in (3, 4)}
+    return {seed: _finished_sweep(root / f"seed{seed}", short_sine_file, seed) for seed in (3, 4)}
 
 
 # --------------------------------------------------------------------------------------------
@@ -80,10 +62,10 @@ def swept(tmp_path_factory: pytest.TempPathFactory, scenario_file: Path) -> dict
      ("10000000 cases", "allowed: at most 1000000 cases")),
 ])
 def test_the_total_number_of_cases_is_bounded_before_anything_is_drawn(
-        vary: list[str], n: str, fragments: tuple[str, ...], scenario_file: Path,
+        vary: list[str], n: str, fragments: tuple[str, ...], short_sine_file: Path,
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     t0 = time.perf_counter()
-    out = run_main(capsys, _argv(scenario_file, tmp_path / "out", vary=vary, n=n),
+    out = run_main(capsys, _argv(short_sine_file, tmp_path / "out", vary=vary, n=n),
                    timeout_s=60)
     out.refused(2, *fragments)
     assert time.perf_counter() - t0 < 30, "refused before the cases were drawn"
@@ -103,10 +85,10 @@ def test_the_total_number_of_cases_is_bounded_before_anything_is_drawn(
     ("scenario.periods=uniform(1,1000)", "at most 1000 s"),     # 1000 periods of 1 Hz
 ])
 def test_a_distribution_outside_its_key_limits_is_refused_when_parsed(
-        vary: str, fragment: str, scenario_file: Path, tmp_path: Path,
+        vary: str, fragment: str, short_sine_file: Path, tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
     n = "1" if "grid(" in vary else "3"
-    out = run_main(capsys, _argv(scenario_file, tmp_path / "out", vary=[vary], n=n))
+    out = run_main(capsys, _argv(short_sine_file, tmp_path / "out", vary=[vary], n=n))
     line = out.refused(2, f"--vary {vary}: ", fragment)
     assert "Warning" not in out.err and "nan" not in line.lower()
     assert not (tmp_path / "out").exists()
@@ -121,10 +103,10 @@ def test_a_distribution_outside_its_key_limits_is_refused_when_parsed(
     (("--vary", "plant.c_dt=grid(0.2,0.6,\u0663)"), "digits 0-9"),
 ])
 def test_numbers_in_other_spellings_are_refused(
-        argv_change: tuple[str, str], fragment: str, scenario_file: Path, tmp_path: Path,
+        argv_change: tuple[str, str], fragment: str, short_sine_file: Path, tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
     opt, value = argv_change
-    argv = ["sweep", str(scenario_file), "--config", str(CONFIGS["bench"]), "--no-plots",
+    argv = ["sweep", str(short_sine_file), "--config", str(CONFIGS["bench"]), "--no-plots",
             "-o", str(tmp_path / "out"), opt, value]
     if opt != "--vary":
         argv += ["--vary", "plant.mass_kg=pct(10)"]
@@ -189,10 +171,10 @@ def silent_port() -> Iterator[int]:
 
 
 def test_an_unreachable_scheduler_writes_nothing_and_the_same_command_says_so_again(
-        closed_port: int, scenario_file: Path, tmp_path: Path,
+        closed_port: int, short_sine_file: Path, tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "out"
-    argv = _argv(scenario_file, out, "--scheduler", f"tcp://127.0.0.1:{closed_port}")
+    argv = _argv(short_sine_file, out, "--scheduler", f"tcp://127.0.0.1:{closed_port}")
     for _ in range(2):
         run_main(capsys, argv).refused(2, f"--scheduler tcp://127.0.0.1:{closed_port}",
                                        "cannot connect")
@@ -201,22 +183,22 @@ def test_an_unreachable_scheduler_writes_nothing_and_the_same_command_says_so_ag
 
 @pytest.mark.parametrize("scheme", ["tls", "ucx", "inproc", "ws", "bogus"])
 def test_every_scheduler_address_form_works_or_is_one_line(
-        scheme: str, closed_port: int, scenario_file: Path, tmp_path: Path,
+        scheme: str, closed_port: int, short_sine_file: Path, tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
     address = f"{scheme}://127.0.0.1:{closed_port}"
-    run_main(capsys, _argv(scenario_file, tmp_path / "out", "--scheduler", address),
+    run_main(capsys, _argv(short_sine_file, tmp_path / "out", "--scheduler", address),
              timeout_s=60).refused(2, f"--scheduler {address}")
     assert tree(tmp_path / "out") == []
 
 
 @pytest.mark.parametrize("which", ["junk", "silent"])
 def test_a_scheduler_port_that_answers_junk_or_nothing_is_one_line_in_bounded_time(
-        which: str, request: pytest.FixtureRequest, scenario_file: Path, tmp_path: Path,
+        which: str, request: pytest.FixtureRequest, short_sine_file: Path, tmp_path: Path,
         monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.setattr(engine, "CONNECT_TIMEOUT_S", 2.0, raising=False)
     port = request.getfixturevalue(f"{which}_port")
     t0 = time.perf_counter()
-    out = run_main(capsys, _argv(scenario_file, tmp_path / "out", "--scheduler",
+    out = run_main(capsys, _argv(short_sine_file, tmp_path / "out", "--scheduler",
                                  f"tcp://127.0.0.1:{port}"), timeout_s=40)
     out.refused(2, f"--scheduler tcp://127.0.0.1:{port}")
     assert time.perf_counter() - t0 < 30
@@ -288,29 +270,29 @@ NAMED = {"sweep.json []": "sweep.json", "sweep.json null": "sweep.json",
 
 @pytest.mark.parametrize("what", list(TAMPERED))
 def test_resume_refuses_a_tampered_folder_naming_the_file(
-        what: str, swept: dict[int, Path], scenario_file: Path, tmp_path: Path,
+        what: str, swept: dict[int, Path], short_sine_file: Path, tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
     folder = tmp_path / "sweep"
     shutil.copytree(swept[3], folder, symlinks=True)
     (folder / "cases.parquet").unlink()
     TAMPERED[what](folder, swept[4])
     before = tree(folder)
-    run_main(capsys, _argv(scenario_file, folder, "--resume")).refused(2, NAMED[what])
+    run_main(capsys, _argv(short_sine_file, folder, "--resume")).refused(2, NAMED[what])
     assert tree(folder) == before
 
 
 def test_resume_on_a_missing_folder_creates_nothing(
-        scenario_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        short_sine_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "a" / "b"
-    run_main(capsys, _argv(scenario_file, out, "--resume")).refused(2, "--resume")
+    run_main(capsys, _argv(short_sine_file, out, "--resume")).refused(2, "--resume")
     assert not (tmp_path / "a").exists()
 
 
 def test_an_existing_sweep_folder_is_not_overwritten(
-        swept: dict[int, Path], scenario_file: Path, tmp_path: Path,
+        swept: dict[int, Path], short_sine_file: Path, tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
     folder = tmp_path / "sweep"
     shutil.copytree(swept[3], folder)
     before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
-    run_main(capsys, _argv(scenario_file, folder)).refused(2, "holds a sweep already")
+    run_main(capsys, _argv(short_sine_file, folder)).refused(2, "holds a sweep already")
     assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before

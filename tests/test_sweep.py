@@ -24,23 +24,10 @@ from ehss.sweep import engine as sweep_engine
 from ehss.sweep.runner import Sweep
 from ehss.sweep.spec import NoEffectWarning, draw_cases, parse_all
 
-from .conftest import CONFIGS, EXAMPLES
+from .conftest import CONFIGS, EXAMPLES, SHORT_SINE, SHORT_SINE_VARY
 from .per_edge_and_schedule_configs import write_config
 
-# a short sine: 1 period of 1 Hz after 0.2 s of settling (the figures leave out 0.5 s)
-SHORT_SINE = """kind = "sine"
-amplitude_m = 5e-3
-frequency_hz = 1.0
-center_m = 0.1
-periods = 1
-settle_s = 0.2
-relief_extend_pa = 3.45e6
-relief_retract_pa = 0.6e6
-"""
-# a quarter period is no more than the start-up the figures leave out: those cases fail, the
-# others run
-VARY = ["--vary", "scenario.periods=grid(0.25,1.25,3)",
-        "--vary", "scenario.relief_extend_pa=uniform(2e6,3.5e6)"]
+VARY = [w for v in SHORT_SINE_VARY for w in ("--vary", v)]
 
 
 def _timeless(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -49,16 +36,9 @@ def _timeless(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             for r in rows]
 
 
-@pytest.fixture(scope="module")
-def scenario_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    p = tmp_path_factory.mktemp("sweep") / "short-sine.toml"
-    p.write_text(SHORT_SINE)
-    return p
-
-
-def _sweep(cfg: Config, scenario_file: Path, seed: int = 3) -> Sweep:
-    sc = load_scenario(str(scenario_file), cfg.cylinder.stroke)
-    return Sweep.plan(cfg, sc, VARY[1::2], 2, seed)
+def _sweep(cfg: Config, short_sine_file: Path, seed: int = 3) -> Sweep:
+    sc = load_scenario(str(short_sine_file), cfg.cylinder.stroke)
+    return Sweep.plan(cfg, sc, SHORT_SINE_VARY, 2, seed)
 
 
 def _json_main(capsys: pytest.CaptureFixture[str], argv: list[str]) -> dict[str, Any]:
@@ -68,15 +48,15 @@ def _json_main(capsys: pytest.CaptureFixture[str], argv: list[str]) -> dict[str,
 
 
 def test_dask_sweep_equals_the_cases_one_by_one_and_resumes(
-        bench_cfg: Config, scenario_file: Path, tmp_path: Path,
+        bench_cfg: Config, short_sine_file: Path, tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "sweep"
-    argv = ["sweep", str(scenario_file), "--config", str(CONFIGS["bench"]), *VARY, "-n", "2",
+    argv = ["sweep", str(short_sine_file), "--config", str(CONFIGS["bench"]), *VARY, "-n", "2",
             "--seed", "3", "--workers", "2", "-o", str(out), "--no-plots"]
     doc = _json_main(capsys, argv)
     assert doc["ran"] == list(range(6))
     rows = pq.read_table(out / "cases.parquet").to_pylist()
-    local = _sweep(bench_cfg, scenario_file).run(None, local=True)
+    local = _sweep(bench_cfg, short_sine_file).run(None, local=True)
     assert _timeless(rows) == _timeless(local)
     # the cases of a quarter period failed, named; the others ran, both settings
     failed = [r["index"] for r in rows if r["status"] == "failed"]
@@ -104,10 +84,10 @@ def test_dask_sweep_equals_the_cases_one_by_one_and_resumes(
 
 
 def test_a_diverged_case_is_recorded_and_the_sweep_goes_on(
-        bench_cfg: Config, scenario_file: Path, tmp_path: Path,
+        bench_cfg: Config, short_sine_file: Path, tmp_path: Path,
         monkeypatch: pytest.MonkeyPatch) -> None:
     real = sweep_cases.simulate_sine_c
-    sweep = _sweep(bench_cfg, scenario_file)
+    sweep = _sweep(bench_cfg, short_sine_file)
     bad = sweep.cases[3]["scenario.relief_extend_pa"]
 
     def simulate_sine_c(ctrl_cfg: Config, cfg: Config, sc: Any, comp: bool) -> Any:
@@ -152,12 +132,12 @@ def test_a_faulted_case_is_counted_and_listed(bench_cfg: Config, tmp_path: Path)
     assert summ["figures"]["fault_steps"]["on"]["worst"] == rows[1]["fault_steps_on"]
 
 
-def test_resume_refuses_a_changed_flow_table(scenario_file: Path, tmp_path: Path,
+def test_resume_refuses_a_changed_flow_table(short_sine_file: Path, tmp_path: Path,
                                              capsys: pytest.CaptureFixture[str]) -> None:
     # the config names the table by its path only: its contents are in the definition
     for name in ("flowtest-table.toml", "flowtest.csv"):
         shutil.copy(EXAMPLES / name, tmp_path / name)
-    argv = ["sweep", str(scenario_file), "--config", str(tmp_path / "flowtest-table.toml"),
+    argv = ["sweep", str(short_sine_file), "--config", str(tmp_path / "flowtest-table.toml"),
             "--vary", "plant.mass_kg=pct(10)", "-n", "1", "--no-plots",
             "-o", str(tmp_path / "out")]
     doc = _json_main(capsys, argv)
@@ -169,7 +149,7 @@ def test_resume_refuses_a_changed_flow_table(scenario_file: Path, tmp_path: Path
 
 
 def test_a_batch_that_kills_its_workers_ends_the_sweep_resumably(
-        bench_cfg: Config, scenario_file: Path, tmp_path: Path,
+        bench_cfg: Config, short_sine_file: Path, tmp_path: Path,
         monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     # Dask gives up on a batch after it killed `allowed-failures` workers; the workers here are
     # threads of this process (processes=False), so the batch raises as Dask then would
@@ -185,7 +165,7 @@ def test_a_batch_that_kills_its_workers_ends_the_sweep_resumably(
 
     monkeypatch.setattr(sweep_engine, "run_batch", run_batch)
     with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
-        argv = ["sweep", str(scenario_file), "--config", str(CONFIGS["bench"]), *VARY,
+        argv = ["sweep", str(short_sine_file), "--config", str(CONFIGS["bench"]), *VARY,
                 "-n", "2", "--no-plots", "--scheduler", cluster.scheduler_address,
                 "-o", str(tmp_path)]
         assert main(argv) == 2
@@ -200,12 +180,12 @@ def test_a_batch_that_kills_its_workers_ends_the_sweep_resumably(
 
 
 def test_same_seed_same_cases_grids_form_a_product(bench_cfg: Config,
-                                                   scenario_file: Path) -> None:
-    a, b, c = (_sweep(bench_cfg, scenario_file, seed).cases for seed in (3, 3, 4))
+                                                   short_sine_file: Path) -> None:
+    a, b, c = (_sweep(bench_cfg, short_sine_file, seed).cases for seed in (3, 3, 4))
     assert a == b and a != c
     assert [x["scenario.periods"] for x in a] == [0.25, 0.25, 0.75, 0.75, 1.25, 1.25]
     assert len({x["scenario.relief_extend_pa"] for x in a}) == 6
-    sc = load_scenario(str(scenario_file), bench_cfg.cylinder.stroke)
+    sc = load_scenario(str(short_sine_file), bench_cfg.cylinder.stroke)
     varies = parse_all(["plant.law=choice(paper,pcr)", "plant.pa.underlap=grid(0,0.02,2)",
                         "plant.mass_kg=pct(10)"], bench_cfg, sc, 5)
     cases = draw_cases(varies, 5, 1)
@@ -278,10 +258,10 @@ def test_keys_in_other_spellings_and_pct_about_the_value_in_effect(
     ("plant.pa=uniform(0,1)", "plant.pa is a table"),
     ("plant.c_dt", "expected KEY=DIST"),
 ])
-def test_bad_vary_is_exit_2_naming_it(vary: str, fragment: str, scenario_file: Path,
+def test_bad_vary_is_exit_2_naming_it(vary: str, fragment: str, short_sine_file: Path,
                                       tmp_path: Path, capsys: pytest.CaptureFixture[str]
                                       ) -> None:
-    assert main(["sweep", str(scenario_file), "--vary", vary, "-o", str(tmp_path)]) == 2
+    assert main(["sweep", str(short_sine_file), "--vary", vary, "-o", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert f"--vary {vary}: " in err and fragment in err, err
     assert len(err.strip().splitlines()) == 1 and not (tmp_path / "sweep.json").exists()
@@ -298,16 +278,16 @@ def test_only_grids_with_n_and_a_steady_scenario_are_errors(
 
 
 def test_scheduler_runs_on_an_existing_cluster_and_leaves_it_up(
-        scenario_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        short_sine_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from dask.distributed import Client, LocalCluster
     with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
-        doc = _json_main(capsys, ["sweep", str(scenario_file), "--vary",
+        doc = _json_main(capsys, ["sweep", str(short_sine_file), "--vary",
                                   "plant.mass_kg=pct(10)", "-n", "2", "--no-plots",
                                   "--scheduler", cluster.scheduler_address,
                                   "-o", str(tmp_path)])
         assert doc["ran"] == [0, 1] and doc["summary"]["counts"]["ok"] == 2
         with Client(cluster) as client:
             assert len(client.scheduler_info()["workers"]) == 1
-    assert main(["sweep", str(scenario_file), "--vary", "plant.mass_kg=pct(5)",
+    assert main(["sweep", str(short_sine_file), "--vary", "plant.mass_kg=pct(5)",
                  "--scheduler", "tcp://127.0.0.1:1", "-o", str(tmp_path / "x")]) == 2
     assert "--scheduler tcp://127.0.0.1:1: cannot connect" in capsys.readouterr().err

@@ -18,15 +18,6 @@ from ehss.hil.sim.scenarios import load as load_scenario
 from ehss.sweep.cases import Job, case_inputs, run_case
 from ehss.sweep.runner import Sweep
 
-SHORT_SINE = """kind = "sine"
-amplitude_m = 5e-3
-frequency_hz = 1.0
-center_m = 0.1
-periods = 1
-settle_s = 0.2
-relief_extend_pa = 3.45e6
-relief_retract_pa = 0.6e6
-"""
 OWN = {"pa": 0.70, "at": 0.66, "pb": 0.58, "bt": 0.62}   # every edge's own c_dt
 
 
@@ -35,16 +26,9 @@ def _fitted(cfg: Config) -> Config:
     return cfg.replace(plant=dataclasses.replace(cfg.plant, **edges))  # type: ignore[arg-type]
 
 
-@pytest.fixture()
-def scenario_file(tmp_path: Path) -> Path:
-    p = tmp_path / "short-sine.toml"
-    p.write_text(SHORT_SINE)
-    return p
-
-
-def test_pct_scales_each_edges_own_value(bench_cfg: Config, scenario_file: Path) -> None:
+def test_pct_scales_each_edges_own_value(bench_cfg: Config, short_sine_file: Path) -> None:
     cfg = _fitted(bench_cfg)
-    sc = load_scenario(str(scenario_file), cfg.cylinder.stroke)
+    sc = load_scenario(str(short_sine_file), cfg.cylinder.stroke)
     sweep = Sweep.plan(cfg, sc, ["plant.c_dt=pct(15)"], 3, 7)
     job = Job.of(cfg, sc)
     base = bench_cfg.valve.C_dt          # plant.c_dt 0 is valve.c_dt
@@ -68,20 +52,20 @@ def test_pct_scales_each_edges_own_value(bench_cfg: Config, scenario_file: Path)
     ("plant.law=choice(paper,pcr)", "plant.pa.law"),
 ])
 def test_another_distribution_of_an_overridden_key_is_refused(
-        bench_cfg: Config, scenario_file: Path, tmp_path: Path, vary: str, keys: str,
+        bench_cfg: Config, short_sine_file: Path, tmp_path: Path, vary: str, keys: str,
         capsys: pytest.CaptureFixture[str]) -> None:
     cfg = _fitted(bench_cfg)
     if "law" in vary:
         cfg = cfg.replace(plant=dataclasses.replace(
             cfg.plant, pa=dataclasses.replace(cfg.plant.pa, law="paper")))
-    sc = load_scenario(str(scenario_file), cfg.cylinder.stroke)
+    sc = load_scenario(str(short_sine_file), cfg.cylinder.stroke)
     with pytest.raises(EhssError) as e:
         Sweep.plan(cfg, sc, [vary], 2 if "grid" not in vary else 1, 1)
     msg = str(e.value)
     assert msg.startswith(f"--vary {vary}: the edges' own values ({keys}") and "pct(p)" in msg
     toml = tmp_path / "fitted.toml"
     toml.write_text(tomli_w.dumps(to_dict(cfg)))
-    assert main(["sweep", str(scenario_file), "--config", str(toml), "--vary", vary,
+    assert main(["sweep", str(short_sine_file), "--config", str(toml), "--vary", vary,
                  "-o", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert keys in err and len(err.strip().splitlines()) == 1

@@ -59,10 +59,12 @@ fuzz: system venv
 	$(VPY) -m tests.fuzz.run --seconds $(FUZZ_SECONDS)
 	EHSS_CONFIG_FUZZ_N=$(FUZZ_CONFIGS) EHSS_CONFIG_FUZZ_BUILT=$(FUZZ_BUILT) $(VPY) -m pytest -q tests/test_config_property.py
 
-# the golden generated files, and the plant's layout header from its definition
+# the golden generated files, and the plant's layout and parameter file headers from their
+# definitions
 golden: venv
 	$(VPY) -m tests.refresh_golden
 	$(VPY) -m ehss.hil.sim.plant_layout
+	$(VPY) -m ehss.hil.native.params_file
 
 generate: venv
 	$(EHSS) generate $(CONFIG) -o $(OUT)

@@ -54,16 +54,34 @@ def exe(bench_cfg: Config) -> Path:
     return native_build.build_native_plant(generated_dir(bench_cfg))
 
 
-def test_file_fields_match_the_header() -> None:
-    """The Python writer's field list and the C reader's enum name the same fields in order."""
-    hdr = (package_dir("ehss.hil.native") / "plant_params.h").read_text()
-    body = hdr[hdr.index("enum {"):]
-    body = body[:body.index("};")]
-    names = re.findall(r"^\s*EHSS_PF_([A-Z0-9_]+)", body, flags=re.M)
-    assert names[:3] == ["PARAMS", "STATE", "P_LSB_PA"] and names[-1] == "COUNT"
-    names = names[2:-1]
-    assert tuple(names) == params_file.TAIL_FIELDS
-    assert len(params_file.FILE_FIELDS) == len(PARAMS) + len(STATE) + len(names)
+def test_the_packaged_fields_header_is_current() -> None:
+    """plant_params_fields.h, the C reader's field list, is exactly what the Python writer's
+    field list writes (`python -m ehss.hil.native.params_file` rewrites it)."""
+    assert params_file.header_path().read_text() == params_file.header_text()
+    assert params_file.main(["--check"]) == 0
+
+
+def test_the_fields_header_compiled_gives_the_writers_layout(tmp_path: Path) -> None:
+    """Compiled, every EHSS_PF_ field is the index of the number params_text writes for it,
+    and the magic word and version are the writer's."""
+    fixed = len(PARAMS) + len(STATE)
+    names = ([("PARAMS", 0), ("STATE", len(PARAMS))]
+             + [(f, fixed + i) for i, f in enumerate(params_file.TAIL_FIELDS)]
+             + [("COUNT", len(params_file.FILE_FIELDS))])
+    assert params_file.FILE_FIELDS[fixed:] == params_file.TAIL_FIELDS
+    src = tmp_path / "fields.c"
+    src.write_text('#include <stdio.h>\n#include "plant_params_fields.h"\nint main(void) {\n'
+                   '    printf("%s %d\\n", EHSS_PF_MAGIC, EHSS_PF_VERSION);\n'
+                   + "".join(f'    printf("{n} %d\\n", (int)EHSS_PF_{n});\n' for n, _ in names)
+                   + "    return 0;\n}\n")
+    exe = tmp_path / "fields"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror",
+                    "-I", str(params_file.header_path().parent),
+                    "-I", str(package_dir("ehss.hil.sim")), str(src), "-o", str(exe)],
+                   check=True)
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
+    assert [tuple(ln.split()) for ln in out.splitlines()] == (
+        [(params_file.MAGIC, str(params_file.VERSION))] + [(n, str(i)) for n, i in names])
 
 
 @pytest.mark.parametrize("node", ["python", "native"])

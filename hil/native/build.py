@@ -22,8 +22,8 @@ CORE_DIR = package_dir("ehss.hil.sim")
 # injected faults, loops, result
 SOURCES = ("plant_main.c", "plant_params.c", "plant_time.c", "plant_hist.c", "plant_rx.c",
            "plant_protocol.c", "plant_faults.c", "plant_loops.c", "plant_result.c")
-HEADERS = ("plant_params.h", "plant_time.h", "plant_hist.h", "plant_rx.h", "plant_protocol.h",
-           "plant_faults.h", "plant_loops.h", "plant_result.h")
+HEADERS = ("plant_params.h", "plant_params_fields.h", "plant_time.h", "plant_hist.h",
+           "plant_rx.h", "plant_protocol.h", "plant_faults.h", "plant_loops.h", "plant_result.h")
 CORE = ("plant_core.c", "plant_core.h", "plant_layout.h")   # the plant's inner loop, in hil/sim/
 FLAGS = (*STRICT_FLAGS, "-O2", "-ffp-contract=off", "-pthread")
 

@@ -110,14 +110,19 @@ def header_path() -> Path:
     return package_dir("ehss.hil.sim") / HEADER
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Rewrite ``plant_layout.h`` in the package folder (``--check``: exit 1 if it is stale)."""
+def rewrite_header(path: Path, text: str, argv: list[str] | None = None) -> int:
+    """Write a generated header's ``text`` to ``path`` (``--check`` in ``argv``, the command
+    line by default: write nothing, exit status 1 if the file is not ``text``)."""
     args = sys.argv[1:] if argv is None else argv
-    path, text = header_path(), header_text()
     if args == ["--check"]:
         return 0 if path.read_text() == text else 1
     path.write_text(text)
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Rewrite ``plant_layout.h`` in the package folder (``--check``: exit 1 if it is stale)."""
+    return rewrite_header(header_path(), header_text(), argv)
 
 
 if __name__ == "__main__":

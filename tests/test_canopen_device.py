@@ -3,7 +3,12 @@ as a master sees it: the ``canopen`` package's RemoteNode, built from the genera
 python-can's virtual bus against the C hosted by hil/rig/canopen_node.py. NMT commands,
 heartbeat, SDO reads and writes of every entry with its access rights, segmented transfers,
 abort codes, PDO remapping, the CiA 408 state machine, EMCY for each fault, and a loop step
-whose valve command is the generated loop's."""
+whose valve command is the generated loop's.
+
+The tests marked ``BOTH_NODES`` (and two of the faults) run against the native node too
+(firmware/linux/main_canopen.c, bridged to the virtual bus over its stdio records): one of each
+code path the two hosts do not share (the dispatch of every kind of frame, the timers on the
+native clock, SDO segments)."""
 
 from __future__ import annotations
 
@@ -21,7 +26,8 @@ import pytest
 from ehss import config
 from ehss.codegen.cache import generated_dir
 from ehss.hil.rig.can_bus import parse_bus
-from ehss.hil.rig.canopen_node import CanopenPythonNode
+from ehss.hil.rig.canopen_node import build_canopen_python_node
+from ehss.hil.rig.controller_nodes import make_node
 
 NODE = 16
 _channels = itertools.count()
@@ -41,11 +47,13 @@ def gen(co_cfg: config.Config) -> Path:
 class Rig:
     """The device, a canopen master for it and a raw bus to send frames on."""
 
-    def __init__(self, cfg: config.Config, gen: Path) -> None:
+    def __init__(self, cfg: config.Config, gen: Path, kind: str = "python") -> None:
         ch = f"co-test-{next(_channels)}"
         self.cfg = cfg
-        self.device = CanopenPythonNode(cfg, gen, parse_bus(f"virtual:{ch}"))
+        self.device = make_node(kind, cfg, gen, parse_bus(f"virtual:{ch}"),
+                                compensator=cfg.controller.compensator, lockstep=False)
         self.net = canopen.Network()
+        self.net.NOTIFIER_CYCLE = 0.05               # its stop waits one cycle
         self.net.connect(interface="virtual", channel=ch, receive_own_messages=False)
         self.node = self.net.add_node(NODE, str(gen / "ehss.eds"))
         self.node.sdo.RESPONSE_TIMEOUT = 2.0     # a loaded machine answers late, not never
@@ -76,10 +84,15 @@ class Rig:
 
 
 @pytest.fixture
-def rig(co_cfg: config.Config, gen: Path) -> Iterator[Rig]:
-    r = Rig(co_cfg, gen)
+def rig(request: pytest.FixtureRequest, co_cfg: config.Config, gen: Path) -> Iterator[Rig]:
+    """The python node, or the node ``kind`` a test names with :data:`BOTH_NODES`."""
+    r = Rig(co_cfg, gen, getattr(request, "param", "python"))
     yield r
-    r.close()
+    stats = r.close()
+    assert stats["tx_failed"] == 0 and stats["rx_frames"] > 0
+
+
+BOTH_NODES = pytest.mark.parametrize("rig", ["python", "native"], indirect=True)
 
 
 def _abort(fn: Any) -> int:
@@ -90,6 +103,7 @@ def _abort(fn: Any) -> int:
 
 # -- NMT and heartbeat -------------------------------------------------------------------------
 
+@BOTH_NODES
 def test_boot_up_and_every_nmt_command(rig: Rig) -> None:
     n = rig.node
     n.nmt.send_command(0x82)                        # reset communication: a boot-up
@@ -115,6 +129,7 @@ def test_stopped_answers_no_sdo(rig: Rig) -> None:
         rig.node.sdo[0x1000].raw
 
 
+@BOTH_NODES
 def test_heartbeat_producer_follows_0x1017(rig: Rig) -> None:
     rig.node.sdo[0x1017].raw = 20
     rig.drain()
@@ -125,7 +140,11 @@ def test_heartbeat_producer_follows_0x1017(rig: Rig) -> None:
         if m is not None and m.arbitration_id == 0x700 + NODE:
             stamps.append(m.timestamp)
     gaps = [b - a for a, b in zip(stamps, stamps[1:])]
-    assert len(stamps) >= 5 and min(gaps) >= 0.019
+    assert len(stamps) >= 5 and (stamps[-1] - stamps[0]) / len(gaps) >= 0.019
+    if rig.device.kind == "python":
+        # (the native node's frames are stamped when the stdio bridge puts them on the bus,
+        # each a pipe's latency late: only their mean gap is the node's)
+        assert min(gaps) >= 0.019
     rig.node.sdo[0x1017].raw = 0
     rig.drain()
     time.sleep(0.2)
@@ -143,6 +162,7 @@ def _entries(node: Any) -> Iterator[tuple[int, int, Any]]:
                 yield obj.index, sub.subindex, sub
 
 
+@BOTH_NODES
 def test_every_entry_reads_its_eds_default_and_keeps_its_access(rig: Rig) -> None:
     n = rig.node
     for index, sub, var in _entries(n):
@@ -173,6 +193,7 @@ def test_rw_entries_write_and_read_back(rig: Rig) -> None:
     assert n.sdo[0x6041].raw & 0xF == 0x9          # DISABLED
 
 
+@BOTH_NODES
 def test_segmented_transfers_both_ways(rig: Rig) -> None:
     n = rig.node
     assert n.sdo[0x1008].raw == f"ehss {rig.cfg.name}"    # segmented upload (> 4 bytes)
@@ -185,6 +206,7 @@ def test_segmented_transfers_both_ways(rig: Rig) -> None:
     assert _abort(lambda: n.sdo.download(0x2130, 0, too_long)) == 0x06070012
 
 
+@BOTH_NODES
 def test_abort_codes(rig: Rig) -> None:
     n = rig.node
     assert _abort(lambda: n.sdo.upload(0x5000, 0)) == 0x06020000      # no object
@@ -235,9 +257,11 @@ def _tpdo1(rig: Rig) -> tuple[int, int, int, int, int]:
     return struct.unpack("<HhhBB", bytes(m.data))
 
 
+@BOTH_NODES
 def test_a_sync_step_commands_what_the_generated_loop_computes(rig: Rig, gen: Path) -> None:
     _activate(rig)
-    lib, ffi = rig.device.lib, rig.device.ffi
+    mod = build_canopen_python_node(gen)       # the generated loop, as the reference
+    lib, ffi = mod.lib, mod.ffi
     loop = ffi.new("ehss_loop_t *")
     lib.ehss_loop_init(loop)
     lib.ehss_loop_set_oil_temp(loop, 400)
@@ -252,6 +276,7 @@ def test_a_sync_step_commands_what_the_generated_loop_computes(rig: Rig, gen: Pa
         assert (u_cmd, u_dem, flags) == (want, loop.u_demand_q15, loop.flags)
 
 
+@BOTH_NODES
 def test_pdo_remapping_in_pre_operational_only(rig: Rig) -> None:
     n = rig.node
     n.tpdo.read()
@@ -306,10 +331,12 @@ def test_fault_reset_needs_the_state_machine_raised_again(rig: Rig) -> None:
     assert n.sdo[0x1003][0].raw == 0
 
 
-@pytest.mark.parametrize("fault, emcy_code", [
-    ("sync lost", 0x8100), ("setpoint missing", 0x8251), ("sensors missing", 0x8250),
-    ("master heartbeat lost", 0x8130), ("pdo too short", 0x8210), ("supply loss", 0xFF01),
-])
+@pytest.mark.parametrize("fault, emcy_code, rig", [
+    ("sync lost", 0x8100, "python"), ("setpoint missing", 0x8251, "python"),
+    ("sensors missing", 0x8250, "python"), ("master heartbeat lost", 0x8130, "python"),
+    ("pdo too short", 0x8210, "python"), ("supply loss", 0xFF01, "python"),
+    ("sync lost", 0x8100, "native"), ("master heartbeat lost", 0x8130, "native"),
+], indirect=["rig"])
 def test_each_fault_sends_its_emcy(rig: Rig, fault: str, emcy_code: int) -> None:
     n = rig.node
     T = rig.cfg.controller.sample_period_s

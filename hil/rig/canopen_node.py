@@ -8,6 +8,11 @@ frames the device sends go to the bus. The device is the C: NMT, SDO, PDOs, SYNC
 CiA 408 state machine all run there, so a master on the bus talks to exactly what a Cortex-M
 image or the native node runs (the ``canopen`` package's own LocalNode, which does not link
 PDOs to its dictionary, is not used).
+
+The native node of the profile is :func:`build_canopen_native_node`'s executable
+(firmware/linux/main_canopen.c), hosted like the ehss profile's by
+:class:`ehss.hil.rig.controller_nodes.NativeNode`; ``compensator`` (both) is the value of 0x2102
+after boot, None: the config's.
 """
 
 from __future__ import annotations
@@ -19,9 +24,9 @@ from typing import Any
 
 import can
 
-from ehss.codegen.build import Flavor, build
+from ehss.codegen.build import STRICT_FLAGS, Flavor, build, build_executable
 from ehss.config import Config
-from ehss.firmware.sources import LINUX, canopen_sources
+from ehss.firmware.sources import LINUX, canopen_sources, linux_sources
 
 from .can_bus import BusSpec, open_bus
 
@@ -35,13 +40,24 @@ def build_canopen_python_node(gen: Path, flavor: Flavor = Flavor()) -> Any:
                  [*hdr, LINUX / "ehss_port_shim.h", LINUX / "co_node_shim.h"], flavor)
 
 
+def build_canopen_native_node(gen: Path, cc: str = "gcc") -> Path:
+    """The native CANopen node executable (firmware/linux/main_canopen.c over the Linux port;
+    cached by a hash of its sources and flags): the native node of the cia408 profile."""
+    src, hdr = canopen_sources(gen)
+    lsrc, lhdr = linux_sources()
+    src += [*lsrc, LINUX / "ehss_port_linux.c", LINUX / "main_canopen.c"]
+    hdr += [*lhdr, LINUX / "ehss_port_linux.h"]
+    return build_executable("ehss-canopen-node", src, hdr, [*STRICT_FLAGS, "-O2"], cc=cc)
+
+
 class CanopenPythonNode:
     """The CANopen device on a python-can bus, on a thread of this process."""
 
     kind = "python"
 
-    def __init__(self, cfg: Config, gen: Path, bus: BusSpec) -> None:
-        self.cfg = cfg
+    def __init__(self, cfg: Config, gen: Path, bus: BusSpec, *,
+                 compensator: bool | None = None) -> None:
+        self.cfg, self.compensator = cfg, compensator
         self.mod = build_canopen_python_node(gen)
         self.ffi, self.lib = self.mod.ffi, self.mod.lib
         self.node = self.ffi.new("co_node_t *")
@@ -63,6 +79,8 @@ class CanopenPythonNode:
         with self._lock:
             self.lib.ehss_shim_reset()
             self.lib.co_node_init(self.node, self.now_us())
+            if self.compensator is not None:        # 0x2102 after boot (native: --compensator)
+                self.node.od.compensator_on = 1 if self.compensator else 0
             self._flush()
         self._thread = threading.Thread(target=self._run, name="ehss-canopen-node",
                                         daemon=True)

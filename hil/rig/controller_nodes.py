@@ -15,6 +15,7 @@ locks its memory and asks for SCHED_FIFO priority 40, below the native plant's 5
 (``--no-rt``: neither); ``cpu`` pins it, as ``--plant-cpu`` pins the plant.
 
 Both report the task's counters in :meth:`Node.stop` (a dict: steps, rx_ok, rx_rejected, ...).
+With ``can.profile = "cia408"`` both host the CANopen device instead (:func:`make_node`).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from ehss.codegen.protocol import Codec
 from ehss.firmware.sources import LINUX, linux_sources, task_sources
 
 from .can_bus import BusSpec, open_bus
+from .canopen_node import CanopenPythonNode, build_canopen_native_node
 from .stdio_bridge import StdioBridge
 
 NODES = ("python", "native")
@@ -154,11 +156,12 @@ class NativeNode(Node):
                  lockstep: bool, idle_timeout_s: float = 0.0, cpu: int | None = None,
                  rt: bool = True) -> None:
         self.cfg, self.spec = cfg, bus
-        self.exe = build_native_node(gen)
+        canopen = cfg.can.profile == "cia408"     # the CANopen device: SYNC is its lockstep
+        self.exe = build_canopen_native_node(gen) if canopen else build_native_node(gen)
         self.cmd = [str(self.exe)]
         self.cmd += (["--can", bus.channel] if bus.interface == "socketcan" else ["--stdio"])
         self.cmd += ["--compensator", "on" if compensator else "off"]
-        if lockstep:
+        if lockstep and not canopen:
             self.cmd.append("--lockstep")
         if idle_timeout_s > 0:
             self.cmd += ["--idle-timeout-ms", str(int(idle_timeout_s * 1000))]
@@ -169,7 +172,9 @@ class NativeNode(Node):
         self.bridge = bus.interface != "socketcan"
         self.bus = open_bus(bus) if self.bridge else None
         codec = Codec(cfg)
-        self.rx_ids = {codec.id("sensor"), codec.id("position"), codec.id("setpoint")}
+        # the CANopen device takes every identifier (a master may move its PDOs by SDO)
+        self.rx_ids = (None if canopen else
+                       {codec.id("sensor"), codec.id("position"), codec.id("setpoint")})
         self._bridge = (StdioBridge(self.bus, self.rx_ids, "native node")
                         if self.bus is not None else None)
         self.proc: subprocess.Popen[bytes] | None = None
@@ -252,12 +257,16 @@ class NativeNode(Node):
 
 
 def make_node(kind: str, cfg: Config, gen: Path, bus: BusSpec, *, compensator: bool,
-              lockstep: bool, cpu: int | None = None) -> Node:
-    """The controller node ``kind``; ``cpu`` pins the native one (none: not pinned)."""
+              lockstep: bool, cpu: int | None = None) -> Node | CanopenPythonNode:
+    """The controller node ``kind``; ``cpu`` pins the native one (none: not pinned). With
+    ``can.profile = "cia408"`` the CANopen device (:mod:`ehss.hil.rig.canopen_node`), whose
+    lockstep is its master's SYNC, ``compensator`` the value of 0x2102 after boot."""
     if kind == "python":
         if cpu is not None:
             raise EhssError(f"node cpu: got {cpu!r} with the python node; allowed: only with "
                             "the native node")
+        if cfg.can.profile == "cia408":
+            return CanopenPythonNode(cfg, gen, bus, compensator=compensator)
         return PythonNode(cfg, gen, bus, compensator=compensator, lockstep=lockstep)
     if kind == "native":
         return NativeNode(cfg, gen, bus, compensator=compensator, lockstep=lockstep, cpu=cpu)

@@ -20,12 +20,14 @@ class StdioBridge:
     can_frame records (:data:`REC`) on its stdin and stdout: the native controller node and the
     native plant (:mod:`ehss.hil.rig.native_plant_peer`) on every bus that is not SocketCAN.
 
-    Two threads: bus -> child's stdin (only the identifiers in ``rx_ids``), child's stdout ->
+    Two threads: bus -> child's stdin (only the identifiers in ``rx_ids``; None: every
+    standard data frame of at most 8 bytes, for the CANopen node), child's stdout ->
     bus (until the child closes it). A failure is kept in :attr:`error` (``"<who> bridge:
     ..."``), never raised."""
 
-    def __init__(self, bus: Any, rx_ids: set[int], who: str) -> None:
-        self.bus, self.rx_ids, self.who = bus, set(rx_ids), who
+    def __init__(self, bus: Any, rx_ids: set[int] | None, who: str) -> None:
+        self.bus, self.who = bus, who
+        self.rx_ids = None if rx_ids is None else set(rx_ids)
         self.error: str | None = None
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
@@ -53,7 +55,10 @@ class StdioBridge:
         try:
             while not self._stop.is_set():
                 msg = self.bus.recv(0.05)
-                if msg is None or msg.arbitration_id not in self.rx_ids or msg.is_error_frame:
+                if msg is None or msg.is_error_frame or msg.is_remote_frame:
+                    continue
+                if (msg.arbitration_id not in self.rx_ids if self.rx_ids is not None
+                        else msg.is_extended_id or len(msg.data) > 8):
                     continue
                 data = bytes(msg.data)[:8]
                 self._proc.stdin.write(REC.pack(msg.arbitration_id, len(data), data))

@@ -336,7 +336,8 @@ def test_transport_and_realtime_setup_are_written_once() -> None:
     assert [p.name for p in src] == ["ehss_linux_can.c", "ehss_linux_rt.c"]
     assert all(p.is_file() for p in (*src, *hdr))
     own = [package_dir("ehss.hil.native") / n for n in native_build.SOURCES]
-    own += [LINUX / "ehss_port_linux.c", LINUX / "main.c"]
+    own += [LINUX / n for n in ("ehss_port_linux.c", "main.c", "ehss_port_canopen.c",
+                                "main_canopen.c")]
     for p in own:
         text = p.read_text()
         for call in ("socket", "mlockall", "sched_setscheduler", "sched_setaffinity"):

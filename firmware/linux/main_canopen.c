@@ -2,7 +2,7 @@
  * main_canopen.c - the native Linux controller node of the CiA 408 profile (can.profile =
  * "cia408"): the generated controller and object dictionary, the CANopen device of
  * firmware/core (co_node.c and its services) and the Linux port (SocketCAN or stdio records,
- * ehss_port_linux.c), the same port and clock as the ehss profile's node (main.c).
+ * ehss_port_canopen.c, the ehss profile node's transport and clock).
  *
  * Usage: ehss-canopen-node (--can IFNAME | --stdio) [--compensator on|off]
  *                          [--idle-timeout-ms N] [--cpu N] [--priority P] [--no-rt]
@@ -19,7 +19,8 @@
  * heartbeat producer and consumer, SYNC watchdog, SDO timeout, event-driven TPDOs) run after
  * every batch of frames and at least every PROCESS_EVERY_US. Time is ehss_port_micros()
  * (CLOCK_MONOTONIC in us, wrapping at 2^32 as co_node expects). The socket receives every
- * identifier: a master may move the SYNC, the PDOs and the heartbeat it sends by SDO.
+ * identifier: a master may move the SYNC, the PDOs and the heartbeat it sends by SDO. Classic
+ * CAN frames only (the device's PDOs are 8 bytes at most).
  *
  * Runs until SIGINT/SIGTERM, the end of stdin (--stdio), or no frame for N ms (exit 3: the
  * master is lost). On stderr: at most one line about real-time privileges, the ready line, and
@@ -35,7 +36,7 @@
 
 #include "co_node.h"
 #include "ehss_linux_rt.h"
-#include "ehss_port_linux.h"
+#include "ehss_port_canopen.h"
 
 #define PROG "ehss-canopen-node"
 #define PROCESS_EVERY_US 1000
@@ -67,8 +68,8 @@ static void print_rt(void)
 /* The counters of CanopenPythonNode.stop (hil/rig/canopen_node.py), and the port's. */
 static void print_stats(const co_node_t *n, const char *why)
 {
-    uint32_t rx, tx, tx_err;
-    ehss_linux_counts(&rx, &tx, &tx_err);
+    uint32_t rx, tx;
+    ehss_canopen_port_counts(&rx, &tx);
     fprintf(stderr, "{\"ehss_node\": \"%s\", \"profile\": \"cia408\", \"tx_ok\": %lu, "
             "\"tx_failed\": %lu, \"rx_frames\": %lu, \"rx_ignored\": %lu, \"emcy_sent\": %lu, "
             "\"steps\": %lu, \"fault\": %u, \"state\": %u, \"nmt_state\": %u, "
@@ -135,7 +136,9 @@ int main(int argc, char **argv)
     if (cpu >= 0 && ehss_linux_rt_pin(&rt, PROG, (int)cpu) != 0) {
         return 2;
     }
-    if (stdio_mode ? ehss_linux_open_stdio() : ehss_linux_open_can(ifname, NULL, 0)) {
+    if (stdio_mode) {
+        ehss_canopen_port_open_stdio();
+    } else if (ehss_canopen_port_open_can(ifname) != 0) {
         return 4;
     }
     memset(&sa, 0, sizeof sa);
@@ -152,10 +155,10 @@ int main(int argc, char **argv)
     fprintf(stderr, "{\"ehss_node\": \"ready\", \"profile\": \"cia408\", ");
     print_rt();
     fprintf(stderr, "}\n");
-    last_rx = ehss_linux_now_us();
+    last_rx = ehss_canopen_port_now_us();
     while (!stop_flag) {
-        int rc = ehss_linux_wait(PROCESS_EVERY_US);
-        int64_t now = ehss_linux_now_us();
+        int rc = ehss_canopen_port_wait(PROCESS_EVERY_US);
+        int64_t now = ehss_canopen_port_now_us();
         if (rc < 0) {
             why = stdio_mode ? "end of input" : "receive error";
             status = stdio_mode ? 0 : 4;

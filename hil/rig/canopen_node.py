@@ -41,12 +41,13 @@ def build_canopen_python_node(gen: Path, flavor: Flavor = Flavor()) -> Any:
 
 
 def build_canopen_native_node(gen: Path, cc: str = "gcc") -> Path:
-    """The native CANopen node executable (firmware/linux/main_canopen.c over the Linux port;
-    cached by a hash of its sources and flags): the native node of the cia408 profile."""
+    """The native CANopen node executable (firmware/linux/main_canopen.c over its Linux port,
+    ehss_port_canopen.c; cached by a hash of its sources and flags): the native node of the
+    cia408 profile."""
     src, hdr = canopen_sources(gen)
     lsrc, lhdr = linux_sources()
-    src += [*lsrc, LINUX / "ehss_port_linux.c", LINUX / "main_canopen.c"]
-    hdr += [*lhdr, LINUX / "ehss_port_linux.h"]
+    src += [*lsrc, LINUX / "ehss_port_canopen.c", LINUX / "main_canopen.c"]
+    hdr += [*lhdr, LINUX / "ehss_port_canopen.h"]
     return build_executable("ehss-canopen-node", src, hdr, [*STRICT_FLAGS, "-O2"], cc=cc)
 
 

@@ -1,7 +1,8 @@
-"""``ehss node`` with ``can.profile = "cia408"`` and the native node: the command runs the
-native CANopen device (firmware/linux/main_canopen.c) on a bus another process reaches (a
-udp_multicast group), a ``canopen`` master boots it and reads its identity by SDO, and SIGTERM
-ends it with its counters (exit 0)."""
+"""The native CANopen node (firmware/linux/main_canopen.c): its arguments, and ``ehss node
+--node native`` with ``can.profile = "cia408"``: the command runs it on a bus another process
+reaches (a udp_multicast group), a ``canopen`` master boots it and reads its identity by SDO,
+and SIGTERM ends it with its counters (exit 0). Its conformance as a device is
+tests/test_canopen_device.py's."""
 
 from __future__ import annotations
 
@@ -13,9 +14,11 @@ import time
 from pathlib import Path
 
 import canopen
+import pytest
 
 from ehss import config
 from ehss.codegen.cache import generated_dir
+from ehss.hil.rig.canopen_node import build_canopen_native_node
 
 from .conftest import CONFIGS
 
@@ -23,10 +26,29 @@ NODE = 16
 GROUP = "239.74.163.24"
 
 
-def test_ehss_node_native_cia408_until_sigterm(tmp_path: Path) -> None:
-    toml = tmp_path / "co.toml"
-    text = CONFIGS["bench"].read_text()
-    toml.write_text(text + f'\n[can]\nprofile = "cia408"\nnode_id = {NODE}\n')
+@pytest.fixture(scope="module")
+def co_toml(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    toml = tmp_path_factory.mktemp("co") / "co.toml"
+    toml.write_text(CONFIGS["bench"].read_text()
+                    + f'\n[can]\nprofile = "cia408"\nnode_id = {NODE}\n')
+    return toml
+
+
+@pytest.mark.parametrize("args", [
+    [], ["--stdio", "--can", "vcan0"], ["--frobnicate"], ["--stdio", "--compensator", "maybe"],
+    ["--stdio", "--cpu", "x"], ["--stdio", "--priority", "100"],
+    ["--stdio", "--idle-timeout-ms", "-1"], ["--can"],
+])
+def test_bad_arguments_exit_2_with_one_usage(co_toml: Path, args: list[str]) -> None:
+    exe = build_canopen_native_node(generated_dir(config.load(co_toml)))
+    r = subprocess.run([str(exe), *args], stdin=subprocess.DEVNULL, capture_output=True,
+                       text=True, timeout=30)
+    assert r.returncode == 2 and r.stderr.startswith("ehss-canopen-node: "), r.stderr
+    assert "usage" in r.stderr.splitlines()[1]
+
+
+def test_ehss_node_native_cia408_until_sigterm(co_toml: Path) -> None:
+    toml = co_toml
     cfg = config.load(toml)
     eds = generated_dir(cfg) / "ehss.eds"
     proc = subprocess.Popen([sys.executable, "-m", "ehss.cli.main", "node", "--config", str(toml),

@@ -34,6 +34,7 @@ DEVICE_PROFILE = 408
 DEVICE_MODE_BUS = 1             # 0x6042: set-point input via the bus
 CONTROL_MODE_AXIS_POSITION = 8  # 0x6043: drive (axis) position control, closed loop
 STATUS_INIT = 0x8               # 0x6041 after boot: state INIT (R M H D = 1000)
+SYNC_COB_ID = 0x080             # 0x1005 at boot: the SYNC's COB-ID (CiA 301 pre-defined set)
 TAG_BYTES = 32                  # 0x2130 application tag, bytes
 ERROR_HISTORY = 8               # sub-indices of 0x1003
 
@@ -157,7 +158,7 @@ def object_dictionary(cfg: Config, d: Design) -> tuple[Obj, ...]:
             _count(0, "rw", "error_count", lo=0, hi=0),
             *(Sub(i, f"Standard error field {i}", "UNSIGNED32", "ro", 0, f"error_field[{i - 1}]")
               for i in range(1, ERROR_HISTORY + 1)))),
-        _var(0x1005, "COB-ID SYNC", "UNSIGNED32", "rw", 0x80, "sync_cob_id", comm=True),
+        _var(0x1005, "COB-ID SYNC", "UNSIGNED32", "rw", SYNC_COB_ID, "sync_cob_id", comm=True),
         _var(0x1006, "Communication cycle period", "UNSIGNED32", "rw",
              cfg.controller.sample_period_us, "cycle_period_us", comm=True),
         _var(0x1008, "Manufacturer device name", "VISIBLE_STRING", "const", name,

@@ -6,6 +6,8 @@
 native controller node (:func:`ehss.firmware.sources.linux_sources`) and the generated
 ``ehss_can.c`` with the strict flags into ``cache_dir("native")/<hash>/ehss-plant`` (the hash
 covers the sources, the flags and the compiler), as the native controller node is built.
+:func:`build_canopen_plant` builds the plant of a CANopen run (``can.profile = "cia408"``: the
+device's PDOs, ``plant_canopen.c``) the same way.
 """
 
 from __future__ import annotations
@@ -26,6 +28,22 @@ HEADERS = ("plant_params.h", "plant_time.h", "plant_hist.h", "plant_rx.h", "plan
            "plant_faults.h", "plant_loops.h", "plant_result.h")
 CORE = ("plant_core.c", "plant_core.h", "plant_layout.h")   # the plant's inner loop, in hil/sim/
 FLAGS = (*STRICT_FLAGS, "-O2", "-ffp-contract=off", "-pthread")
+
+
+# the plant of a CANopen run (can.profile = "cia408"): its main and PDO side instead of the
+# ehss profile's main, protocol, receiving, faults' effects and loops; the PDOs come from the
+# parameter file, so it needs no generated file
+CANOPEN_SOURCES = ("plant_canopen_main.c", "plant_canopen.c", "plant_params.c", "plant_time.c",
+                   "plant_hist.c", "plant_faults.c", "plant_result.c")
+CANOPEN_HEADERS = ("plant_canopen.h", *HEADERS)
+
+
+def build_canopen_plant(cc: str = "gcc") -> Path:
+    """The native plant executable of a CANopen run (cached)."""
+    lsrc, lhdr = linux_sources()
+    src = [PLANT_DIR / n for n in CANOPEN_SOURCES] + [CORE_DIR / CORE[0]] + lsrc
+    hdr = [PLANT_DIR / n for n in CANOPEN_HEADERS] + [CORE_DIR / n for n in CORE[1:]] + lhdr
+    return build_executable("ehss-plant", src, hdr, FLAGS, libs=("-lm",), cc=cc)
 
 
 def build_native_plant(gen: Path, cc: str = "gcc") -> Path:

@@ -17,13 +17,16 @@ from ehss.config.errors import EhssError
 from ..sim.plant import Plant
 from ..sim.plant_layout import PARAMS, STATE
 from ..sim.scenarios import Scenario
+from .plant_pdos import pdo_layout
 
-MAGIC, VERSION = "ehss-plant-params", 3
+MAGIC, VERSION = "ehss-plant-params", 4
 # the fields of the parameter file in order (hil/native/plant_params.h: EHSS_PF_*)
 TAIL_FIELDS = ("P_LSB_PA", "P_MAX_COUNTS", "X_LSB_M", "X_MAX_COUNTS", "PERIOD_S", "SUBSTEPS",
                "STEP_H_S", "MODE", "PERIODS", "PEER_TIMEOUT_S", "START_DELAY_S", "END_GRACE_S",
                "COMMAND_TIMEOUT_PERIODS", "FAILSAFE_OPENING", "PS_START_BIT", "PS_BITS",
-               "TABLE_N")
+               "CO_SYNC_COB", "CO_SETPOINT_COB", "CO_COMMAND_COB", "CO_COMMAND_AT",
+               "CO_SENSOR_COB_1", "CO_SENSOR_MAP_1", "CO_SENSOR_COB_2", "CO_SENSOR_MAP_2",
+               "CO_SENSOR_COB_3", "CO_SENSOR_MAP_3", "TABLE_N")
 FILE_FIELDS = (*(f"param {p}" for p in PARAMS), *(f"state {s}" for s in STATE), *TAIL_FIELDS)
 
 
@@ -33,8 +36,10 @@ def params_text(cfg: Config, sc: Scenario | None, *, mode: str, periods: int,
     """The parameter file of the run: the plant exactly as :class:`ehss.hil.sim.plant.Plant` sets it
     up for ``sc`` (PARAMS with the scenario's load, the initial state), the sensor scaling, the
     period split into RK4 steps as ``Plant.step`` splits it, mode, periods and timeouts, the
-    valve's command timeout and fail-safe opening, and where P_S lies in EHSS_Sensor (for the
-    out-of-range fault), then the table (the flow grids of the edges of law table)."""
+    valve's command timeout and fail-safe opening, where P_S lies in EHSS_Sensor (for the
+    out-of-range fault), the PDOs of a CANopen run (:func:`~ehss.hil.native.plant_pdos.
+    pdo_layout`; 0 for the ehss profile), then the table (the flow grids of the edges of law
+    table)."""
     if mode not in ("lockstep", "realtime"):
         raise EhssError(f"native plant mode: got {mode!r}; allowed: lockstep, realtime")
     plant = Plant(cfg, sc, backend="numpy")       # set-up only: PARAMS and the initial state
@@ -46,7 +51,8 @@ def params_text(cfg: Config, sc: Scenario | None, *, mode: str, periods: int,
     values = [*plant.params.vector(), *plant.state.tolist(), pz.lsb_pa, pz.max_counts, xz.lsb_m,
               xz.max_counts, T, n, T / n, 0 if mode == "lockstep" else 1, periods,
               peer_timeout_s, start_delay_s, grace, cfg.plant.command_timeout_periods,
-              cfg.plant.failsafe_opening, ps.start, ps.length, len(plant.params.table)]
+              cfg.plant.failsafe_opening, ps.start, ps.length, *pdo_layout(cfg).fields(),
+              len(plant.params.table)]
     assert len(values) == len(FILE_FIELDS)
     table = plant.params.table.tolist()
     names = [*FILE_FIELDS, *(f"table[{i}]" for i in range(len(table)))]

@@ -6,7 +6,7 @@
  * reads it before anything else and refuses it (exit 2, one line on stderr) unless it is
  * exactly this:
  *
- *     ehss-plant-params 3 <EHSS_PF_COUNT + TABLE_N>
+ *     ehss-plant-params 4 <EHSS_PF_COUNT + TABLE_N>
  *     <number>   [# comment]        one line per field below, in this order
  *     ...
  *     <number>                      then TABLE_N numbers: the table (ehss_pf_table)
@@ -25,7 +25,7 @@
 #include "plant_core.h"
 
 #define EHSS_PF_MAGIC "ehss-plant-params"
-#define EHSS_PF_VERSION 3
+#define EHSS_PF_VERSION 4
 
 enum {
     EHSS_PF_PARAMS = 0,                                    /* PARAMS, 61 numbers */
@@ -46,6 +46,17 @@ enum {
     EHSS_PF_FAILSAFE_OPENING,   /* the valve's fail-safe opening, fraction of L, -1..1 */
     EHSS_PF_PS_START_BIT,       /* EHSS_Sensor's P_S field: first bit (out-of-range fault) */
     EHSS_PF_PS_BITS,            /* and its width */
+    /* a CANopen run (plant_canopen.h; ehss.hil.native.plant_pdos), all 0 for the ehss profile */
+    EHSS_PF_CO_SYNC_COB,        /* COB-ID of SYNC, 0: not a CANopen run */
+    EHSS_PF_CO_SETPOINT_COB,    /* the master's set-point PDO: a period begins */
+    EHSS_PF_CO_COMMAND_COB,     /* the device's PDO with the valve command (0x2110.1) */
+    EHSS_PF_CO_COMMAND_AT,      /* byte offset of the valve command in it */
+    EHSS_PF_CO_SENSOR_COB_1,    /* the sensor PDOs the plant sends (0: none), each with */
+    EHSS_PF_CO_SENSOR_MAP_1,    /* its objects: code j (PLANT_CO_*) at bits 3j..3j+2 */
+    EHSS_PF_CO_SENSOR_COB_2,
+    EHSS_PF_CO_SENSOR_MAP_2,
+    EHSS_PF_CO_SENSOR_COB_3,
+    EHSS_PF_CO_SENSOR_MAP_3,
     EHSS_PF_TABLE_N,            /* numbers in the table after these fields, 0..EHSS_PLANT_TABLE_MAX */
     EHSS_PF_COUNT
 };

@@ -6,6 +6,11 @@ On ``socketcan:`` the executable opens a raw CAN socket itself; on the other bus
 struct can_frame records on stdin/stdout through :class:`~ehss.hil.rig.stdio_bridge.StdioBridge`,
 the native controller node's bridge. Its counters and histograms come back in its result file
 (:mod:`ehss.hil.native.result_file`).
+
+With ``can.profile = "cia408"`` the plant is the PDO plant of a CANopen run
+(hil/native/plant_canopen.c, :func:`ehss.hil.native.build.build_canopen_plant`): lockstep on
+the master's SYNC, the device's sensor PDOs out, its command PDO in
+(:mod:`ehss.hil.native.plant_pdos`; docs/canopen.md), with the same counters and result file.
 """
 
 from __future__ import annotations
@@ -22,9 +27,10 @@ from ehss.codegen.protocol import Codec
 from ehss.config import Config
 from ehss.config.errors import EhssError
 
-from ..native.build import build_native_plant
+from ..native.build import build_canopen_plant, build_native_plant
 from ..native.params_file import params_text
 from ..native.plant_faults import Injection, check_for, cli_arg
+from ..native.plant_pdos import pdo_layout
 from ..native.result_file import result_dict
 from ..sim.scenarios import Scenario
 from .can_bus import BusSpec, open_bus
@@ -40,8 +46,13 @@ class NativePlant:
                  inject: Sequence[Injection] = ()) -> None:
         T = cfg.controller.sample_period_s
         check_for(cfg, inject)
+        canopen = cfg.can.profile == "cia408"
+        if canopen and (mode != "lockstep" or inject):
+            raise EhssError(f"native plant with can.profile = \"cia408\": got mode {mode!r}"
+                            f"{' with injected faults' if inject else ''}; allowed: lockstep "
+                            "without injections (the PDO plant steps on its master's SYNC)")
         periods = steps if mode == "lockstep" else int(round(duration_s / T))
-        self.exe = build_native_plant(generated_dir(cfg))
+        self.exe = build_canopen_plant() if canopen else build_native_plant(generated_dir(cfg))
         params = workdir / "plant-params.txt"
         params.write_text(params_text(cfg, sc, mode=mode, periods=periods,
                                       peer_timeout_s=peer_timeout_s))
@@ -58,9 +69,14 @@ class NativePlant:
             cmd += ["--inject", cli_arg(inject)]
         self.cmd = cmd
         self.bus = None if socketcan else open_bus(bus)
-        codec = Codec(cfg)
-        self.bridge = (StdioBridge(self.bus, {codec.id("command"), codec.id("setpoint")},
-                                   "native plant") if self.bus is not None else None)
+        if canopen:
+            pdos = pdo_layout(cfg)
+            rx_ids = {pdos.setpoint_cob, pdos.sync_cob, pdos.command_cob}
+        else:
+            codec = Codec(cfg)
+            rx_ids = {codec.id("command"), codec.id("setpoint")}
+        self.bridge = (StdioBridge(self.bus, rx_ids, "native plant")
+                       if self.bus is not None else None)
         self.stderr: list[str] = []
         self._ready = threading.Event()
         self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE if self.bridge else

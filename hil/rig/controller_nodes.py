@@ -25,7 +25,7 @@ import subprocess
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import can
 
@@ -58,10 +58,11 @@ def build_native_node(gen: Path, cc: str = "gcc") -> Path:
     return build_executable("ehss-node", src, hdr, [*STRICT_FLAGS, "-O2"], cc=cc)
 
 
-class Node:
-    """A running controller node (base: the interface the host uses)."""
+class Node(Protocol):
+    """A running controller node (the interface the host uses; the CANopen device's hosts,
+    :mod:`ehss.hil.rig.canopen_node`, have it too)."""
 
-    kind = ""
+    kind: str = ""
 
     def start(self) -> None: ...
 
@@ -257,7 +258,7 @@ class NativeNode(Node):
 
 
 def make_node(kind: str, cfg: Config, gen: Path, bus: BusSpec, *, compensator: bool,
-              lockstep: bool, cpu: int | None = None) -> Node | CanopenPythonNode:
+              lockstep: bool, cpu: int | None = None) -> Node:
     """The controller node ``kind``; ``cpu`` pins the native one (none: not pinned). With
     ``can.profile = "cia408"`` the CANopen device (:mod:`ehss.hil.rig.canopen_node`), whose
     lockstep is its master's SYNC, ``compensator`` the value of 0x2102 after boot."""

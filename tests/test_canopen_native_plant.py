@@ -1,7 +1,7 @@
 """The native plant in a CANopen run (``can.profile = "cia408"``, hil/native/plant_canopen.c):
-in lockstep with the Python CANopen node and a lean master on python-can's virtual bus, it
-sends the device's sensor PDOs (RPDO2, RPDO3 as the generated dictionary boots them) and takes
-the valve command from TPDO1, one period per SYNC. Checked against the Python plant and the
+in lockstep with the CANopen node (python or native) and a lean master on python-can's virtual
+bus, it sends the device's sensor PDOs (RPDO2, RPDO3 as the generated dictionary boots them)
+and takes the valve command from TPDO1, one period per SYNC. Checked against the Python plant and the
 generated loop: every sensor PDO is the Python plant's measurement packed by
 :func:`~ehss.hil.native.plant_pdos.sensor_pdo`, every valve command is the loop's on those
 counts, and the final state is the Python plant's bit for bit. Also: the layout it is given,
@@ -23,7 +23,8 @@ from ehss.codegen.cache import generated_dir
 from ehss.config.errors import EhssError
 from ehss.hil.native.plant_pdos import pdo_layout, sensor_pdo
 from ehss.hil.rig.can_bus import parse_bus
-from ehss.hil.rig.canopen_node import CanopenPythonNode, build_canopen_python_node
+from ehss.hil.rig.canopen_node import build_canopen_python_node
+from ehss.hil.rig.controller_nodes import make_node
 from ehss.hil.rig.native_plant_peer import NativePlant
 from ehss.hil.sim import scenarios
 from ehss.hil.sim.plant import Plant
@@ -78,14 +79,15 @@ def test_only_lockstep_without_injections(co_cfg: config.Config, heavy: scenario
                     tmp_path)
 
 
-def test_lockstep_with_the_python_canopen_node(co_cfg: config.Config,
-                                               heavy: scenarios.Scenario,
-                                               tmp_path: Path) -> None:
+@pytest.mark.parametrize("kind", ["python", "native"])
+def test_lockstep_with_the_canopen_node(co_cfg: config.Config, heavy: scenarios.Scenario,
+                                        kind: str, tmp_path: Path) -> None:
     cfg, gen = co_cfg, generated_dir(co_cfg)
     T = cfg.controller.sample_period_s
     lay = pdo_layout(cfg)
-    ch = "co-native-plant"
-    device = CanopenPythonNode(cfg, gen, parse_bus(f"virtual:{ch}"))
+    ch = f"co-native-plant-{kind}"
+    device = make_node(kind, cfg, gen, parse_bus(f"virtual:{ch}"),
+                       compensator=cfg.controller.compensator, lockstep=True)
     net = canopen.Network()
     net.NOTIFIER_CYCLE = 0.05
     net.connect(interface="virtual", channel=ch, receive_own_messages=False)

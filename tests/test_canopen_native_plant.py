@@ -1,8 +1,8 @@
 """The native plant in a CANopen run (``can.profile = "cia408"``, hil/native/plant_canopen.c):
 in lockstep with the CANopen node (python or native) and a lean master on python-can's virtual
 bus, it sends the device's sensor PDOs (RPDO2, RPDO3 as the generated dictionary boots them)
-and takes the valve command from TPDO1, one period per SYNC. Checked against the Python plant and the
-generated loop: every sensor PDO is the Python plant's measurement packed by
+and takes the valve command from TPDO1, one period per SYNC. Checked against the Python plant
+and the generated loop: every sensor PDO is the Python plant's measurement packed by
 :func:`~ehss.hil.native.plant_pdos.sensor_pdo`, every valve command is the loop's on those
 counts, and the final state is the Python plant's bit for bit. Also: the layout it is given,
 and the mappings and modes it refuses."""

@@ -34,6 +34,12 @@ def co_toml(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return toml
 
 
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_builds_without_a_warning(co_toml: Path, cc: str) -> None:
+    """(the build fails on any compiler output: the strict flags, -Werror)"""
+    assert build_canopen_native_node(generated_dir(config.load(co_toml)), cc=cc).is_file()
+
+
 @pytest.mark.parametrize("args", [
     [], ["--stdio", "--can", "vcan0"], ["--frobnicate"], ["--stdio", "--compensator", "maybe"],
     ["--stdio", "--cpu", "x"], ["--stdio", "--priority", "100"],

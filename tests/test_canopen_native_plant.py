@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import struct
+import subprocess
 import time
 from pathlib import Path
 
@@ -21,6 +22,8 @@ import pytest
 from ehss import config
 from ehss.codegen.cache import generated_dir
 from ehss.config.errors import EhssError
+from ehss.hil.native.build import build_canopen_plant
+from ehss.hil.native.params_file import params_text
 from ehss.hil.native.plant_pdos import pdo_layout, sensor_pdo
 from ehss.hil.rig.can_bus import parse_bus
 from ehss.hil.rig.canopen_node import build_canopen_python_node
@@ -70,6 +73,38 @@ def test_a_mapping_the_plant_cannot_serve_is_refused(co_cfg: config.Config, key:
                                                      names: str, msg: str) -> None:
     with pytest.raises(EhssError, match=msg):
         pdo_layout(_with_map(co_cfg, key, names))
+
+
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_builds_without_a_warning(cc: str) -> None:
+    """(the build fails on any compiler output: the strict flags, -Werror)"""
+    assert build_canopen_plant(cc=cc).is_file()
+
+
+@pytest.mark.parametrize("which, msg", [
+    ("ehss profile", "CO_SYNC_COB, CO_SETPOINT_COB, CO_COMMAND_COB: got 0"),
+    ("real time", "MODE: got 1"),
+    ("sensor map", "CO_SENSOR_MAP_*: allowed: codes 1..6"),
+    ("sensor cob", "CO_SENSOR_COB_*: allowed: an identifier the plant does not receive"),
+])
+def test_the_executable_refuses_a_parameter_file_without_its_pdos(
+        bench_cfg: config.Config, co_cfg: config.Config, which: str, msg: str,
+        tmp_path: Path) -> None:
+    cfg = bench_cfg if which == "ehss profile" else co_cfg
+    text = params_text(cfg, None, mode="realtime" if which == "real time" else "lockstep",
+                       periods=5, peer_timeout_s=1.0)
+    edit = {"sensor map": ("# CO_SENSOR_MAP_2", f"{7 + 5 * 8}.0"),     # code 7 is none
+            "sensor cob": ("# CO_SENSOR_COB_1", "128.0")}.get(which)     # SYNC's identifier
+    if edit is not None:
+        text = "\n".join(f"{edit[1]}  {edit[0]}" if line.endswith(edit[0]) else line
+                         for line in text.splitlines()) + "\n"
+    params = tmp_path / "p.txt"
+    params.write_text(text)
+    r = subprocess.run([str(build_canopen_plant()), "--params", str(params), "--result",
+                        str(tmp_path / "r.json"), "--stdio"], stdin=subprocess.DEVNULL,
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and msg in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "r.json").exists()
 
 
 def test_only_lockstep_without_injections(co_cfg: config.Config, heavy: scenarios.Scenario,

@@ -86,6 +86,7 @@ def test_builds_without_a_warning(cc: str) -> None:
     ("real time", "MODE: got 1"),
     ("sensor map", "CO_SENSOR_MAP_*: allowed: codes 1..6"),
     ("sensor cob", "CO_SENSOR_COB_*: allowed: an identifier the plant does not receive"),
+    ("offset", "got 6.5; allowed: a whole byte offset 0..6"),
 ])
 def test_the_executable_refuses_a_parameter_file_without_its_pdos(
         bench_cfg: config.Config, co_cfg: config.Config, which: str, msg: str,
@@ -94,7 +95,8 @@ def test_the_executable_refuses_a_parameter_file_without_its_pdos(
     text = params_text(cfg, None, mode="realtime" if which == "real time" else "lockstep",
                        periods=5, peer_timeout_s=1.0)
     edit = {"sensor map": ("# CO_SENSOR_MAP_2", f"{7 + 5 * 8}.0"),     # code 7 is none
-            "sensor cob": ("# CO_SENSOR_COB_1", "128.0")}.get(which)     # SYNC's identifier
+            "sensor cob": ("# CO_SENSOR_COB_1", "128.0"),                # SYNC's identifier
+            "offset": ("# CO_COMMAND_AT", "6.5")}.get(which)
     if edit is not None:
         text = "\n".join(f"{edit[1]}  {edit[0]}" if line.endswith(edit[0]) else line
                          for line in text.splitlines()) + "\n"

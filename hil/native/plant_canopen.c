@@ -30,7 +30,7 @@ uint32_t ring_dropped;            /* no receive thread in lockstep: stays 0 */
 #define MAP_ENTRIES 8u
 #define FRAME_BUF 64u             /* room for every frame ehss_linux_can_read() may fill */
 
-/* The identifier or map of a CO_* field (plant_params.c checked it is whole and in range). */
+/* The identifier or map of a CO_* field (plant_canopen_check: whole and in range). */
 static uint32_t field(int f)
 {
     return (uint32_t)ehss_pf[f];
@@ -52,12 +52,29 @@ static int bad(const char *what)
     return -1;
 }
 
+/* A whole number lo..hi (then field() converts it exactly). */
+static int whole(double v, double hi)
+{
+    return v >= 0.0 && v <= hi && floor(v) == v;
+}
+
 int plant_canopen_check(void)
 {
-    const uint32_t sync = field(EHSS_PF_CO_SYNC_COB);
-    const uint32_t setpoint = field(EHSS_PF_CO_SETPOINT_COB);
-    const uint32_t command = field(EHSS_PF_CO_COMMAND_COB);
+    uint32_t sync, setpoint, command;
     int i;
+    for (i = EHSS_PF_CO_SYNC_COB; i <= EHSS_PF_CO_SENSOR_MAP_3; i++) {
+        int is_map = i > EHSS_PF_CO_COMMAND_AT && (i - EHSS_PF_CO_SENSOR_COB_1) % 2 == 1;
+        if (i == EHSS_PF_CO_COMMAND_AT ? !whole(ehss_pf[i], 6.0)
+            : is_map ? !whole(ehss_pf[i], 16777215.0) : !whole(ehss_pf[i], 2047.0)) {
+            fprintf(stderr, EHSS_PLANT_PROG ": parameter file line %d: got %g; allowed: %s\n",
+                    2 + i, ehss_pf[i], i == EHSS_PF_CO_COMMAND_AT ? "a whole byte offset 0..6"
+                    : is_map ? "a whole number 0..2^24-1" : "a whole 11-bit COB-ID 0..0x7FF");
+            return -1;
+        }
+    }
+    sync = field(EHSS_PF_CO_SYNC_COB);
+    setpoint = field(EHSS_PF_CO_SETPOINT_COB);
+    command = field(EHSS_PF_CO_COMMAND_COB);
     if (sync == 0u || setpoint == 0u || command == 0u) {
         return bad("CO_SYNC_COB, CO_SETPOINT_COB, CO_COMMAND_COB: got 0; allowed: the "
                    "parameter file of a CANopen run (can.profile = \"cia408\")");

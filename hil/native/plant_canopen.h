@@ -42,8 +42,9 @@ enum {
 
 #define PLANT_CO_SENSOR_PDOS 3
 
-/* After the parameter file is read: -1 (one line on stderr) unless it describes a CANopen
- * lockstep run whose sensor PDOs fit their frames; else 0. */
+/* After the parameter file is read: -1 (one line on stderr) unless its CO_* fields are whole
+ * and in range (identifiers 0..0x7FF, the offset 0..6, maps 0..2^24-1) and describe a
+ * CANopen lockstep run whose sensor PDOs fit their frames; else 0. */
 int plant_canopen_check(void);
 
 /* The identifiers the plant receives (the set-point PDO, SYNC, the command PDO) into ids[3]. */

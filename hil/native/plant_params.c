@@ -226,7 +226,6 @@ static int check_params(const char *path)
     const double *k = pf + EHSS_PF_PARAMS;
     double per = pf[EHSS_PF_PERIOD_S];
     size_t i;
-    int f;
     char why[160];
     for (i = 0; i < sizeof positive / sizeof positive[0]; i++) {
         if (!(k[positive[i]] > 0.0)) {
@@ -269,15 +268,6 @@ static int check_params(const char *path)
     NEED(whole(pf[EHSS_PF_PS_BITS], 1.0, 16.0), EHSS_PF_PS_BITS, "a whole number 1..16");
     NEED(whole(pf[EHSS_PF_PS_START_BIT], 16.0, 64.0 - pf[EHSS_PF_PS_BITS]),
          EHSS_PF_PS_START_BIT, "a whole number 16..64 - PS_BITS");
-    for (f = EHSS_PF_CO_SYNC_COB; f <= EHSS_PF_CO_SENSOR_MAP_3; f++) {
-        if (f == EHSS_PF_CO_COMMAND_AT) {
-            NEED(whole(pf[f], 0.0, 6.0), f, "a whole byte offset 0..6");
-        } else if (f > EHSS_PF_CO_COMMAND_AT && (f - EHSS_PF_CO_SENSOR_COB_1) % 2 == 1) {
-            NEED(whole(pf[f], 0.0, 16777215.0), f, "a whole number 0..2^24-1");
-        } else {
-            NEED(whole(pf[f], 0.0, 2047.0), f, "a whole 11-bit COB-ID 0..0x7FF");
-        }
-    }
 #undef NEED
     for (i = 0; i < EHSS_PLANT_NSTATE; i++) {
         if (i == ST_M1 || i == ST_M2 ? !(pf[EHSS_PF_STATE + i] >= 0.0) : 0) {

@@ -46,7 +46,8 @@ enum {
     EHSS_PF_FAILSAFE_OPENING,   /* the valve's fail-safe opening, fraction of L, -1..1 */
     EHSS_PF_PS_START_BIT,       /* EHSS_Sensor's P_S field: first bit (out-of-range fault) */
     EHSS_PF_PS_BITS,            /* and its width */
-    /* a CANopen run (plant_canopen.h; ehss.hil.native.plant_pdos), all 0 for the ehss profile */
+    /* a CANopen run (plant_canopen.h; ehss.hil.native.plant_pdos), all 0 for the ehss
+     * profile, whose plant ignores them; plant_canopen_check() checks their ranges */
     EHSS_PF_CO_SYNC_COB,        /* COB-ID of SYNC, 0: not a CANopen run */
     EHSS_PF_CO_SETPOINT_COB,    /* the master's set-point PDO: a period begins */
     EHSS_PF_CO_COMMAND_COB,     /* the device's PDO with the valve command (0x2110.1) */

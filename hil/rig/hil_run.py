@@ -197,6 +197,10 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
     if plant == "native" and sc.varying_load:
         raise EhssError(f"hil: scenario {sc.name!r} has a spring or a force profile; allowed "
                         "with --plant python (the native plant holds a constant load)")
+    if cfg.can.profile != "ehss":
+        raise EhssError(f"hil: can.profile is {cfg.can.profile!r}; allowed: \"ehss\" (this "
+                        "host speaks the EHSS_* frames; the CANopen device runs alone with "
+                        "ehss node)")
     if mode not in MODES:
         raise EhssError(f"--mode: got {mode!r}; allowed: {', '.join(MODES)}")
     if node not in NODES:

@@ -52,7 +52,7 @@ static int bad(const char *what)
     return -1;
 }
 
-/* A whole number lo..hi (then field() converts it exactly). */
+/* A whole number 0..hi (then field() converts it exactly). */
 static int whole(double v, double hi)
 {
     return v >= 0.0 && v <= hi && floor(v) == v;

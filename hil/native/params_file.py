@@ -23,8 +23,9 @@ from ehss.config.resources import package_dir
 from ..sim.plant import Plant
 from ..sim.plant_layout import PARAMS, STATE, rewrite_header
 from ..sim.scenarios import Scenario
+from .plant_pdos import pdo_layout
 
-MAGIC, VERSION = "ehss-plant-params", 3
+MAGIC, VERSION = "ehss-plant-params", 4
 # (name, meaning) of the fields after PARAMS and the initial state, in order (C: EHSS_PF_<name>)
 TAIL_FIELD_MEANINGS = (
     ("P_LSB_PA", "pressure sensor LSB, Pa"),
@@ -43,6 +44,16 @@ TAIL_FIELD_MEANINGS = (
     ("FAILSAFE_OPENING", "the valve's fail-safe opening, fraction of L, -1..1"),
     ("PS_START_BIT", "EHSS_Sensor's P_S field: first bit (out-of-range fault)"),
     ("PS_BITS", "and its width"),
+    ("CO_SYNC_COB", "COB-ID of SYNC, 0: not a CANopen run (plant_canopen.h; all 0 for ehss)"),
+    ("CO_SETPOINT_COB", "the master's set-point PDO: a period begins"),
+    ("CO_COMMAND_COB", "the device's PDO with the valve command (0x2110.1)"),
+    ("CO_COMMAND_AT", "byte offset of the valve command in it"),
+    ("CO_SENSOR_COB_1", "first sensor PDO the plant sends (0: none)"),
+    ("CO_SENSOR_MAP_1", "its objects: code j (PLANT_CO_*) at bits 3j..3j+2"),
+    ("CO_SENSOR_COB_2", "second sensor PDO (0: none)"),
+    ("CO_SENSOR_MAP_2", "its objects"),
+    ("CO_SENSOR_COB_3", "third sensor PDO (0: none)"),
+    ("CO_SENSOR_MAP_3", "its objects"),
     ("TABLE_N", "numbers in the table, 0..EHSS_PLANT_TABLE_MAX"))
 TAIL_FIELDS = tuple(n for n, _ in TAIL_FIELD_MEANINGS)
 FILE_FIELDS = (*(f"param {p}" for p in PARAMS), *(f"state {s}" for s in STATE), *TAIL_FIELDS)
@@ -56,8 +67,10 @@ def params_text(cfg: Config, sc: Scenario | None, *, mode: str, periods: int,
     """The parameter file of the run: the plant exactly as :class:`ehss.hil.sim.plant.Plant` sets it
     up for ``sc`` (PARAMS with the scenario's load, the initial state), the sensor scaling, the
     period split into RK4 steps as ``Plant.step`` splits it, mode, periods and timeouts, the
-    valve's command timeout and fail-safe opening, and where P_S lies in EHSS_Sensor (for the
-    out-of-range fault), then the table (the flow grids of the edges of law table)."""
+    valve's command timeout and fail-safe opening, where P_S lies in EHSS_Sensor (for the
+    out-of-range fault), the PDOs of a CANopen run (:func:`~ehss.hil.native.plant_pdos.
+    pdo_layout`; 0 for the ehss profile), then the table (the flow grids of the edges of law
+    table)."""
     if mode not in ("lockstep", "realtime"):
         raise EhssError(f"native plant mode: got {mode!r}; allowed: lockstep, realtime")
     plant = Plant(cfg, sc, backend="numpy")       # set-up only: PARAMS and the initial state
@@ -69,7 +82,8 @@ def params_text(cfg: Config, sc: Scenario | None, *, mode: str, periods: int,
     values = [*plant.params.vector(), *plant.state.tolist(), pz.lsb_pa, pz.max_counts, xz.lsb_m,
               xz.max_counts, T, n, T / n, 0 if mode == "lockstep" else 1, periods,
               peer_timeout_s, start_delay_s, grace, cfg.plant.command_timeout_periods,
-              cfg.plant.failsafe_opening, ps.start, ps.length, len(plant.params.table)]
+              cfg.plant.failsafe_opening, ps.start, ps.length, *pdo_layout(cfg).fields(),
+              len(plant.params.table)]
     assert len(values) == len(FILE_FIELDS)
     table = plant.params.table.tolist()
     names = [*FILE_FIELDS, *(f"table[{i}]" for i in range(len(table)))]

@@ -13,7 +13,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "ehss_can.h"
 #include "plant_core.h"
 
 #define TEMP_MIN_C (-60.0)     /* the oil temperatures a plant may have (as a flow test's) */
@@ -219,7 +218,7 @@ static int check_edges(const char *path)
 }
 
 /* The ranges of the fields; -1 (message printed) on the first that is out. */
-static int check_params(const char *path)
+static int check_params(const char *path, unsigned sensor_len)
 {
     /* rho, L, stroke, Vh, beta, M, vc, VLh: divisors, or volumes that must not vanish */
     static const int positive[] = {3, 5, 14, 15, 16, 17, 20, 24};
@@ -268,7 +267,7 @@ static int check_params(const char *path)
          EHSS_PF_FAILSAFE_OPENING, "-1 .. 1");
     NEED(whole(pf[EHSS_PF_PS_BITS], 1.0, 16.0), EHSS_PF_PS_BITS, "a whole number 1..16");
     NEED(whole(pf[EHSS_PF_PS_START_BIT], 16.0,
-               8.0 * (double)EHSS_CAN_SENSOR_LEN - pf[EHSS_PF_PS_BITS]),
+               8.0 * (double)sensor_len - pf[EHSS_PF_PS_BITS]),
          EHSS_PF_PS_START_BIT, "a whole number 16..(8 x the sensor frame's bytes) - PS_BITS");
 #undef NEED
     for (i = 0; i < EHSS_PLANT_NSTATE; i++) {
@@ -279,7 +278,7 @@ static int check_params(const char *path)
     return check_oil(path) != 0 || check_edges(path) != 0 ? -1 : 0;
 }
 
-int ehss_pf_load(const char *path)
+int ehss_pf_load(const char *path, unsigned sensor_len)
 {
-    return read_params(path) != 0 || check_params(path) != 0 ? -1 : 0;
+    return read_params(path) != 0 || check_params(path, sensor_len) != 0 ? -1 : 0;
 }

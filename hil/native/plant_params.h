@@ -34,7 +34,8 @@ extern double ehss_pf[EHSS_PF_COUNT];
 extern double ehss_pf_table[EHSS_PLANT_TABLE_MAX];
 
 /* Read the parameter file at path into ehss_pf and ehss_pf_table and check every field's
- * range: 0, or -1 with one line "ehss-plant: parameter file PATH line N: ..." on stderr. */
-int ehss_pf_load(const char *path);
+ * range (PS_START_BIT + PS_BITS inside a sensor frame of sensor_len bytes): 0, or -1 with one
+ * line "ehss-plant: parameter file PATH line N: ..." on stderr. */
+int ehss_pf_load(const char *path, unsigned sensor_len);
 
 #endif /* EHSS_PLANT_PARAMS_H */

@@ -9,7 +9,7 @@
 #include "plant_layout.h"
 
 #define EHSS_PF_MAGIC "ehss-plant-params"
-#define EHSS_PF_VERSION 3
+#define EHSS_PF_VERSION 4
 
 /* The index of each field's number; the table's numbers follow EHSS_PF_COUNT of them. */
 enum {
@@ -31,6 +31,16 @@ enum {
     EHSS_PF_FAILSAFE_OPENING,         /* the valve's fail-safe opening, fraction of L, -1..1 */
     EHSS_PF_PS_START_BIT,             /* EHSS_Sensor's P_S field: first bit (out-of-range fault) */
     EHSS_PF_PS_BITS,                  /* and its width */
+    EHSS_PF_CO_SYNC_COB,              /* COB-ID of SYNC, 0: not a CANopen run (plant_canopen.h; all 0 for ehss) */
+    EHSS_PF_CO_SETPOINT_COB,          /* the master's set-point PDO: a period begins */
+    EHSS_PF_CO_COMMAND_COB,           /* the device's PDO with the valve command (0x2110.1) */
+    EHSS_PF_CO_COMMAND_AT,            /* byte offset of the valve command in it */
+    EHSS_PF_CO_SENSOR_COB_1,          /* first sensor PDO the plant sends (0: none) */
+    EHSS_PF_CO_SENSOR_MAP_1,          /* its objects: code j (PLANT_CO_*) at bits 3j..3j+2 */
+    EHSS_PF_CO_SENSOR_COB_2,          /* second sensor PDO (0: none) */
+    EHSS_PF_CO_SENSOR_MAP_2,          /* its objects */
+    EHSS_PF_CO_SENSOR_COB_3,          /* third sensor PDO (0: none) */
+    EHSS_PF_CO_SENSOR_MAP_3,          /* its objects */
     EHSS_PF_TABLE_N,                  /* numbers in the table, 0..EHSS_PLANT_TABLE_MAX */
     EHSS_PF_COUNT
 };

@@ -15,6 +15,7 @@ locks its memory and asks for SCHED_FIFO priority 40, below the native plant's 5
 (``--no-rt``: neither); ``cpu`` pins it, as ``--plant-cpu`` pins the plant.
 
 Both report the task's counters in :meth:`Node.stop` (a dict: steps, rx_ok, rx_rejected, ...).
+With ``can.profile = "cia408"`` both host the CANopen device instead (:func:`make_node`).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import subprocess
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 
 from ehss.codegen.build import STRICT_FLAGS, Flavor, build, build_executable
@@ -34,6 +35,7 @@ from ehss.codegen.protocol import Codec
 from ehss.firmware.sources import LINUX, linux_sources, task_sources
 
 from .can_bus import BusSpec, message, open_bus
+from .canopen_node import CanopenPythonNode, build_canopen_native_node
 from .stdio_bridge import StdioBridge
 
 NODES = ("python", "native")
@@ -55,10 +57,11 @@ def build_native_node(gen: Path, cc: str = "gcc") -> Path:
     return build_executable("ehss-node", src, hdr, [*STRICT_FLAGS, "-O2"], cc=cc)
 
 
-class Node:
-    """A running controller node (base: the interface the host uses)."""
+class Node(Protocol):
+    """A running controller node (the interface the host uses; the CANopen device's hosts,
+    :mod:`ehss.hil.rig.canopen_node`, have it too)."""
 
-    kind = ""
+    kind: str = ""
 
     def start(self) -> None: ...
 
@@ -154,11 +157,12 @@ class NativeNode(Node):
                  lockstep: bool, idle_timeout_s: float = 0.0, cpu: int | None = None,
                  rt: bool = True) -> None:
         self.cfg, self.spec = cfg, bus
-        self.exe = build_native_node(gen)
+        canopen = cfg.can.profile == "cia408"     # the CANopen device: SYNC is its lockstep
+        self.exe = build_canopen_native_node(gen) if canopen else build_native_node(gen)
         self.cmd = [str(self.exe)]
         self.cmd += (["--can", bus.channel] if bus.interface == "socketcan" else ["--stdio"])
         self.cmd += ["--compensator", "on" if compensator else "off"]
-        if lockstep:
+        if lockstep and not canopen:
             self.cmd.append("--lockstep")
         if idle_timeout_s > 0:
             self.cmd += ["--idle-timeout-ms", str(int(idle_timeout_s * 1000))]
@@ -169,8 +173,10 @@ class NativeNode(Node):
         self.bridge = bus.interface != "socketcan"
         self.bus = open_bus(bus) if self.bridge else None
         codec = Codec(cfg)
-        self.rx_ids = {codec.id(k) for k in ("sensor", "position", "setpoint")
-                       if k in codec.specs}
+        # the CANopen device takes every identifier (a master may move its PDOs by SDO)
+        self.rx_ids = (None if canopen else
+                       {codec.id(k) for k in ("sensor", "position", "setpoint")
+                        if k in codec.specs})
         self._bridge = (StdioBridge(self.bus, self.rx_ids, "native node", fd=codec.fd,
                                     brs=codec.brs)
                         if self.bus is not None else None)
@@ -255,11 +261,15 @@ class NativeNode(Node):
 
 def make_node(kind: str, cfg: Config, gen: Path, bus: BusSpec, *, compensator: bool,
               lockstep: bool, cpu: int | None = None) -> Node:
-    """The controller node ``kind``; ``cpu`` pins the native one (none: not pinned)."""
+    """The controller node ``kind``; ``cpu`` pins the native one (none: not pinned). With
+    ``can.profile = "cia408"`` the CANopen device (:mod:`ehss.hil.rig.canopen_node`), whose
+    lockstep is its master's SYNC, ``compensator`` the value of 0x2102 after boot."""
     if kind == "python":
         if cpu is not None:
             raise EhssError(f"node cpu: got {cpu!r} with the python node; allowed: only with "
                             "the native node")
+        if cfg.can.profile == "cia408":
+            return CanopenPythonNode(cfg, gen, bus, compensator=compensator)
         return PythonNode(cfg, gen, bus, compensator=compensator, lockstep=lockstep)
     if kind == "native":
         return NativeNode(cfg, gen, bus, compensator=compensator, lockstep=lockstep, cpu=cpu)

@@ -298,7 +298,8 @@ def c_view(cfg: Config, d: Design, objs: tuple[Obj, ...]) -> dict[str, Any]:
                 limits.append(dict(index=f"0x{o.index:04X}u", sub=f"0x{s.sub:02X}u",
                                    lo=s.lo, hi=s.hi))
             if s.dtype == "VISIBLE_STRING":
-                stmt = (f"copy_text(od->{path}, {_c_string(str(s.default))}, "
+                text = str(s.default)
+                stmt = (f"copy_text(od->{path}, {_c_string(text)}, {len(text)}u, "
                         f"{s.size}u);")
             else:
                 stmt = f"od->{path} = {_c_lit(int(s.default), s.dtype)};"

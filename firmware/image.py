@@ -15,6 +15,12 @@
 * ``size.txt``/``size.json`` (text, data, bss per object, the controller core alone) and
   ``stack.txt`` (worst-case stack of the control step and the task).
 
+With ``can.profile = "cia408"`` the images carry the CANopen device instead of the control
+task (:func:`.sources.canopen_sources`): the flash image runs ``main_stm32_canopen.c`` on the
+bxCAN port, the test image links the device with the in-memory port for the cycle cost of one
+SYNC period (:mod:`.canopen_cycles`); there is no mps2 image (its canned script speaks the
+EHSS_* frames).
+
 The generated C comes from the one cache (:func:`ehss.codegen.cache.generated_dir`).
 """
 
@@ -24,7 +30,7 @@ import json
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -34,8 +40,8 @@ from ehss.config import Config
 from .linker import Image, link, linker_script
 from .script import ScriptFrame, script_header, task_script
 from .size import format_sizes, size_report
-from .sources import BENCH, CORE, CORTEXM, LINUX, task_sources
-from .stack import STACK_ROOTS, format_stack, stack_report
+from .sources import BENCH, CORE, CORTEXM, LINUX, canopen_sources, task_sources
+from .stack import CANOPEN_STACK_ROOTS, STACK_ROOTS, format_stack, stack_report
 from .targets import MPS2_CORE_HZ, MPS2_FLASH, MPS2_RAM, Settings, Target, settings_from_config, \
     target
 from .toolchain import check_toolchain, compile_c
@@ -48,6 +54,10 @@ TEST_ENTRY_POINTS = ("ehss_compensate", "ehss_loop_step", "ehss_loop_init", "ehs
                      "ehss_loop_step_f32", "ehss_task_init", "ehss_task_poll", "ehss_task_tick",
                      "ehss_task_fault", "ehss_shim_push_rx", "ehss_shim_pop_tx",
                      "ehss_shim_set_micros", "ehss_shim_reset")
+# ... and what the CANopen device's runs call (:mod:`.canopen_cycles`).
+CANOPEN_ENTRY_POINTS = ("co_node_init", "co_node_receive", "co_node_process",
+                        "co_node_nmt_state", "ehss_shim_push_rx", "ehss_shim_pop_tx",
+                        "ehss_shim_set_micros", "ehss_shim_reset")
 
 
 @dataclass
@@ -91,6 +101,8 @@ def build(cfg: Config, target_name: str, out_dir: Path, *, n_qemu_comp: int = 60
     def cc(src: Path, sub: str, extra: Sequence[str] = ()) -> Path:
         return compile_c(src, obj_dir / sub / (src.stem + ".o"), tgt, st, inc, [*defs, *extra])
 
+    if cfg.can.profile == "cia408":
+        return _build_canopen(tgt, st, out_dir, gen_dir, cc)
     task_c, _headers = task_sources(gen_dir)
     task_objs = [cc(s, "common") for s in task_c]
     ctrl = next(o for o in task_objs if o.name == "ehss_ctrl.o")
@@ -143,6 +155,32 @@ def build(cfg: Config, target_name: str, out_dir: Path, *, n_qemu_comp: int = 60
 
     res.sizes = size_report(flash, ctrl)
     res.stack = stack_report(obj_dir, roots=STACK_ROOTS, elfs=[flash.elf, test.elf])
+    write_reports(res)
+    return res
+
+
+def _build_canopen(tgt: Target, st: Settings, out_dir: Path, gen_dir: Path,
+                   cc: Callable[[Path, str], Path]) -> BuildResult:
+    """The flash and test images of the CANopen device (can.profile = "cia408")."""
+    co_c, _headers = canopen_sources(gen_dir)
+    co_objs = [cc(s, "common") for s in co_c]
+    ctrl = next(o for o in co_objs if o.name == "ehss_ctrl.o")
+    startup = cc(CORTEXM / "startup.c", "common")
+    flash_objs = [startup, cc(CORTEXM / "main_stm32_canopen.c", "flash"),
+                  cc(CORTEXM / "systick.c", "common"), cc(CORTEXM / "bxcan.c", "flash"),
+                  cc(CORTEXM / "board_stm32f4.c", "flash"), *co_objs]
+    ld = linker_script(st.flash_origin, st.flash_kb or tgt.flash_kb, st.ram_origin,
+                       st.ram_kb or tgt.ram_kb, st.stack_bytes)
+    flash = link(f"ehss_{tgt.name}", flash_objs, ld, out_dir, tgt, libs=("-lc_nano", "-lgcc"))
+    test_objs = [startup, cc(BENCH / "main_bench.c", "test"), *co_objs,
+                 cc(LINUX / "ehss_port_shim.c", "test")]
+    test = link(f"ehss_{tgt.name}_test", test_objs, ld, out_dir, tgt,
+                keep=CANOPEN_ENTRY_POINTS, libs=("-lc_nano", "-lgcc"), images=False)
+    res = BuildResult(target=tgt, settings=st, out_dir=out_dir, gen_dir=gen_dir, flash=flash,
+                      test=test, mps2=None)
+    res.sizes = size_report(flash, ctrl)
+    res.stack = stack_report(out_dir / "obj", roots=CANOPEN_STACK_ROOTS,
+                             elfs=[flash.elf, test.elf])
     write_reports(res)
     return res
 

@@ -22,6 +22,9 @@ from .toolchain import OBJDUMP, FirmwareError, run_tool
 # and the tick interrupt.
 STACK_ROOTS = ("ehss_compensate", "ehss_loop_step", "ehss_task_poll", "ehss_task_tick", "main",
                "SysTick_Handler")
+# ... of the CANopen device's images (can.profile = "cia408")
+CANOPEN_STACK_ROOTS = ("ehss_compensate", "ehss_loop_step", "co_node_receive", "co_node_process",
+                       "main", "SysTick_Handler")
 
 
 def disasm_frames(elfs: Sequence[Path]) -> tuple[dict[str, tuple[int, str]],
@@ -156,7 +159,7 @@ def stack_tables(stack: Mapping[str, Any], tgt: Target, st: Settings) -> list[Re
     """The stack report for people: the worst case from each root, the exception frame and
     the worst case with the tick interrupt."""
     rows = []
-    for r in STACK_ROOTS:
+    for r in dict.fromkeys((*STACK_ROOTS, *CANOPEN_STACK_ROOTS)):
         w = stack.get(r)
         if not w:
             continue

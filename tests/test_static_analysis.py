@@ -1,5 +1,7 @@
 """Static analysis: cppcheck with its MISRA C:2012 addon and clang-tidy on the generated C
-(examples/bench.toml) and firmware/core, ruff and mypy on the Python.
+(examples/bench.toml: the ehss profile; examples/bench-cia408.toml: the CANopen device's object
+dictionary) and firmware/core (the control task, the CANopen services), ruff and mypy on the
+Python.
 
 Every C finding allowed to stay is listed with its reason and its exact count per file in
 tests/static/deviations.toml; a count that differs in either direction fails (a fixed finding
@@ -25,16 +27,16 @@ import pytest
 from ehss import config
 from ehss.codegen.generate import generate
 from ehss.codegen.writer import write_files
+from ehss.firmware.sources import canopen_sources, task_sources
 
 from .conftest import CONFIGS, ROOT, missing_tool
 
 CORE = ROOT / "firmware" / "core"
-# The CANopen device's sources (can.profile = "cia408") need a cia408 generation to be analysed;
-# they are not in this test's scope yet (docs/canopen.md, "What ... is implemented").
-from ehss.firmware.sources import CANOPEN_SERVICES  # noqa: E402
+CIA408_CONFIG = ROOT / "examples" / "bench-cia408.toml"
 DEVIATIONS_FILE = Path(__file__).resolve().parent / "static" / "deviations.toml"
 DEVIATIONS = tomllib.loads(DEVIATIONS_FILE.read_text(encoding="utf-8"))
 GENERATED = "generated/"          # the prefix of generated files in the deviations file
+GENERATED_CIA408 = "generated-cia408/"   # ... of those generated from CIA408_CONFIG
 MISRA_PREFIX = "misra-c2012-"
 MISRA_CATEGORIES = ("required", "advisory")   # mandatory rules cannot be deviated
 CLANG_TIDY_CHECKS = "-*,bugprone-*,cert-*,clang-analyzer-*"
@@ -46,14 +48,15 @@ Counts = dict[str, dict[str, int]]   # finding (rule or check id) -> {file: coun
 
 @dataclass(frozen=True)
 class CSources:
-    gen: Path                 # the generated files of examples/bench.toml
+    gen: Path                 # the generated files of one config
     c_files: tuple[Path, ...]
+    prefix: str = GENERATED   # how the deviations file names the files in gen
 
     def label(self, path: str | Path) -> str:
         """A file as the deviations file names it."""
         p = Path(path).resolve()
         if p.is_relative_to(self.gen):
-            return GENERATED + p.relative_to(self.gen).as_posix()
+            return self.prefix + p.relative_to(self.gen).as_posix()
         return p.relative_to(ROOT).as_posix() if p.is_relative_to(ROOT) else str(p)
 
 
@@ -68,9 +71,25 @@ def _tool(name: str) -> str:
 def sources(tmp_path_factory: pytest.TempPathFactory) -> CSources:
     gen = write_files(generate(config.load(CONFIGS["bench"])),
                       tmp_path_factory.mktemp("static") / "gen").resolve()
-    c_files = (*sorted(gen.glob("*.c")), *sorted(p for p in CORE.glob("*.c")
-                                                  if p.stem not in CANOPEN_SERVICES))
-    return CSources(gen, tuple(c_files))
+    task_c, _ = task_sources(gen)
+    return CSources(gen, tuple(task_c))
+
+
+@pytest.fixture(scope="module")
+def co_sources(tmp_path_factory: pytest.TempPathFactory) -> CSources:
+    """The CANopen device (can.profile = "cia408"): its generated controller and object
+    dictionary and the services of firmware/core, as every port compiles them."""
+    gen = write_files(generate(config.load(CIA408_CONFIG)),
+                      tmp_path_factory.mktemp("static-cia408") / "gen").resolve()
+    co_c, _ = canopen_sources(gen)
+    return CSources(gen, tuple(co_c), GENERATED_CIA408)
+
+
+def _controller_again(src: CSources, label: str) -> bool:
+    """A finding in the CANopen build's generated controller (ehss_ctrl.[ch]): the same
+    template's output is counted in the bench run; it is analysed here only as the rest's
+    context."""
+    return label.startswith(src.prefix + "ehss_ctrl.")
 
 
 # --- cppcheck and MISRA ----------------------------------------------------------------------
@@ -108,8 +127,11 @@ def run_cppcheck(files: tuple[Path, ...], include: tuple[Path, ...],
 
 
 @pytest.fixture(scope="module")
-def cppcheck_findings(sources: CSources) -> list[CppcheckFinding]:
-    return run_cppcheck(sources.c_files, (sources.gen, CORE), sources.label)
+def cppcheck_findings(sources: CSources, co_sources: CSources) -> list[CppcheckFinding]:
+    """The findings of both runs: the ehss profile's task, the CANopen device."""
+    co = run_cppcheck(co_sources.c_files, (co_sources.gen, CORE), co_sources.label)
+    return [*run_cppcheck(sources.c_files, (sources.gen, CORE), sources.label),
+            *(f for f in co if not _controller_again(co_sources, f.file))]
 
 
 def _counts(pairs: list[tuple[str, str]]) -> Counts:
@@ -207,15 +229,18 @@ NOLINT = re.compile(r"NOLINT(?:NEXTLINE|BEGIN|END)?(?P<rest>.*)")
 NOLINT_WITH_REASON = re.compile(r"\([\w.,*-]+\)\s*[:-]?\s*\w+(?:\W+\w+){2,}")
 
 
-def test_clang_tidy_is_clean(sources: CSources) -> None:
+def test_clang_tidy_is_clean(sources: CSources, co_sources: CSources) -> None:
     checks = CLANG_TIDY_CHECKS + "".join(f",-{c}" for c in DEVIATIONS["clang_tidy_disabled"])
     ctrl = sources.gen / "ehss_ctrl.c"
-    runs = [(sources.c_files, ())] + [((ctrl,), v) for v in CTRL_VARIANTS[1:]]
+    co_files = tuple(c for c in co_sources.c_files if c.name != "ehss_ctrl.c")
+    runs = ([(sources.c_files, (), sources.gen)]
+            + [((ctrl,), v, sources.gen) for v in CTRL_VARIANTS[1:]]
+            + [(co_files, (), co_sources.gen)])
     problems = []
-    for files, defines in runs:
+    for files, defines, gen in runs:
         cmd = [_tool("clang-tidy"), f"-checks={checks}", "--warnings-as-errors=*",
                "--header-filter=.*", "--quiet", *map(str, files), "--",
-               "-std=c99", f"-I{sources.gen}", f"-I{CORE}", *defines]
+               "-std=c99", f"-I{gen}", f"-I{CORE}", *defines]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
         diags = [m.group(0) for m in CLANG_DIAG.finditer(r.stdout + r.stderr)]
         if r.returncode != 0 or diags:
@@ -240,11 +265,12 @@ def test_clang_tidy_is_clean_with_the_feedforward(tmp_path: Path) -> None:
         assert r.returncode == 0 and not diags, "\n".join(diags or [r.stdout + r.stderr])
 
 
-def test_every_nolint_names_its_check_and_reason(sources: CSources) -> None:
-    files = [*sources.gen.glob("*.[ch]"), *(p for p in CORE.glob("*.[ch]")
-                                            if p.stem not in CANOPEN_SERVICES)]
-    bare = [f"{sources.label(p)}:{i}: {line.strip()}"
-            for p in files for i, line in enumerate(p.read_text().splitlines(), 1)
+def test_every_nolint_names_its_check_and_reason(sources: CSources,
+                                                 co_sources: CSources) -> None:
+    files = [(src, p) for src in (sources, co_sources) for p in src.gen.glob("*.[ch]")]
+    files += [(sources, p) for p in CORE.glob("*.[ch]")]
+    bare = [f"{src.label(p)}:{i}: {line.strip()}"
+            for src, p in files for i, line in enumerate(p.read_text().splitlines(), 1)
             for m in [NOLINT.search(line)] if m and not NOLINT_WITH_REASON.match(m["rest"])]
     assert not bare, ("a NOLINT names the check and says why, "
                       "`NOLINT(check-name): reason`:\n" + "\n".join(bare))

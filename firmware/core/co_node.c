@@ -54,22 +54,24 @@ uint8_t co_node_nmt_state(const co_node_t *n)
 
 void co_node_receive(co_node_t *n, const ehss_frame_t *f, uint32_t now_us)
 {
-    uint8_t taken = 0u;
+    uint8_t taken = 1u;
     n->rx_frames++;
     if (f->id == 0u) {
         co_nmt_receive(n, f, now_us);
-        taken = 1u;
-    } else if (co_hb_consumer_receive(n, f, now_us) != 0u) {
-        taken = 1u;
-    } else if (n->nmt.state == CO_NMT_STOPPED) {
-        taken = 0u;                     /* stopped: only NMT and heartbeats */
-    } else if (co_sync_receive(n, f, now_us) != 0u) {
-        taken = 1u;
-    } else if (f->id == (0x600u + EHSS_OD_NODE_ID)) {
-        co_sdo_server_receive(n, f, now_us);
-        taken = 1u;
     } else {
-        taken = co_pdo_receive(n, f);
+        taken = co_hb_consumer_receive(n, f, now_us);
+    }
+    /* stopped: only NMT and heartbeats */
+    if ((taken == 0u) && (n->nmt.state != CO_NMT_STOPPED)) {
+        taken = co_sync_receive(n, f, now_us);
+        if (taken != 0u) {
+            /* a SYNC */
+        } else if (f->id == (0x600u + EHSS_OD_NODE_ID)) {
+            co_sdo_server_receive(n, f, now_us);
+            taken = 1u;
+        } else {
+            taken = co_pdo_receive(n, f);
+        }
     }
     if (taken == 0u) {
         n->rx_ignored++;
@@ -117,7 +119,6 @@ static void written(co_node_t *n, const ehss_od_entry_t *e)
 
 uint32_t co_node_write(co_node_t *n, const ehss_od_entry_t *e, const uint8_t *data, uint32_t len)
 {
-    uint32_t abort;
     if ((e->attr & EHSS_OD_ATTR_W) == 0u) {
         return CO_ABORT_READ_ONLY;
     }
@@ -137,6 +138,7 @@ uint32_t co_node_write(co_node_t *n, const ehss_od_entry_t *e, const uint8_t *da
     }
     {
         uint32_t v = co_le_get(data, e->size);
+        uint32_t abort;
         if (co_od_in_limits(e, v) == 0u) {
             return CO_ABORT_VALUE;
         }

@@ -31,19 +31,19 @@ const ehss_od_entry_t *co_od_find(uint16_t index, uint8_t sub, uint32_t *abort)
     } else {
         *abort = CO_ABORT_NO_OBJECT;
     }
-    return 0;
+    return NULL;
 }
 
 uint8_t *co_od_bytes(ehss_od_t *od, const ehss_od_entry_t *e)
 {
-    return (uint8_t *)od + e->offset;
+    return &((uint8_t *)od)[e->offset];
 }
 
 /* Numeric values are kept in their C types; these copy their object representation byte by
  * byte (character access), so no alignment or aliasing rule is touched. */
 uint32_t co_od_get(const ehss_od_t *od, const ehss_od_entry_t *e)
 {
-    const uint8_t *p = (const uint8_t *)od + e->offset;
+    const uint8_t *p = &((const uint8_t *)od)[e->offset];
     uint32_t v = 0u;
     if (e->size == 1u) {
         v = p[0];
@@ -67,7 +67,7 @@ uint32_t co_od_get(const ehss_od_t *od, const ehss_od_entry_t *e)
 
 void co_od_set(ehss_od_t *od, const ehss_od_entry_t *e, uint32_t v)
 {
-    uint8_t *p = (uint8_t *)od + e->offset;
+    uint8_t *p = &((uint8_t *)od)[e->offset];
     if (e->size == 1u) {
         p[0] = (uint8_t)(v & 0xFFu);
     } else if (e->size == 2u) {
@@ -96,8 +96,11 @@ static int32_t as_signed(const ehss_od_entry_t *e, uint32_t v)
         s = (int32_t)(int8_t)(uint8_t)(v & 0xFFu);
     } else if (e->size == 2u) {
         s = (int32_t)(int16_t)(uint16_t)(v & 0xFFFFu);
+    } else if (v > 0x7FFFFFFFu) {
+        uint32_t above_min = v - 0x80000000u;     /* v - 2^32 = above_min + INT32_MIN */
+        s = ((int32_t)above_min - 0x7FFFFFFF) - 1;
     } else {
-        s = (v > 0x7FFFFFFFu) ? -(int32_t)(~v) - 1 : (int32_t)v;
+        s = (int32_t)v;
     }
     return s;
 }
@@ -120,7 +123,8 @@ uint32_t co_le_get(const uint8_t *p, uint8_t n)
     uint32_t v = 0u;
     uint8_t i;
     for (i = 0u; (i < n) && (i < 4u); i++) {
-        v |= (uint32_t)p[i] << (8u * i);
+        uint32_t shift = 8u * (uint32_t)i;
+        v |= (uint32_t)p[i] << shift;
     }
     return v;
 }
@@ -129,6 +133,7 @@ void co_le_put(uint8_t *p, uint32_t v, uint8_t n)
 {
     uint8_t i;
     for (i = 0u; (i < n) && (i < 4u); i++) {
-        p[i] = (uint8_t)((v >> (8u * i)) & 0xFFu);
+        uint32_t shift = 8u * (uint32_t)i;
+        p[i] = (uint8_t)((v >> shift) & 0xFFu);
     }
 }

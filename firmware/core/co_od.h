@@ -5,6 +5,7 @@
 #ifndef CO_OD_H
 #define CO_OD_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #include "ehss_od.h"

@@ -25,13 +25,13 @@ static const ehss_od_entry_t *mapped(uint32_t m, uint8_t tx, uint32_t *abort)
     const ehss_od_entry_t *e = co_od_find((uint16_t)(m >> 16), (uint8_t)((m >> 8) & 0xFFu),
                                           &ignored);
     uint8_t need = (uint8_t)((tx != 0u) ? EHSS_OD_ATTR_TPDO : EHSS_OD_ATTR_RPDO);
-    if (e == 0) {
+    if (e == NULL) {
         *abort = CO_ABORT_NO_OBJECT;
-        return 0;
+        return NULL;
     }
     if (((e->attr & need) == 0u) || ((m & 0xFFu) != (uint32_t)e->size * 8u)) {
         *abort = CO_ABORT_NO_MAP;
-        return 0;
+        return NULL;
     }
     return e;
 }
@@ -49,7 +49,7 @@ static void resolve(co_node_t *n, uint8_t tx, uint8_t i)
     s->syncs = 0u;
     for (j = 0u; (j < p->count) && (j < EHSS_OD_MAP_MAX); j++) {
         const ehss_od_entry_t *e = mapped(p->map[j], tx, &abort);
-        if ((e == 0) || ((uint32_t)s->bytes + e->size > 8u)) {
+        if ((e == NULL) || (((uint32_t)s->bytes + e->size) > 8u)) {
             s->count = 0u;      /* (the writes refuse such a mapping; defaults are checked) */
             s->bytes = 0u;
             return;
@@ -92,7 +92,6 @@ uint8_t co_pdo_receive(co_node_t *n, const ehss_frame_t *f)
     for (i = 0u; i < EHSS_OD_RPDOS; i++) {
         ehss_od_pdo_t *p = &n->od.rpdo[i];
         co_pdo_t *s = &n->rpdo[i];
-        uint8_t k;
         if (((p->cob_id & COB_NOT_VALID) != 0u) || (f->id != (p->cob_id & 0x7FFu))) {
             continue;
         }
@@ -106,6 +105,7 @@ uint8_t co_pdo_receive(co_node_t *n, const ehss_frame_t *f)
             return 1u;
         }
         if (p->type <= 240u) {
+            uint8_t k;
             for (k = 0u; k < 8u; k++) {
                 s->buf[k] = (k < f->len) ? f->data[k] : 0u;
             }
@@ -254,12 +254,12 @@ uint32_t co_pdo_check_write(co_node_t *n, const ehss_od_entry_t *e, uint32_t v)
     if (e->sub == 0u) {
         uint32_t bits = 0u;
         uint32_t abort = 0u;
-        uint8_t j;
+        uint32_t j;
         if (v > EHSS_OD_MAP_MAX) {
             return CO_ABORT_VALUE;
         }
         for (j = 0u; j < v; j++) {
-            if (mapped(p->map[j], tx, &abort) == 0) {
+            if (mapped(p->map[j], tx, &abort) == NULL) {
                 return abort;
             }
             bits += p->map[j] & 0xFFu;
@@ -274,6 +274,6 @@ uint32_t co_pdo_check_write(co_node_t *n, const ehss_od_entry_t *e, uint32_t v)
     }
     {
         uint32_t abort = 0u;
-        return (mapped(v, tx, &abort) == 0) ? abort : 0u;
+        return (mapped(v, tx, &abort) == NULL) ? abort : 0u;
     }
 }

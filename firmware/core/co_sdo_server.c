@@ -51,7 +51,7 @@ static void initiate_download(co_node_t *n, const uint8_t *d, uint16_t index, ui
     uint32_t abort = 0u;
     const ehss_od_entry_t *e = co_od_find(index, sub, &abort);
     uint8_t r[8];
-    if (e == 0) {
+    if (e == NULL) {
         abort_transfer(n, index, sub, abort);
         return;
     }
@@ -107,7 +107,7 @@ static void download_segment(co_node_t *n, const uint8_t *d)
         abort_transfer(n, n->sdo.index, n->sdo.sub, CO_ABORT_TOGGLE);
         return;
     }
-    if (n->sdo.done + len > n->sdo.size) {
+    if ((n->sdo.done + len) > n->sdo.size) {
         abort_transfer(n, n->sdo.index, n->sdo.sub, CO_ABORT_LEN_HIGH);
         return;
     }
@@ -140,7 +140,7 @@ static void initiate_upload(co_node_t *n, uint16_t index, uint8_t sub)
     uint8_t r[8];
     uint32_t len;
     uint32_t i;
-    if (e == 0) {
+    if (e == NULL) {
         abort_transfer(n, index, sub, abort);
         return;
     }
@@ -200,12 +200,10 @@ static void upload_segment(co_node_t *n, const uint8_t *d)
     left = n->sdo.size - n->sdo.done;
     len = (left > 7u) ? 7u : left;
     last = (uint8_t)((left <= 7u) ? 1u : 0u);
-    for (i = 0u; i < 8u; i++) {
-        r[i] = 0u;
-    }
     r[0] = (uint8_t)(((uint32_t)n->sdo.toggle << 4) | ((7u - len) << 1) | last);
-    for (i = 0u; i < len; i++) {
-        r[1u + i] = n->sdo.buf[n->sdo.done + i];
+    for (i = 0u; i < 7u; i++) {
+        uint32_t at = n->sdo.done + i;      /* below done + len exactly while at < size */
+        r[1u + i] = (at < n->sdo.size) ? n->sdo.buf[at] : 0u;
     }
     n->sdo.done += len;
     n->sdo.toggle ^= 1u;
@@ -252,7 +250,7 @@ void co_sdo_server_receive(co_node_t *n, const ehss_frame_t *f, uint32_t now_us)
 void co_sdo_server_process(co_node_t *n, uint32_t now_us)
 {
     if ((n->sdo.state != CO_SDO_IDLE) &&
-        ((uint32_t)(now_us - n->sdo.last_us) > EHSS_OD_SDO_TIMEOUT_MS * 1000u)) {
+        ((uint32_t)(now_us - n->sdo.last_us) > (EHSS_OD_SDO_TIMEOUT_MS * 1000u))) {
         abort_transfer(n, n->sdo.index, n->sdo.sub, CO_ABORT_TIMEOUT);
     }
 }

@@ -32,7 +32,7 @@ void co_sync_process(co_node_t *n, uint32_t now_us)
     uint32_t cycle = n->od.cycle_period_us;
     /* timeout = EHSS_OD_TIMEOUT_PERIODS cycles, saturated to the clock's half range */
     uint32_t limit = (cycle > (0x7FFFFFFFu / EHSS_OD_TIMEOUT_PERIODS))
-                         ? 0x7FFFFFFFu : cycle * EHSS_OD_TIMEOUT_PERIODS;
+                         ? 0x7FFFFFFFu : (cycle * EHSS_OD_TIMEOUT_PERIODS);
     if ((cycle != 0u) && (n->sync.seen != 0u) && (n->sync.lost == 0u) &&
         (n->nmt.state == CO_NMT_OPERATIONAL) && ((uint32_t)(now_us - n->sync.last_us) > limit)) {
         n->sync.lost = 1u;

@@ -74,7 +74,7 @@ void ehss_cia408_control(co_node_t *n)
 {
     uint16_t cw = n->od.control_word;
     uint8_t r = (uint8_t)(((cw & EHSS_CIA408_CW_R) != 0u) ? 1u : 0u);
-    uint8_t rising = (uint8_t)((r != 0u) && (n->app.reset_bit == 0u));
+    uint8_t rising = (uint8_t)(((r != 0u) && (n->app.reset_bit == 0u)) ? 1u : 0u);
     uint8_t target;
     n->app.reset_bit = r;
     if (is_fault_state(n->app.state) != 0u) {
@@ -175,7 +175,8 @@ void ehss_cia408_step(co_node_t *n)
 {
     ehss_cia408_t *a = &n->app;
     uint8_t sensors = (uint8_t)(((a->fresh & FRESH_SENSORS) == FRESH_SENSORS) ? 1u : 0u);
-    uint8_t running = (uint8_t)((a->state == EHSS_CIA408_HOLD) || (a->state == EHSS_CIA408_ACTIVE));
+    uint8_t running = (uint8_t)(((a->state == EHSS_CIA408_HOLD) ||
+                                 (a->state == EHSS_CIA408_ACTIVE)) ? 1u : 0u);
     if (running != 0u) {
         age(n, &a->sensor_age, sensors, (uint8_t)EHSS_OD_FAULT_SENSOR_TIMEOUT);
     }
@@ -183,7 +184,8 @@ void ehss_cia408_step(co_node_t *n)
         age(n, &a->setpoint_age, (uint8_t)(a->fresh & FRESH_SETPOINT),
             (uint8_t)EHSS_OD_FAULT_SETPOINT_TIMEOUT);
     }
-    running = (uint8_t)((a->state == EHSS_CIA408_HOLD) || (a->state == EHSS_CIA408_ACTIVE));
+    running = (uint8_t)(((a->state == EHSS_CIA408_HOLD) ||
+                         (a->state == EHSS_CIA408_ACTIVE)) ? 1u : 0u);
     if ((running != 0u) && (sensors != 0u)) {
         if (n->od.pressure_supply < EHSS_OD_SUPPLY_MIN_COUNTS) {
             ehss_cia408_fault(n, (uint8_t)EHSS_OD_FAULT_SUPPLY_LOSS);

@@ -1,0 +1,134 @@
+"""Cortex-M images of the CANopen device (can.profile = "cia408", examples/bench-cia408.toml):
+every target builds the device on its bxCAN port under the strict flags, its size report counts
+the CANopen objects, and the device run in Unicorn sends, frame for frame, what the host build
+of the same C sends for the same input frames; one SYNC period is priced like the loop step.
+One build per target."""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from ehss import config
+from ehss.firmware.armrun import ArmRunner
+from ehss.firmware.canopen_cycles import ArmNode, boot_frames, period_frames, sync_period_cost
+from ehss.firmware.elf import code_symbols
+from ehss.firmware.image import BuildResult, build
+from ehss.firmware.sources import CANOPEN_SERVICES
+from ehss.firmware.targets import TARGETS
+from ehss.hil.rig.canopen_node import build_canopen_python_node
+
+from .conftest import ROOT
+
+CIA408 = ROOT / "examples" / "bench-cia408.toml"
+PERIODS = 12
+
+
+@pytest.fixture(scope="module")
+def co_cfg() -> config.Config:
+    return config.load(CIA408)
+
+
+_builds: dict[str, BuildResult] = {}
+
+
+def _build(cfg: config.Config, target: str, tmp: pytest.TempPathFactory) -> BuildResult:
+    if target not in _builds:
+        _builds[target] = build(cfg, target, tmp.mktemp(f"co-{target}"))
+    return _builds[target]
+
+
+@pytest.fixture(scope="module", params=list(TARGETS))
+def co_built(request: pytest.FixtureRequest, co_cfg: config.Config,
+             tmp_path_factory: pytest.TempPathFactory) -> BuildResult:
+    return _build(co_cfg, request.param, tmp_path_factory)
+
+
+class HostNode:
+    """The same device built for this machine (cffi), fed the same way as ArmNode."""
+
+    def __init__(self, gen: Path) -> None:
+        mod = build_canopen_python_node(gen)
+        self.ffi, self.lib = mod.ffi, mod.lib
+        self.node = self.ffi.new("co_node_t *")
+        self.frame = self.ffi.new("ehss_frame_t *")
+        self._id, self._len = self.ffi.new("uint32_t *"), self.ffi.new("uint8_t *")
+        self._buf = self.ffi.new("uint8_t[8]")
+        self.lib.ehss_shim_reset()
+        self.lib.co_node_init(self.node, 0)
+
+    def receive(self, cob: int, data: bytes, now_us: int) -> int:
+        self.frame.id, self.frame.len = cob, len(data)
+        self.frame.data[0:8] = list(data.ljust(8, b"\0"))
+        self.lib.co_node_receive(self.node, self.frame, now_us)
+        return 0
+
+    def process(self, now_us: int) -> int:
+        self.lib.co_node_process(self.node, now_us)
+        return 0
+
+    def sent(self) -> list[tuple[int, bytes]]:
+        out = []
+        while self.lib.ehss_shim_pop_tx(self._id, self._len, self._buf):
+            out.append((int(self._id[0]), bytes(self.ffi.buffer(self._buf, self._len[0]))))
+        return out
+
+
+def _drive(dev: Any, cfg: config.Config, gen: Path) -> list[tuple[int, int, bytes]]:
+    frames = []
+    for cob, data in boot_frames(cfg):
+        dev.receive(cob, data, 0)
+    frames += [(-1, c, d) for c, d in dev.sent()]
+    for k in range(PERIODS):
+        now = k * cfg.controller.sample_period_us
+        hb, measured = period_frames(cfg, gen, k)
+        for cob, data in (*hb, *measured):
+            dev.receive(cob, data, now)
+        dev.process(now)
+        frames += [(k, c, d) for c, d in dev.sent()]
+    return frames
+
+
+def test_the_image_is_the_canopen_device_on_bxcan(co_built: BuildResult) -> None:
+    syms = {name for _addr, name in code_symbols(co_built.flash.elf)}
+    for name in ("co_node_receive", "co_node_process", "co_sdo_server_receive",
+                 "ehss_cia408_step", "ehss_loop_step", "ehss_bxcan_init", "SysTick_Handler"):
+        assert name in syms, name
+    assert "ehss_task_poll" not in syms and co_built.mps2 is None
+    objects = set(co_built.sizes["objects"])
+    assert {f"{n}.o" for n in CANOPEN_SERVICES} | {"ehss_od.o", "main_stm32_canopen.o"} \
+        <= objects
+    total = co_built.sizes["total"]
+    tgt = co_built.target
+    assert total["text"] + total["data"] <= tgt.flash_kb * 1024
+    assert total["data"] + total["bss"] + co_built.settings.stack_bytes <= tgt.ram_kb * 1024
+    for root in ("co_node_receive", "co_node_process", "main"):
+        assert co_built.stack[root]["bytes"] > 0, root
+    text = (co_built.out_dir / "stack.txt").read_text()
+    assert "co_node_receive" in text and "worst case with the tick interrupt" in text
+
+
+def test_the_arm_device_sends_what_the_host_build_sends(co_built: BuildResult,
+                                                        co_cfg: config.Config) -> None:
+    gen = co_built.gen_dir
+    arm = _drive(ArmNode(ArmRunner(co_built.test.elf, co_built.target)), co_cfg, gen)
+    host = _drive(HostNode(gen), co_cfg, gen)
+    assert arm == host
+    node = co_cfg.can.node_id
+    assert (-1, 0x700 + node, b"\x00") in arm                  # boot-up
+    tpdo1 = [d for k, c, d in arm if c == 0x180 + node and k == PERIODS - 1]
+    status, valve = struct.unpack_from("<Hh", tpdo1[0])
+    assert status & 0xF == 0xF and valve > 0   # ACTIVE, opening toward the set-point above
+
+
+def test_one_sync_period_is_priced(co_cfg: config.Config,
+                                   tmp_path_factory: pytest.TempPathFactory) -> None:
+    built = _build(co_cfg, "cortex-m4f", tmp_path_factory)
+    c = sync_period_cost(co_cfg, built.test.elf, built.gen_dir, built.target, periods=5)
+    lo_min, hi_min = c["sync_period_cycles"]["min"]
+    n_min, _mean, n_max = c["sync_period_instructions"]
+    assert 0 < n_min <= n_max and 0 < lo_min <= hi_min
+    assert lo_min >= n_min / 2          # no core retires more than two instructions a cycle

@@ -13,6 +13,7 @@ from typing import Any
 import pytest
 
 from ehss import config
+from ehss.codegen.build import Flavor
 from ehss.firmware.armrun import ArmRunner
 from ehss.firmware.canopen_cycles import ArmNode, boot_frames, period_frames, sync_period_cost
 from ehss.firmware.elf import code_symbols
@@ -50,8 +51,8 @@ def co_built(request: pytest.FixtureRequest, co_cfg: config.Config,
 class HostNode:
     """The same device built for this machine (cffi), fed the same way as ArmNode."""
 
-    def __init__(self, gen: Path) -> None:
-        mod = build_canopen_python_node(gen)
+    def __init__(self, gen: Path, flavor: Flavor = Flavor()) -> None:
+        mod = build_canopen_python_node(gen, flavor)
         self.ffi, self.lib = mod.ffi, mod.lib
         self.node = self.ffi.new("co_node_t *")
         self.frame = self.ffi.new("ehss_frame_t *")
@@ -132,3 +133,23 @@ def test_one_sync_period_is_priced(co_cfg: config.Config,
     n_min, _mean, n_max = c["sync_period_instructions"]
     assert 0 < n_min <= n_max and 0 < lo_min <= hi_min
     assert lo_min >= n_min / 2          # no core retires more than two instructions a cycle
+
+
+def test_the_bench_reaches_the_active_device_over_the_bus(co_cfg: config.Config) -> None:
+    """ehss bench --only canopen's bus part, a few requests each: every SDO answered, every
+    SYNC period answered by a TPDO1 of the ACTIVE device (it raises otherwise)."""
+    from ehss.bench.canopen import bus_round_trips
+
+    rows = bus_round_trips(co_cfg, 3)
+    assert len(rows) == 5 and all(r["n"] == 3 and 0 < r["p50"] <= r["max"]
+                                  for r in rows.values())
+
+
+def test_clang_builds_the_device_silently_and_it_sends_the_same(co_cfg: config.Config) -> None:
+    """The strict flags with -Werror under clang too (gcc: the host build above; the ARM
+    builds: arm-none-eabi-gcc), and the same frames out."""
+    from ehss.codegen.cache import generated_dir
+
+    gen = generated_dir(co_cfg)
+    assert _drive(HostNode(gen, Flavor(cc="clang")), co_cfg, gen) == \
+        _drive(HostNode(gen), co_cfg, gen)

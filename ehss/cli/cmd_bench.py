@@ -46,6 +46,7 @@ BENCHES: dict[str, Callable[[Config, str], Result]] = {
     "plant": lambda cfg, _path: _bench("plant").bench(cfg),
     "realtime": lambda cfg, _path: _bench("realtime").bench(cfg),
     "can": lambda cfg, path: _bench("can").bench(cfg, config_path=path),
+    "canopen": lambda cfg, _path: _bench("canopen").bench(cfg),
     "firmware": lambda cfg, _path: _bench("firmware").bench(cfg),
     "compare": lambda cfg, _path: _bench("compare").bench(cfg),
     "feedforward": lambda cfg, _path: _bench("feedforward").bench(cfg),

@@ -1,27 +1,26 @@
 """Cortex-M images of the CANopen device (can.profile = "cia408", examples/bench-cia408.toml):
 every target builds the device on its bxCAN port under the strict flags, its size report counts
-the CANopen objects, and the device run in Unicorn sends, frame for frame, what the host build
-of the same C sends for the same input frames; one SYNC period is priced like the loop step.
+the CANopen objects, and the device run in Unicorn answers, frame for frame, what the host build
+of the same C answers for the same input frames (an SDO read of every entry, a segmented write,
+three aborts, the boot and SYNC periods into ACTIVE); one SYNC period is priced like the loop
+step.
 One build per target."""
 
 from __future__ import annotations
 
 import struct
-from pathlib import Path
-from typing import Any
 
 import pytest
 
 from ehss import config
-from ehss.codegen.build import Flavor
 from ehss.firmware.armrun import ArmRunner
-from ehss.firmware.canopen_cycles import ArmNode, boot_frames, period_frames, sync_period_cost
+from ehss.firmware.canopen_cycles import ArmNode, sync_period_cost
 from ehss.firmware.elf import code_symbols
 from ehss.firmware.image import BuildResult, build
 from ehss.firmware.sources import CANOPEN_SERVICES
 from ehss.firmware.targets import TARGETS
-from ehss.hil.rig.canopen_node import build_canopen_python_node
 
+from .co_drive import HostNode, drive, sdo_session
 from .conftest import ROOT
 
 CIA408 = ROOT / "examples" / "bench-cia408.toml"
@@ -48,51 +47,6 @@ def co_built(request: pytest.FixtureRequest, co_cfg: config.Config,
     return _build(co_cfg, request.param, tmp_path_factory)
 
 
-class HostNode:
-    """The same device built for this machine (cffi), fed the same way as ArmNode."""
-
-    def __init__(self, gen: Path, flavor: Flavor = Flavor()) -> None:
-        mod = build_canopen_python_node(gen, flavor)
-        self.ffi, self.lib = mod.ffi, mod.lib
-        self.node = self.ffi.new("co_node_t *")
-        self.frame = self.ffi.new("ehss_frame_t *")
-        self._id, self._len = self.ffi.new("uint32_t *"), self.ffi.new("uint8_t *")
-        self._buf = self.ffi.new("uint8_t[8]")
-        self.lib.ehss_shim_reset()
-        self.lib.co_node_init(self.node, 0)
-
-    def receive(self, cob: int, data: bytes, now_us: int) -> int:
-        self.frame.id, self.frame.len = cob, len(data)
-        self.frame.data[0:8] = list(data.ljust(8, b"\0"))
-        self.lib.co_node_receive(self.node, self.frame, now_us)
-        return 0
-
-    def process(self, now_us: int) -> int:
-        self.lib.co_node_process(self.node, now_us)
-        return 0
-
-    def sent(self) -> list[tuple[int, bytes]]:
-        out = []
-        while self.lib.ehss_shim_pop_tx(self._id, self._len, self._buf):
-            out.append((int(self._id[0]), bytes(self.ffi.buffer(self._buf, self._len[0]))))
-        return out
-
-
-def _drive(dev: Any, cfg: config.Config, gen: Path) -> list[tuple[int, int, bytes]]:
-    frames = []
-    for cob, data in boot_frames(cfg):
-        dev.receive(cob, data, 0)
-    frames += [(-1, c, d) for c, d in dev.sent()]
-    for k in range(PERIODS):
-        now = k * cfg.controller.sample_period_us
-        hb, measured = period_frames(cfg, gen, k)
-        for cob, data in (*hb, *measured):
-            dev.receive(cob, data, now)
-        dev.process(now)
-        frames += [(k, c, d) for c, d in dev.sent()]
-    return frames
-
-
 def test_the_image_is_the_canopen_device_on_bxcan(co_built: BuildResult) -> None:
     syms = {name for _addr, name in code_symbols(co_built.flash.elf)}
     for name in ("co_node_receive", "co_node_process", "co_sdo_server_receive",
@@ -115,11 +69,16 @@ def test_the_image_is_the_canopen_device_on_bxcan(co_built: BuildResult) -> None
 def test_the_arm_device_sends_what_the_host_build_sends(co_built: BuildResult,
                                                         co_cfg: config.Config) -> None:
     gen = co_built.gen_dir
-    arm = _drive(ArmNode(ArmRunner(co_built.test.elf, co_built.target)), co_cfg, gen)
-    host = _drive(HostNode(gen), co_cfg, gen)
-    assert arm == host
+    arm_dev = ArmNode(ArmRunner(co_built.test.elf, co_built.target))
+    host_dev = HostNode(gen)
+    boot = arm_dev.sent()
+    assert boot == host_dev.sent() == [(0x700 + co_cfg.can.node_id, b"\x00")]   # boot-up
+    sdo = sdo_session(arm_dev, co_cfg, gen)
+    assert sdo == sdo_session(host_dev, co_cfg, gen)
+    assert sum(r[0] == 0x80 for r in sdo) == 3          # the three aborts asked for, no other
+    arm = drive(arm_dev, co_cfg, gen, PERIODS)
+    assert arm == drive(host_dev, co_cfg, gen, PERIODS)
     node = co_cfg.can.node_id
-    assert (-1, 0x700 + node, b"\x00") in arm                  # boot-up
     tpdo1 = [d for k, c, d in arm if c == 0x180 + node and k == PERIODS - 1]
     status, valve = struct.unpack_from("<Hh", tpdo1[0])
     assert status & 0xF == 0xF and valve > 0   # ACTIVE, opening toward the set-point above
@@ -148,8 +107,10 @@ def test_the_bench_reaches_the_active_device_over_the_bus(co_cfg: config.Config)
 def test_clang_builds_the_device_silently_and_it_sends_the_same(co_cfg: config.Config) -> None:
     """The strict flags with -Werror under clang too (gcc: the host build above; the ARM
     builds: arm-none-eabi-gcc), and the same frames out."""
+    from ehss.codegen.build import Flavor
     from ehss.codegen.cache import generated_dir
 
     gen = generated_dir(co_cfg)
-    assert _drive(HostNode(gen, Flavor(cc="clang")), co_cfg, gen) == \
-        _drive(HostNode(gen), co_cfg, gen)
+    clang, gcc = HostNode(gen, Flavor(cc="clang")), HostNode(gen)
+    assert sdo_session(clang, co_cfg, gen) == sdo_session(gcc, co_cfg, gen)
+    assert drive(clang, co_cfg, gen, PERIODS) == drive(gcc, co_cfg, gen, PERIODS)

@@ -5,15 +5,14 @@
 
 static void send_emcy(co_node_t *n, uint16_t code, uint8_t fault)
 {
-    uint8_t d[8] = {0u, 0u, 0u, 0u, 0u, 0u, 0u, 0u};
-    if ((n->nmt.state == CO_NMT_STOPPED) || ((n->od.emcy_cob_id & 0x80000000u) != 0u)) {
-        return;
-    }
-    co_le_put(d, code, 2u);
-    d[2] = n->od.error_register;
-    d[3] = fault;
-    if (co_node_send(n, n->od.emcy_cob_id & 0x7FFu, d, 8u) == 0) {
-        n->emcy_sent++;
+    if ((n->nmt.state != CO_NMT_STOPPED) && ((n->od.emcy_cob_id & 0x80000000u) == 0u)) {
+        uint8_t d[8] = {0u, 0u, 0u, 0u, 0u, 0u, 0u, 0u};
+        co_le_put(d, code, 2u);
+        d[2] = n->od.error_register;
+        d[3] = fault;
+        if (co_node_send(n, n->od.emcy_cob_id & 0x7FFu, d, 8u) == 0) {
+            n->emcy_sent++;
+        }
     }
 }
 

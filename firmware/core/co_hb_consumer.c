@@ -13,16 +13,17 @@ uint8_t co_hb_consumer_receive(co_node_t *n, const ehss_frame_t *f, uint32_t now
 {
     uint32_t node = (n->od.hb_consumer >> 16) & 0xFFu;
     uint32_t time_ms = n->od.hb_consumer & 0xFFFFu;
-    if ((node == 0u) || (node > 127u) || (time_ms == 0u) || (f->id != (0x700u + node))) {
-        return 0u;
+    uint8_t taken = 0u;
+    if ((node != 0u) && (node <= 127u) && (time_ms != 0u) && (f->id == (0x700u + node))) {
+        taken = 1u;
+        if (f->len == 1u) {
+            n->hbc.active = 1u;
+            n->hbc.lost = 0u;
+            n->hbc.state = f->data[0];
+            n->hbc.last_us = now_us;
+        }
     }
-    if (f->len == 1u) {
-        n->hbc.active = 1u;
-        n->hbc.lost = 0u;
-        n->hbc.state = f->data[0];
-        n->hbc.last_us = now_us;
-    }
-    return 1u;
+    return taken;
 }
 
 void co_hb_consumer_process(co_node_t *n, uint32_t now_us)

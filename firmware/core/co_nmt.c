@@ -23,27 +23,27 @@ void co_nmt_boot(co_node_t *n, uint32_t now_us)
 
 void co_nmt_receive(co_node_t *n, const ehss_frame_t *f, uint32_t now_us)
 {
-    if ((f->len != 2u) || ((f->data[1] != 0u) && (f->data[1] != EHSS_OD_NODE_ID))) {
-        return;
-    }
-    switch (f->data[0]) {
-    case CO_NMT_CMD_START:
-        co_nmt_enter(n, CO_NMT_OPERATIONAL);
-        break;
-    case CO_NMT_CMD_STOP:
-        co_nmt_enter(n, CO_NMT_STOPPED);
-        break;
-    case CO_NMT_CMD_PRE_OPERATIONAL:
-        co_nmt_enter(n, CO_NMT_PRE_OPERATIONAL);
-        break;
-    case CO_NMT_CMD_RESET_NODE:
-        co_node_reset(n, 1u, now_us);
-        break;
-    case CO_NMT_CMD_RESET_COMM:
-        co_node_reset(n, 0u, now_us);
-        break;
-    default:
-        break;          /* an unknown command is ignored (CiA 301) */
+    /* two bytes, addressed to all (0) or to this node; anything else is not for it */
+    if ((f->len == 2u) && ((f->data[1] == 0u) || (f->data[1] == EHSS_OD_NODE_ID))) {
+        switch (f->data[0]) {
+        case CO_NMT_CMD_START:
+            co_nmt_enter(n, CO_NMT_OPERATIONAL);
+            break;
+        case CO_NMT_CMD_STOP:
+            co_nmt_enter(n, CO_NMT_STOPPED);
+            break;
+        case CO_NMT_CMD_PRE_OPERATIONAL:
+            co_nmt_enter(n, CO_NMT_PRE_OPERATIONAL);
+            break;
+        case CO_NMT_CMD_RESET_NODE:
+            co_node_reset(n, 1u, now_us);
+            break;
+        case CO_NMT_CMD_RESET_COMM:
+            co_node_reset(n, 0u, now_us);
+            break;
+        default:
+            break;          /* an unknown command is ignored (CiA 301) */
+        }
     }
 }
 

@@ -12,6 +12,7 @@ int co_node_send(co_node_t *n, uint32_t id, const uint8_t *data, uint8_t len)
 {
     ehss_frame_t f;
     uint8_t i;
+    int rc;
     f.id = id;
     f.len = len;
     for (i = 0u; i < 8u; i++) {
@@ -19,10 +20,12 @@ int co_node_send(co_node_t *n, uint32_t id, const uint8_t *data, uint8_t len)
     }
     if (ehss_port_can_send(&f) == 0) {
         n->tx_ok++;
-        return 0;
+        rc = 0;
+    } else {
+        n->tx_failed++;
+        rc = -1;
     }
-    n->tx_failed++;
-    return -1;
+    return rc;
 }
 
 void co_node_reset(co_node_t *n, uint8_t all, uint32_t now_us)
@@ -91,14 +94,16 @@ void co_node_process(co_node_t *n, uint32_t now_us)
 static uint32_t check_write(co_node_t *n, const ehss_od_entry_t *e, uint32_t v)
 {
     uint16_t ix = e->index;
+    uint32_t abort = 0u;
     if ((ix >= 0x1400u) && (ix < 0x1C00u)) {
-        return co_pdo_check_write(n, e, v);
-    }
-    if ((ix == 0x1005u) || (ix == 0x1014u)) {
+        abort = co_pdo_check_write(n, e, v);
+    } else if ((ix == 0x1005u) || (ix == 0x1014u)) {
         /* no SYNC production (bit 30), no 29-bit identifiers (bit 29) */
-        return ((v & 0x60000000u) != 0u) ? CO_ABORT_VALUE : 0u;
+        abort = ((v & 0x60000000u) != 0u) ? CO_ABORT_VALUE : 0u;
+    } else {
+        abort = 0u;
     }
-    return 0u;
+    return abort;
 }
 
 /* What a written value sets going. */
@@ -119,35 +124,32 @@ static void written(co_node_t *n, const ehss_od_entry_t *e)
 
 uint32_t co_node_write(co_node_t *n, const ehss_od_entry_t *e, const uint8_t *data, uint32_t len)
 {
+    uint32_t abort = 0u;
     if ((e->attr & EHSS_OD_ATTR_W) == 0u) {
-        return CO_ABORT_READ_ONLY;
-    }
-    if ((e->attr & EHSS_OD_ATTR_STR) != 0u) {
-        uint8_t *p = co_od_bytes(&n->od, e);
-        uint32_t i;
+        abort = CO_ABORT_READ_ONLY;
+    } else if ((e->attr & EHSS_OD_ATTR_STR) != 0u) {
         if (len > e->size) {
-            return CO_ABORT_LEN_HIGH;
+            abort = CO_ABORT_LEN_HIGH;
+        } else {
+            uint8_t *p = co_od_bytes(&n->od, e);
+            uint32_t i;
+            for (i = 0u; i < e->size; i++) {
+                p[i] = (i < len) ? data[i] : 0u;
+            }
         }
-        for (i = 0u; i < e->size; i++) {
-            p[i] = (i < len) ? data[i] : 0u;
-        }
-        return 0u;
-    }
-    if (len != e->size) {
-        return CO_ABORT_TYPE_LEN;
-    }
-    {
+    } else if (len != e->size) {
+        abort = CO_ABORT_TYPE_LEN;
+    } else {
         uint32_t v = co_le_get(data, e->size);
-        uint32_t abort;
         if (co_od_in_limits(e, v) == 0u) {
-            return CO_ABORT_VALUE;
+            abort = CO_ABORT_VALUE;
+        } else {
+            abort = check_write(n, e, v);
         }
-        abort = check_write(n, e, v);
-        if (abort != 0u) {
-            return abort;
+        if (abort == 0u) {
+            co_od_set(&n->od, e, v);
+            written(n, e);
         }
-        co_od_set(&n->od, e, v);
     }
-    written(n, e);
-    return 0u;
+    return abort;
 }

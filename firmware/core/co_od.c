@@ -12,26 +12,28 @@ const ehss_od_entry_t *co_od_find(uint16_t index, uint8_t sub, uint32_t *abort)
     uint32_t key = ((uint32_t)index << 8) | sub;
     uint16_t lo = 0u;
     uint16_t hi = ehss_od_entry_count;
-    while (lo < hi) {
+    const ehss_od_entry_t *found = NULL;
+    while ((found == NULL) && (lo < hi)) {
         uint16_t mid = (uint16_t)(lo + ((uint16_t)(hi - lo) >> 1));
         uint32_t k = ((uint32_t)ehss_od_entries[mid].index << 8) | ehss_od_entries[mid].sub;
         if (k == key) {
-            return &ehss_od_entries[mid];
-        }
-        if (k < key) {
+            found = &ehss_od_entries[mid];
+        } else if (k < key) {
             lo = (uint16_t)(mid + 1u);
         } else {
             hi = mid;
         }
     }
     /* lo is where (index, sub) would be: the entries of its index, if any, are beside it */
-    if (((lo < ehss_od_entry_count) && (ehss_od_entries[lo].index == index)) ||
-        ((lo > 0u) && (ehss_od_entries[lo - 1u].index == index))) {
+    if (found != NULL) {
+        /* found: *abort untouched */
+    } else if (((lo < ehss_od_entry_count) && (ehss_od_entries[lo].index == index)) ||
+               ((lo > 0u) && (ehss_od_entries[lo - 1u].index == index))) {
         *abort = CO_ABORT_NO_SUB;
     } else {
         *abort = CO_ABORT_NO_OBJECT;
     }
-    return NULL;
+    return found;
 }
 
 uint8_t *co_od_bytes(ehss_od_t *od, const ehss_od_entry_t *e)
@@ -108,14 +110,15 @@ static int32_t as_signed(const ehss_od_entry_t *e, uint32_t v)
 uint8_t co_od_in_limits(const ehss_od_entry_t *e, uint32_t v)
 {
     uint16_t i;
+    uint8_t ok = 1u;
     for (i = 0u; i < ehss_od_limit_count; i++) {
         const ehss_od_limit_t *l = &ehss_od_limits[i];
         if ((l->index == e->index) && (l->sub == e->sub)) {
             int32_t s = as_signed(e, v);
-            return (uint8_t)(((s >= l->lo) && (s <= l->hi)) ? 1u : 0u);
+            ok = (uint8_t)(((s >= l->lo) && (s <= l->hi)) ? 1u : 0u);
         }
     }
-    return 1u;
+    return ok;
 }
 
 uint32_t co_le_get(const uint8_t *p, uint8_t n)

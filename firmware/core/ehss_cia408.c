@@ -70,27 +70,10 @@ static uint8_t may_reset(const co_node_t *n)
                       (n->hbc.lost == 0u)) ? 1u : 0u);
 }
 
-void ehss_cia408_control(co_node_t *n)
+/* The state the control word asks for, within what NMT and a reset's cap allow. */
+static void apply_control(co_node_t *n, uint16_t cw)
 {
-    uint16_t cw = n->od.control_word;
-    uint8_t r = (uint8_t)(((cw & EHSS_CIA408_CW_R) != 0u) ? 1u : 0u);
-    uint8_t rising = (uint8_t)(((r != 0u) && (n->app.reset_bit == 0u)) ? 1u : 0u);
     uint8_t target;
-    n->app.reset_bit = r;
-    if (is_fault_state(n->app.state) != 0u) {
-        if ((rising == 0u) || (may_reset(n) == 0u)) {
-            return;
-        }
-        n->app.fault = 0u;
-        n->app.capped = 1u;
-        n->app.sensor_age = 0u;
-        n->app.setpoint_age = 0u;
-        ehss_loop_init(&n->app.loop);
-        n->app.state = EHSS_CIA408_INIT;
-        ehss_port_fault(0u);
-        co_emcy_clear(n);
-        outputs_off(n);
-    }
     if ((cw & EHSS_CIA408_CW_D) == 0u) {
         target = EHSS_CIA408_INIT;
     } else if ((cw & EHSS_CIA408_CW_H) == 0u) {
@@ -124,6 +107,30 @@ void ehss_cia408_control(co_node_t *n)
     status(n);
 }
 
+void ehss_cia408_control(co_node_t *n)
+{
+    uint16_t cw = n->od.control_word;
+    uint8_t r = (uint8_t)(((cw & EHSS_CIA408_CW_R) != 0u) ? 1u : 0u);
+    uint8_t rising = (uint8_t)(((r != 0u) && (n->app.reset_bit == 0u)) ? 1u : 0u);
+    n->app.reset_bit = r;
+    if (is_fault_state(n->app.state) == 0u) {
+        apply_control(n, cw);
+    } else if ((rising != 0u) && (may_reset(n) != 0u)) {
+        n->app.fault = 0u;
+        n->app.capped = 1u;
+        n->app.sensor_age = 0u;
+        n->app.setpoint_age = 0u;
+        ehss_loop_init(&n->app.loop);
+        n->app.state = EHSS_CIA408_INIT;
+        ehss_port_fault(0u);
+        co_emcy_clear(n);
+        outputs_off(n);
+        apply_control(n, cw);
+    } else {
+        /* a fault state stays until a rising R once its cause is gone */
+    }
+}
+
 void ehss_cia408_nmt_changed(co_node_t *n)
 {
     ehss_cia408_control(n);
@@ -141,19 +148,17 @@ void ehss_cia408_fault(co_node_t *n, uint8_t code)
         EHSS_OD_ERREG_SETPOINT_TIMEOUT, EHSS_OD_ERREG_SUPPLY_LOSS, EHSS_OD_ERREG_SYNC_TIMEOUT,
         EHSS_OD_ERREG_HEARTBEAT_LOST};
     uint8_t c = (uint8_t)((code < 9u) ? code : 0u);
-    if (c == 0u) {
-        return;
+    if (c != 0u) {
+        co_emcy_report(n, emcy[c], reg[c], c);
+        if (n->app.fault == 0u) {       /* the first fault latches; later ones only report */
+            n->app.fault = c;
+            n->app.state = EHSS_CIA408_FAULT_REACTION;
+            ehss_port_fault(1u);
+            outputs_off(n);             /* the reaction: valve command 0 */
+            n->app.state = EHSS_CIA408_FAULT_DISABLED;
+            status(n);
+        }
     }
-    co_emcy_report(n, emcy[c], reg[c], c);
-    if (n->app.fault != 0u) {
-        return;
-    }
-    n->app.fault = c;
-    n->app.state = EHSS_CIA408_FAULT_REACTION;
-    ehss_port_fault(1u);
-    outputs_off(n);                 /* the reaction: valve command 0 */
-    n->app.state = EHSS_CIA408_FAULT_DISABLED;
-    status(n);
 }
 
 /* The watchdog of one input: a SYNC without it while it is needed. */
@@ -161,13 +166,13 @@ static void age(co_node_t *n, uint16_t *a, uint8_t fresh, uint8_t code)
 {
     if (fresh != 0u) {
         *a = 0u;
-        return;
-    }
-    if (*a < 0xFFFFu) {
-        (*a)++;
-    }
-    if (*a > EHSS_OD_TIMEOUT_PERIODS) {
-        ehss_cia408_fault(n, code);
+    } else {
+        if (*a < 0xFFFFu) {
+            (*a)++;
+        }
+        if (*a > EHSS_OD_TIMEOUT_PERIODS) {
+            ehss_cia408_fault(n, code);
+        }
     }
 }
 

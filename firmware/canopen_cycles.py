@@ -1,6 +1,7 @@
-"""The cost of one SYNC period of the CANopen device (``can.profile = "cia408"``) on a
-Cortex-M target: the test image of :func:`ehss.firmware.image.build` run in Unicorn
-(:class:`.armrun.ArmRunner`), priced with the core's cycle table (:mod:`.cycles`).
+"""The CANopen device (``can.profile = "cia408"``) driven frame by frame on a Cortex-M
+target: the cost of one SYNC period, with the test image of :func:`ehss.firmware.image.build`
+run in Unicorn (:class:`.armrun.ArmRunner`) and priced with the core's cycle table
+(:mod:`.cycles`), and the canned frames of its mps2 image (:func:`canopen_script`).
 
 :func:`sync_period_cost` boots the device as a master would (NMT start, the control word D,
 then D H, then D H M through RPDO1), and then, each period, hands it the frames of one SYNC
@@ -99,6 +100,18 @@ def period_frames(cfg: Config, gen_dir: Path, k: int) -> tuple[list[Frame], list
 def boot_frames(cfg: Config) -> list[Frame]:
     """What the master sends before the first period: NMT start of the node."""
     return [(0x000, bytes((0x01, cfg.can.node_id)))]
+
+
+def canopen_script(cfg: Config, gen_dir: Path, periods: int) -> list[tuple[int, int, bytes]]:
+    """The canned frames of the mps2 image (main_qemu_canopen.c), as (period, COB-ID, data):
+    in period 0 an SDO upload of 0x1000 (answered in pre-operational) and NMT start, then in
+    every period its heartbeat, RPDOs and SYNC (:func:`period_frames`)."""
+    sdo = (0x600 + cfg.can.node_id, bytes((0x40, 0x00, 0x10, 0x00, 0, 0, 0, 0)))
+    out = [(0, *sdo), *((0, cob, data) for cob, data in boot_frames(cfg))]
+    for k in range(periods):
+        hb, measured = period_frames(cfg, gen_dir, k)
+        out += [(k, cob, data) for cob, data in (*hb, *measured)]
+    return out
 
 
 def sync_period_cost(cfg: Config, test_elf: Path, gen_dir: Path, tgt: Any, periods: int = 50,

@@ -18,8 +18,8 @@
 With ``can.profile = "cia408"`` the images carry the CANopen device instead of the control
 task (:func:`.sources.canopen_sources`): the flash image runs ``main_stm32_canopen.c`` on the
 bxCAN port, the test image links the device with the in-memory port for the cycle cost of one
-SYNC period (:mod:`.canopen_cycles`); there is no mps2 image (its canned script speaks the
-EHSS_* frames).
+SYNC period (:mod:`.canopen_cycles`), and the mps2 image runs ``main_qemu_canopen.c`` over a
+canned script of CANopen frames (:func:`.canopen_cycles.canopen_script`).
 
 The generated C comes from the one cache (:func:`ehss.codegen.cache.generated_dir`).
 """
@@ -37,6 +37,7 @@ import numpy as np
 from ehss.codegen.cache import generated_dir
 from ehss.config import Config
 
+from .canopen_cycles import canopen_script
 from .linker import Image, link, linker_script
 from .script import ScriptFrame, script_header, task_script
 from .size import format_sizes, size_report
@@ -102,7 +103,7 @@ def build(cfg: Config, target_name: str, out_dir: Path, *, n_qemu_comp: int = 60
         return compile_c(src, obj_dir / sub / (src.stem + ".o"), tgt, st, inc, [*defs, *extra])
 
     if cfg.can.profile == "cia408":
-        return _build_canopen(tgt, st, out_dir, gen_dir, cc)
+        return _build_canopen(cfg, tgt, st, out_dir, gen_dir, cc, n_script_periods)
     task_c, _headers = task_sources(gen_dir)
     task_objs = [cc(s, "common") for s in task_c]
     ctrl = next(o for o in task_objs if o.name == "ehss_ctrl.o")
@@ -159,9 +160,10 @@ def build(cfg: Config, target_name: str, out_dir: Path, *, n_qemu_comp: int = 60
     return res
 
 
-def _build_canopen(tgt: Target, st: Settings, out_dir: Path, gen_dir: Path,
-                   cc: Callable[[Path, str], Path]) -> BuildResult:
-    """The flash and test images of the CANopen device (can.profile = "cia408")."""
+def _build_canopen(cfg: Config, tgt: Target, st: Settings, out_dir: Path, gen_dir: Path,
+                   cc: Callable[[Path, str], Path], n_script_periods: int) -> BuildResult:
+    """The flash, test and (QEMU targets) mps2 images of the CANopen device
+    (can.profile = "cia408")."""
     co_c, _headers = canopen_sources(gen_dir)
     co_objs = [cc(s, "common") for s in co_c]
     ctrl = next(o for o in co_objs if o.name == "ehss_ctrl.o")
@@ -172,12 +174,32 @@ def _build_canopen(tgt: Target, st: Settings, out_dir: Path, gen_dir: Path,
     ld = linker_script(st.flash_origin, st.flash_kb or tgt.flash_kb, st.ram_origin,
                        st.ram_kb or tgt.ram_kb, st.stack_bytes)
     flash = link(f"ehss_{tgt.name}", flash_objs, ld, out_dir, tgt, libs=("-lc_nano", "-lgcc"))
-    test_objs = [startup, cc(BENCH / "main_bench.c", "test"), *co_objs,
-                 cc(LINUX / "ehss_port_shim.c", "test")]
+    shim = cc(LINUX / "ehss_port_shim.c", "test")
+    test_objs = [startup, cc(BENCH / "main_bench.c", "test"), *co_objs, shim]
     test = link(f"ehss_{tgt.name}_test", test_objs, ld, out_dir, tgt,
                 keep=CANOPEN_ENTRY_POINTS, libs=("-lc_nano", "-lgcc"), images=False)
     res = BuildResult(target=tgt, settings=st, out_dir=out_dir, gen_dir=gen_dir, flash=flash,
                       test=test, mps2=None)
+    if tgt.qemu_machine:
+        script = canopen_script(cfg, gen_dir, n_script_periods)
+        vdir = out_dir / "obj" / "mps2"
+        vdir.mkdir(parents=True, exist_ok=True)
+        (vdir / "ehss_script.h").write_text(script_header(cfg, script, n_script_periods))
+        qdefs = [f"-DEHSS_CORE_HZ={MPS2_CORE_HZ}u",
+                 f"-DEHSS_PERIOD_US={cfg.controller.sample_period_us}u",
+                 "-DEHSS_SYSTICK_NO_PORT_MICROS"]
+        inc = [gen_dir, CORE, CORTEXM, BENCH, LINUX]
+        qobjs = [startup,
+                 compile_c(CORTEXM / "main_qemu_canopen.c", vdir / "main_qemu_canopen.o", tgt,
+                           st, [vdir, *inc], qdefs),
+                 compile_c(CORTEXM / "systick.c", vdir / "systick.o", tgt, st, inc, qdefs),
+                 cc(CORTEXM / "semihost.c", "mps2"), *co_objs, shim]
+        qld = linker_script(MPS2_FLASH[0], MPS2_FLASH[1], MPS2_RAM[0], MPS2_RAM[1],
+                            st.stack_bytes)
+        res.mps2 = link(f"ehss_{tgt.name}_mps2", qobjs, qld, out_dir, tgt, images=False,
+                        libs=("-lc_nano", "-lgcc"))
+        res.script = script
+        res.script_periods = n_script_periods
     res.sizes = size_report(flash, ctrl)
     res.stack = stack_report(out_dir / "obj", roots=CANOPEN_STACK_ROOTS,
                              elfs=[flash.elf, test.elf])

@@ -17,6 +17,7 @@ from ehss.firmware.armrun import ArmRunner
 from ehss.firmware.canopen_cycles import ArmNode, sync_period_cost
 from ehss.firmware.elf import code_symbols
 from ehss.firmware.image import BuildResult, build
+from ehss.firmware.qemu import parse_qemu_output, run_qemu
 from ehss.firmware.sources import CANOPEN_SERVICES
 from ehss.firmware.targets import TARGETS
 
@@ -52,7 +53,8 @@ def test_the_image_is_the_canopen_device_on_bxcan(co_built: BuildResult) -> None
     for name in ("co_node_receive", "co_node_process", "co_sdo_server_receive",
                  "ehss_cia408_step", "ehss_loop_step", "ehss_bxcan_init", "SysTick_Handler"):
         assert name in syms, name
-    assert "ehss_task_poll" not in syms and co_built.mps2 is None
+    assert "ehss_task_poll" not in syms
+    assert (co_built.mps2 is not None) == (co_built.target.qemu_machine is not None)
     objects = set(co_built.sizes["objects"])
     assert {f"{n}.o" for n in CANOPEN_SERVICES} | {"ehss_od.o", "main_stm32_canopen.o"} \
         <= objects
@@ -114,3 +116,34 @@ def test_clang_builds_the_device_silently_and_it_sends_the_same(co_cfg: config.C
     clang, gcc = HostNode(gen, Flavor(cc="clang")), HostNode(gen)
     assert sdo_session(clang, co_cfg, gen) == sdo_session(gcc, co_cfg, gen)
     assert drive(clang, co_cfg, gen, PERIODS) == drive(gcc, co_cfg, gen, PERIODS)
+
+
+@pytest.mark.parametrize("target", [n for n, t in TARGETS.items() if t.qemu_machine])
+def test_qemu_image_boots_and_sends_what_the_host_sends(target: str, co_cfg: config.Config,
+                                                        tmp_path_factory: pytest.TempPathFactory
+                                                        ) -> None:
+    """The whole mps2 image (vector table, SysTick, the device over its canned script) in QEMU
+    prints the frames the host build sends for the same script."""
+    built = _build(co_cfg, target, tmp_path_factory)
+    assert built.mps2 is not None and built.script is not None
+    machine = TARGETS[target].qemu_machine
+    assert machine is not None
+    rc, out = run_qemu(built.mps2.elf, machine)
+    assert rc == 0, out[-2000:]
+    got = parse_qemu_output(out)
+    host = HostNode(built.gen_dir)
+    want = [(0, c, d) for c, d in host.sent()]
+    j = 0
+    for k in range(built.script_periods):
+        now = k * co_cfg.controller.sample_period_us
+        while j < len(built.script) and built.script[j][0] == k:
+            host.receive(built.script[j][1], built.script[j][2], now)
+            j += 1
+        host.process(now)
+        want += [(k, c, d) for c, d in host.sent()]
+    assert got["frames"] == want
+    assert got["end"] is not None and got["end"][0] == built.script_periods
+    node = co_cfg.can.node_id
+    assert (0, 0x580 + node, bytes((0x43, 0x00, 0x10, 0x00)) +
+            (0x198).to_bytes(4, "little")) in got["frames"]       # SDO upload of 0x1000
+    assert got["end"][1] > 0                                       # the loop stepped

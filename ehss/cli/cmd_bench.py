@@ -48,6 +48,7 @@ BENCHES: dict[str, Callable[[Config, str], Result]] = {
     "realtime": lambda cfg, _path: _bench("realtime").bench(cfg),
     "can": lambda cfg, path: _bench("can").bench(cfg, config_path=path),
     "bus": lambda cfg, _path: _bench("bus").bench(cfg),
+    "canopen": lambda cfg, _path: _bench("canopen").bench(cfg),
     "firmware": lambda cfg, _path: _bench("firmware").bench(cfg),
     "compare": lambda cfg, _path: _bench("compare").bench(cfg),
     "feedforward": lambda cfg, _path: _bench("feedforward").bench(cfg),

@@ -28,7 +28,7 @@ from .armrun import ArmRunner, summarize, summarize_cycles
 from .toolchain import FirmwareError
 
 NODE_BYTES = 8192         # room for co_node_t in the runner's scratch RAM
-FRAME_BYTES = 16          # ehss_frame_t: id (4), len (1), data (8), padding
+FRAME_BYTES = 72          # ehss_frame_t: id (4), len (1), data (64), padding
 CW_ACTIVE = 0x0007        # control word D H M
 STATUS_ACTIVE = 0x000F    # status word bits R M H D
 
@@ -58,7 +58,7 @@ class ArmNode:
 
     def receive(self, cob: int, data: bytes, now_us: int) -> int:
         """co_node_receive of one frame; the instructions it took."""
-        self.run.uc.mem_write(self.frame, struct.pack("<IB8s3x", cob, len(data), data))
+        self.run.uc.mem_write(self.frame, struct.pack("<IB64s3x", cob, len(data), data))
         return self.run.call(self.f["co_node_receive"], (self.node, self.frame, now_us))[1]
 
     def process(self, now_us: int) -> int:

@@ -162,7 +162,7 @@ def build(cfg: Config, target_name: str, out_dir: Path, *, n_qemu_comp: int = 60
 
 
 def _build_canopen(cfg: Config, tgt: Target, st: Settings, out_dir: Path, gen_dir: Path,
-                   cc: Callable[[Path, str], Path], n_script_periods: int) -> BuildResult:
+                   cc: Callable[..., Path], n_script_periods: int) -> BuildResult:
     """The flash, test and (QEMU targets) mps2 images of the CANopen device
     (can.profile = "cia408")."""
     co_c, _headers = canopen_sources(gen_dir)
@@ -175,7 +175,8 @@ def _build_canopen(cfg: Config, tgt: Target, st: Settings, out_dir: Path, gen_di
     ld = linker_script(st.flash_origin, st.flash_kb or tgt.flash_kb, st.ram_origin,
                        st.ram_kb or tgt.ram_kb, st.stack_bytes)
     flash = link(f"ehss_{tgt.name}", flash_objs, ld, out_dir, tgt, libs=("-lc_nano", "-lgcc"))
-    shim = cc(LINUX / "ehss_port_shim.c", "test")
+    # a SYNC period or an SDO request leaves at most a few frames queued before they are read
+    shim = cc(LINUX / "ehss_port_shim.c", "test", ["-DEHSS_SHIM_QUEUE=16u"])
     test_objs = [startup, cc(BENCH / "main_bench.c", "test"), *co_objs, shim]
     test = link(f"ehss_{tgt.name}_test", test_objs, ld, out_dir, tgt,
                 keep=CANOPEN_ENTRY_POINTS, libs=("-lc_nano", "-lgcc"), images=False)

@@ -10,7 +10,11 @@
 
 #include "ehss_port.h"
 
+/* A build may make the queues shorter (the CANopen device's Cortex-M test image: 16, so two
+ * queues of 72-byte frames fit a 16 KiB part beside the device). */
+#ifndef EHSS_SHIM_QUEUE
 #define EHSS_SHIM_QUEUE 64
+#endif
 
 /* cffi-begin */
 /* Queue a received frame for ehss_port_can_recv(). 0 when queued, -1 when the queue is full

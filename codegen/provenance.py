@@ -5,11 +5,13 @@ Every command that writes an output folder (generate, sim, hil, firmware, bench)
 
 * ``config.toml``: the validated config as TOML (every value, defaults filled in), so the run
   can be repeated and the folder read without the original file;
-* ``ehss.dbc`` for runs over CAN: the CAN database the run's frames were packed with, so its
+* ``ehss.dbc`` for runs over CAN: the CAN database the run's frames were packed with (the
+  EHSS_* set, or the CANopen device's frames with ``can.profile = "cia408"``), so its
   log decodes with the right scaling (``ehss decode``); a folder of ``ehss generate`` already
   holds it;
 * ``provenance.json``: the keys of :data:`KEYS` (``config_sha256`` as in the generated files'
-  banner and the manifest, ``generator_version``, the command line, the DBC's file name and
+  banner and the manifest, ``generator_version``, ``can_profile`` (the config's CAN
+  profile), the command line, the DBC's file name and
   hash or null, and ``files``: each file the command wrote, as a path relative to the folder
   with its size and sha256). No time stamp: the same command over the same config writes the
   same bytes (the files' own times say when).
@@ -28,7 +30,8 @@ import tomli_w
 from ehss import __version__
 
 from ehss.config import Config, config_sha256, to_dict
-from .dbc import render_dbc
+from ehss.config.schema import CAN_PROFILES
+from . import canopen_dbc, dbc as ehss_dbc
 from ehss.config.documents import HEX64, PLAIN_NAME, checked
 from ehss.config.errors import EhssError, InputFileError, IOFailure
 from ehss.config.files import read_json, write_text
@@ -37,7 +40,7 @@ CONFIG_FILE = "config.toml"
 DBC_FILE = "ehss.dbc"
 PROVENANCE_FILE = "provenance.json"
 KEYS = ("generator", "generator_version", "config_name", "config_sha256", "config_file",
-        "dbc_file", "dbc_sha256", "command", "files")
+        "can_profile", "dbc_file", "dbc_sha256", "command", "files")
 
 
 def _sha256(path: Path) -> str:
@@ -73,7 +76,7 @@ def write_provenance(out_dir: str | Path, cfg: Config, files: Iterable[str | Pat
         written.append(out / CONFIG_FILE)
         dbc_sha = None
         if can:
-            text = render_dbc(cfg)
+            text = (canopen_dbc if cfg.can.profile == "cia408" else ehss_dbc).render_dbc(cfg)
             dbc = out / DBC_FILE
             if not (dbc.is_file() and dbc.read_text(encoding="utf-8") == text):
                 write_text(dbc, text)
@@ -86,7 +89,8 @@ def write_provenance(out_dir: str | Path, cfg: Config, files: Iterable[str | Pat
             listed[rel] = {"bytes": p.stat().st_size, "sha256": _sha256(p)}
         doc = {"generator": "ehss", "generator_version": __version__, "config_name": cfg.name,
                "config_sha256": config_sha256(cfg), "config_file": CONFIG_FILE,
-               "dbc_file": DBC_FILE if can else None, "dbc_sha256": dbc_sha,
+               "can_profile": cfg.can.profile, "dbc_file": DBC_FILE if can else None,
+               "dbc_sha256": dbc_sha,
                "command": list(command),
                "files": dict(sorted(listed.items()))}
         write_text(out / PROVENANCE_FILE, json.dumps(doc, indent=2) + "\n")
@@ -110,6 +114,7 @@ SCHEMA: dict[str, Any] = {
         "config_name": {"type": "string", "maxLength": 1000},
         "config_sha256": HEX64,
         "config_file": PLAIN_NAME,
+        "can_profile": {"enum": list(CAN_PROFILES)},
         "dbc_file": {"oneOf": [PLAIN_NAME, {"type": "null"}]},
         "dbc_sha256": {"oneOf": [HEX64, {"type": "null"}]},
         "command": {"type": "array", "items": {"type": "string"}},

@@ -9,6 +9,9 @@ at most 2 periods after that), whether ``can.log`` has every frame the run sent,
 nothing was lost where the run should go on, the frames rejected. Each run's files go into
 DIR/KIND/NODE, the table into DIR/campaign.json and campaign.csv (default build/faults).
 BUS defaults to a virtual bus of the run's own. Exit status 1 when a kind misses its goal.
+With can.profile = "cia408" the kinds are the CANopen master's (ehss.hil.rig.canopen_faults:
+master-heartbeat-lost, sync-lost, setpoint-late, wrong-pdo-length, sdo-read-only), lockstep,
+and the table adds the EMCYs heard and the CiA 408 state after the run.
 """
 
 from __future__ import annotations
@@ -25,16 +28,17 @@ NODE_CHOICES = {"python": ("python",), "native": ("native",), "both": ("python",
 
 
 def _kinds(text: str) -> tuple[str, ...]:
-    from ehss.hil.rig.inject import FAULT_KINDS
+    from ehss.hil.rig.inject import INJECT_KINDS
 
     kinds = tuple(k.strip() for k in text.split(","))
-    bad = [k for k in kinds if k not in FAULT_KINDS]
+    bad = [k for k in kinds if k not in INJECT_KINDS]
     if bad:
-        raise argparse.ArgumentTypeError(f"got {bad[0]!r}; allowed: {', '.join(FAULT_KINDS)}")
+        raise argparse.ArgumentTypeError(f"got {bad[0]!r}; allowed: {', '.join(INJECT_KINDS)}")
     return kinds
 
 
 def add_parser(subparsers: Any) -> None:
+    from ehss.hil.rig.canopen_faults import CANOPEN_FAULT_KINDS
     from ehss.hil.rig.inject import FAULT_KINDS
 
     p = subparsers.add_parser("faults", help="fault campaign: every injection kind, each node",
@@ -43,12 +47,14 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--bus", default=None,
                    help="socketcan:IFNAME, virtual:NAME or udp_multicast[:GROUP] (default: a "
                         "virtual bus of each run's own)")
-    p.add_argument("--node", default="both", choices=list(NODE_CHOICES),
-                   help="controller node(s) to run the campaign on (default both)")
+    p.add_argument("--node", default=None, choices=list(NODE_CHOICES),
+                   help="controller node(s) to run the campaign on (default both; with "
+                        "can.profile = \"cia408\" python)")
     p.add_argument("--plant", default="python", choices=["python", "native"],
                    help="the plant (default python)")
-    p.add_argument("--kind", type=_kinds, default=FAULT_KINDS, metavar="KIND,...",
-                   help=f"only these kinds (default all: {', '.join(FAULT_KINDS)})")
+    p.add_argument("--kind", type=_kinds, default=None, metavar="KIND,...",
+                   help=f"only these kinds (default all of the config's CAN profile: "
+                        f"{', '.join(FAULT_KINDS)}; cia408: {', '.join(CANOPEN_FAULT_KINDS)})")
     p.add_argument("-o", "--out", default="build/faults", metavar="DIR",
                    help="output folder (default build/faults)")
     p.set_defaults(run=run)
@@ -59,7 +65,9 @@ def table(outcomes: list[Any]) -> Any:
     from rich.table import Table
 
     t = Table(title="ehss fault campaign")
-    for col in ("kind", "node", "mode", "fault seen", "expected", "periods to safe",
+    canopen = any(o.emcy is not None for o in outcomes)
+    for col in ("kind", "node", "mode", "fault seen", "expected",
+                *(("EMCY", "408 state") if canopen else ()), "periods to safe",
                 "detectable after", "log complete", "nothing lost", "rejected", "runs", "ok"):
         t.add_column(col)
 
@@ -68,6 +76,7 @@ def table(outcomes: list[Any]) -> Any:
 
     for o in outcomes:
         t.add_row(o.kind, o.node, o.mode, o.fault_seen, o.expected,
+                  *((o.emcy or "-", o.device_state or "-") if canopen else ()),
                   "-" if o.periods_to_safe is None else str(o.periods_to_safe),
                   "-" if o.detectable_after is None else str(o.detectable_after),
                   yn(o.log_complete), yn(o.nothing_lost), str(o.rejected), str(o.attempts),
@@ -79,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
     from ehss.hil.rig import fault_campaign as campaign, hil_run as hil
+    from ehss.hil.rig.hil_result import signals_end_the_run
     from ehss.hil.sim.scenarios import load as load_scenario
 
     if args.bus is not None:
@@ -88,14 +98,19 @@ def run(args: argparse.Namespace) -> int:
     sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)
     out = writable_out(Path(args.out))
     ui = ui_of(args)
-    nodes = NODE_CHOICES[args.node]
+    cia408 = cfg.can.profile == "cia408"
+    if args.kind is None:
+        from ehss.hil.rig.canopen_faults import CANOPEN_FAULT_KINDS
+        from ehss.hil.rig.inject import FAULT_KINDS
+        args.kind = CANOPEN_FAULT_KINDS if cia408 else FAULT_KINDS
+    nodes = NODE_CHOICES[args.node or ("python" if cia408 else "both")]
     advance = ui.begin("fault campaign", total=len(args.kind) * len(nodes))
 
     def progress(kind: str, node: str) -> None:
         advance(description=f"fault campaign: {kind} on the {node} node")
 
     try:
-        with hil.signals_end_the_run():
+        with signals_end_the_run():
             outcomes = campaign.run_campaign(
                 cfg, sc, bus=args.bus, nodes=nodes, out_dir=out, kinds=args.kind,
                 plant=args.plant, progress=progress)

@@ -1,8 +1,10 @@
 """ehss hil SCENARIO [--config CONFIG] [--bus BUS] [--node python|native] [--plant python|native]
-[--compensator ...] [--mode lockstep|realtime] [--inject KIND@PERIOD,...] [-o DIR]: the closed
-loop over a CAN bus.
+[--profile ehss|cia408] [--compensator ...] [--mode lockstep|realtime] [--inject KIND@PERIOD,...]
+[-o DIR]: the closed loop over a CAN bus.
 
 The plant, the controller node and this host exchange the frames of the generated ehss.dbc.
+With can.profile = "cia408" (--profile cia408 checks that the config has it) the controller is
+a CANopen device and this host its master (docs/canopen.md, "The rig as a CANopen network").
 Writes the CAN log (--log-format: can.log candump, can.asc, can.blf), run.csv, summary.json
 (with the CAN counters) and the plots into DIR (default build/hil/SCENARIO); with --compensator
 both each run goes into comp-on/ and comp-off/. Every one of those folders also holds
@@ -44,10 +46,11 @@ MAX_PEER_TIMEOUT_S = 600
 
 
 def add_parser(subparsers: Any) -> None:
+    from ehss.config.schema import CAN_PROFILES
     from ehss.hil.rig.can_log import LOG_FORMATS
     from ehss.hil.rig.controller_nodes import NODES
     from ehss.hil.rig.hil_run import MODES
-    from ehss.hil.rig.inject import FAULT_KINDS, parse_injections
+    from ehss.hil.rig.inject import INJECT_KINDS, parse_injections
     from ehss.hil.rig.plant_peer import PLANTS
 
     p = subparsers.add_parser("hil", help="closed loop over a CAN bus (plant, node, host)",
@@ -63,6 +66,11 @@ def add_parser(subparsers: Any) -> None:
                         "configuration, else socketcan:vcan0 if it exists, else virtual:ehss)")
     p.add_argument("--node", default="python", choices=NODES,
                    help="python (cffi shim, default) or native")
+    p.add_argument("--profile", default=None, choices=CAN_PROFILES,
+                   help="the CAN profile of the run: ehss (the EHSS_* frames) or cia408 (the "
+                        "controller as a CANopen device, this host its master; "
+                        "docs/canopen.md); must be the config's can.profile (default: the "
+                        "config's)")
     p.add_argument("--plant", default="python", choices=PLANTS,
                    help="python (default) or native (the plant as a C executable: real-time "
                         "loop, 1 us histograms; docs/realtime.md)")
@@ -79,7 +87,7 @@ def add_parser(subparsers: Any) -> None:
                    help="seconds without an answer that end the run (default 5, 30 in the VM)")
     p.add_argument("--inject", type=parse_injections, default=(), metavar="KIND@PERIOD,...",
                    help="inject faults at control periods of the run (from its first, settling "
-                        f"included); KIND: {', '.join(FAULT_KINDS)}")
+                        f"included); KIND: {', '.join(INJECT_KINDS)} (the last five: cia408)")
     p.add_argument("-o", "--out", default=None, metavar="DIR",
                    help="output folder (default build/hil/SCENARIO)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -90,6 +98,7 @@ def add_parser(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ehss.hil.rig import hil_run as hil
+    from ehss.hil.rig.hil_result import signals_end_the_run
     from ehss.hil.rig.can_bus import default_bus, parse_bus
     from ehss.hil.rig.plant_on_bus import PeerLost
     from ehss.hil.sim.scenarios import check_work
@@ -101,6 +110,10 @@ def run(args: argparse.Namespace) -> int:
     bus = args.bus or default_bus()
     parse_bus(bus)
     cfg = load_config(args)
+    if args.profile is not None and args.profile != cfg.can.profile:
+        raise EhssError(f"--profile: got {args.profile!r} but the config's can.profile is "
+                        f"{cfg.can.profile!r}; allowed: the config's profile (set can.profile "
+                        f"= \"{args.profile}\" in the config to run that one)")
     sc = load_scenario(args.scenario, cfg.cylinder.stroke)
     if args.periods is not None:
         if sc.kind != "sine":
@@ -111,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
     out = writable_out(Path(args.out) if args.out else Path("build") / "hil" / sc.name)
     ui_of(args).begin(f"running {sc.name} over {bus} ({args.mode}, {args.compensator})")
     try:
-        with hil.signals_end_the_run():
+        with signals_end_the_run():
             results = hil.run_many(cfg, sc, compensator_runs(args), bus=bus, node=args.node,
                                    mode=args.mode, out_dir=out, plots=not args.no_plots,
                                    peer_timeout_s=args.peer_timeout, plant=args.plant,

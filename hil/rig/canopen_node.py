@@ -2,7 +2,8 @@
 
 :class:`CanopenPythonNode` builds the generated controller and object dictionary with the
 CANopen services of firmware/core (:func:`ehss.firmware.sources.canopen_sources`) and the
-in-memory port into one cffi module, and runs it on a thread: every received frame goes to
+in-memory port into one cffi module, and runs it on a thread (the life cycle of
+:class:`~ehss.hil.rig.shim_thread.ShimThreadNode`): every received frame goes to
 ``co_node_receive``, the timers (``co_node_process``) run at least every millisecond, and the
 frames the device sends go to the bus. The device is the C: NMT, SDO, PDOs, SYNC, EMCY and the
 CiA 408 state machine all run there, so a master on the bus talks to exactly what a Cortex-M
@@ -17,13 +18,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-import can
-
 from ehss.codegen.build import Flavor, build
 from ehss.config import Config
 from ehss.firmware.sources import LINUX, canopen_sources
 
-from .can_bus import BusSpec, open_bus
+from .can_bus import BusSpec
+from .node_base import Node
+from .shim_thread import ShimThreadNode
 
 PROCESS_EVERY_S = 0.001
 
@@ -35,24 +36,16 @@ def build_canopen_python_node(gen: Path, flavor: Flavor = Flavor()) -> Any:
                  [*hdr, LINUX / "ehss_port_shim.h", LINUX / "co_node_shim.h"], flavor)
 
 
-class CanopenPythonNode:
+class CanopenPythonNode(ShimThreadNode, Node):
     """The CANopen device on a python-can bus, on a thread of this process."""
 
-    kind = "python"
+    thread_name = "python CANopen node"
 
     def __init__(self, cfg: Config, gen: Path, bus: BusSpec) -> None:
+        super().__init__(build_canopen_python_node(gen), bus)
         self.cfg = cfg
-        self.mod = build_canopen_python_node(gen)
-        self.ffi, self.lib = self.mod.ffi, self.mod.lib
         self.node = self.ffi.new("co_node_t *")
         self._frame = self.ffi.new("ehss_frame_t *")
-        self._buf = self.ffi.new("uint8_t[8]")
-        self._id = self.ffi.new("uint32_t *")
-        self._len = self.ffi.new("uint8_t *")
-        self.bus = open_bus(bus)
-        self._stop = threading.Event()
-        self._err: str | None = None
-        self._thread: threading.Thread | None = None
         self._t0 = time.perf_counter()
         self._lock = threading.Lock()
 
@@ -64,16 +57,7 @@ class CanopenPythonNode:
             self.lib.ehss_shim_reset()
             self.lib.co_node_init(self.node, self.now_us())
             self._flush()
-        self._thread = threading.Thread(target=self._run, name="ehss-canopen-node",
-                                        daemon=True)
-        self._thread.start()
-
-    def _flush(self) -> None:
-        lib = self.lib
-        while lib.ehss_shim_pop_tx(self._id, self._len, self._buf):
-            n = int(self._len[0])
-            self.bus.send(can.Message(arbitration_id=int(self._id[0]), is_extended_id=False,
-                                      data=bytes(self.ffi.buffer(self._buf, n))))
+        super().start()
 
     def _run(self) -> None:
         lib, f = self.lib, self._frame
@@ -94,18 +78,8 @@ class CanopenPythonNode:
         except Exception as e:  # a bus failure ends the node; whoever runs it reports it
             self._err = f"python CANopen node: {type(e).__name__}: {e}"
 
-    def alive(self) -> str | None:
-        if self._err:
-            return self._err
-        if self._thread is not None and not self._thread.is_alive():
-            return "python CANopen node thread ended"
-        return None
-
     def stop(self) -> dict[str, Any]:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-        self.bus.shutdown()
+        self._halt()
         n = self.node
         return {"tx_ok": int(n.tx_ok), "tx_failed": int(n.tx_failed),
                 "rx_frames": int(n.rx_frames), "rx_ignored": int(n.rx_ignored),

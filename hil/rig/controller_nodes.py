@@ -26,7 +26,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import can
 
 from ehss.codegen.build import STRICT_FLAGS, Flavor, build, build_executable
 from ehss.config import Config
@@ -35,6 +34,9 @@ from ehss.codegen.protocol import Codec
 from ehss.firmware.sources import LINUX, linux_sources, task_sources
 
 from .can_bus import BusSpec, open_bus
+from .canopen_node import CanopenPythonNode
+from .node_base import Node
+from .shim_thread import ShimThreadNode
 from .stdio_bridge import StdioBridge
 
 NODES = ("python", "native")
@@ -56,51 +58,18 @@ def build_native_node(gen: Path, cc: str = "gcc") -> Path:
     return build_executable("ehss-node", src, hdr, [*STRICT_FLAGS, "-O2"], cc=cc)
 
 
-class Node:
-    """A running controller node (base: the interface the host uses)."""
-
-    kind = ""
-
-    def start(self) -> None: ...
-
-    def alive(self) -> str | None:
-        """None while running, else why it stopped."""
-        return None
-
-    def stop(self) -> dict[str, Any]:
-        return {}
-
-
-class PythonNode(Node):
+class PythonNode(ShimThreadNode, Node):
     kind = "python"
+    thread_name = "python node"
 
     def __init__(self, cfg: Config, gen: Path, bus: BusSpec, *, compensator: bool,
                  lockstep: bool) -> None:
+        super().__init__(build_python_node(gen), bus)
         self.cfg, self.spec, self.lockstep = cfg, bus, lockstep
-        self.mod = build_python_node(gen)
-        self.ffi, self.lib = self.mod.ffi, self.mod.lib
         self.task = self.ffi.new("ehss_task_t *")
         self.lib.ehss_shim_reset()
         self.lib.ehss_task_init(self.task, 1 if compensator else 0)
         self.task.lockstep = 1 if lockstep else 0
-        self._stop = threading.Event()
-        self._err: str | None = None
-        self._thread: threading.Thread | None = None
-        self._buf = self.ffi.new("uint8_t[8]")
-        self._id = self.ffi.new("uint32_t *")
-        self._len = self.ffi.new("uint8_t *")
-        self.bus = open_bus(bus)
-
-    def start(self) -> None:
-        self._thread = threading.Thread(target=self._run, name="ehss-python-node", daemon=True)
-        self._thread.start()
-
-    def _flush(self) -> None:
-        lib = self.lib
-        while lib.ehss_shim_pop_tx(self._id, self._len, self._buf):
-            n = int(self._len[0])
-            self.bus.send(can.Message(arbitration_id=int(self._id[0]), is_extended_id=False,
-                                      data=bytes(self.ffi.buffer(self._buf, n))))
 
     def _run(self) -> None:
         lib, ffi = self.lib, self.ffi
@@ -129,18 +98,8 @@ class PythonNode(Node):
         except Exception as e:  # a bus failure ends the node; the host reports it
             self._err = f"python node: {type(e).__name__}: {e}"
 
-    def alive(self) -> str | None:
-        if self._err:
-            return self._err
-        if self._thread is not None and not self._thread.is_alive():
-            return "python node thread ended"
-        return None
-
     def stop(self) -> dict[str, Any]:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-        self.bus.shutdown()
+        self._halt()
         t = self.task
         return {k: int(getattr(t, k)) for k in (
             "steps", "rx_ok", "rx_rejected", "rx_lost", "rx_unpaired", "rx_ignored", "tx_ok",
@@ -253,7 +212,16 @@ class NativeNode(Node):
 
 def make_node(kind: str, cfg: Config, gen: Path, bus: BusSpec, *, compensator: bool,
               lockstep: bool, cpu: int | None = None) -> Node:
-    """The controller node ``kind``; ``cpu`` pins the native one (none: not pinned)."""
+    """The controller node ``kind`` of the config's CAN profile; ``cpu`` pins the native one
+    (none: not pinned). With ``can.profile = "cia408"`` the python node is the CANopen device
+    (:class:`~ehss.hil.rig.canopen_node.CanopenPythonNode`; its master sets the compensator and
+    its SYNCs are the periods)."""
+    if cfg.can.profile == "cia408" and kind in NODES:
+        if kind == "native":
+            # (the native CANopen node plugs in here, as NativeNode does for ehss)
+            raise EhssError("--node: got 'native' with can.profile = \"cia408\"; allowed: "
+                            "python (the native CANopen node is not built yet)")
+        return CanopenPythonNode(cfg, gen, bus)
     if kind == "python":
         if cpu is not None:
             raise EhssError(f"node cpu: got {cpu!r} with the python node; allowed: only with "

@@ -20,6 +20,10 @@ A real-time run in which the controller faulted before the injection (its Python
 starved on a loaded machine) says nothing of the injection: it is run again, at most
 :data:`ATTEMPTS` times, and the outcome says so.
 
+A config with ``can.profile = "cia408"`` runs the CANopen master's kinds instead
+(:mod:`ehss.hil.rig.canopen_faults`: lockstep, each judged by its plan there; the table adds the
+EMCYs heard and the CiA 408 state after the run).
+
 :func:`run_campaign` runs them and writes ``campaign.json`` and ``campaign.csv``.
 """
 
@@ -39,10 +43,13 @@ from ehss.codegen.design import design
 from ehss.codegen.golden import FAULT_P1_IMPLAUSIBLE
 from ehss.codegen.protocol import FAULT_SENSOR_TIMEOUT, FAULT_SETPOINT_TIMEOUT, FAULT_SUPPLY_LOSS
 from ehss.config import Config
+from ehss.config.errors import EhssError
 
 from .can_bus import parse_bus
 from .hil_run import HilResult, run_hil
 from ..sim.control_task import FAULT_NAMES
+from .canopen_faults import CANOPEN_FAULT_KINDS, judge as canopen_judge
+from .canopen_run import FAULT_NAMES as CANOPEN_FAULT_NAMES
 from .inject import FAULT_KINDS
 from ..sim.outputs import write_outputs
 from ..native.plant_faults import Injection
@@ -118,6 +125,8 @@ class Outcome:
     why: str
     attempts: int             # runs it took (a run the rig faulted before the injection in
     rig_fault: bool           # says nothing of the injection, and is repeated)
+    emcy: str | None = None           # cia408: the EMCY codes heard
+    device_state: str | None = None   # cia408: the CiA 408 state read after the run
 
 
 def _supply_min_pa(cfg: Config) -> float:
@@ -255,6 +264,10 @@ def run_campaign(cfg: Config, sc: Scenario, *, bus: str | None, nodes: Sequence[
     campaign.json / campaign.csv into OUT. ``progress(kind, node)`` is called before each."""
     from ehss.codegen.protocol import Codec
 
+    if cfg.can.profile == "cia408":
+        return _canopen_campaign(cfg, sc, bus=bus, nodes=nodes, out_dir=out_dir,
+                                 kinds=kinds, plant=plant, peer_timeout_s=peer_timeout_s,
+                                 progress=progress)
     T = cfg.controller.sample_period_s
     short = sc.with_(settle_s=SETTLE_S, periods=RUN_S * sc.frequency_hz)
     n_settle = int(round(SETTLE_S / T))
@@ -283,6 +296,10 @@ def run_campaign(cfg: Config, sc: Scenario, *, bus: str | None, nodes: Sequence[
                     break
             write_outputs(d, [r.record], cfg=cfg, plots=False)
             outcomes.append(outcome)
+    return _write_campaign(out_dir, outcomes)
+
+
+def _write_campaign(out_dir: Path, outcomes: list[Outcome]) -> list[Outcome]:
     rows = [asdict(o) for o in outcomes]
     (out_dir / "campaign.json").write_text(json.dumps(rows, indent=2) + "\n")
     with (out_dir / "campaign.csv").open("w", newline="") as fh:
@@ -290,3 +307,43 @@ def run_campaign(cfg: Config, sc: Scenario, *, bus: str | None, nodes: Sequence[
         w.writeheader()
         w.writerows(rows)
     return outcomes
+
+
+def _canopen_campaign(cfg: Config, sc: Scenario, *, bus: str | None, nodes: Sequence[str],
+                      out_dir: Path, kinds: Sequence[str], plant: str,
+                      peer_timeout_s: float | None, progress: Any) -> list[Outcome]:
+    """The cia408 profile's rows (:mod:`ehss.hil.rig.canopen_faults`): each kind as a short
+    lockstep run, the fault :data:`INJECT_AFTER` periods after the settling."""
+    bad = [k for k in kinds if k not in CANOPEN_FAULT_KINDS]
+    if bad:
+        raise EhssError(f"--kind: got {bad[0]!r} with can.profile = \"cia408\"; allowed: "
+                        f"{', '.join(CANOPEN_FAULT_KINDS)}")
+    T = cfg.controller.sample_period_s
+    short = sc.with_(settle_s=SETTLE_S, periods=RUN_S * sc.frequency_hz)
+    at = int(round(SETTLE_S / T)) + INJECT_AFTER
+    outcomes = []
+    for kind in kinds:
+        for node in nodes:
+            if progress is not None:
+                progress(kind, node)
+            run_bus = bus or f"virtual:ehss-faults-{os.getpid()}-{kind}-{node}"
+            d = out_dir / kind / node
+            try:
+                r = run_hil(cfg, short, bus=run_bus, node=node, compensator=True,
+                            mode="lockstep", out_dir=d, plant=plant,
+                            peer_timeout_s=peer_timeout_s, inject=(Injection(kind, at),))
+            except PeerLost as e:
+                if getattr(e, "result", None) is None:
+                    raise
+                r = e.result
+            write_outputs(d, [r.record], cfg=cfg, plots=False)
+            row = canopen_judge(kind, r.record.summary, at, cfg.can.timeout_periods)
+            outcomes.append(Outcome(kind=kind, node=node, mode="lockstep",
+                                    expected=("none" if row["expected"] == "none" else
+                                              f"{row['expected']} "
+                                              f"{CANOPEN_FAULT_NAMES[int(row['expected'])]}"),
+                                    log_complete=r.log_path.is_file(), attempts=1,
+                                    rig_fault=False,
+                                    **{k: v for k, v in row.items() if k != "expected"}))
+    return _write_campaign(out_dir, outcomes)
+

@@ -35,17 +35,14 @@ none of the others (:data:`ehss.hil.sim.records.REALTIME_KEYS`).
 
 from __future__ import annotations
 
-import contextlib
-import dataclasses
 import os
 import shutil
-import signal
 import socket
 import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -57,6 +54,7 @@ from ehss.codegen.protocol import Codec
 from .can_bus import open_bus, parse_bus, with_bitrate
 from .can_log import CanLog
 from .bus_master import Host
+from .hil_result import HilResult, Interrupted, default_peer_timeout
 from .inject import HostInjector, check_injections, kill_node, plant_share
 from .controller_nodes import NODES, make_node
 from ..sim.outputs import run_dir_name, write_outputs
@@ -110,53 +108,6 @@ def _deep_rcvbuf(bus: Any) -> None:
             pass
 
 
-def default_peer_timeout() -> float:
-    """Seconds without an answer that mean a lost peer (longer inside the slow VM)."""
-    env = os.environ.get("EHSS_PEER_TIMEOUT_S")
-    if env:
-        return float(env)
-    return 30.0 if os.environ.get("EHSS_IN_VM") else 5.0
-
-
-@dataclasses.dataclass
-class HilResult:
-    """One run over CAN: its record, its candump log and the plant's and node's counters."""
-
-    record: Record
-    log_path: Path
-    plant: dict[str, Any]
-    node: dict[str, Any]
-
-
-class Interrupted(BaseException):
-    """SIGINT or SIGTERM ended the run (raised in the main thread by
-    :func:`signals_end_the_run`'s handler); ``result`` is the run so far, once recorded."""
-
-    def __init__(self, signum: int) -> None:
-        self.signum = signum
-        self.name = signal.Signals(signum).name
-        self.result: HilResult | None = None
-        super().__init__(f"interrupted by {self.name}")
-
-
-@contextlib.contextmanager
-def signals_end_the_run() -> Iterator[None]:
-    """While inside: SIGINT and SIGTERM raise :class:`Interrupted` in the main thread (once;
-    a second signal during the clean-up is ignored), so the run ends its peers at once,
-    flushes its log and writes what it recorded, marked incomplete."""
-    def handler(signum: int, frame: Any) -> None:
-        for s in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(s, signal.SIG_IGN)
-        raise Interrupted(signum)
-
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
 def _end_peers(peer: PlantPeer | None, ctrl: Any, at_once: bool,
                plant_left_s: float | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
     """Stop the plant and the node after a failed or interrupted run; their counters where
@@ -199,6 +150,11 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
                         "with --plant python (the native plant holds a constant load)")
     if mode not in MODES:
         raise EhssError(f"--mode: got {mode!r}; allowed: {', '.join(MODES)}")
+    if cfg.can.profile == "cia408":
+        from .canopen_run import run_canopen     # (it builds on this module)
+        return run_canopen(cfg, sc, bus=bus, node=node, compensator=compensator, mode=mode,
+                           out_dir=out_dir, peer_timeout_s=peer_timeout_s, plant=plant,
+                           plant_cpu=plant_cpu, log_format=log_format, inject=inject)
     if node not in NODES:
         raise EhssError(f"--node: got {node!r}; allowed: {', '.join(NODES)}")
     if plant not in PLANTS:
@@ -349,7 +305,7 @@ def _record(sc: Scenario, compensator: bool, bus: str, node: str, mode: str, tot
     expected = total - int(round(sc.settle_s / host.T)) - host.skipped
     lat50, lat99 = plant_res.get("latency_us_p50"), plant_res.get("latency_us_p99")
     summ = loop_summary(
-        sc, compensator, "fixed", cols, bus=bus, node=node,
+        sc, compensator, "fixed", cols, bus=bus, node=node, profile="ehss",
         frames_sent=sent, frames_received=received, frames_rejected=rejected,
         frames_lost=sent - received - rejected,
         deadline_misses=int(plant_res.get("deadline_misses") or 0),

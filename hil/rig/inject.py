@@ -3,7 +3,9 @@
 PERIOD is the control period of the run counted from its first one (settling included), the
 period the plant counts. The kinds are the plant's (:data:`ehss.hil.native.plant_faults.
 PLANT_FAULT_KINDS`: the plant corrupts its own frames or its own supply) and the host's
-(:data:`HOST_FAULT_KINDS`, applied here by :class:`HostInjector`):
+(:data:`HOST_FAULT_KINDS`, applied here by :class:`HostInjector`); a config with
+``can.profile = "cia408"`` has the CANopen master's kinds instead
+(:data:`ehss.hil.rig.canopen_faults.CANOPEN_FAULT_KINDS`):
 
 * ``setpoint-loss``: the host sends no setpoint from PERIOD on (real time only: in lockstep the
   plant waits for every setpoint);
@@ -25,6 +27,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 from ehss.config.errors import EhssError
 
+from .canopen_faults import CANOPEN_FAULT_KINDS
 from ..native.plant_faults import PLANT_FAULT_KINDS, Injection
 
 if TYPE_CHECKING:       # the CLI imports this module for --inject: no cantools at start-up
@@ -33,6 +36,8 @@ if TYPE_CHECKING:       # the CLI imports this module for --inject: no cantools 
 HOST_FAULT_KINDS = ("setpoint-loss", "plant-death", "controller-death", "flood-unknown",
                     "flood-bad")
 FAULT_KINDS = PLANT_FAULT_KINDS + HOST_FAULT_KINDS
+# what --inject takes: the ehss profile's kinds and the cia408 profile's (each run checks its own)
+INJECT_KINDS = FAULT_KINDS + CANOPEN_FAULT_KINDS
 REALTIME_ONLY = ("setpoint-loss",)
 FLOOD_FRAMES = 200
 
@@ -43,10 +48,10 @@ def parse_injections(text: str) -> tuple[Injection, ...]:
     out = []
     for item in text.split(","):
         kind, at, period = item.strip().partition("@")
-        if kind not in FAULT_KINDS or not at:
+        if kind not in INJECT_KINDS or not at:
             raise argparse.ArgumentTypeError(
                 f"got {item.strip()!r}; allowed: KIND@PERIOD with KIND one of "
-                f"{', '.join(FAULT_KINDS)}")
+                f"{', '.join(INJECT_KINDS)}")
         try:
             p = int(period)
         except ValueError:
@@ -62,6 +67,10 @@ def parse_injections(text: str) -> tuple[Injection, ...]:
 def check_injections(injections: Sequence[Injection], total: int, mode: str) -> None:
     """Each period within the run's ``total`` periods, each kind possible in ``mode``."""
     for inj in injections:
+        if inj.kind not in FAULT_KINDS:
+            raise EhssError(f"--inject: got {inj.kind}@{inj.period} with can.profile = "
+                            f"\"ehss\"; allowed: {', '.join(FAULT_KINDS)} (the others are the "
+                            "cia408 profile's)")
         if inj.period >= total:
             raise EhssError(f"--inject: got {inj.kind}@{inj.period}; allowed: a period "
                             f"0..{total - 1} (this run has {total} control periods)")

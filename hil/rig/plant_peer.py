@@ -1,7 +1,9 @@
 """The plant as a peer of a CAN run: a thread of the host, a process of its own, or the native
 plant executable.
 
-The Python plant (``plant="python"``): on python-can's ``virtual`` bus every party must share
+The Python plant (``plant="python"``; :func:`plant_node`: the EHSS_* frames'
+:class:`~ehss.hil.rig.plant_on_bus.PlantNode`, or with ``can.profile = "cia408"`` the PDOs'
+:class:`~ehss.hil.rig.pdo_plant.PdoPlant`): on python-can's ``virtual`` bus every party must share
 the host's process, so :class:`PlantPeer` runs the :class:`~ehss.hil.rig.plant_on_bus.PlantNode` in
 a thread; on the other buses it starts this module as a process::
 
@@ -39,10 +41,26 @@ from ehss.config.errors import EhssError
 from .can_bus import BusSpec, parse_bus
 from .native_plant_peer import NativePlant
 from ..native.plant_faults import Injection, check_for, from_spec, to_spec
+from .pdo_plant import PdoPlant
 from .plant_on_bus import PlantNode
 from ..sim.scenarios import Scenario
 
 PLANTS = ("python", "native")
+
+
+def plant_node(cfg: Config, sc: Scenario, bus: BusSpec, *, peer_timeout_s: float,
+               inject: Sequence[Injection] = ()) -> PlantNode | PdoPlant:
+    """The Python plant of the config's CAN profile: EHSS_* frames or the CANopen PDOs."""
+    cls = PdoPlant if cfg.can.profile == "cia408" else PlantNode
+    return cls(cfg, sc, bus, peer_timeout_s=peer_timeout_s, inject=inject)
+
+
+def check_plant(cfg: Config, plant: str) -> None:
+    """An EhssError where ``plant`` cannot run the config's CAN profile."""
+    if plant == "native" and cfg.can.profile == "cia408":
+        # (the native plant's PDOs plug in here, through NativePlant as for ehss)
+        raise EhssError("--plant: got 'native' with can.profile = \"cia408\"; allowed: "
+                        "python (the native plant does not speak the PDOs yet)")
 
 
 def spec_dict(cfg: Config, sc: Scenario, bus: BusSpec, mode: str, steps: int,
@@ -69,6 +87,7 @@ class PlantPeer:
         if cpu is not None and plant != "native":
             raise EhssError(f"--plant-cpu: got {cpu!r} with --plant {plant}; allowed: only "
                             "with --plant native")
+        check_plant(cfg, plant)
         self.kind = plant
         inject = tuple(inject)
         check_for(cfg, inject)
@@ -96,7 +115,7 @@ class PlantPeer:
                 self.proc.wait()
                 raise EhssError(f"plant process did not start: {err.strip() or line}")
         else:
-            self.node = PlantNode(cfg, sc, bus, peer_timeout_s=peer_timeout_s, inject=inject)
+            self.node = plant_node(cfg, sc, bus, peer_timeout_s=peer_timeout_s, inject=inject)
             self.thread = threading.Thread(
                 target=self.node.run, args=(mode, steps, duration_s), name="ehss-plant",
                 daemon=True)
@@ -173,8 +192,9 @@ def main(argv: list[str] | None = None) -> int:
     sc_kw: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in scd.items()}
     sc = Scenario(**sc_kw)
     try:
-        node = PlantNode(cfg, sc, parse_bus(spec["bus"]), peer_timeout_s=spec["peer_timeout_s"],
-                         inject=from_spec(spec.get("inject", ())))
+        node = plant_node(cfg, sc, parse_bus(spec["bus"]),
+                          peer_timeout_s=spec["peer_timeout_s"],
+                          inject=from_spec(spec.get("inject", ())))
     except EhssError as e:
         print(f"plant: {e}", file=sys.stderr)
         return 2

@@ -13,9 +13,10 @@
 4. 0x1006 communication cycle period 0 (a lockstep period takes whatever wall time it takes,
    so SYNC is not monitored against the clock), 0x2102 the run's compensator setting, 0x6042
    device mode 1 (set-point via the bus), 0x6043 control mode 8 (axis position control);
-5. its own heartbeat started (every :func:`heartbeat_period_s`) and 0x1016 set to consume it:
-   the master's node ID ``can.master_node_id`` and ``can.master_heartbeat_ms`` (when 0,
-   :data:`DEFAULT_CONSUMER_MS`);
+5. 0x1016 set to consume the master's heartbeat (its node ID ``can.master_node_id`` and
+   ``can.master_heartbeat_ms``; when 0, :data:`DEFAULT_CONSUMER_MS`), then that heartbeat
+   started (every :func:`heartbeat_period_s`; the device monitors it from the first one it
+   hears);
 6. NMT start, then the CiA 408 device state machine by the control word 0x6040: D (DISABLED),
    D H (HOLD), D H M (ACTIVE, closed-loop axis position control), each state read back from
    0x6041.
@@ -194,10 +195,12 @@ class CanopenMaster:
             self._sdo_write(0x2102, None, 1 if compensator else 0)
             self._sdo_write(0x6042, None, DEVICE_MODE_BUS)
             self._sdo_write(0x6043, None, CONTROL_MODE_AXIS_POSITION)
+            # the consumer first, then the heartbeat: the device monitors from the first one
+            # it hears after 0x1016 was written
+            self._sdo_write(0x1016, 1, (self.cfg.can.master_node_id << 16) | self.consumer_ms)
             self.heartbeat = self.net.send_periodic(
                 0x700 + self.cfg.can.master_node_id, bytes([NMT_OPERATIONAL]),
                 heartbeat_period_s(self.consumer_ms))
-            self._sdo_write(0x1016, 1, (self.cfg.can.master_node_id << 16) | self.consumer_ms)
             self.node.nmt.state = "OPERATIONAL"
             self.sent += 1
             for cw, want, name in STATE_WAY:

@@ -19,9 +19,7 @@ import threading
 from typing import Any
 
 from ehss.codegen.cache import generated_dir
-from ehss.config.errors import EhssError
 from ehss.hil.rig.can_bus import default_bus, parse_bus, with_bitrate
-from ehss.hil.rig.canopen_node import CanopenPythonNode
 from ehss.hil.rig.controller_nodes import NODES, make_node
 
 from .console import ui_of
@@ -47,15 +45,9 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args)
     spec = with_bitrate(parse_bus(args.bus or default_bus()), cfg.firmware.can_bitrate)
     gen = generated_dir(cfg)
-    node: Any
-    if cfg.can.profile == "cia408":
-        if args.node != "python":
-            raise EhssError("--node: got 'native' with can.profile = \"cia408\"; allowed: "
-                            "python (the native CANopen node is not built; docs/canopen.md)")
-        node = CanopenPythonNode(cfg, gen, spec)
-    else:
-        node = make_node(args.node, cfg, gen, spec, compensator=cfg.controller.compensator,
-                         lockstep=False)
+    # (with can.profile = "cia408" the CANopen device; make_node refuses what is not built)
+    node = make_node(args.node, cfg, gen, spec, compensator=cfg.controller.compensator,
+                     lockstep=False)
     stop = threading.Event()
     got: list[str] = []
 

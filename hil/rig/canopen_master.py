@@ -103,7 +103,7 @@ class CanopenMaster:
         self.frames: queue.Queue[tuple[int, bytes]] = queue.Queue()
         self.emcy: list[Emcy] = []
         self.sent = 0                   # PDOs, SYNCs, NMT and SDO requests of the run
-        self.received = 0               # frames the master took for a period
+        self.received = 0               # the device's TPDOs the master took for a period
         self.period_no = 0
         self.heartbeat: Any = None
         self.compensator = True
@@ -151,7 +151,7 @@ class CanopenMaster:
                     self.held.setdefault(cob, []).append(data)
                 else:
                     got[cob] = data
-                self.received += 1
+                self.received += cob in self.output_cobs
         return got
 
     def wait_emcy(self, code: int, timeout_s: float) -> bool:

@@ -206,8 +206,10 @@ def _record(cfg: Config, sc: Scenario, compensator: bool, bus: str, node: str, t
     expected = total - int(round(sc.settle_s / cfg.controller.sample_period_s))
     sent = (master.sent + int(plant_res.get("frames_sent") or 0)
             + int(node_res.get("tx_ok") or 0))
-    received = (master.received + int(plant_res.get("commands_accepted") or 0)
-                + int(node_res.get("rx_frames") or 0) - int(node_res.get("rx_ignored") or 0))
+    # received: what the device took (PDOs, SYNC, SDO, NMT, heartbeat) and the TPDOs the
+    # master read (the plant reads TPDO1 too: one receiver counted per frame)
+    received = (master.received + int(node_res.get("rx_frames") or 0)
+                - int(node_res.get("rx_ignored") or 0))
     rejected = sum(1 for e in master.emcy if e.code in (0x8210, 0x8220))
     summ = loop_summary(
         sc, compensator, "fixed", cols, bus=bus, node=node, profile="cia408",

@@ -23,6 +23,8 @@ from ehss.hil.rig.can_bus import parse_bus
 from ehss.hil.rig.canopen_faults import CANOPEN_FAULT_KINDS, judge
 from ehss.hil.rig.canopen_master import CanopenMaster
 from ehss.hil.rig.canopen_node import CanopenPythonNode
+from ehss.hil.rig.fault_campaign import run_campaign
+from ehss.hil.rig.hil_result import HilResult
 from ehss.hil.rig.hil_run import run_hil
 from ehss.hil.sim.records import LOOP_COLUMNS
 from ehss.hil.sim.scenarios import Scenario, load
@@ -46,16 +48,18 @@ def short(bench_cfg: config.Config) -> Scenario:
     return load("sine-heavy-load", bench_cfg.cylinder.stroke).with_(settle_s=0.03, periods=0.08)
 
 
-def _run(cfg: config.Config, sc: Scenario, out: Path, **kw: object) -> object:
-    return run_hil(cfg, sc, bus=f"virtual:cia408-{next(_bus)}", out_dir=out, **kw)  # type: ignore[arg-type]
+def _run(cfg: config.Config, sc: Scenario, out: Path, *, compensator: bool = True,
+         inject: tuple[Injection, ...] = ()) -> HilResult:
+    return run_hil(cfg, sc, bus=f"virtual:cia408-{next(_bus)}", out_dir=out,
+                   compensator=compensator, inject=inject)
 
 
 @pytest.mark.parametrize("compensator", [True, False])
 def test_lockstep_equals_the_ehss_profile_bit_for_bit(bench_cfg: config.Config,
                                                       co_cfg: config.Config, short: Scenario,
                                                       tmp_path: Path, compensator: bool) -> None:
-    ehss = _run(bench_cfg, short, tmp_path / "ehss", compensator=compensator).record  # type: ignore[attr-defined]
-    co = _run(co_cfg, short, tmp_path / "co", compensator=compensator).record  # type: ignore[attr-defined]
+    ehss = _run(bench_cfg, short, tmp_path / "ehss", compensator=compensator).record
+    co = _run(co_cfg, short, tmp_path / "co", compensator=compensator).record
     assert ehss.summary["profile"] == "ehss" and co.summary["profile"] == "cia408"
     assert co.summary["complete"] and co.summary["faults"] == []
     assert len(co.columns["t_s"]) == len(ehss.columns["t_s"]) > 100
@@ -122,7 +126,7 @@ def test_each_fault_kind_ends_as_its_plan_says(co_cfg: config.Config, short: Sce
                                                tmp_path: Path, kind: str) -> None:
     at = 40
     t0 = time.monotonic()
-    r = _run(co_cfg, short, tmp_path, inject=(Injection(kind, at),)).record  # type: ignore[attr-defined]
+    r = _run(co_cfg, short, tmp_path, inject=(Injection(kind, at),)).record
     row = judge(kind, r.summary, at, co_cfg.can.timeout_periods)
     assert row["ok"], (row["why"], time.monotonic() - t0)
     if kind == "sdo-read-only":
@@ -135,3 +139,19 @@ def test_each_fault_kind_ends_as_its_plan_says(co_cfg: config.Config, short: Sce
         safe = r.summary["canopen"]["safe_period"] - n_settle
         assert np.all(r.columns["u_cmd"][safe:] == 0) and np.all(r.columns["fault"][safe:] > 0)
         assert np.all(r.columns["fault"][:max(at - n_settle, 0)] == 0)
+
+
+def test_the_campaign_tabulates_the_emcy_and_the_408_state(co_cfg: config.Config,
+                                                           bench_cfg: config.Config,
+                                                           tmp_path: Path) -> None:
+    sc = load("sine-heavy-load", bench_cfg.cylinder.stroke)
+    (o,) = run_campaign(co_cfg, sc, bus=None, nodes=("python",), out_dir=tmp_path,
+                        kinds=("wrong-pdo-length",))
+    assert o.ok, o.why
+    assert (o.emcy, o.device_state, o.expected) == ("0x8210 0x8251", "FAULT_DISABLED",
+                                                    "5 setpoint timeout")
+    assert o.periods_to_safe == o.detectable_after == co_cfg.can.timeout_periods
+    assert (tmp_path / "campaign.csv").read_text().splitlines()[0].endswith("emcy,device_state")
+    with pytest.raises(EhssError, match="--kind: got 'bad-crc' with can.profile"):
+        run_campaign(co_cfg, sc, bus=None, nodes=("python",), out_dir=tmp_path,
+                     kinds=("bad-crc",))

@@ -10,6 +10,9 @@ the controller node (``python`` or ``native``; see
   :func:`ehss.hil.sim.loop_stepped.simulate` without CAN;
 * realtime: setpoints on the wall clock; the plant sends its sensors on the wall clock too.
 
+A config with ``can.profile = "cia408"`` is run by :func:`ehss.hil.rig.canopen_run.run_canopen`
+instead (the host as the device's CANopen master; docs/canopen.md).
+
 Every frame on the bus goes to the CAN log (:mod:`ehss.hil.rig.can_log`: can.log, .asc or .blf,
 on its own Bus instance). The rows the host decoded make the record; :func:`run_many` writes
 ``run.csv``, ``summary.json`` and the plots with :func:`ehss.hil.sim.outputs.write_outputs`. A peer

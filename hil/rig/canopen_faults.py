@@ -23,7 +23,6 @@ waits for the EMCYs the device detects on the wall clock, so every row is determ
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Sequence
 
@@ -43,9 +42,9 @@ STATE_FAULT = "FAULT_DISABLED"
 @dataclass(frozen=True)
 class CanopenPlan:
     """What a kind must give: ``code`` the latched fault (None: none), ``emcy`` the EMCY
-    codes that must be heard, ``detect`` periods after the injection the device can detect
-    it (timeout_periods, or 0 for the faults the master waits out), ``abort`` the SDO abort
-    expected."""
+    codes that must be heard, ``detect_after_timeout`` whether the device can detect it only
+    ``can.timeout_periods`` periods after the injection (else in the period itself: the
+    master waits for the detection), ``abort`` the SDO abort expected."""
 
     code: int | None
     emcy: tuple[int, ...]
@@ -71,17 +70,6 @@ def check_canopen_injections(injections: Sequence["Injection"], total: int) -> N
         if inj.period >= total:
             raise EhssError(f"--inject: got {inj.kind}@{inj.period}; allowed: a period "
                             f"0..{total - 1} (this run has {total} control periods)")
-
-
-def kinds_type(known: Sequence[str]) -> Any:
-    """argparse ``type=`` helper: a comma list of kinds of ``known``."""
-    def parse(text: str) -> tuple[str, ...]:
-        kinds = tuple(k.strip() for k in text.split(","))
-        bad = [k for k in kinds if k not in known]
-        if bad:
-            raise argparse.ArgumentTypeError(f"got {bad[0]!r}; allowed: {', '.join(known)}")
-        return kinds
-    return parse
 
 
 class CanopenInjector:
@@ -128,7 +116,7 @@ class CanopenInjector:
             index, value = READ_ONLY_TARGET
             code = None
             try:
-                master._sdo_write(index, None, value)
+                master.sdo_write(index, None, value)
             except canopen.SdoAbortedError as e:
                 code = int(e.code)
             self.aborts.append({"index": index, "code": code, "period": j})
@@ -139,13 +127,13 @@ class CanopenInjector:
         if not self._due("sync-lost", j):
             return False
         self.fired["sync-lost"] = j
-        master._sdo_write(0x1006, None, self.period_us)
+        master.sdo_write(0x1006, None, self.period_us)
         return True
 
     def release_sync(self, master: "CanopenMaster", timeout_periods: int) -> None:
         if not master.wait_emcy(0x8100, timeout_periods * self.period_us / 1e6 + self.wait_s):
             self.waits_missed.append("no EMCY 0x8100 after SYNC stopped")
-        master._sdo_write(0x1006, None, 0)
+        master.sdo_write(0x1006, None, 0)
 
 
 def judge(kind: str, summary: dict[str, Any], at: int, timeout_periods: int) -> dict[str, Any]:

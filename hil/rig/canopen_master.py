@@ -169,12 +169,14 @@ class CanopenMaster:
                 self.held.setdefault(cob, []).append(data)
         return True
 
-    def _sdo_write(self, index: int, sub: int | None, value: int) -> None:
+    def sdo_write(self, index: int, sub: int | None, value: int) -> None:
+        """An SDO download of ``value`` (SdoAbortedError: the device's abort)."""
         obj = self.node.sdo[index] if sub is None else self.node.sdo[index][sub]
         obj.raw = value
         self.sent += 1
 
-    def _sdo_read(self, index: int, sub: int | None = None) -> Any:
+    def sdo_read(self, index: int, sub: int | None = None) -> Any:
+        """An SDO upload, decoded by the EDS's data type."""
         obj = self.node.sdo[index] if sub is None else self.node.sdo[index][sub]
         self.sent += 1
         return obj.raw
@@ -191,21 +193,21 @@ class CanopenMaster:
                     m.read(from_od=True)
                     m.save()
                     self.sent += 4 + len(m.map)
-            self._sdo_write(0x1006, None, 0)
-            self._sdo_write(0x2102, None, 1 if compensator else 0)
-            self._sdo_write(0x6042, None, DEVICE_MODE_BUS)
-            self._sdo_write(0x6043, None, CONTROL_MODE_AXIS_POSITION)
+            self.sdo_write(0x1006, None, 0)
+            self.sdo_write(0x2102, None, 1 if compensator else 0)
+            self.sdo_write(0x6042, None, DEVICE_MODE_BUS)
+            self.sdo_write(0x6043, None, CONTROL_MODE_AXIS_POSITION)
             # the consumer first, then the heartbeat: the device monitors from the first one
             # it hears after 0x1016 was written
-            self._sdo_write(0x1016, 1, (self.cfg.can.master_node_id << 16) | self.consumer_ms)
+            self.sdo_write(0x1016, 1, (self.cfg.can.master_node_id << 16) | self.consumer_ms)
             self.heartbeat = self.net.send_periodic(
                 0x700 + self.cfg.can.master_node_id, bytes([NMT_OPERATIONAL]),
                 heartbeat_period_s(self.consumer_ms))
             self.node.nmt.state = "OPERATIONAL"
             self.sent += 1
             for cw, want, name in STATE_WAY:
-                self._sdo_write(0x6040, None, cw)
-                got = int(self._sdo_read(0x6041))
+                self.sdo_write(0x6040, None, cw)
+                got = int(self.sdo_read(0x6041))
                 if got & 0xF != want:
                     raise EhssError(f"hil: the CANopen device did not reach {name} with control "
                                     f"word 0x{cw:X}: status word 0x{got:04X} "
@@ -228,7 +230,7 @@ class CanopenMaster:
                 return
 
     def _check_identity(self) -> dict[str, Any]:
-        dtype = int(self._sdo_read(0x1000))
+        dtype = int(self.sdo_read(0x1000))
         if dtype & 0xFFFF != DEVICE_PROFILE:
             raise EhssError(f"hil: the CANopen device's 0x1000 device type is 0x{dtype:08X}; "
                             f"allowed: profile {DEVICE_PROFILE} in the low 16 bits")
@@ -236,7 +238,7 @@ class CanopenMaster:
         read = {}
         for sub, key in ((1, "vendor_id"), (2, "product_code"), (3, "revision"),
                          (4, "serial")):
-            got, want = int(self._sdo_read(0x1018, sub)), int(getattr(ident, key))
+            got, want = int(self.sdo_read(0x1018, sub)), int(getattr(ident, key))
             if got != want:
                 raise EhssError(f"can.identity.{key}: the device's 0x1018 sub {sub} is "
                                 f"0x{got:08X}, the config's 0x{want:08X}; allowed: the device "
@@ -313,11 +315,11 @@ class CanopenMaster:
     def device_state(self) -> dict[str, Any]:
         """The device's state by SDO at the end of a run (None where it no longer answers)."""
         try:
-            sw = int(self._sdo_read(0x6041))
+            sw = int(self.sdo_read(0x6041))
             return {"status_word": sw, "state": state_name(sw),
-                    "fault_code": int(self._sdo_read(0x2111)),
-                    "error_register": int(self._sdo_read(0x1001)),
-                    "valve_command": int(self._sdo_read(0x2110, 1))}
+                    "fault_code": int(self.sdo_read(0x2111)),
+                    "error_register": int(self.sdo_read(0x1001)),
+                    "valve_command": int(self.sdo_read(0x2110, 1))}
         except (canopen.SdoAbortedError, canopen.SdoCommunicationError):
             return {"status_word": None, "state": None, "fault_code": None,
                     "error_register": None, "valve_command": None}

@@ -25,7 +25,7 @@ import subprocess
 import threading
 import time
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 
 from ehss.codegen.build import STRICT_FLAGS, Flavor, build, build_executable
@@ -34,8 +34,10 @@ from ehss.config.errors import EhssError
 from ehss.codegen.protocol import Codec
 from ehss.firmware.sources import LINUX, linux_sources, task_sources
 
-from .can_bus import BusSpec, message, open_bus
+from .can_bus import BusSpec, open_bus
 from .canopen_node import CanopenPythonNode, build_canopen_native_node
+from .node_base import Node
+from .shim_thread import ShimThreadNode
 from .stdio_bridge import StdioBridge
 
 NODES = ("python", "native")
@@ -57,53 +59,19 @@ def build_native_node(gen: Path, cc: str = "gcc") -> Path:
     return build_executable("ehss-node", src, hdr, [*STRICT_FLAGS, "-O2"], cc=cc)
 
 
-class Node(Protocol):
-    """A running controller node (the interface the host uses; the CANopen device's hosts,
-    :mod:`ehss.hil.rig.canopen_node`, have it too)."""
-
-    kind: str = ""
-
-    def start(self) -> None: ...
-
-    def alive(self) -> str | None:
-        """None while running, else why it stopped."""
-        return None
-
-    def stop(self) -> dict[str, Any]:
-        return {}
-
-
-class PythonNode(Node):
+class PythonNode(ShimThreadNode, Node):
     kind = "python"
+    thread_name = "python node"
 
     def __init__(self, cfg: Config, gen: Path, bus: BusSpec, *, compensator: bool,
                  lockstep: bool) -> None:
+        super().__init__(build_python_node(gen), bus, fd=cfg.can.fd,
+                         brs=cfg.can.fd and cfg.can.data_bitrate != 0)
         self.cfg, self.spec, self.lockstep = cfg, bus, lockstep
-        self.mod = build_python_node(gen)
-        self.ffi, self.lib = self.mod.ffi, self.mod.lib
         self.task = self.ffi.new("ehss_task_t *")
         self.lib.ehss_shim_reset()
         self.lib.ehss_task_init(self.task, 1 if compensator else 0)
         self.task.lockstep = 1 if lockstep else 0
-        self._stop = threading.Event()
-        self._err: str | None = None
-        self._thread: threading.Thread | None = None
-        self._buf = self.ffi.new("uint8_t[64]")
-        self._fd = cfg.can.fd, cfg.can.fd and cfg.can.data_bitrate != 0
-        self._id = self.ffi.new("uint32_t *")
-        self._len = self.ffi.new("uint8_t *")
-        self.bus = open_bus(bus)
-
-    def start(self) -> None:
-        self._thread = threading.Thread(target=self._run, name="ehss-python-node", daemon=True)
-        self._thread.start()
-
-    def _flush(self) -> None:
-        lib = self.lib
-        while lib.ehss_shim_pop_tx(self._id, self._len, self._buf):
-            n = int(self._len[0])
-            self.bus.send(message(int(self._id[0]), bytes(self.ffi.buffer(self._buf, n)),
-                                  *self._fd))
 
     def _run(self) -> None:
         lib, ffi = self.lib, self.ffi
@@ -132,18 +100,8 @@ class PythonNode(Node):
         except Exception as e:  # a bus failure ends the node; the host reports it
             self._err = f"python node: {type(e).__name__}: {e}"
 
-    def alive(self) -> str | None:
-        if self._err:
-            return self._err
-        if self._thread is not None and not self._thread.is_alive():
-            return "python node thread ended"
-        return None
-
     def stop(self) -> dict[str, Any]:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-        self.bus.shutdown()
+        self._halt()
         t = self.task
         return {k: int(getattr(t, k)) for k in (
             "steps", "rx_ok", "rx_rejected", "rx_lost", "rx_unpaired", "rx_ignored", "tx_ok",
@@ -261,9 +219,11 @@ class NativeNode(Node):
 
 def make_node(kind: str, cfg: Config, gen: Path, bus: BusSpec, *, compensator: bool,
               lockstep: bool, cpu: int | None = None) -> Node:
-    """The controller node ``kind``; ``cpu`` pins the native one (none: not pinned). With
-    ``can.profile = "cia408"`` the CANopen device (:mod:`ehss.hil.rig.canopen_node`), whose
-    lockstep is its master's SYNC, ``compensator`` the value of 0x2102 after boot."""
+    """The controller node ``kind`` of the config's CAN profile; ``cpu`` pins the native one
+    (none: not pinned). With ``can.profile = "cia408"`` the CANopen device
+    (:mod:`ehss.hil.rig.canopen_node`, the native one :class:`NativeNode` over
+    firmware/linux/main_canopen.c), whose lockstep is its master's SYNC, ``compensator`` the
+    value of 0x2102 after boot."""
     if kind == "python":
         if cpu is not None:
             raise EhssError(f"node cpu: got {cpu!r} with the python node; allowed: only with "

@@ -29,7 +29,9 @@ from ehss.hil.rig.hil_run import run_hil
 from ehss.hil.sim.records import LOOP_COLUMNS
 from ehss.hil.sim.scenarios import Scenario, load
 
-from .conftest import CONFIGS
+from .conftest import CONFIGS, EXAMPLES
+
+CIA408 = EXAMPLES / "bench-cia408.toml"
 
 _bus = itertools.count()
 
@@ -49,17 +51,22 @@ def short(bench_cfg: config.Config) -> Scenario:
 
 
 def _run(cfg: config.Config, sc: Scenario, out: Path, *, compensator: bool = True,
-         inject: tuple[Injection, ...] = ()) -> HilResult:
+         inject: tuple[Injection, ...] = (), node: str = "python",
+         plant: str = "python") -> HilResult:
     return run_hil(cfg, sc, bus=f"virtual:cia408-{next(_bus)}", out_dir=out,
-                   compensator=compensator, inject=inject)
+                   compensator=compensator, inject=inject, node=node, plant=plant)
 
 
-@pytest.mark.parametrize("compensator", [True, False])
+@pytest.mark.parametrize("compensator, node, plant", [
+    (True, "python", "python"), (False, "python", "python"), (True, "native", "python"),
+    (True, "python", "native"), (False, "native", "native")])
 def test_lockstep_equals_the_ehss_profile_bit_for_bit(bench_cfg: config.Config,
                                                       co_cfg: config.Config, short: Scenario,
-                                                      tmp_path: Path, compensator: bool) -> None:
+                                                      tmp_path: Path, compensator: bool,
+                                                      node: str, plant: str) -> None:
     ehss = _run(bench_cfg, short, tmp_path / "ehss", compensator=compensator).record
-    co = _run(co_cfg, short, tmp_path / "co", compensator=compensator).record
+    co = _run(co_cfg, short, tmp_path / "co", compensator=compensator, node=node,
+              plant=plant).record
     assert ehss.summary["profile"] == "ehss" and co.summary["profile"] == "cia408"
     assert co.summary["complete"] and co.summary["faults"] == []
     assert len(co.columns["t_s"]) == len(ehss.columns["t_s"]) > 100
@@ -87,25 +94,17 @@ def test_the_master_refuses_a_device_of_another_identity(co_cfg: config.Config) 
         device.stop()
 
 
-def _cia408_file(tmp_path: Path) -> Path:
-    p = tmp_path / "co.toml"
-    p.write_text(CONFIGS["bench"].read_text() + '\n[can]\nprofile = "cia408"\n')
-    return p
-
-
 @pytest.mark.parametrize("args, fragment", [
     (["--profile", "ehss"], "--profile: got 'ehss' but the config's can.profile is 'cia408'"),
-    (["--node", "native"], "--node: got 'native' with can.profile = \"cia408\""),
-    (["--plant", "native"], "--plant: got 'native' with can.profile = \"cia408\""),
+    (["--plant", "native", "--inject", "setpoint-late@5"],
+     "--inject: with --plant native and can.profile = \"cia408\""),
     (["--mode", "realtime"], "--mode: got 'realtime' with can.profile = \"cia408\""),
     (["--inject", "bad-crc@5"], "--inject: got bad-crc@5 with can.profile = \"cia408\""),
 ])
 def test_what_the_profile_cannot_run_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                                  args: list[str], fragment: str) -> None:
-    if "[can]" in CONFIGS["bench"].read_text():
-        pytest.skip("the bench config has its own [can] table")
     out = tmp_path / "out"
-    rc = main(["hil", "sine-heavy-load", "--config", str(_cia408_file(tmp_path)), "--bus",
+    rc = main(["hil", "sine-heavy-load", "--config", str(CIA408), "--bus",
                "virtual:cia408-cli", "-o", str(out), *args])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and fragment in err[0]

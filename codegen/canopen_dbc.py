@@ -18,6 +18,7 @@ from ehss.config.canopen import PDO_DEFAULTS, PROCESS_BY_NAME, ProcessObject
 from ehss.config.cross_checks import pdo_cob_id, pdo_map
 
 from .dbc import _LENGTH_UNITS, _PRESSURE_UNITS, _tidy, _unit_scale, banner
+from .dbc import render_dbc as ehss_dbc
 from .qformat import Q15_ONE
 
 ECU_MASTER, ECU_PLANT, ECU_DEVICE = "Master", "Plant", "Controller"
@@ -119,3 +120,9 @@ def build_database(cfg: Config) -> Any:
 
 def render_dbc(cfg: Config) -> str:
     return build_database(cfg).as_dbc_string().replace("\r\n", "\n")
+
+
+def profile_dbc(cfg: Config) -> str:
+    """The text of ehss.dbc for ``cfg``'s profile: the CANopen device's frames for ``cia408``,
+    the EHSS_* frames (:func:`ehss.codegen.dbc.render_dbc`) for ``ehss``."""
+    return render_dbc(cfg) if cfg.can.profile == "cia408" else ehss_dbc(cfg)

@@ -25,7 +25,7 @@ def generate(cfg: Config, d: Design | None = None) -> dict[str, str]:
         files = render(d, can=canopen_od.manifest_entry(cfg))
         files.update(canopen_od.render_files(cfg, d, objs))
         files[canopen_eds.EDS_FILE] = canopen_eds.render_eds(cfg, d, objs)
-        files["ehss.dbc"] = canopen_dbc.render_dbc(cfg)
+        files["ehss.dbc"] = canopen_dbc.profile_dbc(cfg)
     else:
         files = render(d, can=dbc.manifest_entry(cfg))
         files.update(dbc.render_files(cfg))

@@ -28,7 +28,7 @@ import tomli_w
 from ehss import __version__
 
 from ehss.config import Config, config_sha256, to_dict
-from .dbc import render_dbc
+from .canopen_dbc import profile_dbc
 from ehss.config.documents import HEX64, PLAIN_NAME, checked
 from ehss.config.errors import EhssError, InputFileError, IOFailure
 from ehss.config.files import read_json, write_text
@@ -73,7 +73,7 @@ def write_provenance(out_dir: str | Path, cfg: Config, files: Iterable[str | Pat
         written.append(out / CONFIG_FILE)
         dbc_sha = None
         if can:
-            text = render_dbc(cfg)
+            text = profile_dbc(cfg)
             dbc = out / DBC_FILE
             if not (dbc.is_file() and dbc.read_text(encoding="utf-8") == text):
                 write_text(dbc, text)

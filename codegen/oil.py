@@ -34,9 +34,10 @@ import math
 from typing import Any
 
 import numpy as np
-from chemicals.viscosity import viscosity_index
-from scipy.optimize import brentq, newton
 
+# scipy and chemicals are imported by the functions of the Walther law and the ISO VG grade
+# that use them: a config with the fixed law (the default) never loads them, which halves the
+# start of every command that generates the C (ehss node on a small Linux controller above all)
 from ehss.config import Oil
 from ehss.config.errors import ConfigError
 
@@ -63,11 +64,26 @@ def _nu_from_z(z: Any) -> Any:
     def slope(nu: Any) -> Any:
         return 1.0 - (1.84 + 1.02 * nu) * np.exp(-1.47 - 1.84 * nu - 0.51 * nu * nu)
 
+    from scipy.optimize import newton
     return newton(excess, z - 0.7, fprime=slope, tol=1e-14, rtol=1e-14, maxiter=50)
 
 
+def _z_is_one() -> float:
+    """The viscosity (mm^2/s) where Z = 1, by bisection on [0, 1] (Z rises with the viscosity
+    there: 0.93 at 0, 1.7 at 1) down to adjacent doubles."""
+    lo, hi = 0.0, 1.0
+    while True:
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            return hi
+        if _z(mid) < 1.0:
+            lo = mid
+        else:
+            hi = mid
+
+
 # Below this viscosity Z <= 1 and the double logarithm of Walther's law is undefined.
-WALTHER_NU_MIN_CST = float(brentq(lambda nu: _z(nu) - 1.0, 0.0, 1.0, xtol=1e-15))
+WALTHER_NU_MIN_CST = _z_is_one()
 
 
 def walther_constants(t1_c: float, nu1: float, t2_c: float, nu2: float) -> tuple[float, float]:
@@ -82,6 +98,7 @@ def walther_constants(t1_c: float, nu1: float, t2_c: float, nu2: float) -> tuple
 def vi_of(kv40_cst: float, kv100_cst: float) -> float:
     """ASTM D2270 viscosity index of an oil of these viscosities at 40 and 100 degC (mm^2/s;
     ``kv100_cst`` at least 2)."""
+    from chemicals.viscosity import viscosity_index
     vi = viscosity_index(kv40_cst * CST, kv100_cst * CST)
     if vi is None:
         raise ValueError(f"vi_of: {kv100_cst:g} mm^2/s at 100 degC is below ASTM D2270's "
@@ -109,6 +126,7 @@ def kv100_from_vi(kv40_cst: float, vi: float) -> float:
                           f"(ASTM D2270, 100 degC viscosity from {KV100_MIN_CST:g} mm^2/s to "
                           f"below the grade); allowed for this grade: {lo:.4g} <= "
                           f"viscosity_index < {hi:.4g}, or the two points nu1_m2_s, nu2_m2_s")
+    from scipy.optimize import brentq
     return float(brentq(lambda y: vi_of(kv40_cst, y) - vi, KV100_MIN_CST, kv40_cst,
                         xtol=1e-12, rtol=1e-12))
 

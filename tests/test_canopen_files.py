@@ -1,6 +1,7 @@
 """The files of the CANopen profile, checked by tools that did not write them: the EDS by
 Lely's dcfchk and canopen.import_od, the DBC by cantools (every frame of a run decodes); and
-the config's refusals of a bad CANopen set-up (one line naming the key, exit 2)."""
+the config's refusals of a bad CANopen set-up (one line naming the key, exit 2); the example
+config, and the DBC that ``ehss generate`` writes and its provenance names."""
 
 from __future__ import annotations
 
@@ -109,3 +110,25 @@ def test_the_cli_refuses_it_in_one_line_and_writes_nothing(tmp_path: Path) -> No
                         str(tmp_path / "out")], capture_output=True, text=True)
     assert r.returncode == 2 and not (tmp_path / "out").exists()
     assert r.stderr.count("\n") == 1 and r.stderr.startswith(f"ehss: error: {key}:"), r.stderr
+
+
+def test_the_example_is_the_bench_as_a_canopen_device(bench_cfg: config.Config) -> None:
+    from tests.conftest import EXAMPLES
+    ex = config.load(EXAMPLES / "bench-cia408.toml")
+    assert ex.can.profile == "cia408" and ex.can != bench_cfg.can
+    assert ex.replace(can=bench_cfg.can) == bench_cfg          # every other value the bench's
+
+
+def test_the_cli_writes_the_devices_dbc_and_names_it_in_the_provenance(tmp_path: Path) -> None:
+    import hashlib
+    import json
+    from tests.conftest import EXAMPLES
+    example = EXAMPLES / "bench-cia408.toml"
+    r = subprocess.run([sys.executable, "-m", "ehss", "generate", str(example), "-o",
+                        str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    text = (tmp_path / "ehss.dbc").read_text()
+    assert text == generate(config.load(example))["ehss.dbc"]
+    assert {m.name for m in load_dbc(text).messages} >= {"CO_TPDO1", "CO_RPDO1", "CO_SDO_TX"}
+    prov = json.loads((tmp_path / "provenance.json").read_text())
+    assert prov["dbc_sha256"] == hashlib.sha256(text.encode()).hexdigest()

@@ -1,6 +1,8 @@
-"""Build on the host everything a run in the slow VM needs (generated C, the cffi node, the native
-node, the plant's C, the native plant, the fixed-point controller), so that the VM only runs it:
-``python -m ehss.hil.rig.prebuild [CONFIG]`` (default: the bundled paper bench)."""
+"""Build on the host everything a run in the slow VM needs, so that the VM only runs it:
+``python -m ehss.hil.rig.prebuild [CONFIG...]`` (default: the bundled paper bench). For the
+``ehss`` profile: the generated C, the cffi node, the native node, the plant's C, the native
+plant and the fixed-point controller; for ``cia408``: the generated C, the cffi module of the
+CANopen device (:mod:`ehss.hil.rig.canopen_node`), the plant's C and the controller."""
 
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ from ehss.config import load
 from ehss.config.resources import example_config
 
 from ..native.build import build_native_plant
+from .canopen_node import build_canopen_python_node
 from .controller_nodes import build_native_node, build_python_node
 from ..sim.plant import Plant
 from ..sim.controllers import make_controller
@@ -20,13 +23,18 @@ def prebuild(config: str) -> str:
     """Build everything for ``config``; returns a one-line account of what is where."""
     cfg = load(config)
     gen = generated_dir(cfg)
-    build_python_node(gen)
-    exe = build_native_node(gen)
-    plant_exe = build_native_plant(gen)
+    built = [str(gen)]
+    if cfg.can.profile == "cia408":
+        build_canopen_python_node(gen)
+        built.append("the CANopen device's cffi module")
+    else:
+        build_python_node(gen)
+        built += [str(build_native_node(gen)), str(build_native_plant(gen))]
     Plant(cfg)
     make_controller(cfg, "fixed")
-    return f"prebuild: {gen}, {exe}, {plant_exe}"
+    return f"prebuild {config}: " + ", ".join(built)
 
 
 if __name__ == "__main__":
-    print(prebuild(sys.argv[1] if len(sys.argv) > 1 else str(example_config())))
+    for name in sys.argv[1:] or [str(example_config())]:
+        print(prebuild(name))

@@ -7,14 +7,16 @@
 #   EHSS_PY=/path/to/venv/bin/python tests/vm/run_vm_tier.sh
 #
 # The generated C, the cffi module and the native node are built on the host first (Python in
-# the VM runs about 17 times slower); the VM finds them in the same cache folder over 9p.
+# the VM runs about 17 times slower); the VM finds them in the same cache folder over 9p. pytest
+# captures with --capture=sys: its default keeps the output in unlinked files, which cannot be
+# truncated over 9p (hil/rig/vm/README.md, Pitfalls).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 PY=${EHSS_PY:-.venv/bin/python}
 [ -x "$PY" ] || { echo "vm tier: no python at $PY (run make venv, or set EHSS_PY)" >&2; exit 125; }
-"$PY" -m ehss.hil.rig.prebuild examples/bench.toml
+"$PY" -m ehss.hil.rig.prebuild examples/bench.toml examples/bench-cia408.toml
 set +e
-bash hil/rig/vm/run.sh -- "$PY" -m pytest -q --color=no -p no:cacheprovider tests/vm "$@"
+bash hil/rig/vm/run.sh -- "$PY" -m pytest -q --color=no -p no:cacheprovider --capture=sys tests/vm "$@"
 rc=$?
 set -e
 echo "vm tier: exit status $rc"

@@ -30,8 +30,7 @@ import tomli_w
 from ehss import __version__
 
 from ehss.config import Config, config_sha256, to_dict
-from ehss.config.schema import CAN_PROFILES
-from . import canopen_dbc, dbc as ehss_dbc
+from .canopen_dbc import profile_dbc
 from ehss.config.documents import HEX64, PLAIN_NAME, checked
 from ehss.config.errors import EhssError, InputFileError, IOFailure
 from ehss.config.files import read_json, write_text
@@ -76,7 +75,7 @@ def write_provenance(out_dir: str | Path, cfg: Config, files: Iterable[str | Pat
         written.append(out / CONFIG_FILE)
         dbc_sha = None
         if can:
-            text = (canopen_dbc if cfg.can.profile == "cia408" else ehss_dbc).render_dbc(cfg)
+            text = profile_dbc(cfg)
             dbc = out / DBC_FILE
             if not (dbc.is_file() and dbc.read_text(encoding="utf-8") == text):
                 write_text(dbc, text)

@@ -278,10 +278,12 @@ def test_bus_specs() -> None:
     (["--mode", "fast"], "--mode: invalid choice: 'fast' (choose from 'lockstep', 'realtime')"),
     (["--bus", "kvasar:0"], "unknown interface 'kvasar'"),
     (["--compensator", "maybe"], "--compensator: invalid choice: 'maybe'"),
-    (["--periods", "-1"], "--periods: got '-1'; allowed: a number > 0 and <= 1000"),
-    (["--periods", "inf"], "--periods: got 'inf'; allowed: a number > 0 and <= 1000"),
+    (["--periods", "-1"], "--periods: got '-1'; allowed: a number of periods > 0"),
+    (["--periods", "inf"], "--periods: got 'inf'; allowed: a number of periods > 0"),
     (["--periods", "nan"], "--periods: got 'nan'"),
-    (["--periods", "1e9"], "--periods: got '1e9'"),
+    (["--periods", "1e9"], "--periods: got 1000000000; allowed: at most 499.5 periods of "
+                           "sine-heavy-load (a period 2 s, after 1 s of settling): a run is at "
+                           "most 1000 simulated seconds"),
     (["--peer-timeout", "inf"], "--peer-timeout: got 'inf'"),
     (["--peer-timeout", "0"], "--peer-timeout: got '0'; allowed: seconds > 0 and <= 600"),
 ])

@@ -94,7 +94,11 @@ def test_sim_with_a_bad_flow_table_writes_nothing(
 
 @pytest.mark.parametrize("argv,fragment", [
     (["sim", "SCENARIO"], "a run of 5001 simulated seconds; allowed: at most 1000 s"),
-    (["hil", "sine-heavy-load", "--periods", "1000"], "a run of 2001 simulated seconds"),
+    (["hil", "sine-heavy-load", "--periods", "1000"],
+     "--periods: got 1000; allowed: at most 499.5 periods of sine-heavy-load (a period 2 s, "
+     "after 1 s of settling): a run is at most 1000 simulated seconds"),
+    (["hil", "sine-heavy-load", "--periods", "499.6"], "--periods: got 499.6; allowed: at most "
+                                                       "499.5 periods"),
     (["sim", "STEADY"], "40000 points; allowed: at most 10000"),
 ])
 def test_scenario_work_is_bounded_before_anything_runs(

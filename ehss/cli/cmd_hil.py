@@ -24,11 +24,13 @@ ended it: the plant and node are ended at once, the log flushed and the runs so 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any
 
 from ehss.config.errors import EhssError
+from ehss.config.numbers import parse_float
 
 from .console import ui_of
 from .options import (add_compensator_option, add_config_option, bounded_int,
@@ -37,9 +39,8 @@ from .options import (add_compensator_option, add_config_option, bounded_int,
 from .runs import (fault_lines, plots_written, runs_table, write_partial_provenance,
                    write_run_provenance)
 
-# bounds of the numeric options (NaN and inf fail them too): a run of at most 1000 sine periods,
-# a peer silent for at most 10 minutes
-MAX_PERIODS = 1000
+# the bound of --peer-timeout (NaN and inf fail it too): a peer silent for at most 10 minutes;
+# --periods is bounded by the simulated time of a run (ehss.hil.sim.scenarios.RUN_S_MAX)
 MAX_PEER_TIMEOUT_S = 600
 
 
@@ -72,8 +73,9 @@ def add_parser(subparsers: Any) -> None:
     add_compensator_option(p)
     p.add_argument("--mode", default="lockstep", choices=MODES,
                    help="lockstep (deterministic, default) or realtime (1 kHz wall clock)")
-    p.add_argument("--periods", type=positive_float(MAX_PERIODS), default=None,
-                   help="recorded sine periods (default: the scenario's)")
+    p.add_argument("--periods", type=_periods, default=None,
+                   help="recorded sine periods (default: the scenario's; settling and the "
+                        "periods at most 1000 simulated seconds)")
     p.add_argument("--peer-timeout", type=positive_float(MAX_PEER_TIMEOUT_S, "seconds"),
                    default=None, metavar="S",
                    help="seconds without an answer that end the run (default 5, 30 in the VM)")
@@ -88,11 +90,36 @@ def add_parser(subparsers: Any) -> None:
     p.set_defaults(run=run)
 
 
+def _periods(text: str) -> float:
+    """An argparse ``type``: a number of periods > 0 in plain decimal (its upper bound depends
+    on the scenario: :func:`with_periods`)."""
+    x = parse_float(text)
+    if x is None or x <= 0:
+        raise argparse.ArgumentTypeError(f"got {text!r}; allowed: a number of periods > 0")
+    return x
+
+
+def with_periods(sc: Any, periods: float) -> Any:
+    """The sine scenario ``sc`` recording ``periods`` periods, once its run (settling and the
+    periods) is within the simulated time of a run, ``RUN_S_MAX``."""
+    from ehss.hil.sim.scenarios import RUN_S_MAX
+
+    if sc.kind != "sine":
+        raise EhssError(f"--periods: scenario {sc.name} is of kind {sc.kind!r}; allowed: "
+                        "only with a sine scenario")
+    longer = sc.with_(periods=periods)
+    if not longer.run_s <= RUN_S_MAX:
+        most = math.floor((RUN_S_MAX - sc.settle_s) * sc.frequency_hz * 1000) / 1000
+        raise EhssError(f"--periods: got {periods:.10g}; allowed: at most {most:g} periods of "
+                        f"{sc.name} (a period {1 / sc.frequency_hz:g} s, after {sc.settle_s:g} s "
+                        f"of settling): a run is at most {RUN_S_MAX:g} simulated seconds")
+    return longer
+
+
 def run(args: argparse.Namespace) -> int:
     from ehss.hil.rig import hil_run as hil
     from ehss.hil.rig.can_bus import default_bus, parse_bus
     from ehss.hil.rig.plant_on_bus import PeerLost
-    from ehss.hil.sim.scenarios import check_work
     from ehss.hil.sim.scenarios import load as load_scenario
 
     if args.plant_cpu is not None and args.plant != "native":
@@ -103,10 +130,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args)
     sc = load_scenario(args.scenario, cfg.cylinder.stroke)
     if args.periods is not None:
-        if sc.kind != "sine":
-            raise EhssError(f"--periods: scenario {sc.name} is of kind {sc.kind!r}; allowed: "
-                            "only with a sine scenario")
-        sc = check_work(sc.with_(periods=args.periods))
+        sc = with_periods(sc, args.periods)
     check_plant_inputs(cfg)
     out = writable_out(Path(args.out) if args.out else Path("build") / "hil" / sc.name)
     ui_of(args).begin(f"running {sc.name} over {bus} ({args.mode}, {args.compensator})")

@@ -309,8 +309,8 @@ HEADER = "edge,spool,dp_pa,q_m3s\n"
     (HEADER + "PA,0.1,1e6,-1e-5\n", "line 2, column q_m3s"),
     (HEADER + "PA,0.1,1e6,nan\n", "line 2, column q_m3s"),
     ("edge,spool,dp_pa,q_m3s,temp_c\nPA,0.1,1e6,1e-5,\n", "line 2, column temp_c"),
-    ("edge,spool,dp,q_m3s\n", "line 1, column 'dp'"),
-    ("edge,spool,q_m3s\n", "line 1, column dp_pa"),
+    ("edge,spool,dp,q_m3s\n", "line 1, column 3"),
+    ("edge,spool,q_m3s\n", "line 1: no column dp_pa"),
     (HEADER + "PA,0.1,1e6\n", "line 2: 3 cells"),
     (HEADER + 'PA,0.1,"1e6"x,1e-5\n', "line 2: not a CSV"),
     (HEADER, "line 2: no points"),
@@ -409,7 +409,7 @@ def test_cli_writes_the_fit_its_record_and_its_plots(tmp_path: Path, bench_cfg: 
     why = identification_section(edited, config.load(edited))
     assert isinstance(why, str) and "the config was changed after the fit" in why
     people = _cli("identify", str(csv_path), "-o", str(out), "--law", "paper", "--edges",
-                  "rounded")
+                  "rounded", "--force")
     assert people.returncode == 0
     for word in ("C_dt", "R_c", "underlap", "leakage", "95 % CI", "FITTED.flowmap.png",
                  "flagged rows", "models compared"):

@@ -17,25 +17,30 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 from ehss import __version__
 from ehss.codegen.design import design
 from ehss.config.errors import EhssError
+from ehss.config.files import (CONFIG_BYTES_MAX, check_new_file, make_folder, naming, read_text,
+                               replaced_together)
 from ehss.config.flowtest import read
 from ehss.config.resources import example_config
 from ehss.config.tables import table
 from ehss.identify.edge_law import LAWS, SHAPES
 from ehss.identify.fit import OUTLIER_SIGMAS, identify, misfits
-from ehss.identify.fitted import fitted_text, head_lines, write_text
+from ehss.identify.fitted import fitted_text, head_lines
 from ehss.identify.holds import parse as parse_holds
-from ehss.identify.plots import FIGURES, write_figures
+from ehss.identify.plots import FIGURES, figure_makers, save
 from ehss.identify.record import document, flagged, models_doc, sidecar_path
 from ehss.identify.results import Identification
 from ehss.identify.run_fit import WINDOW
 
 from .console import log, ui_of
-from .options import add_config_option, bounded_int, config_path, load_config, writable_out
+from .options import add_config_option, bounded_int, config_path, load_config
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 AUTO = "auto"
 MAX_FLAGGED_SHOWN = 10     # flagged rows listed per edge under the residual table
@@ -66,16 +71,25 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="the underlap's edge shape (default auto: chosen by the data)")
     p.add_argument("-o", "--out", metavar="FITTED.toml", required=True,
                    help="the fitted config to write (the record and plots go next to it)")
+    p.add_argument("--force", action="store_true",
+                   help="replace FITTED.toml, its record and plots if they exist (without it "
+                        "an existing one is refused)")
     p.set_defaults(run=run)
 
 
-def _out_path(text: str) -> Path:
-    out = Path(text)
+def output_files(out: Path, figures: Sequence[str]) -> list[Path]:
+    """FITTED.toml, its record and its figures (``figures``: their suffixes)."""
+    return [out, sidecar_path(out), *(out.with_name(out.stem + s) for s in figures)]
+
+
+def out_path(args: argparse.Namespace, figures: Sequence[str]) -> Path:
+    """``-o FITTED.toml`` once it and the files beside it could be written: none a folder,
+    none there unless ``--force``. Nothing is created."""
+    out = Path(args.out)
     if out.suffix != ".toml":
         raise EhssError(f"-o {out}: expected a file name ending in .toml")
-    if out.is_dir():
-        raise EhssError(f"-o {out}: is a folder; expected the file FITTED.toml to write")
-    writable_out(out.parent if str(out.parent) else Path("."))
+    for p in output_files(out, figures):
+        check_new_file(p, force=args.force, option="-o" if p == out else f"-o {out}: beside it,")
     return out
 
 
@@ -155,21 +169,27 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def write_outputs(out: Path, ident: Identification, head: list[str], source_path: str,
-           data: dict[str, Any], figures: Sequence[str],
-           draw: Callable[[Path], list[Path]], **extra: Any) -> tuple[list[Path], dict[str, Any]]:
-    """FITTED.toml, its record and its figures (``figures``: their suffixes, ``draw`` writes
-    them), the text and the record made before the first file is written."""
+                  data: dict[str, Any], figures: dict[str, Callable[[], Figure]],
+                  **extra: Any) -> tuple[list[Path], dict[str, Any]]:
+    """FITTED.toml, its record and its figures (``figures``: the figure of each suffix), the
+    text and the record made before the first file is written, all written together: a failed
+    write (a full disk) leaves none of them (:func:`ehss.config.files.replaced_together`)."""
     design(ident.config)     # the compensator's fixed-point design takes the fitted values
     text = fitted_text(ident.config, ident.source, head,
-                       Path(source_path).read_text(encoding="utf-8"))
-    side = sidecar_path(out)
-    files = [out, side, *(out.with_name(out.stem + s) for s in figures)]
+                       read_text(source_path, CONFIG_BYTES_MAX))
+    files = output_files(out, list(figures))
     doc = document(ident, config=source_path, out=str(out), misfits=misfits(ident),
                    files=[str(p) for p in files], **data)
     doc.update(extra)
-    write_text(out, text)
-    write_text(side, json.dumps(doc, indent=2) + "\n")
-    draw(out)
+    contents = [text.encode(), (json.dumps(doc, indent=2) + "\n").encode()]
+    make_folder(out.parent)
+    with replaced_together(files) as tmp:
+        for path, content in zip(files, contents):
+            with naming(path):
+                tmp[path].write_bytes(content)
+        for path, make in zip(files[2:], figures.values()):
+            with naming(path):
+                save(make(), tmp[path])
     return files, doc
 
 
@@ -179,7 +199,9 @@ def run(args: argparse.Namespace) -> int:
         raise EhssError("give a flow test (FLOWTEST.csv) or --run RUN_DIR, one of them")
     if args.run_dir is None and (args.scenario or args.window != WINDOW):
         raise EhssError("--scenario and --window go with --run RUN_DIR")
-    out = _out_path(args.out)
+    if args.run_dir is not None:
+        from .identify_run import RUN_FIGURES
+    out = out_path(args, FIGURES if args.run_dir is None else RUN_FIGURES)
     opts = _options(args)
     if args.run_dir is not None:
         from .identify_run import run_identify
@@ -196,9 +218,9 @@ def run(args: argparse.Namespace) -> int:
     head = head_lines(f"the flow test {test.path.name}", test.sha256, "flowtest_sha256",
                       ident.edges, __version__)
     written, doc = write_outputs(out, ident, head, config_path(args),
-                          {"kind": "flowtest", "path": str(args.flowtest),
-                           "sha256": test.sha256}, FIGURES,
-                          lambda o: write_figures(ident, test.path.name, o))
+                                 {"kind": "flowtest", "path": str(args.flowtest),
+                                      "sha256": test.sha256},
+                                  figure_makers(ident, test.path.name))
     ui.show(*(t for t in (models_table(ident), estimates_table(ident), residuals_table(ident),
                           flagged_table(ident)) if t is not None))
     ui.files(written, title=f"ehss identify {args.flowtest}")

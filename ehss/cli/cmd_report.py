@@ -73,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
     from ehss.firmware.targets import TARGETS
     from ehss.report.from_config import report_for_config
     from ehss.report.from_run_dir import report_for_run_dir
-    from ehss.report.page import check_writable, render_page, write_page
+    from ehss.config.files import check_new_file
+    from ehss.report.page import render_page, write_page
 
     source = Path(args.source)
     if not (source.is_dir() or source.is_file()):
@@ -82,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     if runs is not None and not (runs.is_dir() and source.is_file()):
         raise EhssError(f"--runs {args.runs}: give a run folder, and a CONFIG to report "
                         "(a RUN_DIR is shown as it is)")
-    out = check_writable(Path(args.out), force=args.force)
+    out = check_new_file(Path(args.out), force=args.force)
     date = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S")
     if source.is_dir():
         report = report_for_run_dir(source, command=_command(args), date=date)

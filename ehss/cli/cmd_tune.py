@@ -23,10 +23,10 @@ from pathlib import Path
 from typing import Any
 
 from ehss.config.errors import EhssError
+from ehss.config.files import check_new_file
 from ehss.config.tables import sig, table
 
 from .console import ui_of
-from .options import writable_out
 
 
 def add_parser(sub: Any) -> None:
@@ -50,12 +50,7 @@ def _out_path(args: argparse.Namespace) -> Path | None:
     out = Path(args.out)
     if out.suffix != ".toml":
         raise EhssError(f"-o {out}: expected a file name ending in .toml")
-    if out.is_dir():
-        raise EhssError(f"-o {out}: is a folder; expected the file TUNED.toml to write")
-    if out.exists() and not args.force:
-        raise EhssError(f"-o {out}: exists; allowed: a new file, or --force to overwrite it")
-    writable_out(out.parent if str(out.parent) else Path("."))
-    return out
+    return check_new_file(out, force=args.force)     # nothing is created before the run
 
 
 def _fmt(v: Any, f: str = "{:.3g}") -> str:

@@ -25,7 +25,7 @@ from ehss.hil.sim.scenarios import Scenario
 from ehss.hil.sim.scenarios import load as load_scenario
 from ehss.identify.fit import misfits
 from ehss.identify.fitted import head_lines
-from ehss.identify.plots import compare_figure, residual_figure, save
+from ehss.identify.plots import compare_figure, residual_figure
 from ehss.identify.replay import figures, replay
 from ehss.identify.run_data import RunData, read_run
 from ehss.identify.run_fit import identify_run
@@ -129,14 +129,11 @@ def run_identify(args: argparse.Namespace, out: Path, opts: dict[str, Any]) -> i
     run_doc = {"window_periods": args.window, "records": [str(r.source) for r in records],
                "scenarios": [s.name for s in scenarios], "compare": compare}
 
-    def draw(o: Path) -> list[Path]:
-        return [save(residual_figure(ident, "run", CHAMBER_RESIDUAL),
-                     o.with_name(o.stem + RUN_FIGURES[0])),
-                save(compare_figure(ident, replays), o.with_name(o.stem + RUN_FIGURES[1]))]
-
+    plots = {RUN_FIGURES[0]: lambda: residual_figure(ident, "run", CHAMBER_RESIDUAL),
+               RUN_FIGURES[1]: lambda: compare_figure(ident, replays)}
     written, doc = ci.write_outputs(out, ident, head, cfg_path,
-                             {"kind": "run", "path": ", ".join(map(str, paths)), "sha256": sha},
-                             RUN_FIGURES, draw, run=run_doc)
+                                    {"kind": "run", "path": ", ".join(map(str, paths)),
+                                     "sha256": sha}, plots, run=run_doc)
     ui.show(ci.models_table(ident), ci.estimates_table(ident),
             ci.residuals_table(ident, "residuals of the chamber flows (fit - measured) / the "
                                       "largest chamber flow, per window; rms without the "

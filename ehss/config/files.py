@@ -8,6 +8,10 @@ file is opened non-blocking and checked again on its descriptor, so one swapped 
 after the check cannot hang the read either. JSON is parsed with deep nesting and oversized
 integers refused as not JSON (Python's parser would raise RecursionError or ValueError).
 
+An output file a command will write is checked first with :func:`check_new_file`, which creates
+nothing (not even its folder) and refuses an existing file unless the user gave ``--force``;
+:func:`make_folder` creates the folder once the inputs are checked and the output is made.
+
 Writes (:func:`write_bytes`, :func:`write_text`, :func:`replaced`): the content goes to a hidden
 temporary file beside the target (``.NAME.<random>.tmp``), is flushed to the disk, and only
 then renamed over the target: a reader sees the old file or the new one, never half of one. A
@@ -27,9 +31,9 @@ import os
 import stat
 import tempfile
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterator, Sequence
 
-from .errors import InputFileError, IOFailure
+from .errors import EhssError, InputFileError, IOFailure
 
 KIB, MIB = 1 << 10, 1 << 20
 CONFIG_BYTES_MAX = 1 * MIB          # a bench config (TOML) is a few KiB
@@ -37,6 +41,7 @@ SCENARIO_BYTES_MAX = 1 * MIB        # a scenario (TOML) is under 1 KiB
 DBC_BYTES_MAX = 4 * MIB             # the DBC of a run is some 10 KiB
 JSON_BYTES_MAX = 64 * MIB           # provenance, summaries, size reports, manifests, sweep.json
 FLOW_TABLE_BYTES_MAX = 64 * MIB     # a flow test's CSV: 10^6 points of up to 67 bytes a row
+RUN_RECORD_BYTES_MAX = 256 * MIB   # a run.csv or CAN log identify --run reads: 1000 s ~120 MB
 PLOT_BYTES_MAX = 64 * MIB           # a PNG a report embeds (ehss's plots are ~100 KiB)
 GENERATED_BYTES_MAX = 16 * MIB      # a generated file read back (the C of a config: ~50 KiB)
 
@@ -138,6 +143,39 @@ def read_json(path: str | Path, limit: int = JSON_BYTES_MAX) -> Any:
     return parse_json(read_text(path, limit), str(path))
 
 
+def _existing_ancestor(p: Path) -> Path:
+    p = p.absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def check_new_file(path: str | Path, *, force: bool, option: str = "-o") -> Path:
+    """``path`` once a file could be written there: not a folder, not an existing file unless
+    ``force`` (the user's ``--force``), and its nearest existing folder writable. Nothing is
+    created; a refusal is an :class:`~ehss.config.errors.EhssError` naming ``option``."""
+    p = Path(path)
+    if p.is_dir():
+        raise EhssError(f"{option} {p}: is a folder; allowed: the file to write")
+    if (p.exists() or p.is_symlink()) and not force:
+        raise EhssError(f"{option} {p}: exists; allowed: another file, or --force to replace it")
+    base = _existing_ancestor(p.parent)
+    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
+        raise EhssError(f"{option} {p}: cannot write there: {base} is not a writable folder")
+    return p
+
+
+def make_folder(folder: str | Path) -> Path:
+    """``folder`` and its parents, created if missing; an :class:`IOFailure` naming it when the
+    system refuses."""
+    p = Path(folder)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise IOFailure(f"{p}: cannot create the folder: {e.strerror or e}") from None
+    return p
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
@@ -172,6 +210,26 @@ def replaced(path: str | Path) -> Iterator[Path]:
         raise _write_failure(p, e) from None
     finally:
         tmp.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def replaced_together(paths: Sequence[Path]) -> Iterator[dict[Path, Path]]:
+    """:func:`replaced` for a set of files that belong together (a fitted config, its record
+    and its plots): the block gets a temporary path for each and writes them all (each write in
+    :func:`naming`); only then is each renamed over its target. A failed write renames none of
+    them: the previous files stay as they were."""
+    with contextlib.ExitStack() as stack:
+        yield {p: stack.enter_context(replaced(p)) for p in paths}
+
+
+@contextlib.contextmanager
+def naming(path: str | Path) -> Iterator[None]:
+    """A write to a temporary file of ``path`` whose failure is an :class:`IOFailure` naming
+    ``path``."""
+    try:
+        yield
+    except OSError as e:
+        raise _write_failure(Path(path), e) from None
 
 
 def write_bytes(path: str | Path, data: bytes) -> Path:

@@ -21,9 +21,11 @@ naming the file, the line and the column of the first bad cell and what is allow
 from __future__ import annotations
 
 import csv
-import hashlib
-import math
 import dataclasses
+import hashlib
+import io
+import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +33,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import EhssError
+from .files import FLOW_TABLE_BYTES_MAX, read_bytes, replaced
+from .numbers import parse_float
 
 EDGES = ("PA", "AT", "PB", "BT")
 PATHS = {"PA-BT": ("PA", "BT"), "PB-AT": ("PB", "AT")}   # two edges in series
@@ -85,73 +89,97 @@ def _fail(path: Path, line: int, column: str, what: str) -> EhssError:
     return EhssError(f"{where}: {what}")
 
 
+def _line_of(raw: bytes, at: int) -> int:
+    """The line (as an editor counts them: ends are \\n, \\r\\n or \\r) of byte ``at``."""
+    return len(re.split(rb"\r\n|\r|\n", raw[:at]))
+
+
+def _number(cell: str) -> float | None:
+    """A cell's number: plain decimal (:func:`~ehss.config.numbers.parse_float`) between
+    blanks and tabs."""
+    return parse_float(cell.strip(" \t"))
+
+
 def read(path: str | Path, *, datasheet: bool = False) -> FlowTest:
-    """Read and check a flow-test CSV; with ``datasheet``, a datasheet's path and leakage
-    rows are read too (else they are refused)."""
+    """Read and check a flow-test CSV (a regular file of at most
+    :data:`~ehss.config.files.FLOW_TABLE_BYTES_MAX` bytes; anything else is an
+    :class:`~ehss.config.errors.InputFileError`); with ``datasheet``, a datasheet's path and
+    leakage rows are read too (else they are refused).
+
+    The lines an error names are those an editor shows: a line ends at ``\\n``, ``\\r\\n`` or
+    ``\\r`` (not at a form feed or U+2028), a row with a quoted line end spans its lines and is
+    named by its first. An error names the file, the line, the column and what is allowed
+    there, and never quotes the file: the file could be any file."""
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except OSError as e:
-        raise EhssError(f"{p}: cannot read the flow test: {e.strerror or e}") from None
+    raw = read_bytes(p, FLOW_TABLE_BYTES_MAX)
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as e:
-        raise EhssError(f"{p}: not a UTF-8 CSV ({e.reason} at byte {e.start})") from None
-    reader = csv.reader(text.splitlines(), strict=True)
+        raise _fail(p, _line_of(raw, e.start), "", f"not UTF-8 text ({e.reason}); "
+                    "allowed: a CSV in UTF-8") from None
+    reader = csv.reader(io.StringIO(text, newline=""), strict=True)
     try:
-        rows = list(reader)
+        header = [h.strip(" \t") for h in next(reader, [])]
     except csv.Error as e:
         raise _fail(p, reader.line_num, "", f"not a CSV: {e}") from None
-    if not rows:
-        raise _fail(p, 1, "", "empty file; expected a header row with the columns "
+    if not header:
+        raise _fail(p, 1, "", "no header row; expected a header row with the columns "
                     + ", ".join(REQUIRED) + " (and optionally temp_c)")
-    header = [h.strip() for h in rows[0]]
-    for h in header:
+    for i, h in enumerate(header):
         if h not in COLUMNS:
-            raise _fail(p, 1, repr(h)[:40], "unknown column; allowed: " + ", ".join(COLUMNS))
+            raise _fail(p, 1, str(i + 1), "not a column name of a flow test; allowed: "
+                        + ", ".join(COLUMNS))
     for h in REQUIRED:
         if h not in header:
-            raise _fail(p, 1, h, "missing column; the header must name "
+            raise _fail(p, 1, "", f"no column {h}; the header must name "
                         + ", ".join(REQUIRED) + " (temp_c optional)")
     if len(set(header)) != len(header):
         dup = next(h for h in header if header.count(h) > 1)
         raise _fail(p, 1, dup, "column given twice")
-    if len(rows) - 1 > MAX_ROWS:
-        raise _fail(p, MAX_ROWS + 2, "", f"more than {MAX_ROWS} points")
     col = {h: i for i, h in enumerate(header)}
     kinds = EDGES + DATASHEET if datasheet else EDGES
     points: dict[str, list[tuple[float, ...]]] = {e: [] for e in kinds}
-    for n, row in enumerate(rows[1:], start=2):
-        if not row or all(not c.strip() for c in row):
+    count, n = 0, reader.line_num + 1
+    while True:
+        n = reader.line_num + 1                          # the first line of the next row
+        try:
+            row = next(reader, None)
+        except csv.Error as e:
+            raise _fail(p, reader.line_num, "", f"not a CSV: {e}") from None
+        if row is None:
+            break
+        if all(not c or c.isspace() for c in row):
             continue                                     # blank line
+        count += 1
+        if count > MAX_ROWS:                             # refused while reading
+            raise _fail(p, n, "", f"more than {MAX_ROWS} points; allowed: at most {MAX_ROWS}")
         if len(row) != len(header):
             raise _fail(p, n, "", f"{len(row)} cells; expected {len(header)} (as the header)")
-        edge = row[col["edge"]].strip().upper()
+        edge = row[col["edge"]].strip(" \t")
+        edge = edge.upper() if edge.isascii() else edge
         if edge not in kinds:
-            why = (" (a datasheet's row, read by ehss identify only)" if edge in DATASHEET
-                   else "")
-            raise _fail(p, n, "edge", f"got {row[col['edge']][:20]!r}{why}; allowed: "
-                        + ", ".join(kinds))
+            why = (f" ({edge} is a datasheet's row, read by ehss identify only)"
+                   if edge in DATASHEET else "")
+            raise _fail(p, n, "edge", f"not an edge{why}; allowed: " + ", ".join(kinds))
         vals = []
         for name in ("spool", "dp_pa", "q_m3s", "temp_c"):
             if name not in col:
                 vals.append(math.nan)
                 continue
-            cell = row[col[name]].strip()
             lo, hi, allowed = LIMITS[name]
-            try:
-                v = float(cell)
-            except ValueError:
-                raise _fail(p, n, name, f"got {cell[:20]!r}; allowed: {allowed}") from None
-            if not (math.isfinite(v) and lo <= v <= hi):
-                raise _fail(p, n, name, f"got {cell[:20]!r}; allowed: {allowed}")
+            v = _number(row[col[name]])
+            if v is None:
+                raise _fail(p, n, name, f"not a number in plain decimal (the digits 0-9, a "
+                            f"point, an exponent); allowed: {allowed}")
+            if not lo <= v <= hi:
+                raise _fail(p, n, name, f"{v:g} is out of range; allowed: {allowed}")
             vals.append(v)
         if edge == LEAK and vals[0] != 0.0:
-            raise _fail(p, n, "spool", f"got {row[col['spool']][:20]!r}; allowed: 0 (the "
-                        "null leakage PT is measured at null)")
+            raise _fail(p, n, "spool", "not 0; allowed: 0 (the null leakage PT is measured "
+                        "at null)")
         points[edge].append((*vals, float(n)))
     if not any(points.values()):
-        raise _fail(p, len(rows) + 1, "", "no points; expected one row per measured point")
+        raise _fail(p, n, "", "no points; expected one row per measured point")
     edges = {}
     for name, pts in points.items():
         if not pts:
@@ -169,12 +197,9 @@ def write(path: str | Path, rows: list[tuple[str, float, float, float, float | N
     """Write a flow test (edge, spool, dp_pa, q_m3s, temp_c or None) in the format
     :func:`read` reads, all at once."""
     with_temp = any(r[4] is not None for r in rows)
-    p = Path(path)
-    tmp = p.with_name(p.name + ".part")
-    with open(tmp, "w", newline="") as f:
+    with replaced(path) as tmp, open(tmp, "w", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(COLUMNS if with_temp else REQUIRED)
         for edge, s, dp, q, t in rows:
             cells = [edge, f"{s:.6g}", f"{dp:.6g}", f"{q:.6g}"]
             w.writerow(cells + ([f"{t:.4g}"] if with_temp else []))
-    tmp.replace(p)

@@ -10,11 +10,11 @@ is fitted.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Sequence
 
 from ehss.config.errors import EhssError
+from ehss.config.numbers import parse_float
 
 from .edge_law import LAWS
 from .problem import bounds
@@ -67,12 +67,9 @@ def parse(texts: Sequence[str]) -> Holds:
         pname = NAMES.get(parts[-1].lower()) if len(parts) <= 2 else None
         if (len(parts) == 2 and edge not in EDGES) or pname is None:
             raise EhssError(f"--fix {text[:60]}: unknown key {key[:40]!r}; allowed: {allowed}")
-        try:
-            v = float(val)
-        except ValueError:
-            v = math.nan
+        v = parse_float(val)
         lo, hi = _range(pname)
-        if not (math.isfinite(v) and lo <= v <= hi):
+        if v is None or not lo <= v <= hi:
             raise EhssError(f"--fix {text[:60]}: got {val[:20]!r}; allowed: a number from "
                             f"{lo:g} to {hi:g} ({CONFIG_KEY[pname]}'s range)")
         if (edge, pname) in out:

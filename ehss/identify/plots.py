@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import matplotlib
 
@@ -192,21 +192,20 @@ def compare_figure(ident: Identification, records: Sequence[tuple[str, Any, Any,
 
 
 def save(fig: Figure, path: Path) -> Path:
-    """Write a figure whole (a temporary file, then one rename) and close it."""
-    tmp = path.with_name(f".{path.stem}.tmp.png")
+    """Write a figure as a PNG to ``path`` (the temporary file of
+    :func:`ehss.config.files.replaced_together`) and close it."""
     try:
-        fig.savefig(tmp, dpi=110)
-        tmp.replace(path)
+        fig.savefig(path, dpi=110, format="png")
     finally:
         plt.close(fig)
-        tmp.unlink(missing_ok=True)
     return path
 
 
 FIGURES = (".residuals.png", ".flowmap.png")    # beside FITTED.toml, FITTED + suffix
 
 
-def write_figures(ident: Identification, name: str, fitted: Path) -> list[Path]:
-    """FITTED.residuals.png and FITTED.flowmap.png next to FITTED.toml; returns the paths."""
-    return [save(build(ident, name), fitted.with_name(fitted.stem + suffix))
-            for suffix, build in zip(FIGURES, (residual_figure, flow_map_figure))]
+def figure_makers(ident: Identification, name: str) -> dict[str, Callable[[], Figure]]:
+    """FITTED.residuals.png and FITTED.flowmap.png (beside FITTED.toml): the figure of each
+    suffix."""
+    return {FIGURES[0]: lambda: residual_figure(ident, name),
+            FIGURES[1]: lambda: flow_map_figure(ident, name)}

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +37,9 @@ from numpy.typing import NDArray
 from ehss.codegen.dbc import load_dbc
 from ehss.config import Config
 from ehss.config.errors import EhssError
+from ehss.config.files import (DBC_BYTES_MAX, RUN_RECORD_BYTES_MAX, read_bytes, read_text,
+                               regular_file)
+from ehss.config.numbers import parse_float
 
 Array = NDArray[np.float64]
 
@@ -70,43 +74,52 @@ class RunData:
         return len(self.t)
 
 
-def _sha256(path: Path) -> str:
-    try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError as e:
-        raise EhssError(f"{path}: cannot read: {e.strerror or e}") from None
-
-
 def read_run_csv(path: Path) -> RunData:
-    """A run.csv of ehss sim or hil."""
-    sha = _sha256(path)
+    """A run.csv of ehss sim or hil (a regular file of at most
+    :data:`~ehss.config.files.RUN_RECORD_BYTES_MAX` bytes), streamed into its columns; an
+    error names the line (as an editor counts them) and the column, and quotes nothing."""
+    raw = read_bytes(path, RUN_RECORD_BYTES_MAX)
+    sha = hashlib.sha256(raw).hexdigest()
     try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh, strict=True))
-    except (OSError, UnicodeDecodeError, csv.Error) as e:
-        raise EhssError(f"{path}: not a run.csv: {e}") from None
-    if not rows:
-        raise EhssError(f"{path}: empty; expected the run.csv of ehss sim or hil")
-    header = [h.strip() for h in rows[0]]
-    missing = [c for c in COLUMNS if c not in header]
-    if missing:
-        raise EhssError(f"{path}: line 1: missing column {missing[0]}; a sine run's run.csv "
-                        f"has {', '.join(COLUMNS)} (a steady flow map is no closed loop)")
-    col = {h: i for i, h in enumerate(header)}
-    names = [*COLUMNS, *(["oil_temp_c"] if "oil_temp_c" in col else [])]
-    data = np.empty((len(rows) - 1, len(names)))
-    for n, row in enumerate(rows[1:], start=2):
-        if len(row) != len(header):
-            raise EhssError(f"{path}: line {n}: {len(row)} cells; expected {len(header)}")
-        for j, name in enumerate(names):
-            try:
-                v = float(row[col[name]])
-            except ValueError:
-                v = math.nan
-            if not math.isfinite(v):
-                raise EhssError(f"{path}: line {n}, column {name}: got "
-                                f"{row[col[name]][:20]!r}; allowed: a finite number")
-            data[n - 2, j] = v
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise EhssError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start}); expected "
+                        "the run.csv of ehss sim or hil") from None
+    del raw
+    reader = csv.reader(io.StringIO(text, newline=""), strict=True)
+    try:
+        header = [h.strip(" \t") for h in next(reader, [])]
+        if not header:
+            raise EhssError(f"{path}: empty; expected the run.csv of ehss sim or hil")
+        missing = [c for c in COLUMNS if c not in header]
+        if missing:
+            raise EhssError(f"{path}: line 1: missing column {missing[0]}; a sine run's "
+                            f"run.csv has {', '.join(COLUMNS)} (a steady flow map is no "
+                            "closed loop)")
+        col = {h: i for i, h in enumerate(header)}
+        names = [*COLUMNS, *(["oil_temp_c"] if "oil_temp_c" in col else [])]
+        # at most a row a line, and a row holds a cell and a comma a column
+        rows_max = min(text.count("\n") + text.count("\r"), len(text) // (2 * len(header)))
+        data = np.empty((rows_max + 1, len(names)))
+        k = 0
+        while True:
+            n = reader.line_num + 1
+            row = next(reader, None)
+            if row is None:
+                break
+            if len(row) != len(header):
+                raise EhssError(f"{path}: line {n}: {len(row)} cells; expected "
+                                f"{len(header)}")
+            for j, name in enumerate(names):
+                v = parse_float(row[col[name]].strip(" \t"))
+                if v is None:
+                    raise EhssError(f"{path}: line {n}, column {name}: not a finite number "
+                                    "in plain decimal; allowed: a finite number")
+                data[k, j] = v
+            k += 1
+    except csv.Error as e:
+        raise EhssError(f"{path}: line {reader.line_num}: not a CSV: {e}") from None
+    data = data[:k]
     return _checked(RunData(source=path, sha256=sha, t=data[:, 0], u_cmd=data[:, 1],
                             p1=data[:, 2], p2=data[:, 3], ps=data[:, 4], pr=data[:, 5],
                             y=data[:, 6], temp_c=data[:, 7] if len(names) > 7 else None))
@@ -124,7 +137,8 @@ def read_can_log(path: Path, dbc_text: str, period_s: float) -> RunData:
     """A CAN log decoded with the DBC ``dbc_text`` (module docstring)."""
     import can
 
-    sha = _sha256(path)
+    regular_file(path, RUN_RECORD_BYTES_MAX)      # read by python-can, streamed
+    sha = hashlib.sha256(read_bytes(path, RUN_RECORD_BYTES_MAX)).hexdigest()
     try:
         db = load_dbc(dbc_text)
         sensor = db.get_message_by_name("EHSS_Sensor")
@@ -184,7 +198,7 @@ def read_run(run: Path, cfg: Config, dbc_text: str) -> list[RunData]:
             return [read_run_csv(run)]
         if run.suffix in (".log", ".asc", ".blf"):
             dbc = run.with_name(DBC)
-            return [read_can_log(run, dbc.read_text() if dbc.is_file() else dbc_text,
+            return [read_can_log(run, read_text(dbc, DBC_BYTES_MAX) if dbc.is_file() else dbc_text,
                                  cfg.controller.sample_period_s)]
         raise EhssError(f"--run {run}: expected a run folder, its run.csv or a CAN log "
                         "(.log, .asc, .blf)")

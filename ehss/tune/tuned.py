@@ -8,13 +8,13 @@ flow table) are written absolute, so they still resolve from wherever TUNED.toml
 from __future__ import annotations
 
 import dataclasses
-import os
 from pathlib import Path
 
 import tomli_w
 
 from ehss import __version__
 from ehss.config import Config, input_path, to_dict
+from ehss.config.files import make_folder, write_text
 
 from .check import Candidate, with_gain
 from .hydraulics import Hydraulics
@@ -43,11 +43,7 @@ def tuned_text(cfg: Config, h: Hydraulics, c: Candidate) -> str:
 
 
 def write_tuned(path: Path, cfg: Config, h: Hydraulics, c: Candidate) -> Path:
-    """Write TUNED.toml whole; returns its path."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        tmp.write_text(tuned_text(cfg, h, c), encoding="utf-8", newline="\n")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    """Write TUNED.toml whole (its folder made if missing; a failed write is an IOFailure
+    naming it, nothing left behind); returns its path."""
+    make_folder(path.parent)
+    return write_text(path, tuned_text(cfg, h, c))

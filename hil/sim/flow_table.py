@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -135,8 +134,8 @@ def _grids_of_file(path: Path, sha256: str, edges: tuple[str, ...]) -> dict[str,
     a steady test builds a plant per point)."""
     try:
         ft = flowtest.read(path)
-    except EhssError as err:
-        raise EhssError(f"plant.flow_table: {path}: {_unquoted(str(err), path)}") from None
+    except EhssError as err:        # its message names the file and never quotes it
+        raise EhssError(f"plant.flow_table: {err}") from None
     out = {}
     for e in edges:
         pts = ft.edges.get(e.upper())
@@ -147,16 +146,6 @@ def _grids_of_file(path: Path, sha256: str, edges: tuple[str, ...]) -> dict[str,
         out[e] = grid_from_points(pts.spool, pts.dp_pa, pts.q_m3s,
                                   what=f"plant.flow_table: {path}: edge {e.upper()}")
     return out
-
-
-def _unquoted(message: str, path: Path) -> str:
-    """A flow-test error without the file's text it quotes (the file the config names could be
-    any file: its first line is nobody's business in an error message)."""
-    detail = message.removeprefix(f"{path}: ")
-    detail = re.sub(r", column .*: unknown column;", ": a column of the header is unknown;",
-                    detail, flags=re.S)
-    return re.sub(r"got .*; allowed:", "a value that is not allowed there; allowed:", detail,
-                  flags=re.S)
 
 
 def load_grids(cfg: Config) -> dict[str, EdgeGrid]:

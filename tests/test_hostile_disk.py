@@ -6,13 +6,16 @@ The full disk is a small tmpfs mounted in a mount namespace of the command's own
 
 from __future__ import annotations
 
+import errno
 import json
+import os
 import shutil
 from pathlib import Path
 
 import pytest
 
 from ehss import config
+from ehss.cli.main import main
 from ehss.hil.sim.scenarios import load as load_scenario
 from ehss.sweep.runner import Sweep
 
@@ -127,3 +130,102 @@ def test_a_sweep_table_whose_path_is_a_folder_is_one_line_exit_1_and_marked_inco
     assert doc["complete"] is False and "cases.csv" in doc["reason"]
     assert not [p for p in out.rglob("*") if ".tmp" in p.name]
     shutil.rmtree(out)
+
+
+def _summaries(folder: Path) -> dict[str, dict[str, object]]:
+    return {p.relative_to(folder).as_posix(): json.loads(p.read_text())
+            for p in sorted(folder.rglob("summary.json"))}
+
+
+def _eio(monkeypatch: pytest.MonkeyPatch, name: str, times: int | None = None) -> None:
+    """Make the atomic writer's flush of a file called ``name`` fail with EIO (``times``
+    times, None: always)."""
+    real = os.fsync
+    left = [times]
+
+    def fsync(fd: int) -> None:
+        target = os.readlink(f"/proc/self/fd/{fd}")
+        if Path(target).name.startswith(f".{name}.") and left[0] != 0:
+            left[0] = None if left[0] is None else left[0] - 1
+            raise OSError(errno.EIO, os.strerror(errno.EIO))
+        real(fd)
+    monkeypatch.setattr(os, "fsync", fsync)
+
+
+def test_sim_failing_on_its_second_file_leaves_the_run_marked_incomplete(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    _eio(monkeypatch, "summary.json", times=1)
+    out = tmp_path / "sim"
+    run_main(capsys, ["sim", "sine-heavy-load", "--no-plots", "-o", str(out)]).refused(
+        1, str(out / "comp-off" / "summary.json"), "Input/output error")
+    docs = _summaries(out)
+    assert sorted(docs) == ["comp-off/summary.json", "summary.json"]
+    for doc in docs.values():
+        assert doc["complete"] is False and "comp-off/summary.json" in str(doc["reason"])
+    _no_temporaries([p.name for p in out.rglob("*")])
+
+
+def test_sim_that_cannot_write_even_the_marker_leaves_no_run_that_looks_whole(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    _eio(monkeypatch, "summary.json")
+    out = tmp_path / "sim"
+    run_main(capsys, ["sim", "sine-heavy-load", "--no-plots", "-o", str(out)]).refused(
+        1, "summary.json", "Input/output error")
+    assert [p.name for p in out.rglob("*") if p.is_file()] == []
+
+
+def test_sim_on_a_full_disk_leaves_only_runs_marked_incomplete(tmp_path: Path) -> None:
+    disk = tmp_path / "disk"
+    doc = run_on_full_disk(disk, 20_000, ["sim", "sine-heavy-load", "--no-plots", "-o",
+                                          str(disk / "sim")])
+    _outcome(doc).refused(1, "No space left on device", str(disk / "sim"))
+    assert "sim/comp-off/run.csv" not in doc["left"]
+    assert doc["json"], doc["left"]
+    for text in doc["json"].values():
+        assert json.loads(text)["complete"] is False
+
+
+HIL = ["hil", "sine-heavy-load", "--periods", "0.3", "--compensator", "on", "--no-plots"]
+
+
+@pytest.mark.parametrize("free", [0, 40_000])
+def test_hil_whose_can_log_fills_the_disk_is_one_line_and_marked_incomplete_or_nothing(
+        free: int, tmp_path: Path) -> None:
+    disk = tmp_path / "disk"
+    doc = run_on_full_disk(disk, free, [*HIL, "--bus", f"virtual:full-{free}", "-o",
+                                        str(disk / "hil")])
+    _outcome(doc).refused(1, str(disk / "hil" / "can.log"), "No space left on device")
+    _no_temporaries(doc["left"])
+    assert "hil/can.log" not in doc["left"]           # torn: removed
+    for text in doc["json"].values():
+        summary = json.loads(text)
+        assert summary["complete"] is False and "can.log" in summary["reason"]
+    if free:
+        assert "hil/summary.json" in doc["json"], doc["left"]
+
+
+def test_hil_whose_can_log_has_an_io_error_is_one_line_and_marked_incomplete(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import can
+
+    real = can.CanutilsLogWriter.on_message_received
+    seen = [0]
+
+    def write(self: can.CanutilsLogWriter, msg: can.Message) -> None:
+        seen[0] += 1
+        if seen[0] > 100:
+            raise OSError(errno.EIO, os.strerror(errno.EIO))
+        real(self, msg)
+    monkeypatch.setattr(can.CanutilsLogWriter, "on_message_received", write)
+    out = tmp_path / "hil"
+    code = main([*HIL, "--bus", "virtual:eio-log", "-o", str(out)])
+    Outcome(code, "", capsys.readouterr().err).refused(1, str(out / "can.log"),
+                                                      "Input/output error")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False and "can.log: cannot write" in summary["reason"]
+    assert (out / "run.csv").is_file() and not (out / "can.log").exists()
+    assert (out / "provenance.json").is_file()       # ehss decode and report read the folder
+    _no_temporaries([p.name for p in out.rglob("*")])

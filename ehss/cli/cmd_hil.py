@@ -29,7 +29,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ehss.config.errors import EhssError
+from ehss.config.errors import EhssError, IOFailure
 from ehss.config.numbers import parse_float
 
 from .console import ui_of
@@ -119,6 +119,7 @@ def with_periods(sc: Any, periods: float) -> Any:
 def run(args: argparse.Namespace) -> int:
     from ehss.hil.rig import hil_run as hil
     from ehss.hil.rig.can_bus import default_bus, parse_bus
+    from ehss.hil.rig.can_log import LogFailed
     from ehss.hil.rig.plant_on_bus import PeerLost
     from ehss.hil.sim.scenarios import load as load_scenario
 
@@ -147,6 +148,13 @@ def run(args: argparse.Namespace) -> int:
         print(f"ehss: {e}: the run stopped; what it recorded is in {out} (incomplete)",
               file=sys.stderr)
         return 128 + e.signum
+    except LogFailed:
+        ui_of(args).end()
+        try:           # the runs are written without their log, marked incomplete
+            write_partial_provenance(args, out, cfg, compensator_runs(args))
+        except IOFailure:
+            pass       # the disk is full: the log's failure is the line to tell
+        raise
     except PeerLost as e:
         ui_of(args).end()
         write_partial_provenance(args, out, cfg, compensator_runs(args))

@@ -13,6 +13,10 @@ calls "received" depends on the bus (python-can's virtual bus: all of them; Sock
 each came from a socket of this host). The direction is therefore the host's: a frame whose
 identifier the host sends (``host_tx_ids``: the setpoint) is TX, every other one (the plant's
 sensors and position, the node's commands and status) RX.
+
+A log that cannot be written (a full disk, an I/O error) stops logging at the first failed
+write, without a traceback from the listener's thread: :attr:`CanLog.failure` says which file
+and why, and the run ends marked incomplete (``ehss.hil.rig.hil_run``).
 """
 
 from __future__ import annotations
@@ -23,11 +27,20 @@ from typing import Any, Iterable
 
 import can
 
-from ehss.config.errors import EhssError
+from ehss.config.errors import EhssError, IOFailure
 
 WRITERS: dict[str, type[can.io.generic.MessageWriter]] = {
     "log": can.CanutilsLogWriter, "asc": can.ASCWriter, "blf": can.BLFWriter}
 LOG_FORMATS = tuple(WRITERS)
+
+
+class LogFailed(IOFailure):
+    """The run's CAN log could not be written (its message: "PATH: cannot write: REASON");
+    ``result`` is the run (:class:`ehss.hil.rig.hil_run.HilResult`), its summary marked
+    ``"complete": false`` with the reason; the torn log is removed, and its run written
+    without it."""
+
+    result: Any = None
 
 
 def log_path(out_dir: Path, fmt: str) -> Path:
@@ -41,17 +54,31 @@ class HostDirection(can.Listener):
     """Hands each frame to ``writer`` with ``is_rx`` from the host's point of view (a copy: on
     the virtual bus the other parties receive the same Message object)."""
 
-    def __init__(self, writer: can.Listener, host_tx_ids: Iterable[int]) -> None:
+    def __init__(self, writer: can.Listener, host_tx_ids: Iterable[int], path: Path) -> None:
         self.writer = writer
         self.tx_ids = frozenset(host_tx_ids)
+        self.path = path
+        self.failure: str | None = None     # the first failed write: "PATH: cannot write: ..."
+
+    def _failed(self, e: OSError) -> None:
+        if self.failure is None:
+            self.failure = f"{self.path}: cannot write: {e.strerror or e}"
 
     def on_message_received(self, msg: can.Message) -> None:
+        if self.failure is not None:
+            return
         out = copy.copy(msg)
         out.is_rx = msg.arbitration_id not in self.tx_ids
-        self.writer.on_message_received(out)
+        try:
+            self.writer.on_message_received(out)
+        except OSError as e:
+            self._failed(e)
 
     def stop(self) -> None:
-        self.writer.stop()
+        try:
+            self.writer.stop()           # the last flush, and the close
+        except OSError as e:
+            self._failed(e)
 
 
 class CanLog:
@@ -62,11 +89,19 @@ class CanLog:
         self.bus = bus
         try:
             self.path = log_path(out_dir, fmt)
-            self._listener = HostDirection(WRITERS[fmt](str(self.path)), host_tx_ids)
+            self._listener = HostDirection(WRITERS[fmt](str(self.path)), host_tx_ids, self.path)
             self._notifier = can.Notifier(bus, [self._listener], timeout=0.05)
+        except OSError as e:
+            bus.shutdown()
+            raise IOFailure(f"{self.path}: cannot write: {e.strerror or e}") from None
         except BaseException:
             bus.shutdown()
             raise
+
+    @property
+    def failure(self) -> str | None:
+        """The log's first failed write ("PATH: cannot write: REASON"), or None."""
+        return self._listener.failure
 
     def stop(self) -> None:
         """Write out what is queued, close the file (the Notifier stops its listeners) and

@@ -51,11 +51,11 @@ import numpy as np
 
 from ehss.codegen.cache import generated_dir
 from ehss.config import Config
-from ehss.config.errors import EhssError
+from ehss.config.errors import EhssError, IOFailure
 from ehss.codegen.protocol import Codec
 
 from .can_bus import open_bus, parse_bus, with_bitrate
-from .can_log import CanLog
+from .can_log import CanLog, LogFailed
 from .bus_master import Host
 from .inject import HostInjector, check_injections, kill_node, plant_share
 from .controller_nodes import NODES, make_node
@@ -286,6 +286,11 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
 
     rec = _record(sc, compensator, str(spec), node, mode, total, rows, host, plant_res,
                   node_res, plant, inject)
+    if can_log.failure is not None:
+        rec.summary.update(complete=False, reason=can_log.failure)
+        failed = LogFailed(can_log.failure)
+        failed.result = HilResult(rec, can_log.path, plant_res, node_res)
+        raise failed
     return HilResult(rec, can_log.path, plant_res, node_res)
 
 
@@ -403,13 +408,20 @@ def run_many(cfg: Config, sc: Scenario, compensators: Sequence[bool], *, bus: st
                                    out_dir=d, peer_timeout_s=peer_timeout_s, plant=plant,
                                    plant_cpu=plant_cpu, log_format=log_format,
                                    inject=inject))
-        except (PeerLost, Interrupted) as e:
+        except (PeerLost, Interrupted, LogFailed) as e:
             partial = getattr(e, "result", None)
             done = results + ([partial] if partial is not None else [])
-            if done:
-                write_outputs(out, [r.record for r in done], cfg=cfg, plots=plots and isinstance(
-                    e, PeerLost) and all(len(r.record.columns["t_s"]) for r in done),
-                    many=len(compensators) > 1)
+            if isinstance(e, LogFailed):
+                partial.log_path.unlink(missing_ok=True)    # torn: not kept as if whole
+            try:
+                if done:
+                    write_outputs(out, [r.record for r in done], cfg=cfg, plots=plots and
+                                  isinstance(e, PeerLost) and all(len(r.record.columns["t_s"])
+                                                                  for r in done),
+                                  many=len(compensators) > 1)
+            except IOFailure:
+                if not isinstance(e, LogFailed):
+                    raise    # else the log's failure is told: what could be written is marked
             raise
     write_outputs(out, [r.record for r in results], cfg=cfg, plots=plots)
     return results

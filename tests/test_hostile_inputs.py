@@ -14,7 +14,9 @@ from pathlib import Path
 import pytest
 
 from .conftest import EXAMPLES
-from .hostile import run_child, run_main
+from ehss.cli.main import main
+
+from .hostile import Outcome, run_child, run_main
 
 SPECIAL = ["/dev/zero", "fifo", "folder", "sparse 200 MB"]
 
@@ -115,3 +117,47 @@ def test_scenario_work_is_bounded_before_anything_runs(
     out = tmp_path / "out"
     run_main(capsys, [*argv, "-o", str(out)]).refused(2, fragment)
     assert not out.exists()
+
+
+@pytest.mark.parametrize("argv", [
+    ["generate", str(EXAMPLES / "bench.toml")],
+    ["sim", "sine-heavy-load", "--no-plots"],
+    ["hil", "sine-heavy-load", "--periods", "0.1", "--bus", "virtual:foreign-folder"],
+    ["firmware", "--target", "cortex-m3"],
+])
+def test_a_folder_of_the_users_files_is_not_written_into_without_force(
+        argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "config.toml").write_text("the user's config")
+    run_main(capsys, [*argv, "-o", str(tmp_path)]).refused(
+        2, f"-o {tmp_path}: holds config.toml", "no provenance.json", "--force")
+    assert [p.name for p in tmp_path.iterdir()] == ["config.toml"]
+    assert (tmp_path / "config.toml").read_text() == "the user's config"
+
+
+@pytest.mark.parametrize("argv,fragment", [
+    (["hil", "flow-map"], "steady flow maps have no position loop"),
+    (["hil", "sine-heavy-load", "--inject", "controller-death@99999999"], "--inject"),
+    (["tune", "BAD"], "not valid TOML"),
+    (["report", "BAD"], "not valid TOML"),
+])
+def test_a_refused_command_creates_no_output_folder(
+        argv: list[str], fragment: str, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = [")
+    out = tmp_path / "a" / "b" / ("out.toml" if argv[0] == "tune" else
+                                  "r.html" if argv[0] == "report" else "out")
+    argv = [str(bad) if a == "BAD" else a for a in argv]
+    code = main([*argv, "-o", str(out), *(["--bus", "virtual:no-folder"]
+                                          if argv[0] == "hil" else [])])   # hil: main thread
+    Outcome(code, "", capsys.readouterr().err).refused(2, fragment)
+    assert [p.name for p in tmp_path.iterdir()] == ["bad.toml"]
+
+
+def test_report_of_a_config_refuses_an_existing_page_before_it_runs(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    page = tmp_path / "r.html"
+    page.write_text("the old page")
+    run_main(capsys, ["report", str(EXAMPLES / "bench.toml"), "-o", str(page)]).refused(
+        2, f"-o {page}: exists", "--force")
+    assert page.read_text() == "the old page"

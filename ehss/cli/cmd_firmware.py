@@ -13,10 +13,14 @@ import argparse
 import time
 from pathlib import Path
 
+from ehss.config.files import check_out_folder
+
 from .console import ui_of
-from .options import add_config_option, load_config, provenance, writable_out
+from .options import (PROVENANCE_FILES, add_config_option, add_force_option, load_config,
+                      provenance, writable_out)
 
 DEFAULT_OUT = "build/firmware"
+REPORTS = ("size.json", "size.txt", "stack.txt")   # beside the images (ehss.firmware.image)
 # a file whose time stamp is this much before the build started is still the build's (file
 # systems with coarse time stamps round down)
 MTIME_SLACK_NS = 2_000_000_000
@@ -32,6 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     add_config_option(p)
     p.add_argument("-o", "--out", metavar="DIR", default=None,
                    help=f"output folder (default {DEFAULT_OUT}/TARGET)")
+    add_force_option(p)
     p.set_defaults(run=run)
 
 
@@ -49,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         outs = [Path(args.out) / n for n in names] if len(names) > 1 else [Path(args.out)]
     for out in outs:                  # every folder checked before anything is built
+        check_out_folder(out, (*PROVENANCE_FILES, *REPORTS), force=args.force)
+    for out in outs:
         writable_out(out)
     built = []
     with ui.progress("building firmware", total=len(names)) as advance:

@@ -13,9 +13,10 @@ import argparse
 from pathlib import Path
 
 from ehss.config import load
+from ehss.config.files import check_out_folder
 
 from .console import ui_of
-from .options import provenance, writable_out
+from .options import PROVENANCE_FILES, add_force_option, provenance, writable_out
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -24,6 +25,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("config", metavar="CONFIG", help="bench config (TOML)")
     p.add_argument("-o", "--out", metavar="DIR", default="build/gen",
                    help="output folder (default: build/gen)")
+    add_force_option(p)
     p.set_defaults(run=run)
 
 
@@ -34,7 +36,8 @@ def run(args: argparse.Namespace) -> int:
     ui = ui_of(args)
     cfg = load(args.config)
     files = generate(cfg)  # every check runs before anything is written
-    out = write_files(files, writable_out(Path(args.out)))
+    out = check_out_folder(Path(args.out), (*files, *PROVENANCE_FILES), force=args.force)
+    out = write_files(files, writable_out(out))
     written = [out / name for name in files]
     written += provenance(args, out, cfg, written, can=True)
     ui.files(written, title=f"ehss generate {args.config}")

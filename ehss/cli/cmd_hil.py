@@ -30,12 +30,13 @@ from pathlib import Path
 from typing import Any
 
 from ehss.config.errors import EhssError, IOFailure
+from ehss.config.files import check_out_folder
 from ehss.config.numbers import parse_float
 
 from .console import ui_of
-from .options import (add_compensator_option, add_config_option, bounded_int,
-                      check_plant_inputs, compensator_runs, load_config, positive_float,
-                      writable_out)
+from .options import (RUN_FILES, add_compensator_option, add_config_option, add_force_option,
+                      bounded_int, check_plant_inputs, compensator_runs, load_config,
+                      positive_float)
 from .runs import (fault_lines, plots_written, runs_table, write_partial_provenance,
                    write_run_provenance)
 
@@ -87,6 +88,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--log-format", default="log", choices=LOG_FORMATS,
                    help="CAN log: log (can.log, candump; default), asc or blf (Vector)")
+    add_force_option(p)
     p.set_defaults(run=run)
 
 
@@ -133,7 +135,9 @@ def run(args: argparse.Namespace) -> int:
     if args.periods is not None:
         sc = with_periods(sc, args.periods)
     check_plant_inputs(cfg)
-    out = writable_out(Path(args.out) if args.out else Path("build") / "hil" / sc.name)
+    # nothing is created before the run's own checks (ehss.hil.rig.hil_run.run_hil)
+    out = check_out_folder(Path(args.out) if args.out else Path("build") / "hil" / sc.name,
+                           (*RUN_FILES, "can.log", "can.asc", "can.blf"), force=args.force)
     ui_of(args).begin(f"running {sc.name} over {bus} ({args.mode}, {args.compensator})")
     try:
         with hil.signals_end_the_run():

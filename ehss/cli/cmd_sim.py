@@ -21,8 +21,10 @@ from pathlib import Path
 from typing import Any
 
 from .console import ui_of
-from .options import (add_compensator_option, add_config_option, check_plant_inputs,
-                      compensator_runs, load_config, writable_out)
+from ehss.config.files import check_out_folder
+
+from .options import (RUN_FILES, add_compensator_option, add_config_option, add_force_option,
+                      check_plant_inputs, compensator_runs, load_config, writable_out)
 from .runs import fault_lines, runs_table, write_run_provenance
 
 
@@ -41,6 +43,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("-o", "--out", default=None, metavar="DIR",
                    help="output folder (default build/sim/SCENARIO)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    add_force_option(p)
     p.set_defaults(run=run)
 
 
@@ -53,7 +56,9 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args)
     sc = load_scenario(args.scenario, cfg.cylinder.stroke)
     check_plant_inputs(cfg)
-    out = writable_out(Path(args.out) if args.out else Path("build") / "sim" / sc.name)
+    out = check_out_folder(Path(args.out) if args.out else Path("build") / "sim" / sc.name,
+                           RUN_FILES, force=args.force)
+    writable_out(out)
     runs = compensator_runs(args)
     with ui.progress(f"simulating {sc.name} ({len(runs)} run{'s' * (len(runs) > 1)}, "
                      f"{args.controller} controller)"):

@@ -76,6 +76,19 @@ def bounded_int(lo: int, hi: int, what: str = "a whole number") -> Callable[[str
     return parse
 
 
+def add_force_option(p: Any) -> None:
+    """``--force``: write into an output folder that holds files of the names the command
+    writes though ehss did not write them (:func:`ehss.config.files.check_out_folder`)."""
+    p.add_argument("--force", action="store_true",
+                   help="write into DIR even where it holds files of the names this command "
+                        "writes that are not an earlier ehss output (refused without it)")
+
+
+# the files every run folder gets (ehss.codegen.provenance), and a run's own
+PROVENANCE_FILES = ("config.toml", "provenance.json", "ehss.dbc")
+RUN_FILES = (*PROVENANCE_FILES, "run.csv", "summary.json", "comp-on", "comp-off")
+
+
 def writable_out(out: Path) -> Path:
     """``out``, created if missing, once a file could be written there: an output folder that
     cannot take the run's files is one clear error before anything runs."""

@@ -31,7 +31,7 @@ import os
 import stat
 import tempfile
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Iterable, Iterator, Sequence
 
 from .errors import EhssError, InputFileError, IOFailure
 
@@ -162,6 +162,29 @@ def check_new_file(path: str | Path, *, force: bool, option: str = "-o") -> Path
     base = _existing_ancestor(p.parent)
     if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
         raise EhssError(f"{option} {p}: cannot write there: {base} is not a writable folder")
+    return p
+
+
+def check_out_folder(folder: str | Path, names: Iterable[str], *, force: bool,
+                     option: str = "-o") -> Path:
+    """``folder`` once a command's files (``names``) could be written into it: not a file, its
+    nearest existing folder writable, and, unless ``force`` (the user's ``--force``), none of
+    ``names`` already there, except in an earlier output folder of ehss (one that holds the
+    ``provenance.json`` ehss writes beside its outputs: its files are replaced). Nothing is
+    created; a refusal is an :class:`~ehss.config.errors.EhssError` naming ``option``."""
+    p = Path(folder)
+    if p.exists() and not p.is_dir():
+        raise EhssError(f"{option} {p}: exists and is not a folder; allowed: a folder")
+    base = _existing_ancestor(p)
+    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
+        raise EhssError(f"{option} {p}: cannot write there: {base} is not a writable folder")
+    if p.is_dir() and not force and not (p / "provenance.json").is_file():
+        taken = sorted(n for n in set(names) if (p / n).exists() or (p / n).is_symlink())
+        if taken:
+            raise EhssError(f"{option} {p}: holds {', '.join(taken[:4])}"
+                            f"{' ...' if len(taken) > 4 else ''} and is no output folder of "
+                            "ehss (no provenance.json); allowed: a new or empty folder, an "
+                            "earlier output folder of ehss, or --force to replace them")
     return p
 
 

@@ -41,7 +41,7 @@ SCENARIO_BYTES_MAX = 1 * MIB        # a scenario (TOML) is under 1 KiB
 DBC_BYTES_MAX = 4 * MIB             # the DBC of a run is some 10 KiB
 JSON_BYTES_MAX = 64 * MIB           # provenance, summaries, size reports, manifests, sweep.json
 FLOW_TABLE_BYTES_MAX = 64 * MIB     # a flow test's CSV: 10^6 points of up to 67 bytes a row
-RUN_RECORD_BYTES_MAX = 256 * MIB   # a run.csv or CAN log identify --run reads: 1000 s ~120 MB
+RUN_RECORD_BYTES_MAX = 256 * MIB   # a run.csv or CAN log identify --run reads: 1000 s ~140 MB
 PLOT_BYTES_MAX = 64 * MIB           # a PNG a report embeds (ehss's plots are ~100 KiB)
 GENERATED_BYTES_MAX = 16 * MIB      # a generated file read back (the C of a config: ~50 KiB)
 

@@ -189,7 +189,7 @@ def test_direction_is_the_hosts_whatever_the_bus_says(tmp_path: Path) -> None:
         def on_message_received(self, msg: pycan.Message) -> None:
             got.append(msg)
 
-    hd = HostDirection(Keep(), host_tx_ids={0x201})
+    hd = HostDirection(Keep(), host_tx_ids={0x201}, path=Path("can.log"))
     for fid in (0x201, 0x101):
         for rx in (True, False):
             m = pycan.Message(arbitration_id=fid, data=b"\1", is_extended_id=False, is_rx=rx)

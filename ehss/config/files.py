@@ -26,6 +26,7 @@ JSON file several times that.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import stat
@@ -150,6 +151,19 @@ def _existing_ancestor(p: Path) -> Path:
     return p
 
 
+def _check_writable(folder: Path, option: str, target: Path) -> None:
+    """The nearest existing folder of ``folder`` takes a new folder (one is made there and
+    removed at once: permissions alone do not say it, as in /proc)."""
+    base = _existing_ancestor(folder)
+    try:
+        if not base.is_dir():
+            raise NotADirectoryError(errno.ENOTDIR, "not a folder")
+        os.rmdir(tempfile.mkdtemp(prefix=".ehss-probe-", dir=base))
+    except OSError as e:
+        raise EhssError(f"{option} {target}: cannot write there: {base}: "
+                        f"{e.strerror or e}") from None
+
+
 def check_new_file(path: str | Path, *, force: bool, option: str = "-o") -> Path:
     """``path`` once a file could be written there: not a folder, not an existing file unless
     ``force`` (the user's ``--force``), and its nearest existing folder writable. Nothing is
@@ -159,9 +173,7 @@ def check_new_file(path: str | Path, *, force: bool, option: str = "-o") -> Path
         raise EhssError(f"{option} {p}: is a folder; allowed: the file to write")
     if (p.exists() or p.is_symlink()) and not force:
         raise EhssError(f"{option} {p}: exists; allowed: another file, or --force to replace it")
-    base = _existing_ancestor(p.parent)
-    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
-        raise EhssError(f"{option} {p}: cannot write there: {base} is not a writable folder")
+    _check_writable(p.parent, option, p)
     return p
 
 
@@ -175,9 +187,7 @@ def check_out_folder(folder: str | Path, names: Iterable[str], *, force: bool,
     p = Path(folder)
     if p.exists() and not p.is_dir():
         raise EhssError(f"{option} {p}: exists and is not a folder; allowed: a folder")
-    base = _existing_ancestor(p)
-    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
-        raise EhssError(f"{option} {p}: cannot write there: {base} is not a writable folder")
+    _check_writable(p, option, p)
     if p.is_dir() and not force and not (p / "provenance.json").is_file():
         taken = sorted(n for n in set(names) if (p / n).exists() or (p / n).is_symlink())
         if taken:

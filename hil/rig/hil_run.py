@@ -411,7 +411,7 @@ def run_many(cfg: Config, sc: Scenario, compensators: Sequence[bool], *, bus: st
         except (PeerLost, Interrupted, LogFailed) as e:
             partial = getattr(e, "result", None)
             done = results + ([partial] if partial is not None else [])
-            if isinstance(e, LogFailed):
+            if isinstance(e, LogFailed) and partial is not None:
                 partial.log_path.unlink(missing_ok=True)    # torn: not kept as if whole
             try:
                 if done:

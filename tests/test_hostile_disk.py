@@ -104,6 +104,8 @@ def test_a_generated_file_whose_path_is_a_folder_is_one_line_exit_1(
     out = tmp_path / "gen"
     (out / "ehss_ctrl.c").mkdir(parents=True)
     run_main(capsys, ["generate", str(CONFIGS["bench"]), "-o", str(out)]).refused(
+        2, "holds ehss_ctrl.c", "--force")        # no output folder of ehss: refused unwritten
+    run_main(capsys, ["generate", str(CONFIGS["bench"]), "-o", str(out), "--force"]).refused(
         1, "ehss_ctrl.c")
     assert sorted(p.name for p in out.iterdir()) == ["ehss_ctrl.c"]
 

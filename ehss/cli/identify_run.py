@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import json
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +19,7 @@ from ehss import __version__
 from ehss.codegen.generate import generate
 from ehss.config import Config, load
 from ehss.config.errors import EhssError
+from ehss.config.files import read_json
 from ehss.config.tables import table
 from ehss.hil.sim.scenarios import Scenario
 from ehss.hil.sim.scenarios import load as load_scenario
@@ -62,8 +62,8 @@ def _scenario(args: argparse.Namespace, run: Path, cfg: Config) -> Scenario:
         if not p.is_file():
             continue
         try:
-            cmd = json.loads(p.read_text(encoding="utf-8")).get("command")
-        except (OSError, ValueError, AttributeError):
+            cmd = read_json(p).get("command")     # bounded, a regular file
+        except (EhssError, AttributeError):
             continue
         if isinstance(cmd, list) and len(cmd) > 2 and cmd[1] in ("sim", "hil"):
             name = str(cmd[2])

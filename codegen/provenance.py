@@ -30,6 +30,7 @@ import tomli_w
 from ehss import __version__
 
 from ehss.config import Config, config_sha256, to_dict
+from ehss.config.schema import CAN_PROFILES
 from .canopen_dbc import profile_dbc
 from ehss.config.documents import HEX64, PLAIN_NAME, checked
 from ehss.config.errors import EhssError, InputFileError, IOFailure

@@ -34,6 +34,7 @@ import logging
 import os
 import re
 import socket
+import sys
 from dataclasses import dataclass
 from typing import Any, Iterator
 
@@ -216,6 +217,27 @@ def for_config(bs: BusSpec, cfg: Config) -> BusSpec:
     :func:`with_can_fd`)."""
     return with_can_fd(with_bitrate(bs, cfg.firmware.can_bitrate), cfg.can.fd,
                        cfg.can.data_bitrate)
+
+
+RCVBUF_BYTES = 8 << 20   # ~10,000 CAN frames of kernel buffer (truesize ~ 800 B a frame)
+
+
+def deep_rcvbuf(bus: Any) -> None:
+    """Give a SocketCAN bus of the host a deep receive buffer: a host slower than the run
+    (Python in the emulated VM beside two native peers) then falls behind instead of losing
+    frames in the kernel (the default buffer holds a few hundred). A no-op elsewhere."""
+    sock = getattr(bus, "socket", None)
+    if not isinstance(sock, socket.socket):
+        return
+    # SO_RCVBUFFORCE (Linux 33, absent from Python's socket module) passes rmem_max as root
+    force = getattr(socket, "SO_RCVBUFFORCE", 33 if sys.platform.startswith("linux") else None)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, force or socket.SO_RCVBUF, RCVBUF_BYTES)
+    except OSError:             # not root: as deep as net.core.rmem_max allows
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
+        except OSError:
+            pass
 
 
 def socketcan_available(ifname: str = "vcan0") -> bool:

@@ -45,7 +45,7 @@ from ehss.codegen.canopen_od import (CONTROL_MODE_AXIS_POSITION, DEVICE_MODE_BUS
 from ehss.config import Config
 from ehss.config.errors import EhssError
 
-from .can_bus import BusSpec, open_bus
+from .can_bus import BusSpec, deep_rcvbuf, open_bus
 from .canopen_pdos import RigPdos, rig_pdos
 from .plant_on_bus import PeerLost
 
@@ -96,6 +96,7 @@ class CanopenMaster:
         self.node_id = cfg.can.node_id
         self.consumer_ms = cfg.can.master_heartbeat_ms or DEFAULT_CONSUMER_MS
         self.bus = open_bus(bus)
+        deep_rcvbuf(self.bus)
         self.net = canopen.Network(self.bus)
         self.net.connect()              # the bus is given: this starts the notifier
         self.node = self.net.add_node(self.node_id, str(gen / "ehss.eds"))

@@ -37,7 +37,7 @@ from ehss.codegen.qformat import Q15_ONE
 from ehss.config import Config
 from ehss.config.errors import EhssError
 
-from .can_bus import open_bus, parse_bus, with_bitrate
+from .can_bus import deep_rcvbuf, open_bus, parse_bus, with_bitrate
 from .can_log import CanLog
 from .canopen_faults import CanopenInjector, check_canopen_injections
 from .canopen_master import CanopenMaster
@@ -105,7 +105,9 @@ def run_canopen(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
     device: dict[str, Any] = {}
     try:
         out.mkdir(parents=True, exist_ok=True)
-        can_log = CanLog(open_bus(spec), out, log_format,
+        log_bus = open_bus(spec)
+        deep_rcvbuf(log_bus)       # a slow host falls behind instead of losing log frames
+        can_log = CanLog(log_bus, out, log_format,
                          host_tx_ids={lay.cob_id for lay in pdos.master} | {0x000, 0x080})
         workdir = Path(tempfile.mkdtemp(prefix="ehss-hil-", dir=str(out)))
         peer = PlantPeer(cfg, sc, spec, mode, total, total * T, timeout, workdir, plant=plant,

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import socket
 import sys
 import tempfile
 import time
@@ -54,7 +53,7 @@ from ehss.config import Config
 from ehss.config.errors import EhssError, IOFailure
 from ehss.codegen.protocol import Codec
 
-from .can_bus import BusSpec, for_config, open_bus, parse_bus
+from .can_bus import BusSpec, deep_rcvbuf, for_config, open_bus, parse_bus
 from .can_log import CanLog, LogFailed
 from .bus_master import Host
 from .hil_result import HilResult, Interrupted, default_peer_timeout
@@ -88,27 +87,6 @@ class _HostBus:
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._bus, name)
-
-
-RCVBUF_BYTES = 8 << 20   # ~10,000 CAN frames of kernel buffer (truesize ~ 800 B a frame)
-
-
-def _deep_rcvbuf(bus: Any) -> None:
-    """Give a SocketCAN bus of the host a deep receive buffer: a host slower than the run
-    (Python in the emulated VM beside two native peers) then falls behind instead of losing
-    frames in the kernel (the default buffer holds a few hundred). A no-op elsewhere."""
-    sock = getattr(bus, "socket", None)
-    if not isinstance(sock, socket.socket):
-        return
-    # SO_RCVBUFFORCE (Linux 33, absent from Python's socket module) passes rmem_max as root
-    force = getattr(socket, "SO_RCVBUFFORCE", 33 if sys.platform.startswith("linux") else None)
-    try:
-        sock.setsockopt(socket.SOL_SOCKET, force or socket.SO_RCVBUF, RCVBUF_BYTES)
-    except OSError:             # not root: as deep as net.core.rmem_max allows
-        try:
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
-        except OSError:
-            pass
 
 
 def _end_peers(peer: PlantPeer | None, ctrl: Any, at_once: bool,
@@ -187,7 +165,7 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
     if mode == "realtime":
         sys.setswitchinterval(5e-5)   # threads hand the GIL over within 50 us, not 5 ms
     log_bus = open_bus(spec)
-    _deep_rcvbuf(log_bus)
+    deep_rcvbuf(log_bus)
     can_log = CanLog(log_bus, out, log_format, host_tx_ids={codec.id("setpoint")})
     host_bus = None
     ctrl = None
@@ -197,7 +175,7 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
     workdir = Path(tempfile.mkdtemp(prefix="ehss-hil-", dir=str(out)))
     try:
         host_bus = open_bus(spec)
-        _deep_rcvbuf(host_bus)
+        deep_rcvbuf(host_bus)
         ctrl = make_node(node, cfg, gen, spec, compensator=compensator,
                          lockstep=(mode == "lockstep"))
         ctrl.start()

@@ -2,7 +2,8 @@
 ``python -m ehss.hil.rig.prebuild [CONFIG...]`` (default: the bundled paper bench). For the
 ``ehss`` profile: the generated C, the cffi node, the native node, the plant's C, the native
 plant and the fixed-point controller; for ``cia408``: the generated C, the cffi module of the
-CANopen device (:mod:`ehss.hil.rig.canopen_node`), the plant's C and the controller."""
+CANopen device (:mod:`ehss.hil.rig.canopen_node`), the native CANopen node, the native PDO
+plant, the plant's C and the controller."""
 
 from __future__ import annotations
 
@@ -12,8 +13,8 @@ from ehss.codegen.cache import generated_dir
 from ehss.config import load
 from ehss.config.resources import example_config
 
-from ..native.build import build_native_plant
-from .canopen_node import build_canopen_python_node
+from ..native.build import build_canopen_plant, build_native_plant
+from .canopen_node import build_canopen_native_node, build_canopen_python_node
 from .controller_nodes import build_native_node, build_python_node
 from ..sim.plant import Plant
 from ..sim.controllers import make_controller
@@ -26,7 +27,8 @@ def prebuild(config: str) -> str:
     built = [str(gen)]
     if cfg.can.profile == "cia408":
         build_canopen_python_node(gen)
-        built.append("the CANopen device's cffi module")
+        built += ["the CANopen device's cffi module", str(build_canopen_native_node(gen)),
+                  str(build_canopen_plant())]
     else:
         build_python_node(gen)
         built += [str(build_native_node(gen)), str(build_native_plant(gen))]

@@ -6,10 +6,10 @@
 #   tests/vm/run_vm_tier.sh [PYTEST ARGS...]
 #   EHSS_PY=/path/to/venv/bin/python tests/vm/run_vm_tier.sh
 #
-# The generated C, the cffi module and the native node are built on the host first (Python in
-# the VM runs about 17 times slower); the VM finds them in the same cache folder over 9p. pytest
-# captures with --capture=sys: its default keeps the output in unlinked files, which cannot be
-# truncated over 9p (hil/rig/vm/README.md, Pitfalls).
+# The generated C, the cffi modules, the native nodes and the native plants are built on the host
+# first (Python in the VM runs about 17 times slower); the VM finds them in the same cache folder
+# over 9p. pytest captures with --capture=sys: its default keeps the output in unlinked files,
+# which cannot be truncated over 9p (hil/rig/vm/README.md, Pitfalls).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 PY=${EHSS_PY:-.venv/bin/python}

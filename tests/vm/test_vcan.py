@@ -9,7 +9,6 @@ frame on the bus CAN FD."""
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
 import time
@@ -23,36 +22,25 @@ from ehss.config.resources import example_config
 from ehss.config import load
 from ehss.hil.rig import hil_run as hil
 from ehss.hil.sim import scenarios
-from ehss.hil.rig.can_bus import socketcan_available
 from ehss.hil.sim.loop_stepped import simulate
 from ehss.codegen.cache import generated_dir
 from ehss.hil.rig.controller_nodes import build_native_node
 
+from .conftest import BUS, IFACE, need_vcan
+
 CONFIG = example_config()
-IFACE = os.environ.get("EHSS_VCAN", "vcan0")
-BUS = f"socketcan:{IFACE}"
 
 pytestmark = pytest.mark.vcan
 
 
 @pytest.fixture(scope="module", autouse=True)
 def _vcan_is_there():
-    """These tests run in the VM tier, which creates the interface: without it they fail."""
-    if not socketcan_available(IFACE):
-        pytest.fail(f"no SocketCAN interface {IFACE}: tests/vm runs inside the VM "
-                    "(tests/vm/run_vm_tier.sh, part of make test), which creates it")
+    need_vcan()
 
 
 @pytest.fixture(scope="module")
 def cfg():
     return load(CONFIG)
-
-
-@pytest.fixture(scope="module")
-def short(cfg):
-    # a few seconds of sine in the VM: a quarter period after a short settle
-    return scenarios.load("sine-heavy-load", cfg.cylinder.stroke).with_(periods=0.25,
-                                                                       settle_s=0.2)
 
 
 @pytest.fixture(scope="module")
@@ -83,13 +71,12 @@ def test_lockstep_over_vcan_equals_simulation(cfg, short, reference, node, tmp_p
     assert {rx for fid, rx in dirs if fid != cfg.can.setpoint.id} == {True}
 
 
-def test_native_plant_lockstep_over_vcan_equals_simulation(cfg, short, reference, tmp_path):
-    r = hil.run_hil(cfg, short, bus=BUS, node="native", plant="native", compensator=True,
-                    out_dir=tmp_path)
-    s = r.record.summary
+def test_native_plant_lockstep_over_vcan_equals_simulation(reference, ehss_native_lockstep):
+    s = ehss_native_lockstep.record.summary
     assert s["plant"] == "native" and s["frames_rejected"] == 0
     assert s["frames_sent"] == s["frames_received"]
-    assert np.array_equal(r.record.columns["u_cmd"], reference.columns["u_cmd"])
+    assert np.array_equal(ehss_native_lockstep.record.columns["u_cmd"],
+                          reference.columns["u_cmd"])
 
 
 def test_native_plant_realtime_over_vcan_writes_histograms(cfg, short, tmp_path):

@@ -234,9 +234,10 @@ def markdown() -> str:
 
 
 # the sections of a starter config left commented out: their defaults fit a new bench, and
-# each is documented in docs/config.md
+# each is documented in docs/config.md ([firmware] is written out: its CAN bit rate is the
+# bench's, 1 Mbit/s, which the message set needs; the default 500 kbit/s is refused)
 OPTIONAL_SECTIONS = ("oil.viscosity", "valve.pa", "valve.at", "plant.pa", "plant.at",
-                     "plant.pb", "plant.bt", "can", "firmware")
+                     "plant.pb", "plant.bt", "can")
 # what each section of a starter config describes (a comment above its header)
 SECTION_DOCS = {
     "oil": "The oil: density, viscosity, stiffness, temperature.",
@@ -258,7 +259,8 @@ SECTION_DOCS = {
     "plant.pb": "Optional: as [plant.pa], for the edge P->B.",
     "plant.bt": "Optional: as [plant.pa], for the edge B->T.",
     "can": "Optional: the CAN message set; the defaults follow the control period.",
-    "firmware": "Optional: the Cortex-M build (memory, clocks, CAN bit rate).",
+    "firmware": "The Cortex-M build (memory, clocks) and the CAN bit rate the message set needs "
+                "(docs/can.md, \"Bus load\").",
 }
 # a comment before a key, for the group of keys it starts
 KEY_GROUPS = {

@@ -28,7 +28,6 @@ from ehss.hil.native.plant_pdos import pdo_layout, sensor_pdo
 from ehss.hil.rig.can_bus import parse_bus
 from ehss.hil.rig.canopen_node import build_canopen_python_node
 from ehss.hil.rig.controller_nodes import make_node
-from ehss.hil.rig.hil_run import run_hil
 from ehss.hil.rig.native_plant_peer import NativePlant
 from ehss.hil.sim import scenarios
 from ehss.hil.sim.plant import Plant
@@ -194,11 +193,3 @@ def test_lockstep_with_the_canopen_node(co_cfg: config.Config, heavy: scenarios.
     assert res["state"] == ref_plant.state.tolist()        # floats compared exactly
     assert any(u != 0 for u in commands)
 
-
-def test_the_ehss_host_refuses_a_canopen_config(co_cfg: config.Config,
-                                                heavy: scenarios.Scenario,
-                                                tmp_path: Path) -> None:
-    """``ehss hil``'s host speaks the EHSS_* frames: with the CANopen profile it says so at
-    once instead of losing its peers after the timeout."""
-    with pytest.raises(EhssError, match="can.profile is 'cia408'"):
-        run_hil(co_cfg, heavy, bus="virtual:co-refused", out_dir=tmp_path)

@@ -13,9 +13,10 @@ load.
 The CANopen set (docs/canopen.md, "Bus load"): the five PDOs, a synchronous one every
 transmission-type-th SYNC (0, acyclic, and the event-driven 254/255 counted every SYNC, as
 often as the device steps), the SYNC every control period, the device's heartbeat every
-``can.heartbeat_ms`` (none at 0) and its EMCY counted every control period (event-driven: at
-most one a step latches or clears a fault). NMT, SDO and the master's heartbeat are the other
-traffic ``can.max_bus_load`` leaves room for.
+``can.heartbeat_ms`` (none at 0) and its EMCY at its shortest spacing, the inhibit time
+``can.emcy_inhibit_ms`` (0x1015: the device sends no EMCY sooner after the previous one; at 0,
+no inhibit time, counted every control period, as often as a step latches or clears a fault).
+NMT, SDO and the master's heartbeat are the other traffic ``can.max_bus_load`` leaves room for.
 """
 
 from __future__ import annotations
@@ -68,8 +69,12 @@ def _canopen(cfg: Config) -> list[Sent]:
                          f"can.pdo.{key}.transmission_type" if every > 1 else step,
                          f"can.pdo.{key}.cob_id"))
     sent.append(Sent(Frame("CO_SYNC", SYNC_ID, 0, period_us), step, "can.profile"))
-    sent.append(Sent(Frame("CO_EMCY", EMCY_BASE + c.node_id, EMCY_BYTES, period_us), step,
-                     "can.node_id"))
+    if c.emcy_inhibit_ms:
+        sent.append(Sent(Frame("CO_EMCY", EMCY_BASE + c.node_id, EMCY_BYTES,
+                               1000 * c.emcy_inhibit_ms), "can.emcy_inhibit_ms", "can.node_id"))
+    else:
+        sent.append(Sent(Frame("CO_EMCY", EMCY_BASE + c.node_id, EMCY_BYTES, period_us), step,
+                         "can.node_id"))
     if c.heartbeat_ms:
         sent.append(Sent(Frame("CO_HEARTBEAT", HEARTBEAT_BASE + c.node_id, HEARTBEAT_BYTES,
                                1000 * c.heartbeat_ms), "can.heartbeat_ms", "can.node_id"))

@@ -27,7 +27,7 @@ from .dbc import supply_min_counts
 from .design import Design
 from .templating import banner_lines, environment
 
-OD_API_VERSION = 1      # bump when ehss_od.h's API changes; firmware/core/co_node.c checks it
+OD_API_VERSION = 2      # bump when ehss_od.h's API changes; firmware/core/co_od.c checks it
 
 # CiA 408 device type (0x1000): the profile number in the low 16 bits.
 DEVICE_PROFILE = 408
@@ -37,6 +37,7 @@ STATUS_INIT = 0x8               # 0x6041 after boot: state INIT (R M H D = 1000)
 SYNC_COB_ID = 0x080             # 0x1005 at boot: the SYNC's COB-ID (CiA 301 pre-defined set)
 TAG_BYTES = 32                  # 0x2130 application tag, bytes
 ERROR_HISTORY = 8               # sub-indices of 0x1003
+EMCY_INHIBIT_UNITS_PER_MS = 10  # 0x1015 counts 100 us
 
 # ehss fault codes of the device (0x2111): 1..3 the loop's EHSS_FAULT_*, 4..6 as the ehss
 # profile's task, 7.. CANopen's own; each with its EMCY error code (CiA 301 table 21) and the
@@ -166,6 +167,8 @@ def object_dictionary(cfg: Config, d: Design) -> tuple[Obj, ...]:
         _var(0x100A, "Manufacturer software version", "VISIBLE_STRING", "const", __version__,
              "software_version", comm=True),
         _var(0x1014, "COB-ID EMCY", "UNSIGNED32", "rw", 0x80 + n, "emcy_cob_id", comm=True),
+        _var(0x1015, "Inhibit time EMCY", "UNSIGNED16", "rw",
+             EMCY_INHIBIT_UNITS_PER_MS * c.emcy_inhibit_ms, "emcy_inhibit_100us", comm=True),
         Obj(0x1016, "Consumer heartbeat time", "ARRAY", (
             _count(1, comm=True),
             Sub(1, "Consumer heartbeat time", "UNSIGNED32", "rw",
@@ -352,7 +355,7 @@ def manifest_entry(cfg: Config) -> dict[str, Any]:
     return {
         "profile": "cia408", "dbc": "ehss.dbc", "eds": "ehss.eds", "node_id": c.node_id,
         "master_node_id": c.master_node_id, "heartbeat_ms": c.heartbeat_ms,
-        "master_heartbeat_ms": c.master_heartbeat_ms,
+        "master_heartbeat_ms": c.master_heartbeat_ms, "emcy_inhibit_ms": c.emcy_inhibit_ms,
         "timeout_periods": c.timeout_periods, "supply_min_counts": supply_min_counts(cfg),
         "identity": {"vendor_id": c.identity.vendor_id,
                      "product_code": c.identity.product_code,

@@ -2,7 +2,8 @@
 CANopen device (firmware/core co_*.c, ehss_cia408.c, the generated object dictionary) built
 with UBSan+ASan, driven as tests/co_drive.py does (an SDO read of every entry, a segmented
 write, aborts, boot and SYNC periods into ACTIVE, then a set-point out of range: the fault, its
-EMCY and the reset), and compared frame for frame with the same C built without them.
+EMCY and the reset, whose EMCY is held for the inhibit time 0x1015 and then sent), and compared
+frame for frame with the same C built without them.
 
 ``python -m tests.san_canopen CONFIG CC``
 """
@@ -38,6 +39,8 @@ def session(dev: Any, cfg: config.Config) -> list[Any]:
             dev.receive(cob, data, now)
         dev.process(now)
         out += dev.sent()
+    dev.process(now + 1000 * cfg.can.emcy_inhibit_ms)       # the held EMCY goes out
+    out += dev.sent()
     return out
 
 
@@ -51,7 +54,7 @@ def main(cfg_path: str, cc: str) -> int:
     bad = sum(a != b for a, b in zip(san, plain)) + abs(len(san) - len(plain))
     print(f"sanitizer build of the CANopen device ({cc}): {len(san)} answers and frames, "
           f"{len(emcy)} EMCY, {bad} mismatches")
-    return 1 if bad or not emcy else 0
+    return 1 if bad or len(emcy) < 2 else 0
 
 
 if __name__ == "__main__":

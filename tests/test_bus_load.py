@@ -249,14 +249,15 @@ def _canopen(bench_cfg: Config, **can: object) -> dict[str, object]:
 
 def test_the_canopen_set_is_its_pdos_sync_emcy_and_heartbeat(bench_cfg: Config) -> None:
     """The device's periodic frames at their periods: a synchronous PDO every
-    transmission-type-th SYNC, SYNC and EMCY every control period, the heartbeat every
-    can.heartbeat_ms; the PDOs as long as their mappings; in manifest.json."""
+    transmission-type-th SYNC, SYNC every control period, the EMCY every inhibit time (10 ms
+    by default), the heartbeat every can.heartbeat_ms; the PDOs as long as their mappings; in
+    manifest.json."""
     cfg = from_dict(_canopen(bench_cfg, pdo={"rpdo2": {"transmission_type": 4}}))
     got = {f.name: (f.frame_id, f.length, f.period_us) for f in bus_check.frames(cfg)}
     assert got == {"CO_RPDO1": (0x210, 6, 1000), "CO_RPDO2": (0x310, 8, 4000),
                    "CO_RPDO3": (0x410, 6, 1000), "CO_TPDO1": (0x190, 8, 1000),
                    "CO_TPDO2": (0x290, 7, 1000), "CO_SYNC": (0x080, 0, 1000),
-                   "CO_EMCY": (0x090, 8, 1000), "CO_HEARTBEAT": (0x710, 1, 100_000)}
+                   "CO_EMCY": (0x090, 8, 10_000), "CO_HEARTBEAT": (0x710, 1, 100_000)}
     load = bus_check.analyse(cfg)
     assert [r.frame.name for r in load.rows][:2] == ["CO_SYNC", "CO_EMCY"]   # by identifier
     with warnings.catch_warnings():
@@ -268,8 +269,40 @@ def test_the_canopen_set_is_its_pdos_sync_emcy_and_heartbeat(bench_cfg: Config) 
     assert "CO_HEARTBEAT" not in {f.name for f in bus_check.frames(silent)}
 
 
+def test_the_emcy_is_counted_at_its_inhibit_time(bench_cfg: Config) -> None:
+    """The EMCY's period in the table is can.emcy_inhibit_ms (0x1015), the closest two EMCYs
+    may come; without an inhibit time, every control period; the load follows."""
+    def emcy(cfg: Config) -> tuple[int, str]:
+        s = next(s for s in bus_check.sent_frames(cfg) if s.frame.name == "CO_EMCY")
+        return s.frame.period_us, s.period_key
+
+    slow = from_dict(_canopen(bench_cfg, emcy_inhibit_ms=25))
+    none = from_dict(_canopen(bench_cfg, emcy_inhibit_ms=0))
+    assert emcy(slow) == (25_000, "can.emcy_inhibit_ms")
+    assert emcy(none) == (1000, "controller.sample_period_s")
+    rows = {c: {r.frame.name: r for r in bus_check.analyse(c).rows} for c in (slow, none)}
+    assert float(rows[none]["CO_EMCY"].load_worst) == pytest.approx(
+        25 * float(rows[slow]["CO_EMCY"].load_worst))
+    assert "CO_EMCY every 25 ms (can.emcy_inhibit_ms)" in bus_check.periods_text(slow)
+    assert generate(slow)["ehss_od.c"].count("od->emcy_inhibit_100us = 0xFAu;") == 1
+
+
+@pytest.mark.parametrize("bad", [-1, 6554, 2.5])
+def test_an_emcy_inhibit_time_out_of_its_range_is_one_line(
+        bad: object, bench_cfg: Config, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from .conftest import CONFIGS
+    path = tmp_path / "inhibit.toml"
+    path.write_text(CONFIGS["bench"].read_text()
+                    + f'\n[can]\nprofile = "cia408"\nemcy_inhibit_ms = {bad}\n')
+    assert main(["generate", str(path), "-o", str(tmp_path / "gen")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ehss: error: can.emcy_inhibit_ms") and err.count("\n") == 1
+    assert not (tmp_path / "gen").exists()
+
+
 def test_a_canopen_set_over_the_bus_is_refused_naming_its_frames(bench_cfg: Config) -> None:
-    d = _canopen(bench_cfg)
+    d = _canopen(bench_cfg, emcy_inhibit_ms=0)
     d.setdefault("firmware", {})["can_bitrate"] = 500_000      # type: ignore[index]
     with pytest.raises(ConfigError) as e:
         bus_check.check(from_dict(d))

@@ -2,8 +2,8 @@
 as a master sees it: the ``canopen`` package's RemoteNode, built from the generated EDS, on
 python-can's virtual bus against the C hosted by hil/rig/canopen_node.py. NMT commands,
 heartbeat, SDO reads and writes of every entry with its access rights, segmented transfers,
-abort codes, PDO remapping, the CiA 408 state machine, EMCY for each fault, and a loop step
-whose valve command is the generated loop's.
+abort codes, PDO remapping, the CiA 408 state machine, EMCY for each fault and its inhibit time
+0x1015, and a loop step whose valve command is the generated loop's.
 
 The tests marked ``BOTH_NODES`` (and two of the faults) run against the native node too
 (firmware/linux/main_canopen.c, bridged to the virtual bus over its stdio records): one of each
@@ -329,6 +329,56 @@ def test_fault_reset_needs_the_state_machine_raised_again(rig: Rig) -> None:
     assert n.sdo[0x6041].raw & 0xF == 0xF
     n.sdo[0x1003][0].raw = 0
     assert n.sdo[0x1003][0].raw == 0
+
+
+def _emcys(rig: Rig, seconds: float) -> list[tuple[int, float]]:
+    """The EMCYs (error code, time stamp) heard within ``seconds``."""
+    out = []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        m = rig.raw.recv(0.02)
+        if m is not None and m.arbitration_id == 0x080 + NODE:
+            out.append((struct.unpack("<H", bytes(m.data[:2]))[0], m.timestamp))
+    return out
+
+
+def test_the_emcy_inhibit_time_is_0x1015_rw(rig: Rig) -> None:
+    n = rig.node
+    assert n.sdo[0x1015].raw == 10 * rig.cfg.can.emcy_inhibit_ms        # 100 us units
+    assert n.object_dictionary[0x1015].access_type == "rw"
+    for value in (0, 65535, 250):
+        n.sdo[0x1015].raw = value
+        assert n.sdo[0x1015].raw == value
+    assert _abort(lambda: n.sdo.download(0x1015, 0, b"\x01")) == 0x06070010   # 1 byte
+    n.nmt.send_command(0x82)                        # reset communication: the boot value
+    n.nmt.wait_for_bootup(1.0)
+    assert n.sdo[0x1015].raw == 10 * rig.cfg.can.emcy_inhibit_ms
+
+
+@BOTH_NODES
+def test_an_emcy_within_the_inhibit_time_is_held_then_sent(rig: Rig) -> None:
+    """0x1015 = 100 ms: of an RPDO too short, one too long and that one again, the first EMCY
+    goes out at once, the second is held until 100 ms after the first and then sent, the third
+    (the same frame as the one held) is not held twice. With 0x1015 = 0 both go at once."""
+    n = rig.node
+    n.sdo[0x1015].raw = 1000
+    n.nmt.state = "OPERATIONAL"
+    time.sleep(0.05)
+    rig.drain()
+    short, long_ = b"\x07\x00", bytes(7)          # RPDO1 maps 6 bytes
+    for data in (short, long_, long_):
+        rig.send(0x200 + NODE, data)
+    heard = _emcys(rig, 0.8)
+    assert [c for c, _ in heard] == [0x8210, 0x8220]
+    gap = heard[1][1] - heard[0][1]
+    assert 0.08 <= gap <= 0.6                       # (the native node's stamps: a pipe late)
+    n.sdo[0x1015].raw = 0
+    time.sleep(0.05)
+    rig.drain()
+    for data in (short, long_):
+        rig.send(0x200 + NODE, data)
+    heard = _emcys(rig, 0.3)
+    assert [c for c, _ in heard] == [0x8210, 0x8220] and heard[1][1] - heard[0][1] < 0.08
 
 
 @pytest.mark.parametrize("fault, emcy_code, rig", [

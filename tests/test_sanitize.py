@@ -30,7 +30,8 @@ def test_sanitized_build_equals_golden(name: str, cc: str, path: str) -> None:
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 def test_sanitized_canopen_device_sends_what_the_plain_build_sends(cc: str) -> None:
     """The CANopen device (tests/san_canopen.py): SDO to every entry, aborts, SYNC periods, a
-    fault with its EMCY and the reset, under UBSan and ASan."""
+    fault with its EMCY and the reset (its EMCY held for the inhibit time, then sent), under
+    UBSan and ASan."""
     r = subprocess.run([sys.executable, "-m", "tests.san_canopen",
                         str(ROOT / "examples" / "bench-cia408.toml"), cc], cwd=ROOT,
                        env=sanitizer_env(cc), capture_output=True, text=True, timeout=900)

@@ -396,6 +396,9 @@ class Can:
     node_id: int = _f("CANopen node ID (cia408)", "", ge=1, le=127, default=16)
     heartbeat_ms: int = _f("heartbeat producer time 0x1017 (cia408)", "ms", ge=1, le=65535,
                            default=100, zero="no heartbeat")
+    emcy_inhibit_ms: int = _f("EMCY inhibit time 0x1015 (cia408): an EMCY due sooner after the "
+                              "previous one is held until this time has passed", "ms", ge=1,
+                              le=6553, default=10, zero="no inhibit time")
     master_node_id: int = _f("node ID of the CANopen master whose heartbeat is consumed "
                              "(cia408)", "", ge=1, le=127, default=127)
     master_heartbeat_ms: int = _f("consumer heartbeat time of the master, 0x1016 (cia408); "

@@ -30,12 +30,14 @@ int co_node_send(co_node_t *n, uint32_t id, const uint8_t *data, uint8_t len)
 
 void co_node_reset(co_node_t *n, uint8_t all, uint32_t now_us)
 {
+    n->now_us = now_us;
     ehss_od_defaults_comm(&n->od);
     if (all != 0u) {
         ehss_od_defaults_app(&n->od);
         ehss_cia408_init(n);
     }
     co_hb_consumer_restart(n);
+    co_emcy_restart(n);
     n->sdo.state = CO_SDO_IDLE;
     n->sync.seen = 0u;
     n->sync.lost = 0u;
@@ -58,6 +60,7 @@ uint8_t co_node_nmt_state(const co_node_t *n)
 void co_node_receive(co_node_t *n, const ehss_frame_t *f, uint32_t now_us)
 {
     uint8_t taken = 1u;
+    n->now_us = now_us;
     n->rx_frames++;
     if (f->id == 0u) {
         co_nmt_receive(n, f, now_us);
@@ -83,11 +86,13 @@ void co_node_receive(co_node_t *n, const ehss_frame_t *f, uint32_t now_us)
 
 void co_node_process(co_node_t *n, uint32_t now_us)
 {
+    n->now_us = now_us;
     co_nmt_process(n, now_us);
     co_hb_consumer_process(n, now_us);
     co_sync_process(n, now_us);
     co_sdo_server_process(n, now_us);
     co_pdo_process(n, now_us);
+    co_emcy_process(n);
 }
 
 /* The rules of each service for a value v (bits of a numeric entry) written into e. */

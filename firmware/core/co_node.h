@@ -33,7 +33,9 @@ typedef struct co_node {
     co_pdo_t rpdo[EHSS_OD_RPDOS];
     co_pdo_t tpdo[EHSS_OD_TPDOS];
     co_sync_t sync;
+    co_emcy_t emcy;
     ehss_cia408_t app;
+    uint32_t now_us;                /* the time given to the call being served */
     uint32_t tx_ok;                 /* frames queued */
     uint32_t tx_failed;             /* ehss_port_can_send() refused */
     uint32_t rx_frames;             /* frames received */
@@ -47,8 +49,9 @@ void co_node_init(co_node_t *n, uint32_t now_us);
 /* One received frame (any identifier). */
 void co_node_receive(co_node_t *n, const ehss_frame_t *f, uint32_t now_us);
 
-/* The timers: heartbeat producer and consumer, SYNC watchdog, SDO timeout, event TPDOs.
- * Call it often (every millisecond or every received frame). */
+/* The timers: heartbeat producer and consumer, SYNC watchdog, SDO timeout, event TPDOs, the
+ * EMCYs held for their inhibit time. Call it often (every millisecond or every received
+ * frame): a held EMCY goes out at the first call after its inhibit time. */
 void co_node_process(co_node_t *n, uint32_t now_us);
 
 /* The state of the NMT slave (CO_NMT_*) and of the CiA 408 device (EHSS_CIA408_*). */

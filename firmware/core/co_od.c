@@ -3,7 +3,7 @@
  */
 #include "co_od.h"
 
-#if EHSS_OD_API_VERSION != 1
+#if EHSS_OD_API_VERSION != 2
 #error "ehss_od.h has another API version than firmware/core expects: regenerate"
 #endif
 

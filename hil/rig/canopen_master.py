@@ -11,8 +11,11 @@
    0, the entries, the count, COB-ID valid again (the ``canopen`` package's
    ``PdoMap.read(from_od=True)`` and ``PdoMap.save()``);
 4. 0x1006 communication cycle period 0 (a lockstep period takes whatever wall time it takes,
-   so SYNC is not monitored against the clock), 0x2102 the run's compensator setting, 0x6042
-   device mode 1 (set-point via the bus), 0x6043 control mode 8 (axis position control);
+   so SYNC is not monitored against the clock), 0x1015 EMCY inhibit time 0 (for the same
+   reason: an EMCY held for a wall-clock time would come in a period that depends on the
+   machine's speed; without it every EMCY, one per rejected RPDO, comes in the period that
+   caused it), 0x2102 the run's compensator setting, 0x6042 device mode 1 (set-point via the
+   bus), 0x6043 control mode 8 (axis position control);
 5. 0x1016 set to consume the master's heartbeat (its node ID ``can.master_node_id`` and
    ``can.master_heartbeat_ms``; when 0, :data:`DEFAULT_CONSUMER_MS`), then that heartbeat
    started (every :func:`heartbeat_period_s`; the device monitors it from the first one it
@@ -194,6 +197,7 @@ class CanopenMaster:
                     m.save()
                     self.sent += 4 + len(m.map)
             self.sdo_write(0x1006, None, 0)
+            self.sdo_write(0x1015, None, 0)
             self.sdo_write(0x2102, None, 1 if compensator else 0)
             self.sdo_write(0x6042, None, DEVICE_MODE_BUS)
             self.sdo_write(0x6043, None, CONTROL_MODE_AXIS_POSITION)

@@ -161,3 +161,27 @@ def test_report_of_a_config_refuses_an_existing_page_before_it_runs(
     run_main(capsys, ["report", str(EXAMPLES / "bench.toml"), "-o", str(page)]).refused(
         2, f"-o {page}: exists", "--force")
     assert page.read_text() == "the old page"
+
+
+def _lattice(blank: str) -> str:
+    """A flow test of 2 x 2 points per edge (16 points), ``blank`` after each row."""
+    rows = [f"{e},{s},{dp},{q}" for e in ("PA", "AT", "PB", "BT")
+            for s, dp, q in ((0.2, 1e6, 1e-5), (0.2, 4e6, 2e-5), (0.8, 1e6, 4e-5),
+                             (0.8, 4e6, 8e-5))]
+    return "edge,spool,dp_pa,q_m3s\n" + "".join(r + "\n" + blank for r in rows)
+
+
+def test_a_flow_table_is_limited_by_its_points_as_it_is_parsed_not_by_its_lines(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from ehss.config import flowtest
+
+    monkeypatch.setattr(flowtest, "MAX_ROWS", 16)
+    spaced = tmp_path / "spaced.csv"
+    spaced.write_text(_lattice("\n" * 3))      # 16 points on 65 lines: within the limit
+    assert run_main(capsys, ["config", "--check", str(_table_config(tmp_path, str(spaced)))]
+                    ).code == 0
+    more = tmp_path / "more.csv"
+    more.write_text(_lattice("") + "PA,0.5,2e6,3e-5\nPA,0.5,3e6,3e-5\n")
+    run_main(capsys, ["config", "--check", str(_table_config(tmp_path, str(more)))]).refused(
+        2, f"plant.flow_table: {more}: line 18", "more than 16 points; allowed: at most 16")

@@ -104,38 +104,43 @@ def read(path: str | Path, *, datasheet: bool = False) -> FlowTest:
     """Read and check a flow-test CSV (a regular file of at most
     :data:`~ehss.config.files.FLOW_TABLE_BYTES_MAX` bytes; anything else is an
     :class:`~ehss.config.errors.InputFileError`); with ``datasheet``, a datasheet's path and
-    leakage rows are read too (else they are refused).
+    leakage rows are read too (else they are refused). See :func:`parse`."""
+    p = Path(path)
+    return parse(read_bytes(p, FLOW_TABLE_BYTES_MAX), p, datasheet=datasheet)
+
+
+def parse(raw: bytes, path: Path, *, datasheet: bool = False) -> FlowTest:
+    """The flow test of the bytes ``raw`` read from ``path``, checked row by row as it is
+    parsed (more than :data:`MAX_ROWS` points are refused when the next row is reached).
 
     The lines an error names are those an editor shows: a line ends at ``\\n``, ``\\r\\n`` or
     ``\\r`` (not at a form feed or U+2028), a row with a quoted line end spans its lines and is
     named by its first. An error names the file, the line, the column and what is allowed
     there, and never quotes the file: the file could be any file."""
-    p = Path(path)
-    raw = read_bytes(p, FLOW_TABLE_BYTES_MAX)
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as e:
-        raise _fail(p, _line_of(raw, e.start), "", f"not UTF-8 text ({e.reason}); "
+        raise _fail(path, _line_of(raw, e.start), "", f"not UTF-8 text ({e.reason}); "
                     "allowed: a CSV in UTF-8") from None
     reader = csv.reader(io.StringIO(text, newline=""), strict=True)
     try:
         header = [h.strip(" \t") for h in next(reader, [])]
     except csv.Error as e:
-        raise _fail(p, reader.line_num, "", f"not a CSV: {e}") from None
+        raise _fail(path, reader.line_num, "", f"not a CSV: {e}") from None
     if not header:
-        raise _fail(p, 1, "", "no header row; expected a header row with the columns "
+        raise _fail(path, 1, "", "no header row; expected a header row with the columns "
                     + ", ".join(REQUIRED) + " (and optionally temp_c)")
     for i, h in enumerate(header):
         if h not in COLUMNS:
-            raise _fail(p, 1, str(i + 1), "not a column name of a flow test; allowed: "
+            raise _fail(path, 1, str(i + 1), "not a column name of a flow test; allowed: "
                         + ", ".join(COLUMNS))
     for h in REQUIRED:
         if h not in header:
-            raise _fail(p, 1, "", f"no column {h}; the header must name "
+            raise _fail(path, 1, "", f"no column {h}; the header must name "
                         + ", ".join(REQUIRED) + " (temp_c optional)")
     if len(set(header)) != len(header):
         dup = next(h for h in header if header.count(h) > 1)
-        raise _fail(p, 1, dup, "column given twice")
+        raise _fail(path, 1, dup, "column given twice")
     col = {h: i for i, h in enumerate(header)}
     kinds = EDGES + DATASHEET if datasheet else EDGES
     points: dict[str, list[tuple[float, ...]]] = {e: [] for e in kinds}
@@ -145,22 +150,22 @@ def read(path: str | Path, *, datasheet: bool = False) -> FlowTest:
         try:
             row = next(reader, None)
         except csv.Error as e:
-            raise _fail(p, reader.line_num, "", f"not a CSV: {e}") from None
+            raise _fail(path, reader.line_num, "", f"not a CSV: {e}") from None
         if row is None:
             break
         if all(not c or c.isspace() for c in row):
             continue                                     # blank line
         count += 1
         if count > MAX_ROWS:                             # refused while reading
-            raise _fail(p, n, "", f"more than {MAX_ROWS} points; allowed: at most {MAX_ROWS}")
+            raise _fail(path, n, "", f"more than {MAX_ROWS} points; allowed: at most {MAX_ROWS}")
         if len(row) != len(header):
-            raise _fail(p, n, "", f"{len(row)} cells; expected {len(header)} (as the header)")
+            raise _fail(path, n, "", f"{len(row)} cells; expected {len(header)} (as the header)")
         edge = row[col["edge"]].strip(" \t")
         edge = edge.upper() if edge.isascii() else edge
         if edge not in kinds:
             why = (f" ({edge} is a datasheet's row, read by ehss identify only)"
                    if edge in DATASHEET else "")
-            raise _fail(p, n, "edge", f"not an edge{why}; allowed: " + ", ".join(kinds))
+            raise _fail(path, n, "edge", f"not an edge{why}; allowed: " + ", ".join(kinds))
         vals = []
         for name in ("spool", "dp_pa", "q_m3s", "temp_c"):
             if name not in col:
@@ -169,17 +174,17 @@ def read(path: str | Path, *, datasheet: bool = False) -> FlowTest:
             lo, hi, allowed = LIMITS[name]
             v = _number(row[col[name]])
             if v is None:
-                raise _fail(p, n, name, f"not a number in plain decimal (the digits 0-9, a "
+                raise _fail(path, n, name, f"not a number in plain decimal (the digits 0-9, a "
                             f"point, an exponent); allowed: {allowed}")
             if not lo <= v <= hi:
-                raise _fail(p, n, name, f"{v:g} is out of range; allowed: {allowed}")
+                raise _fail(path, n, name, f"{v:g} is out of range; allowed: {allowed}")
             vals.append(v)
         if edge == LEAK and vals[0] != 0.0:
-            raise _fail(p, n, "spool", "not 0; allowed: 0 (the null leakage PT is measured "
+            raise _fail(path, n, "spool", "not 0; allowed: 0 (the null leakage PT is measured "
                         "at null)")
         points[edge].append((*vals, float(n)))
     if not any(points.values()):
-        raise _fail(p, n, "", "no points; expected one row per measured point")
+        raise _fail(path, n, "", "no points; expected one row per measured point")
     edges = {}
     for name, pts in points.items():
         if not pts:
@@ -188,7 +193,7 @@ def read(path: str | Path, *, datasheet: bool = False) -> FlowTest:
         edges[name] = EdgePoints(spool=a[:, 0], dp_pa=a[:, 1], q_m3s=a[:, 2],
                                  temp_c=a[:, 3] if "temp_c" in col else None,
                                  lines=a[:, 4].astype(np.int64))
-    return FlowTest(path=p, sha256=hashlib.sha256(raw).hexdigest(),
+    return FlowTest(path=path, sha256=hashlib.sha256(raw).hexdigest(),
                     edges={k: v for k, v in edges.items() if k in EDGES},
                     datasheet={k: v for k, v in edges.items() if k in DATASHEET})
 

@@ -1,10 +1,11 @@
 """The plant's law ``table``: a measured flow map (a flow-test CSV, :mod:`ehss.config.flowtest`)
 as a regular grid per edge, evaluated bilinearly (docs/plant.md, "The law table").
 
-:func:`load_grids` reads ``plant.flow_table`` (a regular file of at most
-:data:`~ehss.config.files.FLOW_TABLE_BYTES_MAX` bytes and at most a header and
-``flowtest.MAX_ROWS`` lines, both checked before it is parsed; an error names the key and
-quotes nothing of the file) and builds one :class:`EdgeGrid` for every edge whose law is ``table``.
+:func:`load_grids` reads ``plant.flow_table`` once (a regular file of at most
+:data:`~ehss.config.files.FLOW_TABLE_BYTES_MAX` bytes, checked before it is read, and of at
+most ``flowtest.MAX_ROWS`` points, checked row by row as it is parsed; an error names the key
+and quotes nothing of the file) and builds one :class:`EdgeGrid` for every edge whose law is
+``table``.
 The grid's nodes are the edge's spool positions s (the signed spool
 position of the CSV's ``spool`` column, a fraction of x_max) and the square roots r of its drops
 (in r = sqrt(dp) the flow of an orifice is smooth: linear where it is turbulent, quadratic where
@@ -32,7 +33,6 @@ of s), is evaluated by ``table_flow`` in ``hil/sim/plant_core.c`` with the same 
 
 from __future__ import annotations
 
-import functools
 import hashlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -128,12 +128,26 @@ def grid_from_points(spool: ArrayLike, dp_pa: ArrayLike, q_m3s: ArrayLike, *,
     return EdgeGrid(spool=sa, r=ra, q=g)
 
 
-@functools.lru_cache(maxsize=8)
-def _grids_of_file(path: Path, sha256: str, edges: tuple[str, ...]) -> dict[str, EdgeGrid]:
-    """The grids of ``edges`` of the flow test at ``path`` (its content's sha256 keys the cache:
-    a steady test builds a plant per point)."""
+# the grids of the last flow tests read, by (path, sha256 of the content, edges): a steady
+# test builds a plant per point, and reads its table once for all of them
+_GRIDS: dict[tuple[Path, str, tuple[str, ...]], dict[str, EdgeGrid]] = {}
+_GRIDS_KEPT = 8
+
+
+def _grids_of_file(path: Path, raw: bytes, edges: tuple[str, ...]) -> dict[str, EdgeGrid]:
+    """The grids of ``edges`` of the flow test ``raw`` read from ``path``, parsed once per
+    content."""
+    key = (path, hashlib.sha256(raw).hexdigest(), edges)
+    if key not in _GRIDS:
+        if len(_GRIDS) >= _GRIDS_KEPT:
+            del _GRIDS[next(iter(_GRIDS))]
+        _GRIDS[key] = _grids(path, raw, edges)
+    return _GRIDS[key]
+
+
+def _grids(path: Path, raw: bytes, edges: tuple[str, ...]) -> dict[str, EdgeGrid]:
     try:
-        ft = flowtest.read(path)
+        ft = flowtest.parse(raw, path)
     except EhssError as err:        # its message names the file and never quotes it
         raise EhssError(f"plant.flow_table: {err}") from None
     out = {}
@@ -159,9 +173,4 @@ def load_grids(cfg: Config) -> dict[str, EdgeGrid]:
         raw = read_bytes(path, FLOW_TABLE_BYTES_MAX)
     except InputFileError as e:
         raise EhssError(f"plant.flow_table: {path}: {e.detail}") from None
-    lines = raw.count(b"\n") + (not raw.endswith(b"\n"))
-    if lines > flowtest.MAX_ROWS + 1:     # refused before the parse, which holds every row
-        raise EhssError(f"plant.flow_table: {path}: {lines} lines; allowed: a header and at "
-                        f"most {flowtest.MAX_ROWS} points")
-    sha = hashlib.sha256(raw).hexdigest()
-    return dict(_grids_of_file(path, sha, names))
+    return dict(_grids_of_file(path, raw, names))

@@ -165,3 +165,39 @@ def test_identify_on_a_full_disk_leaves_none_of_its_files(free: int, tmp_path: P
     Outcome(doc["code"], "", str(doc["err"])).refused(1, str(disk / "fit" / "FITTED"),
                                                      "No space left on device")
     assert [p for p in doc["left"] if p != "fit"] == [], doc["left"]
+
+
+def _axis_dbc() -> str:
+    from ehss import config
+    from ehss.codegen.generate import generate
+
+    return generate(config.load(EXAMPLES / "bench.toml"))["ehss.dbc"]
+
+
+SECRET = "hunter2secret"
+
+
+@pytest.mark.parametrize("dbc,what", [
+    (f"root:x:0:0:{SECRET}:/root:/bin/bash\n", "not DBC syntax at line 1, column 26"),
+    ("DBC", "no message EHSS_Command"),           # the message renamed to SECRET
+    ("unit", "signal EHSS_Sensor.P_1 is in a unit ehss does not read"),
+    ("overlap", "not a consistent DBC"),          # a signal SECRET over P_1's bits
+])
+def test_a_bad_dbc_beside_a_can_log_is_named_and_never_quoted(
+        dbc: str, what: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    good = _axis_dbc()
+    text = {"DBC": good.replace("EHSS_Command", SECRET),
+            "unit": "\n".join(ln.replace('"Pa"', f'"{SECRET}"') if ln.startswith(" SG_ P_1 ")
+                               else ln for ln in good.splitlines()),
+            "overlap": good.replace(" SG_ P_1 :", f' SG_ {SECRET} : 16|16@1+ (1,0) [0|1] "" '
+                                                  "Host\n SG_ P_1 :", 1)}.get(dbc, dbc)
+    assert text != good and SECRET in text
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "ehss.dbc").write_text(text)
+    (run / "can.log").write_text("(0.000000) vcan0 101#0000000000000000 R\n")
+    line = run_main(capsys, ["identify", "--run", str(run), "--scenario", "sine-heavy-load",
+                             "--config", str(EXAMPLES / "bench.toml"), "-o",
+                             str(tmp_path / "F.toml")]).refused(2, f"{run / 'ehss.dbc'}: {what}",
+                                                                "allowed: the DBC of an ehss axis")
+    assert SECRET not in line and "root" not in line.replace(str(tmp_path), "")

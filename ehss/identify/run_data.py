@@ -133,24 +133,63 @@ def _checked(r: RunData) -> RunData:
     return r
 
 
-def read_can_log(path: Path, dbc_text: str, period_s: float) -> RunData:
-    """A CAN log decoded with the DBC ``dbc_text`` (module docstring)."""
+# what an ehss axis's DBC must hold: the messages and signals a run's log is decoded with
+AXIS_SIGNALS = {"EHSS_Sensor": ("P_1", "P_2", "P_S"),
+                "EHSS_Position": ("P_R", "Position", "OilTemp"), "EHSS_Command": ("UCmd",)}
+IN_SI = ("P_1", "P_2", "P_S", "P_R", "Position")     # the signals in a unit of TO_SI
+AXIS_DBC = ("the DBC of an ehss axis (EHSS_Sensor with P_1, P_2, P_S in Pa, kPa, MPa or bar, "
+            "EHSS_Position with P_R and Position in m, mm or um and OilTemp, EHSS_Command with "
+            "UCmd)")
+
+
+def _unreadable(e: Exception) -> str:
+    """What is wrong with a DBC the library refused, without its text (the library's message
+    quotes the file)."""
+    cause = getattr(e, "e_dbc", None) or e
+    line, column = getattr(cause, "line", None), getattr(cause, "column", None)
+    if isinstance(line, int) and isinstance(column, int):
+        return f"not DBC syntax at line {line}, column {column}"
+    return ("not a consistent DBC (cantools refuses its messages: signals that overlap or do "
+            "not fit their frame, names given twice, or the like)")
+
+
+def axis_messages(dbc_text: str, dbc_name: str) -> tuple[dict[str, Any], dict[str, float]]:
+    """The messages of :data:`AXIS_SIGNALS` in the DBC ``dbc_text`` (``dbc_name`` says which
+    file it is) and the SI factor of each signal of :data:`IN_SI`; an error names the file
+    and what is wrong, and quotes nothing of it."""
+    try:
+        db = load_dbc(dbc_text)
+    except Exception as e:  # noqa: BLE001 - cantools raises many kinds for a bad database
+        raise EhssError(f"{dbc_name}: {_unreadable(e)}; allowed: {AXIS_DBC}") from None
+    messages, si = {}, {}
+    for name, signals in AXIS_SIGNALS.items():
+        try:
+            messages[name] = m = db.get_message_by_name(name)
+        except KeyError:
+            raise EhssError(f"{dbc_name}: no message {name}; allowed: {AXIS_DBC}") from None
+        for n in signals:
+            try:
+                unit = m.get_signal_by_name(n).unit or ""
+            except KeyError:
+                raise EhssError(f"{dbc_name}: message {name} has no signal {n}; allowed: "
+                                f"{AXIS_DBC}") from None
+            if n in IN_SI:
+                if unit not in TO_SI:
+                    raise EhssError(f"{dbc_name}: signal {name}.{n} is in a unit ehss does not "
+                                    f"read; allowed: {AXIS_DBC}")
+                si[n] = TO_SI[unit]
+    return messages, si
+
+
+def read_can_log(path: Path, dbc_text: str, period_s: float, dbc_name: str) -> RunData:
+    """A CAN log decoded with the DBC ``dbc_text`` (module docstring; ``dbc_name`` says
+    where that DBC is from)."""
     import can
 
     regular_file(path, RUN_RECORD_BYTES_MAX)      # read by python-can, streamed
     sha = hashlib.sha256(read_bytes(path, RUN_RECORD_BYTES_MAX)).hexdigest()
-    try:
-        db = load_dbc(dbc_text)
-        sensor = db.get_message_by_name("EHSS_Sensor")
-        position = db.get_message_by_name("EHSS_Position")
-        command = db.get_message_by_name("EHSS_Command")
-        si = {n: TO_SI[m.get_signal_by_name(n).unit or ""] for m, names in
-              ((sensor, ("P_1", "P_2", "P_S")), (position, ("P_R", "Position")))
-              for n in names}
-    except Exception as e:  # noqa: BLE001 - cantools raises many kinds for a bad database
-        raise EhssError(f"{DBC}: not the DBC of an ehss axis (EHSS_Sensor with P_1, P_2, P_S "
-                        "in Pa, kPa, MPa or bar, EHSS_Position with P_R and Position in m, mm "
-                        f"or um, EHSS_Command with UCmd): {str(e)[:80]}") from None
+    messages, si = axis_messages(dbc_text, dbc_name)
+    sensor, position, command = (messages[n] for n in AXIS_SIGNALS)
     rows: list[list[float]] = []
     cur: list[float] | None = None
     last_cmd = 0.0
@@ -198,8 +237,11 @@ def read_run(run: Path, cfg: Config, dbc_text: str) -> list[RunData]:
             return [read_run_csv(run)]
         if run.suffix in (".log", ".asc", ".blf"):
             dbc = run.with_name(DBC)
-            return [read_can_log(run, read_text(dbc, DBC_BYTES_MAX) if dbc.is_file() else dbc_text,
-                                 cfg.controller.sample_period_s)]
+            if dbc.is_file():
+                return [read_can_log(run, read_text(dbc, DBC_BYTES_MAX),
+                                     cfg.controller.sample_period_s, str(dbc))]
+            return [read_can_log(run, dbc_text, cfg.controller.sample_period_s,
+                                 f"the DBC of the config (no {DBC} beside {run})")]
         raise EhssError(f"--run {run}: expected a run folder, its run.csv or a CAN log "
                         "(.log, .asc, .blf)")
     if not run.is_dir():

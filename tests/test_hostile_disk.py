@@ -189,11 +189,13 @@ def test_hil_whose_can_log_fills_the_disk_is_one_line_and_marked_incomplete_or_n
     _outcome(doc).refused(1, str(disk / "hil" / "can.log"), "No space left on device")
     _no_temporaries(doc["left"])
     assert "hil/can.log" not in doc["left"]           # torn: removed
-    for text in doc["json"].values():
-        summary = json.loads(text)
+    summaries = {k: json.loads(v) for k, v in doc["json"].items() if k.endswith("summary.json")}
+    for summary in summaries.values():
         assert summary["complete"] is False and "can.log" in summary["reason"]
+        # the failure ended the run: the periods after it were never run
+        assert summary["steps"] < summary["periods_expected"], summary
     if free:
-        assert "hil/summary.json" in doc["json"], doc["left"]
+        assert "hil/summary.json" in summaries, doc["left"]
 
 
 def test_hil_whose_can_log_has_an_io_error_is_one_line_and_marked_incomplete(
@@ -206,7 +208,7 @@ def test_hil_whose_can_log_has_an_io_error_is_one_line_and_marked_incomplete(
 
     def write(self: can.CanutilsLogWriter, msg: can.Message) -> None:
         seen[0] += 1
-        if seen[0] > 100:
+        if seen[0] > 4800:          # past the settling (1000 periods of 4 frames)
             raise OSError(errno.EIO, os.strerror(errno.EIO))
         real(self, msg)
     monkeypatch.setattr(can.CanutilsLogWriter, "on_message_received", write)
@@ -216,6 +218,8 @@ def test_hil_whose_can_log_has_an_io_error_is_one_line_and_marked_incomplete(
                                                       "Input/output error")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is False and "can.log: cannot write" in summary["reason"]
+    # the failure ended the run: the periods after it were never run
+    assert 0 < summary["periods_recorded"] < summary["periods_expected"] - 100, summary
     assert (out / "run.csv").is_file() and not (out / "can.log").exists()
     assert (out / "provenance.json").is_file()       # ehss decode and report read the folder
     _no_temporaries([p.name for p in out.rglob("*")])

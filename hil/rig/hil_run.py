@@ -75,13 +75,18 @@ MODES = ("lockstep", "realtime")
 class _HostBus:
     """The host's bus, noting whether its last receive came back empty, so that a real-time
     run with the native plant ends only after the host has read the frames it was behind on
-    (:meth:`ehss.hil.rig.plant_peer.PlantPeer.done_ok`)."""
+    (:meth:`ehss.hil.rig.plant_peer.PlantPeer.done_ok`); a receive after the run's CAN log
+    failed to be written raises :class:`LogFailed`, which ends the run within the host's
+    next wait (at most 0.1 s)."""
 
-    def __init__(self, bus: Any) -> None:
+    def __init__(self, bus: Any, log: CanLog) -> None:
         self._bus = bus
+        self._log = log
         self.idle = False
 
     def recv(self, timeout: float | None = None) -> Any:
+        if self._log.failure is not None:
+            raise LogFailed(self._log.failure)
         msg = self._bus.recv(timeout)
         self.idle = msg is None
         return msg
@@ -148,9 +153,11 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
     """One scenario, one compensator setting over CAN; writes the CAN log into out_dir and
     returns the record (its CSV/summary/plots are written by :func:`run_many`).
 
-    A peer lost (:class:`PeerLost`) or a signal (:class:`Interrupted`) ends the run: the
-    peers are stopped, the log is flushed and the exception carries the run so far in its
-    ``result`` (summary ``complete`` false), then propagates."""
+    A peer lost (:class:`PeerLost`), a signal (:class:`Interrupted`) or a CAN log that cannot
+    be written (:class:`LogFailed`, seen at the host's next receive) ends the run: the peers
+    are stopped, the log is flushed and the exception carries the run so far in its
+    ``result`` (summary ``complete`` false, with the log's failure as its reason), then
+    propagates."""
     if not sc.loop:
         raise EhssError(f"hil: scenario {sc.name!r} is {sc.kind!r}; allowed: position-loop "
                         "scenarios (sine, step, move, profile); steady flow maps have no "
@@ -201,7 +208,7 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
         ctrl = make_node(node, cfg, gen, spec, compensator=compensator,
                          lockstep=(mode == "lockstep"))
         ctrl.start()
-        hb = _HostBus(host_bus)
+        hb = _HostBus(host_bus, can_log)
         peer = PlantPeer(cfg, sc, spec, mode, total, total * T, timeout, workdir, plant=plant,
                          cpu=plant_cpu, host_idle=lambda: hb.idle,
                          inject=share)
@@ -225,7 +232,7 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
         node_res = ctrl.stop()
         ctrl = None
         host.drain(0.05)
-    except (PeerLost, Interrupted) as e:
+    except (PeerLost, Interrupted, LogFailed) as e:
         # a controller killed by an injection: the plant's reaction is what the run measures
         left = (min(total * T, timeout) + 1.0 if host is not None and isinstance(e, PeerLost)
                 and "controller" in host.injector.deaths else None)
@@ -238,6 +245,8 @@ def run_hil(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
                 _record(sc, compensator, str(spec), node, mode, total, host.rows, host,
                         plant_res, node_res, plant, inject, ended=e),
                 can_log.path, plant_res, node_res)
+            if isinstance(e, LogFailed):
+                e.result.record.summary.update(complete=False, reason=str(e))
         raise
     except BaseException:
         _end_peers(peer, ctrl, at_once=True)

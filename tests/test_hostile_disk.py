@@ -177,6 +177,17 @@ def test_sim_on_a_full_disk_leaves_only_runs_marked_incomplete(tmp_path: Path) -
         assert json.loads(text)["complete"] is False
 
 
+@pytest.mark.parametrize("there", [False, True])
+def test_sim_that_could_write_nothing_leaves_no_folder_it_made(there: bool,
+                                                               tmp_path: Path) -> None:
+    disk = tmp_path / "disk"
+    out = disk / "a" / "sim"
+    doc = run_on_full_disk(disk, 0, ["sim", "sine-heavy-load", "--no-plots", "-o", str(out)],
+                           setup=f"mkdir {disk / 'a'}" if there else "")
+    _outcome(doc).refused(1, "No space left on device", str(out / "comp-off" / "run.csv"))
+    assert doc["left"] == (["a"] if there else [])     # a folder that was there stays
+
+
 HIL = ["hil", "sine-heavy-load", "--periods", "0.3", "--compensator", "on", "--no-plots"]
 
 
@@ -196,6 +207,17 @@ def test_hil_whose_can_log_fills_the_disk_is_one_line_and_marked_incomplete_or_n
         assert summary["steps"] < summary["periods_expected"], summary
     if free:
         assert "hil/summary.json" in summaries, doc["left"]
+    else:
+        assert doc["left"] == []                      # nor the empty folder
+
+
+def test_hil_of_two_runs_that_could_write_nothing_leaves_no_folder(tmp_path: Path) -> None:
+    disk = tmp_path / "disk"
+    argv = [*HIL, "--bus", "virtual:full-both", "-o", str(disk / "hil")]
+    doc = run_on_full_disk(disk, 0, [*argv[:5], "both", *argv[6:]])
+    _outcome(doc).refused(1, str(disk / "hil" / "comp-off" / "can.log"),
+                          "No space left on device")
+    assert doc["left"] == []
 
 
 def test_hil_whose_can_log_has_an_io_error_is_one_line_and_marked_incomplete(

@@ -32,13 +32,13 @@ from pathlib import Path
 from typing import Any
 
 from ehss.config.errors import EhssError, IOFailure
-from ehss.config.files import check_out_folder
+from ehss.config.files import check_out_folder, removed_if_left_empty
 from ehss.config.numbers import parse_float
 
 from .console import ui_of
-from .options import (RUN_FILES, add_compensator_option, add_config_option, add_force_option,
-                      bounded_int, check_plant_inputs, compensator_runs, load_config,
-                      positive_float)
+from .options import (RUN_FILES, RUN_FOLDERS, add_compensator_option, add_config_option,
+                      add_force_option, bounded_int, check_plant_inputs, compensator_runs,
+                      load_config, positive_float)
 from .runs import (fault_lines, plots_written, runs_table, write_partial_provenance,
                    write_run_provenance)
 
@@ -153,32 +153,33 @@ def run(args: argparse.Namespace) -> int:
     out = check_out_folder(Path(args.out) if args.out else Path("build") / "hil" / sc.name,
                            (*RUN_FILES, "can.log", "can.asc", "can.blf"), force=args.force)
     ui_of(args).begin(f"running {sc.name} over {bus} ({args.mode}, {args.compensator})")
-    try:
-        with signals_end_the_run():
-            results = hil.run_many(cfg, sc, compensator_runs(args), bus=bus, node=args.node,
-                                   mode=args.mode, out_dir=out, plots=not args.no_plots,
-                                   peer_timeout_s=args.peer_timeout, plant=args.plant,
-                                   plant_cpu=args.plant_cpu, log_format=args.log_format,
-                                   inject=args.inject)
-    except hil.Interrupted as e:
-        ui_of(args).end()
-        write_partial_provenance(args, out, cfg, compensator_runs(args))
-        print(f"ehss: {e}: the run stopped; what it recorded is in {out} (incomplete)",
-              file=sys.stderr)
-        return 128 + e.signum
-    except LogFailed:
-        ui_of(args).end()
-        try:           # the runs are written without their log, marked incomplete
+    with removed_if_left_empty(out, RUN_FOLDERS):    # a full disk leaves no empty folder
+        try:
+            with signals_end_the_run():
+                results = hil.run_many(cfg, sc, compensator_runs(args), bus=bus, node=args.node,
+                                       mode=args.mode, out_dir=out, plots=not args.no_plots,
+                                       peer_timeout_s=args.peer_timeout, plant=args.plant,
+                                       plant_cpu=args.plant_cpu, log_format=args.log_format,
+                                       inject=args.inject)
+        except hil.Interrupted as e:
+            ui_of(args).end()
             write_partial_provenance(args, out, cfg, compensator_runs(args))
-        except IOFailure:
-            pass       # the disk is full: the log's failure is the line to tell
-        raise
-    except PeerLost as e:
-        ui_of(args).end()
-        write_partial_provenance(args, out, cfg, compensator_runs(args))
-        print(f"ehss: {e}; what the run recorded is in {out} (incomplete)", file=sys.stderr)
-        return 1
-    return _report(args, cfg, out, sc, results)
+            print(f"ehss: {e}: the run stopped; what it recorded is in {out} (incomplete)",
+                  file=sys.stderr)
+            return 128 + e.signum
+        except LogFailed:
+            ui_of(args).end()
+            try:           # the runs are written without their log, marked incomplete
+                write_partial_provenance(args, out, cfg, compensator_runs(args))
+            except IOFailure:
+                pass       # the disk is full: the log's failure is the line to tell
+            raise
+        except PeerLost as e:
+            ui_of(args).end()
+            write_partial_provenance(args, out, cfg, compensator_runs(args))
+            print(f"ehss: {e}; what the run recorded is in {out} (incomplete)", file=sys.stderr)
+            return 1
+        return _report(args, cfg, out, sc, results)
 
 
 def _report(args: argparse.Namespace, cfg: Any, out: Path, sc: Any, results: Any) -> int:

@@ -21,10 +21,11 @@ from pathlib import Path
 from typing import Any
 
 from .console import ui_of
-from ehss.config.files import check_out_folder
+from ehss.config.files import check_out_folder, removed_if_left_empty
 
-from .options import (RUN_FILES, add_compensator_option, add_config_option, add_force_option,
-                      check_plant_inputs, compensator_runs, load_config, writable_out)
+from .options import (RUN_FILES, RUN_FOLDERS, add_compensator_option, add_config_option,
+                      add_force_option, check_plant_inputs, compensator_runs, load_config,
+                      writable_out)
 from .runs import fault_lines, runs_table, write_run_provenance
 
 
@@ -58,13 +59,14 @@ def run(args: argparse.Namespace) -> int:
     check_plant_inputs(cfg)
     out = check_out_folder(Path(args.out) if args.out else Path("build") / "sim" / sc.name,
                            RUN_FILES, force=args.force)
-    writable_out(out)
     runs = compensator_runs(args)
-    with ui.progress(f"simulating {sc.name} ({len(runs)} run{'s' * (len(runs) > 1)}, "
-                     f"{args.controller} controller)"):
-        _, info = run_many(cfg, sc, runs, controller=args.controller, out_dir=out,
-                           plots=not args.no_plots)
-    written = write_run_provenance(args, out, cfg, runs, plots=info["plots"])
+    with removed_if_left_empty(out, RUN_FOLDERS):    # a full disk leaves no empty folder
+        writable_out(out)
+        with ui.progress(f"simulating {sc.name} ({len(runs)} run{'s' * (len(runs) > 1)}, "
+                         f"{args.controller} controller)"):
+            _, info = run_many(cfg, sc, runs, controller=args.controller, out_dir=out,
+                               plots=not args.no_plots)
+        written = write_run_provenance(args, out, cfg, runs, plots=info["plots"])
     title = f"ehss sim {sc.name}: {sc.description}"
     if sc.kind == "sine":
         title += f"; start-up: the first {startup_s(sc):g} s"

@@ -86,7 +86,8 @@ def add_force_option(p: Any) -> None:
 
 # the files every run folder gets (ehss.codegen.provenance), and a run's own
 PROVENANCE_FILES = ("config.toml", "provenance.json", "ehss.dbc")
-RUN_FILES = (*PROVENANCE_FILES, "run.csv", "summary.json", "comp-on", "comp-off")
+RUN_FOLDERS = ("comp-off", "comp-on")       # the runs of --compensator both
+RUN_FILES = (*PROVENANCE_FILES, "run.csv", "summary.json", *RUN_FOLDERS)
 
 
 def writable_out(out: Path) -> Path:

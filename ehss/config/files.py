@@ -10,7 +10,8 @@ integers refused as not JSON (Python's parser would raise RecursionError or Valu
 
 An output file a command will write is checked first with :func:`check_new_file`, which creates
 nothing (not even its folder) and refuses an existing file unless the user gave ``--force``;
-:func:`make_folder` creates the folder once the inputs are checked and the output is made.
+:func:`make_folder` creates the folder once the inputs are checked and the output is made;
+:func:`removed_if_left_empty` removes the folders a failed command made and wrote nothing into.
 
 Writes (:func:`write_bytes`, :func:`write_text`, :func:`replaced`): the content goes to a hidden
 temporary file beside the target (``.NAME.<random>.tmp``), is flushed to the disk, and only
@@ -207,6 +208,27 @@ def make_folder(folder: str | Path) -> Path:
     except OSError as e:
         raise IOFailure(f"{p}: cannot create the folder: {e.strerror or e}") from None
     return p
+
+
+@contextlib.contextmanager
+def removed_if_left_empty(folder: str | Path, subfolders: Iterable[str] = ()) -> Iterator[Path]:
+    """A block that may make ``folder`` (with its missing parents) and its ``subfolders``:
+    when the block fails, each of them it made that is still empty is removed again (the
+    deepest first), so that a command that could write nothing (a full disk) leaves no empty
+    folder behind. Folders that were there before, and folders that hold anything, stay."""
+    top = Path(folder).absolute()
+    made = [top / name for name in subfolders if not os.path.lexists(top / name)]
+    p = top
+    while not os.path.lexists(p) and p != p.parent:
+        made.append(p)
+        p = p.parent
+    try:
+        yield Path(folder)
+    except BaseException:
+        for d in made:
+            with contextlib.suppress(OSError):      # not empty, or not made: kept
+                d.rmdir()
+        raise
 
 
 def _umask() -> int:

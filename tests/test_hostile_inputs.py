@@ -124,6 +124,9 @@ def test_scenario_work_is_bounded_before_anything_runs(
     ["sim", "sine-heavy-load", "--no-plots"],
     ["hil", "sine-heavy-load", "--periods", "0.1", "--bus", "virtual:foreign-folder"],
     ["firmware", "--target", "cortex-m3"],
+    ["bench", "--only", "plant"],
+    ["faults", "--kind", "bad-crc", "--node", "python", "--bus", "virtual:foreign-faults"],
+    ["demo"],
 ])
 def test_a_folder_of_the_users_files_is_not_written_into_without_force(
         argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -185,3 +188,35 @@ def test_a_flow_table_is_limited_by_its_points_as_it_is_parsed_not_by_its_lines(
     more.write_text(_lattice("") + "PA,0.5,2e6,3e-5\nPA,0.5,3e6,3e-5\n")
     run_main(capsys, ["config", "--check", str(_table_config(tmp_path, str(more)))]).refused(
         2, f"plant.flow_table: {more}: line 18", "more than 16 points; allowed: at most 16")
+
+
+def test_bench_writes_into_its_own_earlier_folder_and_over_the_users_files_only_with_force(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from ehss.bench.result import Result
+    from ehss.cli import cmd_bench
+
+    monkeypatch.setitem(cmd_bench.BENCHES, "plant", lambda cfg, path: Result({"n": 1}))
+    argv = ["bench", "--only", "plant", "-o", str(tmp_path)]
+    (tmp_path / "bench.json").write_text("the user's numbers")
+    run_main(capsys, argv).refused(2, f"-o {tmp_path}: holds bench.json", "--force")
+    assert (tmp_path / "bench.json").read_text() == "the user's numbers"
+    assert run_main(capsys, [*argv, "--force"]).code == 0
+    assert run_main(capsys, argv).code == 0          # its own folder (provenance.json)
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["bench.json", "bench.txt", "config.toml", "provenance.json"]
+    assert '"n": 1' in (tmp_path / "bench.json").read_text()
+
+
+def test_faults_writes_over_the_users_campaign_only_with_force_and_reuses_its_folder(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["faults", "--kind", "bad-crc", "--node", "python", "-o", str(tmp_path)]
+    (tmp_path / "campaign.csv").write_text("the user's table")
+    run_main(capsys, argv).refused(2, f"-o {tmp_path}: holds campaign.csv", "--force")
+    assert (tmp_path / "campaign.csv").read_text() == "the user's table"
+    assert main([*argv, "--force"]) == 0
+    assert (tmp_path / "campaign.csv").read_text().startswith("kind,node,")
+    prov = (tmp_path / "provenance.json").read_text()
+    assert "campaign.json" in prov and "bad-crc/python/run.csv" in prov
+    assert main(argv) == 0                            # its own folder now
+    capsys.readouterr()

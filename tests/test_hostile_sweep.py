@@ -296,3 +296,41 @@ def test_an_existing_sweep_folder_is_not_overwritten(
     before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
     run_main(capsys, _argv(short_sine_file, folder)).refused(2, "holds a sweep already")
     assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
+
+
+@pytest.mark.parametrize("left,extra,fragments", [
+    ({"cases.csv": "the user's table"}, (), ("holds cases.csv", "no provenance.json",
+                                             "--force")),
+    ({"summary.json": "{}", "parts/mine.txt": "the user's notes"}, ("--force",),
+     ("parts is there and is no empty folder", "--force does not delete it")),
+    ({"cases.csv": "the user's table"}, ("--force", "--resume"),
+     ("--force: given with --resume",)),
+])
+def test_a_new_sweep_does_not_write_over_the_users_files_unasked(
+        left: dict[str, str], extra: tuple[str, ...], fragments: tuple[str, ...],
+        short_sine_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    folder = tmp_path / "sweep"
+    for name, text in left.items():
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_text(text)
+    before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    names = tree(folder)
+    run_main(capsys, _argv(short_sine_file, folder, *extra)).refused(2, *fragments)
+    assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
+    assert tree(folder) == names
+
+
+def test_force_lets_a_new_sweep_replace_the_users_files_of_its_names(
+        short_sine_file: Path, tmp_path: Path) -> None:
+    folder = tmp_path / "sweep"
+    folder.mkdir()
+    (folder / "cases.csv").write_text("the user's table")
+    cfg = config.load(CONFIGS["bench"])
+    sweep = Sweep.plan(cfg, load_scenario(str(short_sine_file), cfg.cylinder.stroke),
+                       SHORT_SINE_VARY, 2, 3)
+    with pytest.raises(Exception, match="holds cases.csv"):
+        sweep.check(folder, resume=False)
+    sweep.start(folder, ["ehss", "sweep", "--force"], resume=False, force=True)
+    sweep.run(folder, local=True)
+    sweep.finish(folder, plots=False)
+    assert (folder / "cases.csv").read_text().startswith('"index",')

@@ -8,7 +8,9 @@ compensator and the velocity feedforward off and on and its cost on the cores, a
 contributes a bench function returning its numbers and its tables (its module,
 ehss.bench.NAME, is imported when it runs); this command runs them in turn, prints the tables
 and writes bench.txt (the tables), bench.json (the numbers), config.toml and provenance.json
-into DIR (default build/bench).
+into DIR (default build/bench). DIR is checked before the first benchmark runs and made only
+once they are done; one that holds files of those names ehss did not write (no
+provenance.json) is refused unless --force.
 """
 
 from __future__ import annotations
@@ -22,15 +24,18 @@ from typing import TYPE_CHECKING, Any, Callable
 
 from ehss.config import Config
 from ehss.config.errors import EhssError
+from ehss.config.files import check_out_folder, make_folder, write_text
 from ehss.config.tables import plain
 
 from .console import jsonable, ui_of
-from .options import add_config_option, config_path, load_config, provenance, writable_out
+from .options import (PROVENANCE_FILES, add_config_option, add_force_option, config_path,
+                      load_config, provenance)
 
 if TYPE_CHECKING:
     from ehss.bench.result import Result
 
 DEFAULT_OUT = "build/bench"
+FILES = ("bench.txt", "bench.json", *PROVENANCE_FILES)     # what it writes into DIR
 
 
 def _bench(name: str) -> Any:
@@ -64,6 +69,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         "quickest)")
     p.add_argument("-o", "--out", metavar="DIR", default=DEFAULT_OUT,
                    help=f"output folder (default {DEFAULT_OUT})")
+    add_force_option(p)
     p.set_defaults(run=run)
 
 
@@ -73,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     ui = ui_of(args)
     path = config_path(args)
     cfg = load_config(args)
-    out = writable_out(Path(args.out))
+    out = check_out_folder(Path(args.out), FILES, force=args.force)    # made once they ran
     names = [n for n in BENCHES if not args.only or n in args.only]
     results: dict[str, dict[str, Any]] = {}
     text = []
@@ -90,13 +96,9 @@ def run(args: argparse.Namespace) -> int:
         text.append(plain(*res.tables, done))
         results[name] = {"seconds": seconds, "data": res.data}
     doc = {"command": "bench", "config": path, "benches": results}
-    try:
-        (out / "bench.txt").write_text("".join(text), encoding="utf-8")
-        (out / "bench.json").write_text(json.dumps(doc, indent=2, default=jsonable) + "\n",
-                                        encoding="utf-8")
-    except OSError as e:
-        raise EhssError(f"-o {out}: cannot write the tables: {e.strerror or e}") from None
-    written = [out / "bench.txt", out / "bench.json"]
+    make_folder(out)
+    written = [write_text(out / "bench.txt", "".join(text)),
+               write_text(out / "bench.json", json.dumps(doc, indent=2, default=jsonable) + "\n")]
     written += provenance(args, out, cfg, written)
     ui.files(written)
     ui.emit({**doc, "files": [str(p) for p in written]})

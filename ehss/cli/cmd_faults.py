@@ -7,7 +7,9 @@ settling. The table shows per kind and node: the fault seen and the one expected
 the injection to the safe state and after how many periods detection was possible (the goal: safe
 at most 2 periods after that), whether ``can.log`` has every frame the run sent, whether
 nothing was lost where the run should go on, the frames rejected. Each run's files go into
-DIR/KIND/NODE, the table into DIR/campaign.json and campaign.csv (default build/faults).
+DIR/KIND/NODE, the table into DIR/campaign.json and campaign.csv (default build/faults), with
+config.toml, ehss.dbc and provenance.json. DIR is checked before the first run: one that holds
+files of those names ehss did not write (no provenance.json) is refused unless --force.
 BUS defaults to a virtual bus of the run's own. Exit status 1 when a kind misses its goal.
 With can.profile = "cia408" the kinds are the CANopen master's (ehss.hil.rig.canopen_faults:
 master-heartbeat-lost, sync-lost, setpoint-late, wrong-pdo-length, sdo-read-only), lockstep,
@@ -21,8 +23,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ehss.config.files import check_out_folder
+
 from .console import ui_of
-from .options import add_config_option, load_config, writable_out
+from .options import (PROVENANCE_FILES, add_config_option, add_force_option, load_config,
+                      provenance, writable_out)
 
 NODE_CHOICES = {"python": ("python",), "native": ("native",), "both": ("python", "native")}
 
@@ -57,6 +62,7 @@ def add_parser(subparsers: Any) -> None:
                         f"{', '.join(FAULT_KINDS)}; cia408: {', '.join(CANOPEN_FAULT_KINDS)})")
     p.add_argument("-o", "--out", default="build/faults", metavar="DIR",
                    help="output folder (default build/faults)")
+    add_force_option(p)
     p.set_defaults(run=run)
 
 
@@ -96,7 +102,6 @@ def run(args: argparse.Namespace) -> int:
         parse_bus(args.bus)
     cfg = load_config(args)
     sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)
-    out = writable_out(Path(args.out))
     ui = ui_of(args)
     cia408 = cfg.can.profile == "cia408"
     if args.kind is None:
@@ -104,6 +109,9 @@ def run(args: argparse.Namespace) -> int:
         from ehss.hil.rig.inject import FAULT_KINDS
         args.kind = CANOPEN_FAULT_KINDS if cia408 else FAULT_KINDS
     nodes = NODE_CHOICES[args.node or ("python" if cia408 else "both")]
+    out = writable_out(check_out_folder(
+        Path(args.out), (*campaign.CAMPAIGN_FILES, *PROVENANCE_FILES, *args.kind),
+        force=args.force))
     advance = ui.begin("fault campaign", total=len(args.kind) * len(nodes))
 
     def progress(kind: str, node: str) -> None:
@@ -123,7 +131,10 @@ def run(args: argparse.Namespace) -> int:
     missed = [o for o in outcomes if not o.ok]
     ui.show(table(outcomes),
             f"{len(outcomes) - len(missed)} of {len(outcomes)} met their goal")
-    written = [out / "campaign.json", out / "campaign.csv"]
+    written = [out / name for name in campaign.CAMPAIGN_FILES]
+    runs = sorted(f for k in args.kind for n in nodes if (out / k / n).is_dir()
+                  for f in (out / k / n).iterdir() if f.is_file())
+    written += provenance(args, out, cfg, [*written, *runs], can=True)
     ui.files(written)
     ui.emit({"command": "faults", "out": str(out), "outcomes": [asdict(o) for o in outcomes],
              "met": len(outcomes) - len(missed), "files": [str(p) for p in written]})

@@ -6,7 +6,9 @@ sine scenario with the compensator off and on against the fixed-point controller
 from the config, as Dask tasks on a local cluster (or on --scheduler). DIR (default
 build/sweep/SCENARIO) gets sweep.json, the finished batches in parts/, then cases.parquet,
 cases.csv, summary.json and the plots. Nothing is written before the cluster is reached, nor
-when the command is refused. docs/sweep.md explains keys, distributions and outputs.
+when the command is refused: a DIR that holds a sweep is refused without --resume, one that
+holds files of those names ehss did not write (no provenance.json) without --force.
+docs/sweep.md explains keys, distributions and outputs.
 """
 
 from __future__ import annotations
@@ -24,8 +26,10 @@ from rich.text import Text
 from ehss.config.tables import sig, table
 
 from .console import UI, log, ui_of
-from .options import (add_config_option, bounded_int, check_plant_inputs, load_config,
-                      writable_out)
+from ehss.config.errors import EhssError
+
+from .options import (add_config_option, add_force_option, bounded_int, check_plant_inputs,
+                      load_config, writable_out)
 
 
 class _Rate(ProgressColumn):
@@ -63,6 +67,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--resume", action="store_true",
                    help="finish the sweep in DIR: run only the cases with no result yet")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    add_force_option(p)
     p.set_defaults(run=run)
 
 
@@ -101,16 +106,21 @@ def run(args: argparse.Namespace) -> int:
     from ehss.sweep.runner import Sweep
 
     ui = ui_of(args)
+    if args.force and args.resume:
+        raise EhssError("--force: given with --resume; allowed: one of them (--resume finishes "
+                        "the sweep in DIR, --force starts one over files of its names)")
     cfg = load_config(args)
     sc = load_scenario(args.scenario, cfg.cylinder.stroke)
     check_plant_inputs(cfg)
     sweep = Sweep.plan(cfg, sc, args.vary, args.n, args.seed)
     out = Path(args.out) if args.out else Path("build") / "sweep" / sc.name
-    sweep.check(out, resume=args.resume)      # reads only: nothing is written before the
-    client = connect(args.scheduler, args.workers) if sweep.todo else None   # cluster is up
+    # reads only: nothing is written before the cluster is up
+    sweep.check(out, resume=args.resume, force=args.force)
+    client = connect(args.scheduler, args.workers) if sweep.todo else None
     try:
         writable_out(out)
-        sweep.start(out, getattr(args, "argv", None) or ["ehss", "sweep"], resume=args.resume)
+        sweep.start(out, getattr(args, "argv", None) or ["ehss", "sweep"], resume=args.resume,
+                    force=args.force)
         rows = _run(ui, sweep, sc.name, out, client, args)
     finally:
         if client is not None:

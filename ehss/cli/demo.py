@@ -7,7 +7,9 @@
 
 DIR defaults to build/demo; without --config the bundled paper bench is used, and its tables
 set the paper's numbers beside the runs (another bench is shown with its own figures alone).
-Every folder written holds config.toml and provenance.json.
+Every folder written holds config.toml and provenance.json. The config and DIR are checked
+before anything is written: a DIR that holds gen, sim, hil or provenance files ehss did not
+write (no provenance.json) is refused unless --force.
 """
 
 from __future__ import annotations
@@ -19,10 +21,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 from ehss.config import Config
+from ehss.config.files import check_out_folder
 
 from .cmd_verify import prove
 from .console import ui_of
-from .options import add_config_option, config_path, load_config, provenance, writable_out
+from .options import (PROVENANCE_FILES, add_config_option, add_force_option,
+                      check_plant_inputs, config_path, load_config, provenance, writable_out)
 from .runs import plots_written, runs_table, write_run_provenance
 
 if TYPE_CHECKING:
@@ -33,6 +37,7 @@ if TYPE_CHECKING:
 DEFAULT_OUT = "build/demo"
 SCENARIO = "sine-heavy-load"
 RUNS = (False, True)    # compensator off, then on: the paper's comparison
+FOLDERS = ("gen", "sim", "hil")     # the steps' folders in DIR
 PAPER = ("ratio on/off {ratio:.2f} (paper {on:g}/{off:g} = {paper:.2f}); paper P_1 "
          "{p1[0]}-{p1[1]} MPa, valve drop {dp[0]}-{dp[1]} MPa")
 OWN = "ratio on/off {ratio:.2f} (this bench; the paper's numbers are for its own bench only)"
@@ -55,6 +60,7 @@ def add_parser(sub: Any) -> None:
     add_config_option(p)
     p.add_argument("-o", "--out", metavar="DIR", default=DEFAULT_OUT,
                    help=f"output folder (default {DEFAULT_OUT})")
+    add_force_option(p)
     p.set_defaults(run=run)
 
 
@@ -117,11 +123,14 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     path = config_path(args)
     cfg = load_config(args)
-    out = writable_out(Path(args.out))
+    generated = generate(cfg)       # every check of the config runs before a file is written
+    check_plant_inputs(cfg)
+    out = writable_out(check_out_folder(Path(args.out), (*FOLDERS, *PROVENANCE_FILES),
+                                        force=args.force))
     written: list[Path] = []
 
     ui.show(_step(f"1. ehss generate {path} -o {out / 'gen'}"))
-    gen = write_files(generate(cfg), out / "gen")
+    gen = write_files(generated, out / "gen")
     files = sorted(p for p in gen.iterdir() if p.is_file() and p.name != "provenance.json")
     files += provenance(args, gen, cfg, files, can=True)
     ui.files(files, title=f"the generated files in {gen}")

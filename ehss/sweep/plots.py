@@ -87,12 +87,20 @@ def ratio_figure(cfg: Config, title: str, rows: Sequence[dict[str, Any]]) -> Any
     return fig
 
 
+def _band_name(v: Vary) -> str:
+    return f"error_bands_{re.sub(r'[^A-Za-z0-9_]', '_', v.key)}.png"
+
+
+def plot_names(varies: Sequence[Vary]) -> list[str]:
+    """The files :func:`plot_sweep` writes for a sweep varying ``varies``."""
+    return [*(_band_name(v) for v in varies if v.numeric), "error_ratio.png"]
+
+
 def plot_sweep(out: Path, cfg: Config, title: str, rows: Sequence[dict[str, Any]],
                varies: Sequence[Vary]) -> list[Path]:
-    """Write the plots into ``out``, each whole (a temporary name, then a rename); their
-    paths."""
-    made = [(f"error_bands_{re.sub(r'[^A-Za-z0-9_]', '_', v.key)}.png",
-             band_figure(cfg, title, rows, v.key)) for v in varies if v.numeric]
+    """Write the plots into ``out`` (:func:`plot_names`), each whole (a temporary name, then a
+    rename); their paths."""
+    made = [(_band_name(v), band_figure(cfg, title, rows, v.key)) for v in varies if v.numeric]
     made.append(("error_ratio.png", ratio_figure(cfg, title, rows)))
     paths = []
     for name, fig in made:

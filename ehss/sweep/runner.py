@@ -31,7 +31,7 @@ from ehss.hil.sim.scenarios import Scenario
 from . import store
 from .cases import Job, base_config, run_batch
 from .engine import run_on_dask
-from .plots import plot_sweep
+from .plots import plot_names, plot_sweep
 from . import edge_keys
 from .spec import Value, Vary, definition, draw_cases, parse_all
 from .summary import summarise
@@ -73,17 +73,20 @@ class Sweep:
     def job(self) -> Job:
         return Job.of(self.cfg, self.scenario)
 
-    def check(self, out: Path, *, resume: bool) -> None:
+    def check(self, out: Path, *, resume: bool, force: bool = False) -> None:
         """Check ``out`` for this sweep (with ``resume``: the folder of this very sweep, its
-        finished batches read and checked) and find the cases left to run. Writes nothing."""
-        store.check_folder(out, self.definition, resume=resume)
+        finished batches read and checked; else, with ``force``, files of the names the sweep
+        writes are replaced) and find the cases left to run. Writes nothing."""
+        store.check_folder(out, self.definition, resume=resume, force=force,
+                           outputs=("summary.json", *plot_names(self.varies)))
         done = ({int(r["index"]) for r in store.finished(out, self.schema, self.cases)}
                 if resume else set())
         self.todo = [i for i in range(len(self.cases)) if i not in done]
 
-    def start(self, out: Path, command: Sequence[str], *, resume: bool) -> None:
+    def start(self, out: Path, command: Sequence[str], *, resume: bool,
+              force: bool = False) -> None:
         """Check ``out`` (:meth:`check`) and write DIR/sweep.json, marked incomplete."""
-        self.check(out, resume=resume)
+        self.check(out, resume=resume, force=force)
         meta = {"command": list(command), "ehss_version": __version__, "seed": self.seed,
                 "keys": [v.key for v in self.varies], "dists": [v.text for v in self.varies],
                 "config_sha256": config_sha256(self.cfg), "cases": len(self.cases)}

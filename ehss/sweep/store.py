@@ -33,13 +33,15 @@ import pyarrow.parquet as pq
 
 from ehss.config.documents import HEX64, checked
 from ehss.config.errors import EhssError, InputFileError, IOFailure
-from ehss.config.files import JSON_BYTES_MAX, read_json, regular_file, replaced, write_text
+from ehss.config.files import (JSON_BYTES_MAX, check_out_folder, read_json, regular_file,
+                               replaced, write_text)
 
 from .cases import FIGURES, MODES, STATUSES
 from .spec import Value, Vary, definition_sha256, difference
 
 PARTS = "parts"
 SWEEP_JSON = "sweep.json"
+TABLE_FILES = ("cases.parquet", "cases.csv")     # every case, written at the end
 PART_NAME = re.compile(r"cases-([0-9]{7})-([0-9]{7})\.parquet")
 PART_BYTES_MAX = 16 << 20     # a batch of at most 25 cases is some 20 KiB
 # the reason sweep.json gives while the sweep runs; a sweep that stops replaces it with its
@@ -93,9 +95,13 @@ def _read_sweep_json(out: Path) -> dict[str, Any]:
     return dict(doc)
 
 
-def check_folder(out: Path, defn: dict[str, Any], *, resume: bool) -> None:
-    """Whether ``out`` may take this sweep: a new sweep needs a folder without one, a resumed
-    one the folder of a sweep with the same definition. Reads only; writes nothing."""
+def check_folder(out: Path, defn: dict[str, Any], *, resume: bool,
+                 outputs: Sequence[str] = (), force: bool = False) -> None:
+    """Whether ``out`` may take this sweep: a new sweep needs a folder without one, where
+    none of ``outputs`` (the files it will write) is a file ehss did not write unless
+    ``force`` (:func:`~ehss.config.files.check_out_folder`), and no ``parts`` but an empty
+    folder (whatever is there would be read as the sweep's batches); a resumed one the folder
+    of a sweep with the same definition. Reads only; writes nothing."""
     path = out / SWEEP_JSON
     if out.exists() and not out.is_dir():
         raise EhssError(f"-o {out}: exists and is not a folder")
@@ -103,6 +109,14 @@ def check_folder(out: Path, defn: dict[str, Any], *, resume: bool) -> None:
         if path.exists() or path.is_symlink():
             raise EhssError(f"-o {out}: holds a sweep already ({SWEEP_JSON}); allowed: "
                             "--resume to finish it, or another folder")
+        check_out_folder(out, (SWEEP_JSON, PARTS, *TABLE_FILES, *outputs), force=force)
+        parts = out / PARTS
+        if os.path.lexists(parts) and (parts.is_symlink() or not parts.is_dir()
+                                       or any(parts.iterdir())):
+            raise EhssError(f"-o {out}: {PARTS} is there and is no empty folder; allowed: a "
+                            f"folder without {PARTS} or with an empty one (a new sweep keeps "
+                            "its batches there and would read anything else as its own; "
+                            "--force does not delete it)")
         return
     if not out.is_dir():
         raise EhssError(f"--resume: {out} is no folder (there is no sweep to finish); "
@@ -246,7 +260,7 @@ def finished(out: Path, sch: pa.Schema, cases: Sequence[dict[str, Value]]
 def write_tables(out: Path, rows: Sequence[dict[str, Any]], sch: pa.Schema) -> list[Path]:
     """cases.parquet and cases.csv of every case."""
     table = pa.Table.from_pylist(list(rows), schema=sch)
-    paths = [out / "cases.parquet", out / "cases.csv"]
+    paths = [out / name for name in TABLE_FILES]
     for p in paths:
         if p.is_dir() and not p.is_symlink():
             raise IOFailure(f"{p}: cannot write: a folder is in the way")

@@ -30,6 +30,7 @@ EMCYs heard and the CiA 408 state after the run).
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 from collections import Counter
@@ -44,6 +45,7 @@ from ehss.codegen.golden import FAULT_P1_IMPLAUSIBLE
 from ehss.codegen.protocol import FAULT_SENSOR_TIMEOUT, FAULT_SETPOINT_TIMEOUT, FAULT_SUPPLY_LOSS
 from ehss.config import Config
 from ehss.config.errors import EhssError
+from ehss.config.files import write_text
 
 from .can_bus import parse_bus
 from .hil_run import HilResult, run_hil
@@ -300,13 +302,18 @@ def run_campaign(cfg: Config, sc: Scenario, *, bus: str | None, nodes: Sequence[
     return _write_campaign(out_dir, outcomes)
 
 
+CAMPAIGN_FILES = ("campaign.json", "campaign.csv")
+
+
 def _write_campaign(out_dir: Path, outcomes: list[Outcome]) -> list[Outcome]:
+    """campaign.json and campaign.csv, each written whole."""
     rows = [asdict(o) for o in outcomes]
-    (out_dir / "campaign.json").write_text(json.dumps(rows, indent=2) + "\n")
-    with (out_dir / "campaign.csv").open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]) if rows else [])
-        w.writeheader()
-        w.writerows(rows)
+    write_text(out_dir / "campaign.json", json.dumps(rows, indent=2) + "\n")
+    text = io.StringIO(newline="")
+    w = csv.DictWriter(text, fieldnames=list(rows[0]) if rows else [])
+    w.writeheader()
+    w.writerows(rows)
+    write_text(out_dir / "campaign.csv", text.getvalue())
     return outcomes
 
 

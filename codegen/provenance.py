@@ -1,8 +1,7 @@
 """Provenance of an output folder: the config it ran, its hash, the generator and the files.
 
 Every command that writes an output folder (generate, sim, hil, firmware, bench, faults, demo)
-ends with
-:func:`write_provenance`, which adds beside the folder's files:
+ends with :func:`write_provenance`, which adds beside the folder's files:
 
 * ``config.toml``: the validated config as TOML (every value, defaults filled in), so the run
   can be repeated and the folder read without the original file;

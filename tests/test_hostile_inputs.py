@@ -142,6 +142,7 @@ def test_a_folder_of_the_users_files_is_not_written_into_without_force(
     (["hil", "sine-heavy-load", "--inject", "controller-death@99999999"], "--inject"),
     (["tune", "BAD"], "not valid TOML"),
     (["report", "BAD"], "not valid TOML"),
+    (["faults", "--kind", "sync-lost"], "--kind: got 'sync-lost' with can.profile = \"ehss\""),
 ])
 def test_a_refused_command_creates_no_output_folder(
         argv: list[str], fragment: str, tmp_path: Path,

@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ehss.config.errors import EhssError
 from ehss.config.files import check_out_folder
 
 from .console import ui_of
@@ -104,10 +105,15 @@ def run(args: argparse.Namespace) -> int:
     sc = load_scenario("sine-heavy-load", cfg.cylinder.stroke)
     ui = ui_of(args)
     cia408 = cfg.can.profile == "cia408"
+    from ehss.hil.rig.canopen_faults import CANOPEN_FAULT_KINDS
+    from ehss.hil.rig.inject import FAULT_KINDS
+    profile_kinds = CANOPEN_FAULT_KINDS if cia408 else FAULT_KINDS
     if args.kind is None:
-        from ehss.hil.rig.canopen_faults import CANOPEN_FAULT_KINDS
-        from ehss.hil.rig.inject import FAULT_KINDS
-        args.kind = CANOPEN_FAULT_KINDS if cia408 else FAULT_KINDS
+        args.kind = profile_kinds
+    bad = [k for k in args.kind if k not in profile_kinds]
+    if bad:           # refused before a folder is made
+        raise EhssError(f"--kind: got {bad[0]!r} with can.profile = \"{cfg.can.profile}\"; "
+                        f"allowed: {', '.join(profile_kinds)}")
     nodes = NODE_CHOICES[args.node or ("python" if cia408 else "both")]
     out = writable_out(check_out_folder(
         Path(args.out), (*campaign.CAMPAIGN_FILES, *PROVENANCE_FILES, *args.kind),

@@ -177,6 +177,17 @@ def test_sim_on_a_full_disk_leaves_only_runs_marked_incomplete(tmp_path: Path) -
         assert json.loads(text)["complete"] is False
 
 
+@pytest.mark.parametrize("there", [False, True])
+def test_sim_that_could_write_nothing_leaves_no_folder_it_made(there: bool,
+                                                               tmp_path: Path) -> None:
+    disk = tmp_path / "disk"
+    out = disk / "a" / "sim"
+    doc = run_on_full_disk(disk, 0, ["sim", "sine-heavy-load", "--no-plots", "-o", str(out)],
+                           setup=f"mkdir {disk / 'a'}" if there else "")
+    _outcome(doc).refused(1, "No space left on device", str(out / "comp-off" / "run.csv"))
+    assert doc["left"] == (["a"] if there else [])     # a folder that was there stays
+
+
 HIL = ["hil", "sine-heavy-load", "--periods", "0.3", "--compensator", "on", "--no-plots"]
 
 
@@ -189,11 +200,24 @@ def test_hil_whose_can_log_fills_the_disk_is_one_line_and_marked_incomplete_or_n
     _outcome(doc).refused(1, str(disk / "hil" / "can.log"), "No space left on device")
     _no_temporaries(doc["left"])
     assert "hil/can.log" not in doc["left"]           # torn: removed
-    for text in doc["json"].values():
-        summary = json.loads(text)
+    summaries = {k: json.loads(v) for k, v in doc["json"].items() if k.endswith("summary.json")}
+    for summary in summaries.values():
         assert summary["complete"] is False and "can.log" in summary["reason"]
+        # the failure ended the run: the periods after it were never run
+        assert summary["steps"] < summary["periods_expected"], summary
     if free:
-        assert "hil/summary.json" in doc["json"], doc["left"]
+        assert "hil/summary.json" in summaries, doc["left"]
+    else:
+        assert doc["left"] == []                      # nor the empty folder
+
+
+def test_hil_of_two_runs_that_could_write_nothing_leaves_no_folder(tmp_path: Path) -> None:
+    disk = tmp_path / "disk"
+    argv = [*HIL, "--bus", "virtual:full-both", "-o", str(disk / "hil")]
+    doc = run_on_full_disk(disk, 0, [*argv[:5], "both", *argv[6:]])
+    _outcome(doc).refused(1, str(disk / "hil" / "comp-off" / "can.log"),
+                          "No space left on device")
+    assert doc["left"] == []
 
 
 def test_hil_whose_can_log_has_an_io_error_is_one_line_and_marked_incomplete(
@@ -206,7 +230,7 @@ def test_hil_whose_can_log_has_an_io_error_is_one_line_and_marked_incomplete(
 
     def write(self: can.CanutilsLogWriter, msg: can.Message) -> None:
         seen[0] += 1
-        if seen[0] > 100:
+        if seen[0] > 4800:          # past the settling (1000 periods of 4 frames)
             raise OSError(errno.EIO, os.strerror(errno.EIO))
         real(self, msg)
     monkeypatch.setattr(can.CanutilsLogWriter, "on_message_received", write)
@@ -216,6 +240,8 @@ def test_hil_whose_can_log_has_an_io_error_is_one_line_and_marked_incomplete(
                                                       "Input/output error")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is False and "can.log: cannot write" in summary["reason"]
+    # the failure ended the run: the periods after it were never run
+    assert 0 < summary["periods_recorded"] < summary["periods_expected"] - 100, summary
     assert (out / "run.csv").is_file() and not (out / "can.log").exists()
     assert (out / "provenance.json").is_file()       # ehss decode and report read the folder
     _no_temporaries([p.name for p in out.rglob("*")])

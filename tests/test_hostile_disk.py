@@ -19,7 +19,7 @@ from ehss.cli.main import main
 from ehss.hil.sim.scenarios import load as load_scenario
 from ehss.sweep.runner import Sweep
 
-from .conftest import CONFIGS
+from .conftest import CONFIGS, EXAMPLES
 from .full_disk import run_on_full_disk
 from .hostile import Outcome, run_main
 
@@ -220,9 +220,14 @@ def test_hil_of_two_runs_that_could_write_nothing_leaves_no_folder(tmp_path: Pat
     assert doc["left"] == []
 
 
+# the frames logged before the EIO: past the settling (1000 periods of 4 frames; of the
+# CANopen run's 6: RPDO1..3, SYNC, TPDO1, TPDO2, after its start-up's SDO traffic)
+@pytest.mark.parametrize("bench, frames", [
+    (EXAMPLES / "bench.toml", 4800), (EXAMPLES / "bench-cia408.toml", 7000)],
+    ids=["ehss", "cia408"])
 def test_hil_whose_can_log_has_an_io_error_is_one_line_and_marked_incomplete(
         tmp_path: Path, capsys: pytest.CaptureFixture[str],
-        monkeypatch: pytest.MonkeyPatch) -> None:
+        monkeypatch: pytest.MonkeyPatch, bench: Path, frames: int) -> None:
     import can
 
     real = can.CanutilsLogWriter.on_message_received
@@ -230,12 +235,13 @@ def test_hil_whose_can_log_has_an_io_error_is_one_line_and_marked_incomplete(
 
     def write(self: can.CanutilsLogWriter, msg: can.Message) -> None:
         seen[0] += 1
-        if seen[0] > 4800:          # past the settling (1000 periods of 4 frames)
+        if seen[0] > frames:
             raise OSError(errno.EIO, os.strerror(errno.EIO))
         real(self, msg)
     monkeypatch.setattr(can.CanutilsLogWriter, "on_message_received", write)
     out = tmp_path / "hil"
-    code = main([*HIL, "--bus", "virtual:eio-log", "-o", str(out)])
+    code = main([*HIL, "--config", str(bench), "--bus", f"virtual:eio-log-{bench.stem}",
+                 "-o", str(out)])
     Outcome(code, "", capsys.readouterr().err).refused(1, str(out / "can.log"),
                                                       "Input/output error")
     summary = json.loads((out / "summary.json").read_text())

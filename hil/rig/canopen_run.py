@@ -38,7 +38,7 @@ from ehss.config import Config
 from ehss.config.errors import EhssError
 
 from .can_bus import open_bus, parse_bus, with_bitrate
-from .can_log import CanLog
+from .can_log import CanLog, LogFailed
 from .canopen_faults import CanopenInjector, check_canopen_injections
 from .canopen_master import CanopenMaster
 from .canopen_pdos import rig_pdos
@@ -113,7 +113,7 @@ def run_canopen(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
         master = CanopenMaster(cfg, gen, spec, timeout)
         ctrl.start()
         state["identity"] = master.boot(compensator)
-        _lockstep(cfg, sc, master, injector, n_settle, n, rows, state)
+        _lockstep(cfg, sc, master, injector, n_settle, n, rows, state, can_log)
         plant_res = peer.finish(timeout=max(5.0, timeout))
         peer = None
         if plant_res.get("error"):
@@ -121,7 +121,7 @@ def run_canopen(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
         device = master.device_state()
         node_res = ctrl.stop()
         ctrl = None
-    except (PeerLost, Interrupted) as e:
+    except (PeerLost, Interrupted, LogFailed) as e:
         if master is not None and ctrl is not None:
             device = master.device_state()
         plant_res, node_res = _end(peer, ctrl, plant_res)
@@ -130,6 +130,8 @@ def run_canopen(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
                                          master, injector, state, device, plant_res,
                                          node_res, ended=e),
                                  can_log.path, plant_res, node_res)
+            if isinstance(e, LogFailed):
+                e.result.record.summary.update(complete=False, reason=str(e))
         raise
     except BaseException:
         _end(peer, ctrl, plant_res)
@@ -144,6 +146,11 @@ def run_canopen(cfg: Config, sc: Scenario, *, bus: str, node: str = "python",
             shutil.rmtree(workdir, ignore_errors=True)
     rec = _record(cfg, sc, compensator, str(spec), node, total, rows, master, injector, state,
                   device, plant_res, node_res)
+    if can_log.failure is not None:      # failed after the last period's check
+        rec.summary.update(complete=False, reason=can_log.failure)
+        failed = LogFailed(can_log.failure)
+        failed.result = HilResult(rec, can_log.path, plant_res, node_res)
+        raise failed
     return HilResult(rec, can_log.path, plant_res, node_res)
 
 
@@ -164,12 +171,15 @@ def _end(peer: PlantPeer | None, ctrl: Any, plant_res: dict[str, Any]
 
 def _lockstep(cfg: Config, sc: Scenario, master: CanopenMaster, inj: CanopenInjector,
               n_settle: int, n: int, rows: list[tuple[float, ...]],
-              state: dict[str, Any]) -> None:
-    """Every period of the run (settling included; rows from period 0 of the scenario)."""
+              state: dict[str, Any], log: CanLog) -> None:
+    """Every period of the run (settling included; rows from period 0 of the scenario); a CAN
+    log that failed to be written ends it (:class:`LogFailed`) at the next period."""
     x = cfg.sensors.position
     plsb = cfg.sensors.pressure.lsb_pa
     T = cfg.controller.sample_period_s
     for k in range(-n_settle, n + 1):
+        if log.failure is not None:
+            raise LogFailed(log.failure)
         j = k + n_settle
         t = k * T
         ref = sc.reference(t)

@@ -19,7 +19,7 @@ from ehss.cli.main import main
 from ehss.hil.sim.scenarios import load as load_scenario
 from ehss.sweep.runner import Sweep
 
-from .conftest import CONFIGS
+from .conftest import CONFIGS, EXAMPLES
 from .full_disk import run_on_full_disk
 from .hostile import Outcome, run_main
 
@@ -177,6 +177,17 @@ def test_sim_on_a_full_disk_leaves_only_runs_marked_incomplete(tmp_path: Path) -
         assert json.loads(text)["complete"] is False
 
 
+@pytest.mark.parametrize("there", [False, True])
+def test_sim_that_could_write_nothing_leaves_no_folder_it_made(there: bool,
+                                                               tmp_path: Path) -> None:
+    disk = tmp_path / "disk"
+    out = disk / "a" / "sim"
+    doc = run_on_full_disk(disk, 0, ["sim", "sine-heavy-load", "--no-plots", "-o", str(out)],
+                           setup=f"mkdir {disk / 'a'}" if there else "")
+    _outcome(doc).refused(1, "No space left on device", str(out / "comp-off" / "run.csv"))
+    assert doc["left"] == (["a"] if there else [])     # a folder that was there stays
+
+
 HIL = ["hil", "sine-heavy-load", "--periods", "0.3", "--compensator", "on", "--no-plots"]
 
 
@@ -189,16 +200,34 @@ def test_hil_whose_can_log_fills_the_disk_is_one_line_and_marked_incomplete_or_n
     _outcome(doc).refused(1, str(disk / "hil" / "can.log"), "No space left on device")
     _no_temporaries(doc["left"])
     assert "hil/can.log" not in doc["left"]           # torn: removed
-    for text in doc["json"].values():
-        summary = json.loads(text)
+    summaries = {k: json.loads(v) for k, v in doc["json"].items() if k.endswith("summary.json")}
+    for summary in summaries.values():
         assert summary["complete"] is False and "can.log" in summary["reason"]
+        # the failure ended the run: the periods after it were never run
+        assert summary["steps"] < summary["periods_expected"], summary
     if free:
-        assert "hil/summary.json" in doc["json"], doc["left"]
+        assert "hil/summary.json" in summaries, doc["left"]
+    else:
+        assert doc["left"] == []                      # nor the empty folder
 
 
+def test_hil_of_two_runs_that_could_write_nothing_leaves_no_folder(tmp_path: Path) -> None:
+    disk = tmp_path / "disk"
+    argv = [*HIL, "--bus", "virtual:full-both", "-o", str(disk / "hil")]
+    doc = run_on_full_disk(disk, 0, [*argv[:5], "both", *argv[6:]])
+    _outcome(doc).refused(1, str(disk / "hil" / "comp-off" / "can.log"),
+                          "No space left on device")
+    assert doc["left"] == []
+
+
+# the frames logged before the EIO: past the settling (1000 periods of 4 frames; of the
+# CANopen run's 6: RPDO1..3, SYNC, TPDO1, TPDO2, after its start-up's SDO traffic)
+@pytest.mark.parametrize("bench, frames", [
+    (EXAMPLES / "bench.toml", 4800), (EXAMPLES / "bench-cia408.toml", 7000)],
+    ids=["ehss", "cia408"])
 def test_hil_whose_can_log_has_an_io_error_is_one_line_and_marked_incomplete(
         tmp_path: Path, capsys: pytest.CaptureFixture[str],
-        monkeypatch: pytest.MonkeyPatch) -> None:
+        monkeypatch: pytest.MonkeyPatch, bench: Path, frames: int) -> None:
     import can
 
     real = can.CanutilsLogWriter.on_message_received
@@ -206,16 +235,19 @@ def test_hil_whose_can_log_has_an_io_error_is_one_line_and_marked_incomplete(
 
     def write(self: can.CanutilsLogWriter, msg: can.Message) -> None:
         seen[0] += 1
-        if seen[0] > 100:
+        if seen[0] > frames:
             raise OSError(errno.EIO, os.strerror(errno.EIO))
         real(self, msg)
     monkeypatch.setattr(can.CanutilsLogWriter, "on_message_received", write)
     out = tmp_path / "hil"
-    code = main([*HIL, "--bus", "virtual:eio-log", "-o", str(out)])
+    code = main([*HIL, "--config", str(bench), "--bus", f"virtual:eio-log-{bench.stem}",
+                 "-o", str(out)])
     Outcome(code, "", capsys.readouterr().err).refused(1, str(out / "can.log"),
                                                       "Input/output error")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is False and "can.log: cannot write" in summary["reason"]
+    # the failure ended the run: the periods after it were never run
+    assert 0 < summary["periods_recorded"] < summary["periods_expected"] - 100, summary
     assert (out / "run.csv").is_file() and not (out / "can.log").exists()
     assert (out / "provenance.json").is_file()       # ehss decode and report read the folder
     _no_temporaries([p.name for p in out.rglob("*")])

@@ -9,7 +9,6 @@ import json
 import shutil
 import socket
 import threading
-import time
 from pathlib import Path
 from typing import Iterator
 
@@ -17,7 +16,7 @@ import pytest
 
 from ehss import config
 from ehss.hil.sim.scenarios import load as load_scenario
-from ehss.sweep import engine
+from ehss.sweep import engine, runner
 from ehss.sweep.runner import Sweep
 
 from .conftest import CONFIGS, SHORT_SINE_VARY
@@ -63,12 +62,18 @@ def swept(tmp_path_factory: pytest.TempPathFactory, short_sine_file: Path) -> di
 ])
 def test_the_total_number_of_cases_is_bounded_before_anything_is_drawn(
         vary: list[str], n: str, fragments: tuple[str, ...], short_sine_file: Path,
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    t0 = time.perf_counter()
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    drawn: list[int] = []
+
+    def draw_cases(varies: object, n: int, seed: int) -> list[dict[str, object]]:
+        drawn.append(n)
+        raise AssertionError("cases drawn")
+    monkeypatch.setattr(runner, "draw_cases", draw_cases)
     out = run_main(capsys, _argv(short_sine_file, tmp_path / "out", vary=vary, n=n),
                    timeout_s=60)
     out.refused(2, *fragments)
-    assert time.perf_counter() - t0 < 30, "refused before the cases were drawn"
+    assert drawn == [], "refused before the cases were drawn"
     assert not (tmp_path / "out").exists()
 
 
@@ -197,11 +202,10 @@ def test_a_scheduler_port_that_answers_junk_or_nothing_is_one_line_in_bounded_ti
         monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.setattr(engine, "CONNECT_TIMEOUT_S", 2.0, raising=False)
     port = request.getfixturevalue(f"{which}_port")
-    t0 = time.perf_counter()
+    # a connection that hangs past the bound fails here (run_main's guard)
     out = run_main(capsys, _argv(short_sine_file, tmp_path / "out", "--scheduler",
-                                 f"tcp://127.0.0.1:{port}"), timeout_s=40)
+                                 f"tcp://127.0.0.1:{port}"), timeout_s=30)
     out.refused(2, f"--scheduler tcp://127.0.0.1:{port}")
-    assert time.perf_counter() - t0 < 30
     assert tree(tmp_path / "out") == []
 
 

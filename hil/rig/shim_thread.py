@@ -10,13 +10,14 @@ ends the thread, for :meth:`ShimThreadNode.alive`, which the host polls.
 
 from __future__ import annotations
 
+import abc
 import threading
 from typing import Any
 
 from .can_bus import BusSpec, message, open_bus
 
 
-class ShimThreadNode:
+class ShimThreadNode(abc.ABC):
     """The thread, the bus and the port's transmit queue of a node hosted in Python."""
 
     kind = "python"
@@ -35,10 +36,10 @@ class ShimThreadNode:
         self._len = self.ffi.new("uint8_t *")
         self.bus = open_bus(bus)
 
+    @abc.abstractmethod
     def _run(self) -> None:
         """The thread's body: until ``_stop``, frames and time into the C; a failure is kept
         in ``_err`` (the thread then ends)."""
-        raise NotImplementedError
 
     def start(self) -> None:
         self._thread = threading.Thread(target=self._run, name=self.thread_name,
